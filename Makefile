@@ -1,0 +1,40 @@
+# bubble-cell: two commands do all set-up on a fresh machine.
+#   make demo   the main job against the simulated cell
+#   make test   the whole test suite, lint included
+# Both create .venv when missing and install requirements.txt and the packages of src/.
+
+PYTHON ?= python3
+VENV ?= .venv
+PY := $(VENV)/bin/python
+INSTALLED := $(VENV)/.installed
+PACKAGES := bubble_msgs_py bubble_perception bubble_dynamics bubble_mppi bubble_sim
+SOURCES := $(foreach p,$(PACKAGES),src/$(p)/setup.py src/$(p)/setup.cfg src/$(p)/package.xml)
+
+# Off the cell the demo and tests talk over loopback only.
+export ROS_AUTOMATIC_DISCOVERY_RANGE ?= LOCALHOST
+
+.PHONY: demo test lint bench clean
+
+$(INSTALLED): requirements.txt $(SOURCES)
+	test -x $(PY) || $(PYTHON) -m venv $(VENV)
+	$(PY) -m pip install --disable-pip-version-check -q -r requirements.txt
+	$(PY) -m pip install --disable-pip-version-check -q --no-deps \
+		$(foreach p,$(PACKAGES),-e src/$(p))
+	touch $@
+
+demo: $(INSTALLED)
+	$(PY) -m bubble_msgs_py.demo
+
+test: $(INSTALLED)
+	@# Fast DDS processes killed earlier leave segments in /dev/shm; clear the dead ones.
+	-@$(VENV)/bin/fastdds shm clean >/dev/null 2>&1
+	$(PY) -m pytest
+
+lint: $(INSTALLED)
+	$(PY) -m pytest tests/test_lint.py
+
+bench: $(INSTALLED)
+	$(PY) benchmarks/conversions.py
+
+clean:
+	rm -rf $(VENV) build install log .pytest_cache

@@ -1,0 +1,100 @@
+"""Camera-to-grasp extrinsics of the two bubbles, from a calibration YAML.
+
+There is no tf2 off the cell, so the extrinsics are read once from a YAML file, validated
+and logged. Each bubble is described in its *apex frame*: origin at the apex of its
+undeformed membrane, axes parallel to the grasp frame. The apex frames sit at
+x = -w/2 (left) and x = +w/2 (right) for grasp width w, the gap between the undeformed
+membranes, so
+
+    T_grasp_camera(w) = Translation(sign * w / 2, 0, 0) @ T_apex_camera,  sign = -1 left, +1 right.
+
+File format (lengths in metres, quaternions x, y, z, w):
+
+    bubbles:
+      left:
+        camera_frame: bubble_left_camera_optical_frame
+        apex_to_camera: {translation: [x, y, z], rotation: [qx, qy, qz, qw]}
+      right: ...
+"""
+
+from dataclasses import dataclass
+from pathlib import Path
+
+from bubble_msgs_py.contract import SIDES
+from bubble_msgs_py.se3 import is_rotation, make_transform, quaternion_to_matrix
+import numpy as np
+import yaml
+
+SIDE_SIGN = {'left': -1.0, 'right': 1.0}
+
+
+class CalibrationError(ValueError):
+    """A calibration file that cannot be used; the text names the file and the fault."""
+
+
+@dataclass(frozen=True)
+class BubbleCalibration:
+    """One bubble's camera extrinsics: `apex_to_camera` is T_apex_camera (4, 4), metres."""
+
+    side: str
+    camera_frame: str
+    apex_to_camera: np.ndarray
+
+    def grasp_to_camera(self, grasp_width):
+        """Return T_grasp_camera (4, 4) for a grasp width (m)."""
+        shift = make_transform(translation=[SIDE_SIGN[self.side] * grasp_width / 2, 0.0, 0.0])
+        return shift @ self.apex_to_camera
+
+
+def _transform(entry, where):
+    if not isinstance(entry, dict) or set(entry) != {'translation', 'rotation'}:
+        raise ValueError(f'{where} needs exactly translation and rotation')
+    t = np.asarray(entry['translation'], dtype=np.float64)
+    q = np.asarray(entry['rotation'], dtype=np.float64)
+    if t.shape != (3,) or q.shape != (4,) or not np.all(np.isfinite(np.r_[t, q])):
+        raise ValueError(f'{where} needs 3 finite translation and 4 finite rotation values')
+    if abs(np.linalg.norm(q) - 1.0) > 1e-3:
+        raise ValueError(f'{where} rotation quaternion has norm {np.linalg.norm(q):.4g}')
+    rotation = quaternion_to_matrix(q)
+    if not is_rotation(rotation):
+        raise ValueError(f'{where} rotation is not a proper rotation')
+    return make_transform(rotation, t)
+
+
+def load_calibration(path):
+    """Return {side: BubbleCalibration} from a calibration YAML.
+
+    Raises:
+        CalibrationError: unreadable file, bad YAML, or a missing or invalid entry; one
+            line that names the file.
+    """
+    path = Path(path)
+    try:
+        document = yaml.safe_load(path.read_text())
+        bubbles = document['bubbles']
+        calibration = {}
+        for side in SIDES:
+            entry = bubbles[side]
+            frame = entry['camera_frame']
+            if not isinstance(frame, str) or not frame:
+                raise ValueError(f'bubbles.{side}.camera_frame must be a frame id')
+            calibration[side] = BubbleCalibration(
+                side, frame, _transform(entry['apex_to_camera'], f'bubbles.{side}.apex_to_camera'))
+    except OSError as err:
+        raise CalibrationError(f'{path}: cannot read calibration: {err.strerror}') from None
+    except yaml.YAMLError as err:
+        raise CalibrationError(f'{path}: not valid YAML: {str(err).splitlines()[0]}') from None
+    except (KeyError, TypeError) as err:
+        raise CalibrationError(f'{path}: missing or malformed entry {err}') from None
+    except ValueError as err:
+        raise CalibrationError(f'{path}: {err}') from None
+    return calibration
+
+
+def describe(calibration):
+    """Return a multi-line text of the extrinsics, for the log at start-up."""
+    lines = []
+    for side, cal in calibration.items():
+        t = cal.apex_to_camera[:3, 3]
+        lines.append(f'{side}: {cal.camera_frame} at {np.round(t, 4).tolist()} m from the apex')
+    return '\n'.join(lines)

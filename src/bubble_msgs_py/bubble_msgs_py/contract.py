@@ -1,0 +1,167 @@
+"""The cell's interface contract: every topic, frame id, QoS profile and unit, in one place.
+
+This is DESIGN.md's topic table as code. Every node takes these names as defaults and lets
+the user remap them. Units are SI on every topic: metres, radians, newtons, seconds. The
+paper's millimetres are for humans only.
+
+Image sizes follow the ROS convention `width x height`: the PicoFlexx depth image is
+224 x 171, so its numpy array has shape (171, 224). The deformation map is 175 x 140
+(array (140, 175)) and the tactile signature 25 x 20 (array (20, 25), two channels).
+
+The grasp frame (`grasp_frame`) sits midway between the two membranes. Its x axis is the
+grasp axis, pointing from the left bubble to the right one; y and z span the grasp plane,
+z pointing up, away from the table and board. The paper's planar actions (dy, dz, dphi)
+are a translation in that plane and a rotation phi about x.
+
+QoS is described here as plain data (`QosSpec`) so that this module needs no rclpy;
+`bubble_msgs_py.qos` turns it into rclpy and rosbag2 profiles.
+"""
+
+from dataclasses import dataclass
+
+
+class ContractError(ValueError):
+    """A message or value that breaks the interface contract; the text says what and why."""
+
+
+@dataclass(frozen=True)
+class QosSpec:
+    """A QoS profile as plain data.
+
+    reliability: 'reliable' or 'best_effort'; durability: 'volatile' or 'transient_local';
+    depth: the keep-last history depth.
+    """
+
+    reliability: str
+    durability: str
+    depth: int
+
+
+# Sensor streams: a late frame is worth less than the next one.
+SENSOR_QOS = QosSpec('best_effort', 'volatile', 5)
+# Commands must arrive, in order.
+COMMAND_QOS = QosSpec('reliable', 'volatile', 10)
+# Latched data (tool geometry, goals): a late joiner gets the last value.
+LATCHED_QOS = QosSpec('reliable', 'transient_local', 1)
+# Large camera images exceed the ~0.5 MB that best-effort Fast DDS delivers in one piece.
+LARGE_IMAGE_QOS = QosSpec('reliable', 'volatile', 2)
+# ROS 2's own default, used by /diagnostics.
+DEFAULT_QOS = QosSpec('reliable', 'volatile', 10)
+
+
+@dataclass(frozen=True)
+class Topic:
+    """One row of the topic table: default name, ROS 2 interface type, QoS, unit."""
+
+    name: str
+    msg_type: str
+    qos: QosSpec
+    unit: str
+    description: str
+
+
+# Frame ids.
+GRASP_FRAME = 'grasp_frame'
+BASE_FRAME = 'base_link'
+TOOL_FRAME = 'tool'
+CAMERA_FRAMES = {
+    'left': 'bubble_left_camera_optical_frame',
+    'right': 'bubble_right_camera_optical_frame',
+}
+BOARD_CAMERA_FRAME = 'board_camera_optical_frame'
+SIDES = ('left', 'right')
+
+# Image geometry (width, height) in pixels.
+DEPTH_SIZE = (224, 171)
+DEFORMATION_SIZE = (175, 140)
+TACTILE_SIZE = (25, 20)
+TACTILE_POOLING = 7
+
+# Encodings.
+DEPTH_ENCODINGS = ('32FC1', '16UC1')
+DEFORMATION_ENCODING = '32FC1'
+TACTILE_ENCODING = '32FC2'
+IR_ENCODING = 'mono16'
+
+
+def _per_side(pattern, msg_type, qos, unit, description):
+    return {
+        side: Topic(pattern.format(side=side), msg_type, qos, unit, description)
+        for side in SIDES
+    }
+
+
+DEPTH_IMAGE = _per_side(
+    '/bubbles/{side}/depth/image_raw', 'sensor_msgs/msg/Image', SENSOR_QOS, 'm',
+    '224x171 32FC1 metres (16UC1 millimetres accepted); 0 or NaN marks an invalid pixel')
+CAMERA_INFO = _per_side(
+    '/bubbles/{side}/depth/camera_info', 'sensor_msgs/msg/CameraInfo', SENSOR_QOS, 'px',
+    'pinhole intrinsics for back-projection')
+DEFORMATION = _per_side(
+    '/bubbles/{side}/deformation', 'sensor_msgs/msg/Image', SENSOR_QOS, 'm',
+    '175x140 32FC1 metres, positive toward the camera')
+IR_IMAGE = _per_side(
+    '/bubbles/{side}/ir/image_raw', 'sensor_msgs/msg/Image', SENSOR_QOS, '1',
+    'mono16 infrared image of the membrane dot pattern (sensor evaluation)')
+
+TACTILE = Topic(
+    '/bubbles/tactile', 'sensor_msgs/msg/Image', SENSOR_QOS, 'm',
+    '25x20 32FC2; channel 0 left, 1 right; the model input')
+IMPRINT = Topic(
+    '/bubbles/imprint', 'sensor_msgs/msg/PointCloud2', SENSOR_QOS, 'm',
+    'xyz float32 in grasp_frame')
+WRENCH = Topic(
+    '/arm/wrench', 'geometry_msgs/msg/WrenchStamped', SENSOR_QOS, 'N, N m',
+    'external wrench at the grasp frame')
+GRASP_POSE = Topic(
+    '/arm/grasp_pose', 'geometry_msgs/msg/PoseStamped', SENSOR_QOS, 'm',
+    'grasp frame in the arm base frame')
+GRIPPER_WIDTH = Topic(
+    '/gripper/width', 'std_msgs/msg/Float64', SENSOR_QOS, 'm', 'measured grasp width')
+TOOL_POSE = Topic(
+    '/tool/pose', 'geometry_msgs/msg/PoseStamped', SENSOR_QOS, 'm',
+    'estimated tool pose in grasp_frame')
+TOOL_MODEL = Topic(
+    '/tool/model', 'sensor_msgs/msg/PointCloud2', LATCHED_QOS, 'm',
+    'the grasped tool geometry, xyz float32 in the tool frame')
+TOOL_IN_CONTACT = Topic(
+    '/tool/in_contact', 'std_msgs/msg/Bool', SENSOR_QOS, '1',
+    'the pose estimator contact decision')
+GRIPPER_WIDTH_CMD = Topic(
+    '/gripper/width_cmd', 'std_msgs/msg/Float64', COMMAND_QOS, 'm', 'commanded grasp width')
+CARTESIAN_DELTA_CMD = Topic(
+    '/arm/cartesian_delta_cmd', 'geometry_msgs/msg/TransformStamped', COMMAND_QOS, 'm, rad',
+    'relative motion of the grasp frame, expressed in it')
+CONTROLLER_GOAL = Topic(
+    '/controller/goal', 'geometry_msgs/msg/PoseStamped', LATCHED_QOS, 'm',
+    'goal tool pose in grasp_frame')
+DIAGNOSTICS = Topic(
+    '/diagnostics', 'diagnostic_msgs/msg/DiagnosticArray', DEFAULT_QOS, '-',
+    'per-node health and stage timings')
+SIM_TOOL_POSE = Topic(
+    '/sim/tool_pose', 'geometry_msgs/msg/PoseStamped', SENSOR_QOS, 'm',
+    'simulated cell only: ground-truth tool pose in grasp_frame')
+SIM_BOARD_IMAGE = Topic(
+    '/sim/board/image_raw', 'sensor_msgs/msg/Image', LARGE_IMAGE_QOS, '1',
+    'simulated cell only: top-down camera view of the drawing board')
+
+
+def all_topics():
+    """Return every topic of the contract, as a list of `Topic`."""
+    topics = []
+    for per_side in (DEPTH_IMAGE, CAMERA_INFO, DEFORMATION, IR_IMAGE):
+        topics.extend(per_side[side] for side in SIDES)
+    topics.extend([
+        TACTILE, IMPRINT, WRENCH, GRASP_POSE, GRIPPER_WIDTH, TOOL_POSE, TOOL_MODEL,
+        TOOL_IN_CONTACT, GRIPPER_WIDTH_CMD, CARTESIAN_DELTA_CMD, CONTROLLER_GOAL, DIAGNOSTICS,
+        SIM_TOOL_POSE, SIM_BOARD_IMAGE,
+    ])
+    return topics
+
+
+def topic_by_name(name):
+    """Return the contract's `Topic` for a default topic name, or None."""
+    for topic in all_topics():
+        if topic.name == name:
+            return topic
+    return None

@@ -1,0 +1,40 @@
+"""The Jazzy `main()` pattern shared by every executable: init, spin, clean shutdown."""
+
+import sys
+
+import rclpy
+from rclpy.executors import ExternalShutdownException
+from rclpy.utilities import remove_ros_args
+
+
+def cli_args(argv=None):
+    """Return the command-line arguments without the `--ros-args ...` part."""
+    return remove_ros_args(sys.argv if argv is None else argv)[1:]
+
+
+def spin_node(make_node, args=None):
+    """Initialise rclpy, build a node with `make_node()`, spin it until Ctrl-C or SIGTERM.
+
+    The node is destroyed (its `destroy_node` runs its clean-up) and rclpy shut down on
+    every way out. Returns the process exit status: 0, or 1 when the node failed to start.
+    """
+    rclpy.init(args=args)
+    node = None
+    status = 0
+    try:
+        node = make_node()
+        rclpy.spin(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    except StartupError as err:
+        print(f'error: {err}', file=sys.stderr)
+        status = 1
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return status
+
+
+class StartupError(Exception):
+    """A node cannot start (bad argument, unreadable file); the text says why, in one line."""

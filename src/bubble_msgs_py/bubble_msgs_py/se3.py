@@ -1,0 +1,112 @@
+"""Rigid-body rotations and poses in numpy, batched over any leading dimensions.
+
+Quaternions are (..., 4) in ROS order (x, y, z, w). Axis-angle vectors are (..., 3) in
+radians (the paper's orientation part of the 6-d pose). A 6-d pose is (..., 6): position in
+metres, then axis-angle. Homogeneous transforms are (..., 4, 4).
+"""
+
+import numpy as np
+
+_EPS = 1e-12
+
+
+def quaternion_to_matrix(quaternion):
+    """Return rotation matrices (..., 3, 3) from unit quaternions (..., 4), (x, y, z, w)."""
+    q = np.asarray(quaternion, dtype=np.float64)
+    q = q / np.linalg.norm(q, axis=-1, keepdims=True)
+    x, y, z, w = np.moveaxis(q, -1, 0)
+    return np.stack([
+        np.stack([1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)], -1),
+        np.stack([2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)], -1),
+        np.stack([2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)], -1),
+    ], -2)
+
+
+def matrix_to_quaternion(matrix):
+    """Return unit quaternions (..., 4), (x, y, z, w) with w >= 0, from rotations (..., 3, 3).
+
+    Shepperd's method: of the four algebraically equal formulas, each element uses the one
+    with the largest divisor, which keeps it accurate near 180 degrees.
+    """
+    m = np.asarray(matrix, dtype=np.float64)
+    m00, m11, m22 = m[..., 0, 0], m[..., 1, 1], m[..., 2, 2]
+    trace = m00 + m11 + m22
+    candidates = np.stack([
+        np.stack([m[..., 2, 1] - m[..., 1, 2], m[..., 0, 2] - m[..., 2, 0],
+                  m[..., 1, 0] - m[..., 0, 1], 1 + trace], -1),
+        np.stack([1 + m00 - m11 - m22, m[..., 0, 1] + m[..., 1, 0],
+                  m[..., 0, 2] + m[..., 2, 0], m[..., 2, 1] - m[..., 1, 2]], -1),
+        np.stack([m[..., 0, 1] + m[..., 1, 0], 1 - m00 + m11 - m22,
+                  m[..., 1, 2] + m[..., 2, 1], m[..., 0, 2] - m[..., 2, 0]], -1),
+        np.stack([m[..., 0, 2] + m[..., 2, 0], m[..., 1, 2] + m[..., 2, 1],
+                  1 - m00 - m11 + m22, m[..., 1, 0] - m[..., 0, 1]], -1),
+    ], -2)
+    divisors = np.stack([1 + trace, 1 + m00 - m11 - m22, 1 - m00 + m11 - m22,
+                         1 - m00 - m11 + m22], -1)
+    best = np.argmax(divisors, axis=-1)
+    q = np.take_along_axis(candidates, best[..., None, None], axis=-2)[..., 0, :]
+    q = q / np.linalg.norm(q, axis=-1, keepdims=True)
+    return np.where(q[..., 3:4] < 0, -q, q)
+
+
+def axis_angle_to_matrix(axis_angle):
+    """Return rotation matrices (..., 3, 3) from axis-angle vectors (..., 3) (Rodrigues)."""
+    v = np.asarray(axis_angle, dtype=np.float64)
+    angle = np.linalg.norm(v, axis=-1)
+    half = angle / 2
+    # sin(half) / angle, with its limit 1/2 at zero.
+    scale = np.where(angle > _EPS, np.sin(half) / np.maximum(angle, _EPS), 0.5 - angle ** 2 / 48)
+    q = np.concatenate([v * scale[..., None], np.cos(half)[..., None]], -1)
+    return quaternion_to_matrix(q)
+
+
+def quaternion_to_axis_angle(quaternion):
+    """Return axis-angle vectors (..., 3), angle in [0, pi], from quaternions (..., 4)."""
+    q = np.asarray(quaternion, dtype=np.float64)
+    q = q / np.linalg.norm(q, axis=-1, keepdims=True)
+    q = np.where(q[..., 3:4] < 0, -q, q)
+    xyz, w = q[..., :3], q[..., 3]
+    n = np.linalg.norm(xyz, axis=-1)
+    angle = 2 * np.arctan2(n, w)
+    # angle / sin(angle / 2), with its limit 2 at zero.
+    scale = np.where(n > _EPS, angle / np.maximum(n, _EPS), 2.0 / np.maximum(w, _EPS))
+    return xyz * scale[..., None]
+
+
+def matrix_to_axis_angle(matrix):
+    """Return axis-angle vectors (..., 3), angle in [0, pi], from rotations (..., 3, 3)."""
+    return quaternion_to_axis_angle(matrix_to_quaternion(matrix))
+
+
+def pose6_to_matrix(pose6):
+    """Return homogeneous transforms (..., 4, 4) from 6-d poses (..., 6)."""
+    p = np.asarray(pose6, dtype=np.float64)
+    transform = np.zeros(p.shape[:-1] + (4, 4))
+    transform[..., :3, :3] = axis_angle_to_matrix(p[..., 3:])
+    transform[..., :3, 3] = p[..., :3]
+    transform[..., 3, 3] = 1.0
+    return transform
+
+
+def matrix_to_pose6(transform):
+    """Return 6-d poses (..., 6) from homogeneous transforms (..., 4, 4)."""
+    t = np.asarray(transform, dtype=np.float64)
+    return np.concatenate([t[..., :3, 3], matrix_to_axis_angle(t[..., :3, :3])], -1)
+
+
+def make_transform(rotation=None, translation=None):
+    """Return a 4x4 homogeneous transform from a 3x3 rotation and a 3-vector (metres)."""
+    transform = np.eye(4)
+    if rotation is not None:
+        transform[:3, :3] = rotation
+    if translation is not None:
+        transform[:3, 3] = translation
+    return transform
+
+
+def is_rotation(matrix, tol=1e-6):
+    """Return True where (..., 3, 3) matrices are proper rotations within `tol`."""
+    m = np.asarray(matrix, dtype=np.float64)
+    identity = np.broadcast_to(np.eye(3), m.shape)
+    orthogonal = np.all(np.abs(m @ np.swapaxes(m, -1, -2) - identity) < tol, axis=(-2, -1))
+    return orthogonal & (np.linalg.det(m) > 0)
