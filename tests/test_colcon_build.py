@@ -1,6 +1,6 @@
 """The workspace builds with colcon, and every executable is where `ros2 run` looks."""
 
-import configparser
+import importlib.metadata
 import os
 from pathlib import Path
 import subprocess
@@ -13,12 +13,9 @@ PACKAGES = sorted(p.name for p in (REPO / 'src').iterdir() if (p / 'package.xml'
 
 
 def console_scripts(package):
-    """Return the executables a package declares, read back from its built egg-info."""
-    egg_info = next((REPO / 'src' / package).glob('*.egg-info'), None)
-    parser = configparser.ConfigParser()
-    if egg_info is not None and (egg_info / 'entry_points.txt').exists():
-        parser.read(egg_info / 'entry_points.txt')
-    return sorted(parser['console_scripts']) if parser.has_section('console_scripts') else []
+    """Return the executables a package declares, from its installed metadata."""
+    entry_points = importlib.metadata.distribution(package).entry_points
+    return sorted(ep.name for ep in entry_points if ep.group == 'console_scripts')
 
 
 @pytest.fixture(scope='module')
