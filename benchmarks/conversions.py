@@ -10,12 +10,11 @@ under 50 us.
 import statistics
 import timeit
 
+from bubble_msgs_py.contract import DEPTH_SIZE
+from bubble_msgs_py.image import image_to_numpy, numpy_to_image
 import numpy as np
 from rclpy.serialization import deserialize_message, serialize_message
 from sensor_msgs.msg import Image
-
-from bubble_msgs_py.contract import DEPTH_SIZE
-from bubble_msgs_py.image import image_to_numpy, numpy_to_image
 
 REPEATS = 7
 
