@@ -13,7 +13,7 @@ SOURCES := $(foreach p,$(PACKAGES),src/$(p)/setup.py src/$(p)/setup.cfg src/$(p)
 # Off the cell the demo and tests talk over loopback only.
 export ROS_AUTOMATIC_DISCOVERY_RANGE ?= LOCALHOST
 
-.PHONY: demo test lint bench clean
+.PHONY: demo test lint bench bags clean
 
 $(INSTALLED): requirements.txt $(SOURCES)
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)
@@ -23,7 +23,7 @@ $(INSTALLED): requirements.txt $(SOURCES)
 	touch $@
 
 demo: $(INSTALLED)
-	$(PY) -m bubble_msgs_py.demo
+	$(PY) -m bubble_sim.demo
 
 test: $(INSTALLED)
 	@# Fast DDS processes killed earlier leave segments in /dev/shm; clear the dead ones.
@@ -35,6 +35,10 @@ lint: $(INSTALLED)
 
 bench: $(INSTALLED)
 	$(PY) benchmarks/conversions.py
+	$(PY) benchmarks/sim_step.py
+
+bags: $(INSTALLED)
+	$(VENV)/bin/make_sample_bags bags
 
 clean:
 	rm -rf $(VENV) build install log .pytest_cache

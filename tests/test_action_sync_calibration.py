@@ -94,7 +94,7 @@ def test_nominal_calibration_puts_each_camera_behind_its_membrane_looking_inward
     width = 0.03
     for side, sign in (('left', -1), ('right', 1)):
         camera = calibration[side].grasp_to_camera(width)
-        assert camera[0, 3] == pytest.approx(sign * (width / 2 + 0.07))
+        assert camera[0, 3] == pytest.approx(sign * (width / 2 + 0.10))
         optical_axis = camera[:3, 2]
         np.testing.assert_allclose(optical_axis, [-sign, 0, 0], atol=1e-12)
         np.testing.assert_allclose(camera[:3, 1], [0, 0, -1], atol=1e-12)  # image down

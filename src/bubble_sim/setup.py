@@ -22,6 +22,8 @@ setup(
     license='Apache-2.0',
     entry_points={
         'console_scripts': [
+            'sim_cell = bubble_sim.sim_cell_node:main',
+            'make_sample_bags = bubble_sim.sample_bags:main',
         ],
     },
 )

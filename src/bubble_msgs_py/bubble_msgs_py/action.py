@@ -51,14 +51,13 @@ def action_to_commands(action, stamp_ns=0, frame_id=GRASP_FRAME):
     return Float64(data=float(action[0])), delta
 
 
-def commands_to_action(width_msg, delta_msg, frame_id=GRASP_FRAME):
-    """Return the action (4,) that a width command and a delta command express.
+def delta_to_motion(delta_msg, frame_id=GRASP_FRAME):
+    """Return the planar motion (dy, dz, dphi) (3,) of a Cartesian delta command.
 
     Raises:
         ContractError: non-finite values, a delta in another frame, or a delta that leaves
             the grasp plane (x translation or rotation about y or z).
     """
-    width = float(width_msg.data)
     transform = transform_stamped_to_matrix(delta_msg, expect_frame=frame_id)
     rotation = transform[:3, :3]
     dphi = float(np.arctan2(rotation[2, 1], rotation[1, 1]))
@@ -67,4 +66,21 @@ def commands_to_action(width_msg, delta_msg, frame_id=GRASP_FRAME):
         raise ContractError(
             'cartesian delta leaves the grasp plane: x translation '
             f'{transform[0, 3]:.3g} m, off-axis rotation {off_plane:.3g}')
-    return _checked([width, transform[1, 3], transform[2, 3], dphi])
+    return np.array([transform[1, 3], transform[2, 3], dphi])
+
+
+def width_to_grasp_width(width_msg):
+    """Return the grasp width (m) of a width command; raise ContractError if not valid."""
+    width = float(width_msg.data)
+    if not np.isfinite(width) or width < 0:
+        raise ContractError(f'grasp width must be finite and >= 0, got {width}')
+    return width
+
+
+def commands_to_action(width_msg, delta_msg, frame_id=GRASP_FRAME):
+    """Return the action (4,) that a width command and a delta command express.
+
+    Raises:
+        ContractError: see `delta_to_motion` and `width_to_grasp_width`.
+    """
+    return _checked([width_to_grasp_width(width_msg), *delta_to_motion(delta_msg, frame_id)])

@@ -141,9 +141,15 @@ DIAGNOSTICS = Topic(
 SIM_TOOL_POSE = Topic(
     '/sim/tool_pose', 'geometry_msgs/msg/PoseStamped', SENSOR_QOS, 'm',
     'simulated cell only: ground-truth tool pose in grasp_frame')
+SIM_TOOL_IN_GRASP = Topic(
+    '/sim/tool_in_grasp', 'std_msgs/msg/Bool', LATCHED_QOS, '1',
+    'simulated cell only: false once the tool has left the grasp (slipped out or dropped)')
 SIM_BOARD_IMAGE = Topic(
     '/sim/board/image_raw', 'sensor_msgs/msg/Image', LARGE_IMAGE_QOS, '1',
     'simulated cell only: top-down camera view of the drawing board')
+CLOCK = Topic(
+    '/clock', 'rosgraph_msgs/msg/Clock', QosSpec('best_effort', 'volatile', 1), 's',
+    'simulated cell only: simulated time, for nodes run with use_sim_time')
 
 
 def all_topics():
@@ -154,7 +160,7 @@ def all_topics():
     topics.extend([
         TACTILE, IMPRINT, WRENCH, GRASP_POSE, GRIPPER_WIDTH, TOOL_POSE, TOOL_MODEL,
         TOOL_IN_CONTACT, GRIPPER_WIDTH_CMD, CARTESIAN_DELTA_CMD, CONTROLLER_GOAL, DIAGNOSTICS,
-        SIM_TOOL_POSE, SIM_BOARD_IMAGE,
+        SIM_TOOL_POSE, SIM_TOOL_IN_GRASP, SIM_BOARD_IMAGE, CLOCK,
     ])
     return topics
 

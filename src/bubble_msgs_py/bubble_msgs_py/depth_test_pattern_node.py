@@ -16,9 +16,10 @@ import numpy as np
 from rclpy.node import Node
 from sensor_msgs.msg import CameraInfo, Image
 
-# Dome: distance from camera to membrane at its apex and at its rim (m).
-APEX_DEPTH_M = 0.07
-RIM_DEPTH_M = 0.10
+# Dome: distance from camera to membrane at its apex and at its rim (m); the membrane
+# bulges away from the camera, toward the grasp centre.
+APEX_DEPTH_M = 0.10
+RIM_DEPTH_M = 0.075
 
 
 def dome_depth(intrinsics=PICOFLEXX_NOMINAL):

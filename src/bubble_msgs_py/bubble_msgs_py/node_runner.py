@@ -1,5 +1,6 @@
 """The Jazzy `main()` pattern shared by every executable: init, spin, clean shutdown."""
 
+import argparse
 import sys
 
 import rclpy
@@ -10,6 +11,20 @@ from rclpy.utilities import remove_ros_args
 def cli_args(argv=None):
     """Return the command-line arguments without the `--ros-args ...` part."""
     return remove_ros_args(sys.argv if argv is None else argv)[1:]
+
+
+def parse_node_args(prog, description, parameters, argv=None):
+    """Parse a node's command line: only `--help` of its own, ROS arguments pass through.
+
+    `parameters` maps each ROS parameter name to (default, description), listed in the help
+    with how to set them (`--ros-args -p name:=value`).
+    """
+    lines = [f'  {name} (default {default!r}): {text}'
+             for name, (default, text) in parameters.items()]
+    parser = argparse.ArgumentParser(
+        prog=prog, description=description, formatter_class=argparse.RawDescriptionHelpFormatter,
+        epilog='ROS parameters (set with --ros-args -p NAME:=VALUE):\n' + '\n'.join(lines))
+    return parser.parse_args(cli_args(argv))
 
 
 def spin_node(make_node, args=None):

@@ -125,3 +125,14 @@ def vector_to_wrench_stamped(wrench, stamp_ns=0, frame_id=''):
         header=make_header(stamp_ns, frame_id),
         wrench=Wrench(force=Vector3(x=w[0], y=w[1], z=w[2]),
                       torque=Vector3(x=w[3], y=w[4], z=w[5])))
+
+
+def tool_angle(grasp_to_tool):
+    """Return the tool's angle in hand (rad, in (-pi, pi]) from T_grasp_tool (..., 4, 4).
+
+    The paper's pivoting angle: the rotation about the grasp axis (x) that takes straight
+    down (the grasp frame's -z) to the tool's major axis (the tool frame's z, pointing to
+    its working tip). Positive tilts the tip toward +y.
+    """
+    axis = np.asarray(grasp_to_tool)[..., :3, 2]
+    return np.arctan2(axis[..., 1], -axis[..., 2])

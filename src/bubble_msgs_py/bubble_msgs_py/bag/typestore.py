@@ -20,3 +20,14 @@ def message_definition(msg_type):
                        'only standard interfaces can be recorded')
     msgdef, _ = store.generate_msgdef(msg_type, ros_version=2)
     return msgdef, store.hash_rihs01(msg_type)
+
+
+def canonical_cdr(data, msg_type):
+    """Return CDR bytes of a serialized message with its alignment padding zeroed.
+
+    rclpy's serializer leaves padding bytes uninitialised, so the same message can
+    serialize to different bytes; re-serializing through rosbags makes them canonical, for
+    bags that must be reproducible byte for byte.
+    """
+    store = jazzy_typestore()
+    return bytes(store.serialize_cdr(store.deserialize_cdr(data, msg_type), msg_type))

@@ -1,0 +1,217 @@
+"""The simulated cell: tool, membranes, arm, gripper, table or board, cameras, in one object.
+
+Pure computation, no ROS: `sim_cell_node` publishes it on the cell's contract, the sample-bag
+generator and the tests drive it directly. Deterministic for a seed: the same commands at
+the same simulated times give the same observations, bit for bit.
+
+World frame (`base_link`): the grasp plane is world x = 0, z is up, the table (and the board
+lying on it) is the plane z = 0.
+"""
+
+from dataclasses import dataclass
+
+from bubble_msgs_py.action_space import action_space
+from bubble_msgs_py.calibration import load_calibration
+from bubble_msgs_py.camera_info import PICOFLEXX_NOMINAL
+from bubble_msgs_py.contract import SIDES
+from bubble_msgs_py.resources import config_file
+from bubble_sim.arm import ArmMotion, Gripper, MotionLimits
+from bubble_sim.board import BoardCamera, DrawingBoard
+from bubble_sim.in_hand import InHandMechanics, InHandState, MechanicsParams, rotation_x
+from bubble_sim.ir import MembraneIR
+from bubble_sim.membrane import MembraneCamera
+from bubble_sim.tools import get_tool
+import numpy as np
+
+TASKS = ('pivoting', 'drawing')
+
+
+@dataclass(frozen=True)
+class CellConfig:
+    """What the cell holds and how it starts.
+
+    initial_angle: the tool's angle in hand (rad, 0 = pointing straight down); None picks
+        the task's default: +-45 degrees (random sign) for pivoting, 0 for drawing.
+    initial_squeeze: how far each membrane is pushed in at the start (m).
+    drawing_start_y: world y where the marker starts on the board (m).
+    """
+
+    task: str = 'pivoting'
+    tool_id: str = 'marker_20'
+    initial_angle: float = None
+    initial_squeeze: float = 0.005
+    drawing_start_y: float = -0.15
+    physics_dt: float = 0.01
+    wrench_noise: float = 0.03          # N and N m, 1 sigma
+    width_noise: float = 0.0001         # m, 1 sigma
+    board_friction: float = 0.3         # marker nib on the whiteboard
+    ink_force: float = 0.2              # N of contact above which the marker leaves ink
+    calibration_file: str = None        # default: bubble_msgs_py's nominal calibration
+
+
+@dataclass
+class Observation:
+    """One observation of the cell (SI units; poses as 4x4 transforms)."""
+
+    stamp_ns: int
+    grasp_pose: np.ndarray      # T_base_grasp
+    width: float
+    wrench: np.ndarray          # (6,) at the grasp frame, in it
+    tool_pose: np.ndarray       # T_grasp_tool, ground truth
+    in_contact: bool
+    in_grasp: bool
+
+
+class SimulatedCell:
+    """The simulated bubble-gripper cell.
+
+    Args:
+        config: `CellConfig`.
+        seed: seeds the sensor noise and the task's random start.
+    """
+
+    def __init__(self, config=CellConfig(), seed=0):
+        if config.task not in TASKS:
+            raise ValueError(f'unknown task {config.task!r}; tasks: {TASKS}')
+        self.config = config
+        self.tool = get_tool(config.tool_id)
+        self.space = action_space(config.task)
+        params = MechanicsParams()
+        if config.task == 'drawing':
+            params = MechanicsParams(environment_friction=config.board_friction)
+        self.mechanics = InHandMechanics(self.tool, params)
+        self.intrinsics = PICOFLEXX_NOMINAL
+        calibration = load_calibration(config.calibration_file
+                                       or config_file('bubble_msgs_py', 'calibration.yaml'))
+        self.calibration = calibration
+        self.cameras = {s: MembraneCamera(s, self.intrinsics, calibration[s]) for s in SIDES}
+        self.ir = {s: MembraneIR(self.cameras[s]) for s in SIDES}
+        self.board = DrawingBoard()
+        self.board_camera = BoardCamera()
+        self.reset(seed)
+
+    def reset(self, seed=None, initial_angle=None):
+        """Put the tool back in hand and the arm at the task's start; wipe the board."""
+        if seed is not None:
+            self.seed = seed
+        self.rng = np.random.default_rng(self.seed)
+        config = self.config
+        angle = initial_angle if initial_angle is not None else config.initial_angle
+        if angle is None:
+            angle = (np.radians(45) * self.rng.choice([-1.0, 1.0])
+                     if config.task == 'pivoting' else 0.0)
+        width = float(np.clip(self.tool.grip_thickness - 2 * config.initial_squeeze,
+                              self.space.low[0], self.space.high[0]))
+        start_y = config.drawing_start_y if config.task == 'drawing' else 0.0
+        self.state = InHandState(np.array([start_y, 0.0, 0.0]), width, np.zeros(2),
+                                 float(angle))
+        # Raise the grasp until the tool's lowest point just touches the plane.
+        lowest = self.mechanics.lowest_point(self.state, np.zeros(6))
+        self.state.arm_target[1] -= lowest[2]
+        self.motion = ArmMotion(self.state.arm_target, MotionLimits())
+        self.gripper = Gripper(width)
+        self.time_ns = 0
+        self.board.clear()
+        self.last_action = None
+        self.result = self.mechanics.step(self.state)
+
+    # commands
+
+    def command(self, action):
+        """Start executing an action (grasp width, dy, dz, dphi), clamped to the task's space.
+
+        The delta moves the commanded grasp frame relative to itself; it is applied to the
+        goal of the motion under way, so commands compose. Returns the clamped action (4,).
+        """
+        action = self.space.clamp(action)
+        self.command_width(action[0])
+        self.command_delta(action[1:])
+        self.last_action = action
+        return action
+
+    def command_width(self, width):
+        """Set the gripper's width command (m), clamped to the task's range."""
+        self.gripper.command = float(np.clip(width, self.space.low[0], self.space.high[0]))
+
+    def command_delta(self, delta):
+        """Move the commanded grasp frame by (dy, dz, dphi) expressed in itself, clamped."""
+        delta = np.clip(np.asarray(delta, dtype=np.float64), self.space.low[1:],
+                        self.space.high[1:])
+        y, z, phi = self.motion.goal
+        step = rotation_x(phi)[1:, 1:] @ delta[:2]
+        self.motion.move_to([y + step[0], z + step[1], phi + delta[2]])
+
+    # time
+
+    def step(self):
+        """Advance the cell by one physics step of `config.physics_dt` seconds."""
+        dt = self.config.physics_dt
+        self.time_ns += int(round(dt * 1e9))
+        self.state.arm_target = self.motion.advance(dt)
+        self.state.width = self.gripper.advance(dt)
+        self.result = self.mechanics.step(self.state)
+        if self.config.task == 'drawing' and self.result.in_contact and (
+                self.result.force[1] > self.config.ink_force):
+            self.board.touch(self.result.point[0], self.result.point[1])
+        else:
+            self.board.lift()
+        return self.result
+
+    @property
+    def settled(self):
+        """True once the arm and gripper have reached their commands and nothing slips."""
+        return self.motion.done and self.gripper.done and not self.result.slipped
+
+    def run_until_settled(self, timeout_s=10.0, on_step=None):
+        """Step until settled (or `timeout_s` of simulated time); `on_step(cell)` each step."""
+        for _ in range(int(timeout_s / self.config.physics_dt)):
+            if self.settled:
+                return True
+            self.step()
+            if on_step is not None:
+                on_step(self)
+        return self.settled
+
+    # observation
+
+    @property
+    def tool_pose(self):
+        """T_grasp_tool (4, 4): where the tool really is in hand."""
+        return self.mechanics.tool_in_grasp(self.state, self.result.deflection)
+
+    @property
+    def tool_angle(self):
+        """The tool's angle in hand (rad): rotation about the grasp axis from straight down."""
+        return self.state.rest_angle + self.result.deflection[5]
+
+    def observe(self):
+        """Return the cell's `Observation` now (noisy wrench and width, true tool pose)."""
+        wrench = self.mechanics.wrench(self.state, self.result)
+        wrench = wrench + self.rng.normal(0.0, self.config.wrench_noise, 6)
+        width = self.state.width + self.rng.normal(0.0, self.config.width_noise)
+        return Observation(
+            self.time_ns, self.mechanics.grasp_in_world(self.state, self.result.deflection),
+            float(width), wrench, self.tool_pose, bool(self.result.in_contact),
+            bool(self.state.in_grasp))
+
+    def render_depth(self):
+        """Return {side: (depth (H, W) float32 m, deformation (H, W) m)} for both bubbles."""
+        frames = {}
+        for side in SIDES:
+            camera = self.cameras[side]
+            if self.state.in_grasp:
+                frames[side] = camera.render(self.tool, self.tool_pose, self.state.width,
+                                             self.rng)
+            else:
+                flat = np.zeros((self.intrinsics.height, self.intrinsics.width))
+                frames[side] = (camera.depth_image(flat, self.rng), flat)
+        return frames
+
+    def render_ir(self, frames):
+        """Return {side: mono16 (H, W) uint16} dot-pattern images for rendered depth frames."""
+        return {side: self.ir[side].render(depth, deformation, self.rng)
+                for side, (depth, deformation) in frames.items()}
+
+    def render_board(self):
+        """Return the top-down board camera's RGB image (480, 640, 3) uint8."""
+        return self.board_camera.render(self.board.image, self.rng)

@@ -1,0 +1,143 @@
+"""The library of grasped tools: the paper's kinds, as primitives, meshes and model clouds.
+
+Tool frame: origin on the tool's major axis at its nominal grasp point; +z along the major
+axis toward the working tip (the end that meets the table or board); +x the direction the
+gripper squeezes (the tool's thickness at the grasp is along x). A tool held straight down
+has its z along the grasp frame's -z.
+
+Training tools (the models learn from these): two markers, two square sticks, a double
+stick and a thin rolling pin. Unseen tools (held out): a spatula, a spoon and a diamond
+stick. Sizes in metres.
+"""
+
+from dataclasses import dataclass
+
+from bubble_sim.primitives import Box, Capsule, Ellipsoid
+import numpy as np
+import trimesh
+
+_DIAMOND = tuple(map(tuple, trimesh.transformations.rotation_matrix(np.pi / 4, [0, 0, 1])[:3, :3]))
+
+
+@dataclass(frozen=True)
+class Tool:
+    """A grasped tool.
+
+    grip_thickness: extent along tool x where the membranes hold it (m).
+    tip_z: tool z of the working tip (m), > 0.
+    grasp_range: (low, high) tool z between which the grasp centre may sit (m); the tool
+        leaves the grasp if slip takes the grasp centre outside it.
+    mass: kg.
+    """
+
+    tool_id: str
+    kind: str
+    split: str
+    primitives: tuple
+    grip_thickness: float
+    tip_z: float
+    grasp_range: tuple
+    mass: float
+
+    def ray_hit(self, origins, directions):
+        """Return t (N,) of the first hit of rays (tool frame) on any primitive; inf if none."""
+        t = np.full(len(origins), np.inf)
+        for primitive in self.primitives:
+            t = np.minimum(t, primitive.ray_hit(origins, directions))
+        return t
+
+    def support(self, rotation, translation, direction):
+        """Return the tool's extreme point (3,) in world along a unit world direction."""
+        points = [p.support(rotation, translation, direction) for p in self.primitives]
+        return max(points, key=lambda point: point @ direction)
+
+    def mesh(self):
+        """Return the tool's surface as one trimesh mesh, in the tool frame."""
+        return trimesh.util.concatenate([p.mesh() for p in self.primitives])
+
+    def model_points(self, count=2048, seed=0):
+        """Return (count, 3) float32 points on the tool's outer surface (tool frame, m).
+
+        Each primitive's surface is sampled by area; the parts buried inside another
+        primitive are not outer surface and are dropped, so the cloud is what ICP matches.
+        """
+        rng = np.random.default_rng(seed)
+        surfaces = []
+        for i, primitive in enumerate(self.primitives):
+            points, _ = trimesh.sample.sample_surface(primitive.mesh(), 4 * count, seed=rng)
+            buried = np.zeros(len(points), bool)
+            for j, other in enumerate(self.primitives):
+                if j != i:
+                    buried |= other.contains(points)
+            mesh_area = primitive.mesh().area
+            surfaces.append((points[~buried], mesh_area * np.mean(~buried)))
+        total = sum(area for _, area in surfaces)
+        chosen = []
+        for points, area in surfaces:
+            n = int(round(count * area / total))
+            chosen.append(points[rng.choice(len(points), size=min(n, len(points)),
+                                            replace=False)])
+        cloud = np.concatenate(chosen)
+        cloud = cloud[rng.permutation(len(cloud))][:count]
+        if len(cloud) < count:  # rounding: top up from the largest surface
+            extra = surfaces[int(np.argmax([a for _, a in surfaces]))][0]
+            cloud = np.concatenate([cloud, extra[rng.choice(len(extra), count - len(cloud))]])
+        return cloud.astype(np.float32)
+
+
+def _stick(tool_id, split, side, length_back, length_front, mass, rotation=None):
+    half = side / 2
+    centre_z = (length_front - length_back) / 2
+    extents = (half, half, (length_front + length_back) / 2)
+    box = Box((0.0, 0.0, centre_z), extents) if rotation is None else Box(
+        (0.0, 0.0, centre_z), extents, rotation)
+    thickness = side if rotation is None else side * np.sqrt(2)
+    return Tool(tool_id, 'stick', split, (box,), thickness, length_front,
+                (-length_back + 0.03, length_front - 0.04), mass)
+
+
+def _marker(tool_id, diameter, mass):
+    radius = diameter / 2
+    body = Capsule((0.0, 0.0, -0.065), (0.0, 0.0, 0.070), radius)
+    nib = Capsule((0.0, 0.0, 0.070), (0.0, 0.0, 0.070 + radius + 0.008), 0.0025)
+    return Tool(tool_id, 'marker', 'train', (body, nib), diameter, 0.070 + radius + 0.0105,
+                (-0.035, 0.035), mass)
+
+
+def _build_library():
+    tools = [
+        _marker('marker_15', 0.015, 0.015),
+        _marker('marker_20', 0.020, 0.025),
+        _stick('stick_16', 'train', 0.016, 0.08, 0.10, 0.02),
+        _stick('stick_22', 'train', 0.022, 0.08, 0.10, 0.035),
+        Tool('double_stick', 'double_stick', 'train',
+             (Box((0.0, -0.009, 0.01), (0.007, 0.007, 0.09)),
+              Box((0.0, 0.009, 0.01), (0.007, 0.007, 0.09))),
+             0.014, 0.10, (-0.05, 0.06), 0.03),
+        Tool('rolling_pin', 'rolling_pin', 'train',
+             (Capsule((0.0, 0.0, -0.10), (0.0, 0.0, 0.12), 0.013),), 0.026, 0.133,
+             (-0.07, 0.08), 0.06),
+        Tool('spatula', 'spatula', 'unseen',
+             (Capsule((0.0, 0.0, -0.07), (0.0, 0.0, 0.05), 0.008),
+              Box((0.0, 0.0, 0.09), (0.0015, 0.025, 0.035))), 0.016, 0.125, (-0.04, 0.02),
+             0.04),
+        Tool('spoon', 'spoon', 'unseen',
+             (Capsule((0.0, 0.0, -0.07), (0.0, 0.0, 0.06), 0.0075),
+              Ellipsoid((0.0, 0.0, 0.09), (0.008, 0.02, 0.03))), 0.015, 0.12, (-0.04, 0.03),
+             0.035),
+        _stick('diamond_stick', 'unseen', 0.013, 0.08, 0.10, 0.025, _DIAMOND),
+    ]
+    return {tool.tool_id: tool for tool in tools}
+
+
+TOOLS = _build_library()
+TRAINING_TOOLS = tuple(t for t, tool in TOOLS.items() if tool.split == 'train')
+UNSEEN_TOOLS = tuple(t for t, tool in TOOLS.items() if tool.split == 'unseen')
+
+
+def get_tool(tool_id):
+    """Return the tool of an id, or raise KeyError naming the known ids."""
+    try:
+        return TOOLS[tool_id]
+    except KeyError:
+        raise KeyError(f'unknown tool {tool_id!r}; tools: {sorted(TOOLS)}') from None
