@@ -124,7 +124,7 @@ def test_depth_images_look_like_the_sensor():
     flat = (~invalid) & (deformation == 0)
     noise = (reference - depth)[flat]
     assert 0.0008 < noise.std() < 0.0012  # about a millimetre of time-of-flight noise
-    assert 0.07 < depth[~invalid].min() and depth.max() < 0.102
+    assert 0.08 < depth[~invalid].min() and depth.max() < 0.105  # rim 88 mm, apex 100 mm
 
 
 def test_the_ir_dots_move_where_the_membrane_is_pressed():

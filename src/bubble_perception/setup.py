@@ -22,6 +22,9 @@ setup(
     license='Apache-2.0',
     entry_points={
         'console_scripts': [
+            'deformation = bubble_perception.deformation_node:main',
+            'pose_estimator = bubble_perception.pose_estimator_node:main',
+            'perception_accuracy = bubble_perception.accuracy:main',
         ],
     },
 )

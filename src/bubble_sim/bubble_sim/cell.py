@@ -34,6 +34,8 @@ class CellConfig:
         the task's default: +-45 degrees (random sign) for pivoting, 0 for drawing.
     initial_squeeze: how far each membrane is pushed in at the start (m).
     drawing_start_y: world y where the marker starts on the board (m).
+    tool_fed_at: simulated time (s) at which the user feeds the tool; until then the
+        membranes are empty, as when the perception captures its reference.
     """
 
     task: str = 'pivoting'
@@ -41,6 +43,7 @@ class CellConfig:
     initial_angle: float = None
     initial_squeeze: float = 0.005
     drawing_start_y: float = -0.15
+    tool_fed_at: float = 0.0
     physics_dt: float = 0.01
     wrench_noise: float = 0.03          # N and N m, 1 sigma
     width_noise: float = 0.0001         # m, 1 sigma
@@ -158,6 +161,11 @@ class SimulatedCell:
         return self.result
 
     @property
+    def tool_fed(self):
+        """True once the user has fed the tool into the gripper."""
+        return self.time_ns >= int(round(self.config.tool_fed_at * 1e9))
+
+    @property
     def settled(self):
         """True once the arm and gripper have reached their commands and nothing slips."""
         return self.motion.done and self.gripper.done and not self.result.slipped
@@ -192,14 +200,14 @@ class SimulatedCell:
         return Observation(
             self.time_ns, self.mechanics.grasp_in_world(self.state, self.result.deflection),
             float(width), wrench, self.tool_pose, bool(self.result.in_contact),
-            bool(self.state.in_grasp))
+            bool(self.state.in_grasp and self.tool_fed))
 
     def render_depth(self):
         """Return {side: (depth (H, W) float32 m, deformation (H, W) m)} for both bubbles."""
         frames = {}
         for side in SIDES:
             camera = self.cameras[side]
-            if self.state.in_grasp:
+            if self.state.in_grasp and self.tool_fed:
                 frames[side] = camera.render(self.tool, self.tool_pose, self.state.width,
                                              self.rng)
             else:

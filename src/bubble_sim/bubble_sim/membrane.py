@@ -19,8 +19,8 @@ import numpy as np
 class DomeParams:
     """Membrane shape and sensor effects (m, px)."""
 
-    semi_axes: tuple = (0.0375, 0.028)  # a along grasp y, b along grasp z
-    height: float = 0.025               # apex above the rim plane
+    semi_axes: tuple = (0.044, 0.033)   # a along grasp y, b along grasp z
+    height: float = 0.012               # apex above the rim plane
     tension_px: float = 6.0             # Gaussian sigma of the fall-off around a contact
     noise_m: float = 0.001              # time-of-flight depth noise (1 sigma)
     rim_dropout_start: float = 0.9      # (rho^2) beyond which pixels start to drop out

@@ -25,10 +25,12 @@ import numpy as np
 from rclpy.serialization import serialize_message
 
 EPOCH_NS = 1_700_000_000_000_000_000
+EMPTY_S = 1.0  # membranes without the tool at the start, for the perception's reference
 # Streams recorded at these rates (Hz of simulated time), and in full at every settled
 # state: enough for replay and perception tests, small enough for git. IR images come at
-# settled states only, the board camera at the start and the end of a drawing episode.
-RATES = {'state': 20.0, 'depth': 3.0, 'ir': 0.0}
+# settled states only, the board camera at the start and the end of a drawing episode;
+# during the first EMPTY_S, before the tool is fed, depth comes at 10 Hz (the reference).
+RATES = {'state': 20.0, 'depth': 3.0, 'ir': 0.0, 'empty_depth': 10.0}
 TOPICS = [contract.WRENCH, contract.GRASP_POSE, contract.GRIPPER_WIDTH, contract.SIM_TOOL_POSE,
           contract.SIM_TOOL_IN_GRASP, contract.TOOL_MODEL, contract.SIM_BOARD_IMAGE,
           contract.GRIPPER_WIDTH_CMD, contract.CARTESIAN_DELTA_CMD,
@@ -46,7 +48,7 @@ def pivoting_actions(count, seed):
 
 def drawing_actions(count):
     """Return `count` actions drawing along +y: press the nib once, then drag it."""
-    return [np.array([0.007, 0.015, -0.003 if i == 0 else 0.0, 0.0]) for i in range(count)]
+    return [np.array([0.005, 0.015, -0.003 if i == 0 else 0.0, 0.0]) for i in range(count)]
 
 
 EPISODES = {
@@ -81,7 +83,8 @@ class EpisodeRecorder:
         cell, now = self.cell, self.cell.time_ns
         if self.schedule.due('state', RATES['state'], now) or everything:
             self.write(cell_messages.state_messages(cell.observe(), self.stamp))
-        if self.schedule.due('depth', RATES['depth'], now) or everything:
+        depth_rate = RATES['depth'] if cell.tool_fed else RATES['empty_depth']
+        if self.schedule.due('depth', depth_rate, now) or everything:
             frames = cell.render_depth()
             self.write(cell_messages.depth_messages(cell, frames, self.stamp))
             if self.schedule.due('ir', RATES['ir'], now) or everything:
@@ -93,6 +96,9 @@ class EpisodeRecorder:
         self.write([cell_messages.model_message(cell, self.stamp),
                     cell_messages.in_grasp_message(True)])
         self._record_board()
+        while not cell.tool_fed:  # empty membranes first: the reference for perception
+            cell.step()
+            self.record_streams()
         for action in actions:
             self.record_streams(everything=True)  # the settled state s_t
             executed = cell.command(action)
@@ -116,8 +122,8 @@ def record(out_dir, name, episode):
     path = Path(out_dir) / name
     if path.exists():
         shutil.rmtree(path)
-    cell = SimulatedCell(CellConfig(task=episode['task'], tool_id=episode['tool']),
-                         seed=episode['seed'])
+    cell = SimulatedCell(CellConfig(task=episode['task'], tool_id=episode['tool'],
+                                    tool_fed_at=EMPTY_S), seed=episode['seed'])
     recorder = EpisodeRecorder(cell, path)
     for key in ('task', 'tool', 'seed'):
         recorder.writer.set_custom_data(key, episode[key])

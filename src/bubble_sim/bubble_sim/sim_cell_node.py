@@ -41,6 +41,8 @@ PARAMETERS = {
     'seed': (0, 'seeds the sensor noise and the random start', None),
     'initial_angle_deg': (math.nan, 'tool angle in hand at the start; NaN: the task default',
                           None),
+    'tool_fed_after': (0.0, 'simulated seconds of empty membranes before the tool is fed '
+                       '(time for perception to capture its reference)', (0.0, 60.0)),
     'depth_rate': (30.0, 'depth and camera_info frames per simulated second', (1.0, 30.0)),
     'state_rate': (100.0, 'wrench, grasp pose, width and ground truth (Hz)', (1.0, 200.0)),
     'ir_rate': (5.0, 'infrared dot images (Hz; 0 is off)', (0.0, 30.0)),
@@ -69,7 +71,8 @@ class SimCellNode(Node):
         try:
             self.cell = SimulatedCell(CellConfig(
                 task=task, tool_id=tool,
-                initial_angle=None if math.isnan(angle) else math.radians(angle)),
+                initial_angle=None if math.isnan(angle) else math.radians(angle),
+                tool_fed_at=self.get_parameter('tool_fed_after').value),
                 seed=self.get_parameter('seed').value)
         except (KeyError, ValueError) as err:
             raise StartupError(str(err).strip('"')) from None

@@ -5,9 +5,10 @@ axis toward the working tip (the end that meets the table or board); +x the dire
 gripper squeezes (the tool's thickness at the grasp is along x). A tool held straight down
 has its z along the grasp frame's -z.
 
-Training tools (the models learn from these): two markers, two square sticks, a double
-stick and a thin rolling pin. Unseen tools (held out): a spatula, a spoon and a diamond
-stick. Sizes in metres.
+Training tools (the models learn from these): two markers, two sticks of rectangular
+section (held flat between the membranes, like slats), a double stick and a thin rolling
+pin. Unseen tools (held out): a spatula, a spoon and a diamond-section stick. Sizes in
+metres.
 """
 
 from dataclasses import dataclass
@@ -85,14 +86,20 @@ class Tool:
         return cloud.astype(np.float32)
 
 
-def _stick(tool_id, split, side, length_back, length_front, mass, rotation=None):
-    half = side / 2
+def _stick(tool_id, split, thickness, width, length_back, length_front, mass, rotation=None):
+    """Return a straight stick: `thickness` along x (squeezed), `width` along y.
+
+    With `rotation` (about the stick's axis) the section is turned, and the grip thickness
+    is the section's extent along x.
+    """
     centre_z = (length_front - length_back) / 2
-    extents = (half, half, (length_front + length_back) / 2)
+    extents = (thickness / 2, width / 2, (length_front + length_back) / 2)
     box = Box((0.0, 0.0, centre_z), extents) if rotation is None else Box(
         (0.0, 0.0, centre_z), extents, rotation)
-    thickness = side if rotation is None else side * np.sqrt(2)
-    return Tool(tool_id, 'stick', split, (box,), thickness, length_front,
+    corners = np.array([[sx * extents[0], sy * extents[1], 0.0]
+                        for sx in (-1, 1) for sy in (-1, 1)]) @ np.asarray(box.rotation).T
+    grip = float(np.ptp(corners[:, 0]))
+    return Tool(tool_id, 'stick', split, (box,), grip, length_front,
                 (-length_back + 0.03, length_front - 0.04), mass)
 
 
@@ -108,12 +115,12 @@ def _build_library():
     tools = [
         _marker('marker_15', 0.015, 0.015),
         _marker('marker_20', 0.020, 0.025),
-        _stick('stick_16', 'train', 0.016, 0.08, 0.10, 0.02),
-        _stick('stick_22', 'train', 0.022, 0.08, 0.10, 0.035),
+        _stick('stick_16', 'train', 0.016, 0.010, 0.08, 0.10, 0.02),
+        _stick('stick_22', 'train', 0.022, 0.012, 0.08, 0.10, 0.035),
         Tool('double_stick', 'double_stick', 'train',
-             (Box((0.0, -0.009, 0.01), (0.007, 0.007, 0.09)),
-              Box((0.0, 0.009, 0.01), (0.007, 0.007, 0.09))),
-             0.014, 0.10, (-0.05, 0.06), 0.03),
+             (Box((0.0, -0.004, 0.01), (0.008, 0.003, 0.09)),
+              Box((0.0, 0.004, 0.01), (0.008, 0.003, 0.09))),
+             0.016, 0.10, (-0.05, 0.06), 0.03),
         Tool('rolling_pin', 'rolling_pin', 'train',
              (Capsule((0.0, 0.0, -0.10), (0.0, 0.0, 0.12), 0.013),), 0.026, 0.133,
              (-0.07, 0.08), 0.06),
@@ -125,7 +132,7 @@ def _build_library():
              (Capsule((0.0, 0.0, -0.07), (0.0, 0.0, 0.06), 0.0075),
               Ellipsoid((0.0, 0.0, 0.09), (0.008, 0.02, 0.03))), 0.015, 0.12, (-0.04, 0.03),
              0.035),
-        _stick('diamond_stick', 'unseen', 0.013, 0.08, 0.10, 0.025, _DIAMOND),
+        _stick('diamond_stick', 'unseen', 0.012, 0.012, 0.08, 0.10, 0.025, _DIAMOND),
     ]
     return {tool.tool_id: tool for tool in tools}
 

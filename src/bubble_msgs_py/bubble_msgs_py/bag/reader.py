@@ -67,6 +67,7 @@ class BagReader:
         self.recovered = False
         self.warnings = []
         self.topics = {}
+        self.custom_data = {}
         self._classes = {}
         self._reader = None
         try:
@@ -80,6 +81,7 @@ class BagReader:
         reader = Reader(self.path)
         reader.open()
         self._reader = reader
+        self.custom_data = dict(getattr(reader.storage.metadata, 'custom', None) or {})
         for connection in reader.connections:
             info = self.topics.setdefault(connection.topic, TopicInfo(connection.msgtype))
             info.count += connection.msgcount

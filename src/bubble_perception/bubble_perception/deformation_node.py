@@ -1,0 +1,191 @@
+"""`deformation`: depth pairs -> deformation maps, tactile signature and imprint cloud.
+
+Subscribes to both bubbles' depth images and camera_info and to the gripper width;
+pairs left and right frames by stamp (approximate time), and publishes for each pair the
+two 175x140 deformation maps, the 25x20 two-channel tactile signature and the imprint
+cloud in the grasp frame, all with the depth stamp. The reference of the undeformed
+membranes is the mean of the first `reference_frames` pairs after start-up, or after a
+call to `~/capture_reference` (std_srvs/Trigger; capture it with the gripper empty).
+Bad input is dropped, logged once per cause and counted on /diagnostics.
+"""
+
+import time
+
+from bubble_msgs_py import contract
+from bubble_msgs_py.calibration import CalibrationError, describe, load_calibration
+from bubble_msgs_py.camera_info import camera_info_to_intrinsics
+from bubble_msgs_py.contract import ContractError
+from bubble_msgs_py.health import diagnostic_array, diagnostic_status, InputHealth, OK, WARN
+from bubble_msgs_py.image import depth_image_to_metres, numpy_to_image
+from bubble_msgs_py.msg_types import message_class
+from bubble_msgs_py.node_runner import parse_node_args, spin_node, StartupError
+from bubble_msgs_py.point_cloud import xyz_to_point_cloud
+from bubble_msgs_py.qos import to_rclpy
+from bubble_msgs_py.resources import config_file
+from bubble_msgs_py.stamp import time_to_ns
+from bubble_msgs_py.sync import ApproximateTimeSynchronizer
+from bubble_perception.depth_processing import Crop
+from bubble_perception.imprint import ImprintParams
+from bubble_perception.signature import MembraneSignature
+import numpy as np
+from rclpy.node import Node
+from sensor_msgs.msg import CameraInfo, Image
+from std_msgs.msg import Float64
+from std_srvs.srv import Trigger
+import torch
+
+PARAMETERS = {
+    'reference_frames': (10, 'depth pairs averaged into the reference'),
+    'sync_slop': (0.02, 'largest stamp difference of a left/right pair (s)'),
+    'calibration_file': ('', 'camera extrinsics YAML; empty: bubble_msgs_py nominal'),
+    'crop_top': (Crop().top, 'first row of the 140-row crop'),
+    'crop_left': (Crop().left, 'first column of the 175-column crop'),
+    'min_deformation': (ImprintParams().min_deformation, 'imprint threshold (m)'),
+    'top_fraction': (ImprintParams().top_fraction, 'imprint: fraction of most deformed'),
+    'cluster_radius': (ImprintParams().cluster_radius, 'imprint cluster radius (m)'),
+}
+
+
+class DeformationNode(Node):
+    """The membrane-signature stage of the perception, on the contract's topics."""
+
+    def __init__(self):
+        super().__init__('deformation')
+        for name, (default, description) in PARAMETERS.items():
+            self.declare_parameter(name, default)
+        value = lambda name: self.get_parameter(name).value  # noqa: E731
+        path = value('calibration_file') or config_file('bubble_msgs_py', 'calibration.yaml')
+        try:
+            self.calibration = load_calibration(path)
+        except CalibrationError as err:
+            raise StartupError(err) from None
+        self.get_logger().info(f'calibration from {path}:\n{describe(self.calibration)}')
+        self.crop = Crop(top=value('crop_top'), left=value('crop_left'))
+        self.imprint_params = ImprintParams(min_deformation=value('min_deformation'),
+                                            top_fraction=value('top_fraction'),
+                                            cluster_radius=value('cluster_radius'))
+        self.health = InputHealth()
+        self.intrinsics, self.width, self.signature = {}, None, None
+        self.reference_frames = {side: [] for side in contract.SIDES}
+        self.timings, self.processed = {}, 0
+        self.sync = ApproximateTimeSynchronizer(2, 5, int(value('sync_slop') * 1e9))
+        for index, side in enumerate(contract.SIDES):
+            self.create_subscription(Image, contract.DEPTH_IMAGE[side].name,
+                                     self._depth_callback(index),
+                                     to_rclpy(contract.DEPTH_IMAGE[side].qos))
+            self.create_subscription(CameraInfo, contract.CAMERA_INFO[side].name,
+                                     self._info_callback(side),
+                                     to_rclpy(contract.CAMERA_INFO[side].qos))
+        self.create_subscription(Float64, contract.GRIPPER_WIDTH.name, self._on_width,
+                                 to_rclpy(contract.GRIPPER_WIDTH.qos))
+        topics = [*contract.DEFORMATION.values(), contract.TACTILE, contract.IMPRINT,
+                  contract.DIAGNOSTICS]
+        self.pub = {t.name: self.create_publisher(message_class(t.msg_type), t.name,
+                                                  to_rclpy(t.qos)) for t in topics}
+        self.create_service(Trigger, '~/capture_reference', self._on_capture)
+        self.create_timer(1.0, self._publish_diagnostics)
+
+    def _drop(self, cause, detail=''):
+        if self.health.report(cause):
+            suffix = f': {detail}' if detail else ''
+            self.get_logger().warning(f'dropped input: {cause}{suffix}')
+
+    def _info_callback(self, side):
+        def callback(msg):
+            try:
+                intrinsics = camera_info_to_intrinsics(msg)
+            except ContractError as err:
+                return self._drop(f'bad {side} camera_info', err)
+            if self.intrinsics.get(side) != intrinsics:
+                self.intrinsics[side] = intrinsics
+                self.signature = None  # rays change: rebuild on the next pair
+        return callback
+
+    def _on_width(self, msg):
+        if np.isfinite(msg.data) and msg.data >= 0:
+            self.width = float(msg.data)
+        else:
+            self._drop('bad gripper width', msg.data)
+
+    def _depth_callback(self, index):
+        def callback(msg):
+            try:
+                depth = depth_image_to_metres(msg, expect_size=contract.DEPTH_SIZE)
+            except ContractError as err:
+                return self._drop(f'bad {contract.SIDES[index]} depth image', err)
+            pair = self.sync.add(index, time_to_ns(msg.header.stamp), (msg.header, depth))
+            if pair is not None:
+                self._on_pair(pair)
+        return callback
+
+    def _on_capture(self, request, response):
+        self.reference_frames = {side: [] for side in contract.SIDES}
+        if self.signature is not None:
+            self.signature.reference = None
+        response.success = True
+        response.message = f'capturing the reference from the next ' \
+                           f'{self.get_parameter("reference_frames").value} depth pairs'
+        return response
+
+    def _on_pair(self, pair):
+        (header, left), (_, right) = pair
+        if set(self.intrinsics) != set(contract.SIDES):
+            return self._drop('no camera_info yet')
+        if self.width is None:
+            return self._drop('no gripper width yet')
+        if self.signature is None:
+            self.signature = MembraneSignature(self.intrinsics, self.calibration, self.crop,
+                                               self.imprint_params)
+        if not self.signature.has_reference:
+            return self._collect_reference(left, right)
+        start = time.perf_counter()
+        frame = self.signature.process({'left': left, 'right': right}, self.width)
+        self.timings['signature_ms'] = (time.perf_counter() - start) * 1e3
+        if frame.repaired:
+            self.health.counts['repaired pixels'] += frame.repaired
+        self._publish(header, frame)
+        self.processed += 1
+
+    def _collect_reference(self, left, right):
+        self.reference_frames['left'].append(np.array(left))
+        self.reference_frames['right'].append(np.array(right))
+        if len(self.reference_frames['left']) >= self.get_parameter('reference_frames').value:
+            try:
+                self.signature.set_reference(self.reference_frames)
+                self.get_logger().info('reference captured')
+            except ValueError as err:
+                self._drop('unusable reference', err)
+            self.reference_frames = {side: [] for side in contract.SIDES}
+
+    def _publish(self, header, frame):
+        stamp = time_to_ns(header.stamp)
+        for i, side in enumerate(contract.SIDES):
+            self.pub[contract.DEFORMATION[side].name].publish(numpy_to_image(
+                frame.deformation[i].numpy(), contract.DEFORMATION_ENCODING, stamp,
+                contract.CAMERA_FRAMES[side]))
+        tactile = np.ascontiguousarray(frame.tactile.permute(1, 2, 0).numpy())
+        self.pub[contract.TACTILE.name].publish(numpy_to_image(
+            tactile, contract.TACTILE_ENCODING, stamp, contract.GRASP_FRAME))
+        imprint = frame.imprint.points[0][frame.imprint.mask[0]].numpy()
+        self.pub[contract.IMPRINT.name].publish(xyz_to_point_cloud(imprint, stamp,
+                                                                   contract.GRASP_FRAME))
+
+    def _publish_diagnostics(self):
+        ready = self.signature is not None and self.signature.has_reference
+        values = {'pairs processed': self.processed, 'reference': ready,
+                  **self.timings, **{f'count {k}': v for k, v in self.health.counts.items()},
+                  **{f'sync {k}': v for k, v in vars(self.sync.stats).items()}}
+        status = diagnostic_status('deformation', OK if ready else WARN,
+                                   'running' if ready else 'waiting for the reference', values)
+        self.pub[contract.DIAGNOSTICS.name].publish(
+            diagnostic_array([status], self.get_clock().now().nanoseconds))
+
+
+def main(argv=None):
+    parse_node_args('deformation', __doc__.split('\n')[0], PARAMETERS, argv)
+    torch.set_num_threads(1)  # one frame pair at a time: threads cost more than they give
+    return spin_node(DeformationNode, argv)
+
+
+if __name__ == '__main__':
+    raise SystemExit(main())

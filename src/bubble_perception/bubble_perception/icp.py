@@ -1,0 +1,160 @@
+"""Batched point-to-point ICP of a tool model onto B imprints (appendix A.3).
+
+Per the paper: 20 iterations; translation initialised at the imprint mean; orientation
+random within 20 degrees of the imprint's main axis (seeded). Each iteration moves every
+imprint point into the tool frame, finds its closest model point (`exact`: brute force,
+the reference; `fast`: the cached closest-point field), rejects outlying pairs and solves
+the weighted Procrustes problem, all B at once, without leaving the device.
+
+Choices where the paper is silent, each a parameter:
+- `planar` (default True): the pose is kept in the grasp plane (rotation about the grasp
+  axis x, translation in y-z), the only motion the grasp allows; False solves full SE(3).
+- the main axis is taken in the grasp plane, and its sign from a prior direction of the
+  tool axis (the previous estimate; straight down by default), since a middle imprint
+  cannot tell the tool's two ends apart.
+- outliers: pairs farther than `max_correspondence`, or than `outlier_factor` times the
+  median pair distance, are dropped.
+"""
+
+from dataclasses import dataclass
+import math
+
+from bubble_perception.closest_point_field import exact_closest
+import torch
+
+
+@dataclass(frozen=True)
+class IcpParams:
+    """ICP settings (m, rad)."""
+
+    iterations: int = 20
+    init_max_angle: float = math.radians(20.0)
+    max_correspondence: float = 0.01
+    outlier_factor: float = 3.0
+    min_outlier_distance: float = 0.001
+    planar: bool = True
+
+
+@dataclass
+class IcpResult:
+    """Estimated T_grasp_tool (B, 4, 4), RMS pair distance (B,) m, inlier fraction (B,)."""
+
+    transform: torch.Tensor
+    rmse: torch.Tensor
+    inlier_fraction: torch.Tensor
+
+
+def rotation_x(angle):
+    """Return rotations (B, 3, 3) about x by angles (B,) (rad)."""
+    c, s = torch.cos(angle), torch.sin(angle)
+    one, zero = torch.ones_like(angle), torch.zeros_like(angle)
+    return torch.stack([torch.stack([one, zero, zero], -1), torch.stack([zero, c, -s], -1),
+                        torch.stack([zero, s, c], -1)], -2)
+
+
+def _axis_angle_rotation(vectors):
+    angle = vectors.norm(dim=-1, keepdim=True).clamp(min=1e-12)
+    axis = vectors / angle
+    x, y, z = axis.unbind(-1)
+    zero = torch.zeros_like(x)
+    k = torch.stack([torch.stack([zero, -z, y], -1), torch.stack([z, zero, -x], -1),
+                     torch.stack([-y, x, zero], -1)], -2)
+    eye = torch.eye(3, dtype=vectors.dtype).expand_as(k)
+    s, c = torch.sin(angle)[..., None], torch.cos(angle)[..., None]
+    return eye + s * k + (1 - c) * (k @ k)
+
+
+def initial_pose(points, mask, params, generator, prior_axis=None):
+    """Return initial T_grasp_tool (B, 4, 4) from imprints (B, M, 3) with mask (B, M).
+
+    `prior_axis` (B, 3) or (3,): the expected direction of the tool's z axis in the grasp
+    frame, which fixes the sign of the imprint's main axis; default straight down.
+    """
+    weights = mask.float()
+    count = weights.sum(1).clamp(min=1)
+    mean = (points * weights[..., None]).sum(1) / count[:, None]
+    centred = (points - mean[:, None]) * weights[..., None]
+    yz = centred[..., 1:]
+    covariance = yz.transpose(1, 2) @ yz / count[:, None, None]
+    _, vectors = torch.linalg.eigh(covariance)
+    axis = vectors[..., -1]  # (B, 2) largest-variance direction in (y, z)
+    if prior_axis is None:
+        prior_axis = torch.tensor([0.0, 0.0, -1.0])
+    prior = torch.as_tensor(prior_axis, dtype=points.dtype).expand(len(points), 3)[:, 1:]
+    axis = torch.where(((axis * prior).sum(-1) < 0)[:, None], -axis, axis)
+    angle = torch.atan2(axis[:, 0], -axis[:, 1])
+    batch = len(points)
+    noise = (torch.rand(batch, generator=generator) * 2 - 1) * params.init_max_angle
+    transform = torch.eye(4).repeat(batch, 1, 1)
+    if params.planar:
+        transform[:, :3, :3] = rotation_x(angle + noise + math.pi)
+        transform[:, 1:3, 3] = mean[:, 1:]
+    else:
+        direction = torch.randn(batch, 3, generator=generator)
+        direction = direction / direction.norm(dim=1, keepdim=True)
+        perturb = _axis_angle_rotation(direction * noise.abs()[:, None])
+        transform[:, :3, :3] = perturb @ rotation_x(angle + math.pi)
+        transform[:, :3, 3] = mean
+    return transform
+
+
+def procrustes(source, target, weights, planar):
+    """Return T (B, 4, 4) minimising sum w |T source - target|^2 over (B, M, 3) pairs."""
+    total = weights.sum(1).clamp(min=1e-9)
+    src_mean = (source * weights[..., None]).sum(1) / total[:, None]
+    dst_mean = (target * weights[..., None]).sum(1) / total[:, None]
+    src = (source - src_mean[:, None]) * weights[..., None]
+    dst = target - dst_mean[:, None]
+    transform = torch.eye(4, dtype=source.dtype).repeat(len(source), 1, 1)
+    if planar:
+        h = src[..., 1:].transpose(1, 2) @ dst[..., 1:]
+        angle = torch.atan2(h[:, 0, 1] - h[:, 1, 0], h[:, 0, 0] + h[:, 1, 1])
+        rotation = rotation_x(angle)
+        translation = dst_mean - (rotation @ src_mean[..., None])[..., 0]
+        translation[:, 0] = 0.0
+    else:
+        h = src.transpose(1, 2) @ dst
+        u, _, vh = torch.linalg.svd(h)
+        v = vh.transpose(1, 2)
+        d = torch.sign(torch.linalg.det(v @ u.transpose(1, 2)))
+        fix = torch.diag_embed(torch.stack([torch.ones_like(d), torch.ones_like(d), d], -1))
+        rotation = v @ fix @ u.transpose(1, 2)
+        translation = dst_mean - (rotation @ src_mean[..., None])[..., 0]
+    transform[:, :3, :3] = rotation
+    transform[:, :3, 3] = translation
+    return transform
+
+
+def icp(points, mask, model, params=IcpParams(), field=None, initial=None, generator=None,
+        prior_axis=None):
+    """Fit the tool model to B imprints; return an `IcpResult`.
+
+    Args:
+        points: (B, M, 3) imprint points, grasp frame (m); mask (B, M) marks real ones.
+        model: (P, 3) tool model points, tool frame (m).
+        field: a `ClosestPointField` of the model for `fast` mode; None is `exact` mode.
+        initial: (B, 4, 4) initial T_grasp_tool; None for the paper's initialisation.
+        generator: torch.Generator for the random initial orientation.
+        prior_axis: see `initial_pose`.
+    """
+    model = torch.as_tensor(model, dtype=points.dtype)
+    closest = field.closest if field is not None else (lambda q: exact_closest(q, model))
+    transform = initial if initial is not None else initial_pose(
+        points, mask, params, generator, prior_axis)
+    weights = mask.float()
+    for _ in range(params.iterations):
+        rotation, translation = transform[:, :3, :3], transform[:, :3, 3]
+        in_tool = (points - translation[:, None]) @ rotation
+        partner = closest(in_tool)
+        distance = (in_tool - partner).norm(dim=-1)
+        masked = torch.where(mask, distance, torch.full_like(distance, float('nan')))
+        median = torch.nanmedian(masked, dim=1).values.nan_to_num(params.max_correspondence)
+        limit = torch.clamp(params.outlier_factor * median, min=params.min_outlier_distance,
+                            max=params.max_correspondence)
+        weights = (mask & (distance <= limit[:, None])).float()
+        transform = procrustes(partner, points, weights, params.planar)
+    in_tool = (points - transform[:, None, :3, 3]) @ transform[:, :3, :3]
+    distance = (in_tool - closest(in_tool)).norm(dim=-1)
+    inliers = weights.sum(1).clamp(min=1)
+    rmse = torch.sqrt((distance ** 2 * weights).sum(1) / inliers)
+    return IcpResult(transform, rmse, weights.sum(1) / mask.sum(1).clamp(min=1))

@@ -1,0 +1,78 @@
+"""The imprint: the membrane points that touch the tool (appendix A.3), batched.
+
+Of each sample's membrane points (both membranes together), keep those whose deformation is
+in the top 10% and at least 3 mm; then drop the points farther than 15 mm from the imprint
+cluster. The paper does not define the cluster; we take its dense core, the points with
+at least half the largest number of imprint neighbours within 15 mm, and measure each
+point's distance to the nearest core point, so that an elongated imprint keeps its ends
+while stray pixels, however deep, are dropped. Imprints differ in size: they come out
+padded to `max_points` with a mask.
+"""
+
+from dataclasses import dataclass
+
+import torch
+
+
+@dataclass(frozen=True)
+class ImprintParams:
+    """The paper's thresholds (m, fractions) and our padding and sampling sizes."""
+
+    top_fraction: float = 0.10
+    min_deformation: float = 0.003
+    cluster_radius: float = 0.015
+    core_fraction: float = 0.5
+    max_points: int = 512
+    density_samples: int = 128
+
+
+@dataclass
+class Imprint:
+    """Padded imprints: points (B, M, 3) in the grasp frame, mask (B, M), counts (B,)."""
+
+    points: torch.Tensor
+    mask: torch.Tensor
+
+    @property
+    def counts(self):
+        return self.mask.sum(dim=1)
+
+
+def _subsample(mask, count, generator):
+    """Return indices (B, count) of random members of `mask` (B, N); and their validity."""
+    keys = torch.rand(mask.shape, generator=generator, device=mask.device)
+    keys = torch.where(mask, keys, torch.full_like(keys, -1.0))
+    values, index = torch.topk(keys, min(count, mask.shape[1]), dim=1)
+    return index, values >= 0
+
+
+def extract_imprint(deformation, points, params=ImprintParams(), generator=None,
+                    eligible=None):
+    """Return the `Imprint` of deformation maps and their membrane points.
+
+    Args:
+        deformation: (B, N) deformations (m) of every membrane pixel of a sample (both
+            membranes flattened together), 0 where invalid.
+        points: (B, N, 3) the same pixels' membrane points, grasp frame (m).
+        generator: torch.Generator for the random subsampling (seeded: reproducible).
+        eligible: optional (B, N) bool; only these pixels may join the imprint.
+    """
+    threshold = torch.quantile(deformation, 1.0 - params.top_fraction, dim=1, keepdim=True)
+    threshold = torch.clamp(threshold, min=params.min_deformation)
+    selected = deformation >= threshold
+    if eligible is not None:
+        selected = selected & eligible
+    index, valid = _subsample(selected, params.max_points, generator)
+    chosen = torch.gather(points, 1, index[..., None].expand(-1, -1, 3))
+
+    # density of each chosen point: how many of a sample of the chosen lie within the radius
+    samples = min(params.density_samples, chosen.shape[1])
+    sample_points, sample_valid = chosen[:, :samples], valid[:, :samples]
+    distance = torch.cdist(chosen, sample_points)
+    distance = torch.where(sample_valid[:, None, :], distance, torch.full_like(distance, 1e9))
+    near = distance <= params.cluster_radius
+    density = near.sum(dim=2) * valid
+    core_sample = density[:, :samples] >= params.core_fraction * density.max(
+        dim=1, keepdim=True).values
+    near_core = (near & core_sample[:, None, :]).any(dim=2)
+    return Imprint(chosen, valid & near_core)

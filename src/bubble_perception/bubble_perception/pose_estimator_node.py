@@ -1,0 +1,181 @@
+"""`pose_estimator`: imprint + wrench + tool model -> tool pose, contact flag, markers.
+
+For each imprint cloud, fits the tool model by ICP (`fast` closest-point field by
+default), decides contact from the wrench and projects the pose onto the table or board,
+and publishes /tool/pose (grasp frame), /tool/in_contact and RViz markers on
+~/markers. The previous estimate's axis resolves which way the tool points. Inputs older
+than `max_input_age` than the imprint, or missing, drop the imprint (counted on
+/diagnostics).
+"""
+
+import math
+import time
+
+from bubble_msgs_py import contract
+from bubble_msgs_py.contract import ContractError
+from bubble_msgs_py.health import diagnostic_array, diagnostic_status, InputHealth, OK, WARN
+from bubble_msgs_py.msg_types import message_class
+from bubble_msgs_py.node_runner import parse_node_args, spin_node
+from bubble_msgs_py.point_cloud import point_cloud_to_xyz
+from bubble_msgs_py.pose import (matrix_to_pose_stamped, pose_stamped_to_matrix,
+                                 wrench_stamped_to_vector)
+from bubble_msgs_py.qos import to_rclpy
+from bubble_msgs_py.stamp import make_header, time_to_ns
+from bubble_perception.icp import IcpParams
+from bubble_perception.pose_estimation import PoseEstimator, PoseEstimatorParams
+from geometry_msgs.msg import PoseStamped, WrenchStamped
+import numpy as np
+from rclpy.node import Node
+from sensor_msgs.msg import PointCloud2
+from std_msgs.msg import Bool, ColorRGBA
+import torch
+from visualization_msgs.msg import Marker, MarkerArray
+
+PARAMETERS = {
+    'mode': ('fast', "ICP correspondences: 'fast' (closest-point field) or 'exact'"),
+    'iterations': (20, 'ICP iterations'),
+    'contact_threshold': (1.5, 'force along the surface normal that means contact (N)'),
+    'surface_height': (0.0, 'height of the table or board surface in the base frame (m)'),
+    'max_input_age': (0.2, 'largest stamp gap between the imprint and wrench/grasp pose (s)'),
+    'device': ('cpu', "torch device: 'cpu' or 'cuda'"),
+    'seed': (0, 'seeds the random ICP initialisation'),
+}
+MAX_POINTS = 512
+
+
+class PoseEstimatorNode(Node):
+    """The observation model on the contract's topics."""
+
+    def __init__(self):
+        super().__init__('pose_estimator')
+        for name, (default, _) in PARAMETERS.items():
+            self.declare_parameter(name, default)
+        self.health = InputHealth()
+        self.estimator, self.prior_axis = None, None
+        self.latest = {}
+        self.timings, self.estimates, self.last_rmse = {}, 0, math.nan
+        sub = self.create_subscription
+        sub(PointCloud2, contract.TOOL_MODEL.name, self._on_model,
+            to_rclpy(contract.TOOL_MODEL.qos))
+        sub(WrenchStamped, contract.WRENCH.name, self._keep('wrench'),
+            to_rclpy(contract.WRENCH.qos))
+        sub(PoseStamped, contract.GRASP_POSE.name, self._keep('grasp'),
+            to_rclpy(contract.GRASP_POSE.qos))
+        sub(PointCloud2, contract.IMPRINT.name, self._on_imprint,
+            to_rclpy(contract.IMPRINT.qos))
+        topics = [contract.TOOL_POSE, contract.TOOL_IN_CONTACT, contract.DIAGNOSTICS]
+        self.pub = {t.name: self.create_publisher(message_class(t.msg_type), t.name,
+                                                  to_rclpy(t.qos)) for t in topics}
+        self.markers = self.create_publisher(MarkerArray, '~/markers', 1)
+        self.create_timer(1.0, self._publish_diagnostics)
+
+    def _value(self, name):
+        return self.get_parameter(name).value
+
+    def _drop(self, cause, detail=''):
+        if self.health.report(cause):
+            suffix = f': {detail}' if detail else ''
+            self.get_logger().warning(f'dropped input: {cause}{suffix}')
+
+    def _keep(self, key):
+        def callback(msg):
+            try:
+                value = (wrench_stamped_to_vector(msg, contract.GRASP_FRAME) if key == 'wrench'
+                         else pose_stamped_to_matrix(msg))
+            except ContractError as err:
+                return self._drop(f'bad {key}', err)
+            self.latest[key] = (time_to_ns(msg.header.stamp), value)
+        return callback
+
+    def _on_model(self, msg):
+        try:
+            model = point_cloud_to_xyz(msg)
+        except ContractError as err:
+            return self._drop('bad tool model', err)
+        if len(model) < 10:
+            return self._drop('tool model has fewer than 10 points')
+        start = time.perf_counter()
+        params = PoseEstimatorParams(
+            mode=self._value('mode'), icp=IcpParams(iterations=self._value('iterations')),
+            contact_threshold=self._value('contact_threshold'),
+            plane_point=(0.0, 0.0, self._value('surface_height')))
+        self.estimator = PoseEstimator(model, params, device=self._value('device'),
+                                       seed=self._value('seed'))
+        self.model = model
+        self.prior_axis = None
+        self.get_logger().info(f'tool model of {len(model)} points ready in '
+                               f'{time.perf_counter() - start:.2f} s ({params.mode} ICP)')
+
+    def _on_imprint(self, msg):
+        if self.estimator is None:
+            return self._drop('no tool model yet')
+        stamp = time_to_ns(msg.header.stamp)
+        inputs = []
+        for key in ('wrench', 'grasp'):
+            if key not in self.latest:
+                return self._drop(f'no {key} yet')
+            age = abs(stamp - self.latest[key][0]) / 1e9
+            if age > self._value('max_input_age'):
+                return self._drop(f'{key} too old for the imprint', f'{age:.3f} s')
+            inputs.append(self.latest[key][1])
+        try:
+            points = point_cloud_to_xyz(msg)
+        except ContractError as err:
+            return self._drop('bad imprint', err)
+        if len(points) < self.estimator.params.min_imprint_points:
+            return self._drop('imprint too small (no contact with the membranes?)')
+        start = time.perf_counter()
+        estimate = self._estimate(points, *inputs)
+        self.timings['estimate_ms'] = (time.perf_counter() - start) * 1e3
+        transform = estimate.transform[0].cpu().numpy().astype(np.float64)
+        self.prior_axis = torch.as_tensor(transform[:3, 2], dtype=torch.float32)
+        self.last_rmse = float(estimate.rmse[0])
+        self.estimates += 1
+        self.pub[contract.TOOL_POSE.name].publish(
+            matrix_to_pose_stamped(transform, stamp, contract.GRASP_FRAME))
+        self.pub[contract.TOOL_IN_CONTACT.name].publish(Bool(data=bool(estimate.in_contact[0])))
+        self.markers.publish(self._markers(transform, points, msg.header))
+
+    def _estimate(self, points, wrench, grasp_pose):
+        if len(points) > MAX_POINTS:
+            points = points[np.linspace(0, len(points) - 1, MAX_POINTS).astype(int)]
+        tensor = torch.as_tensor(points, dtype=torch.float32)[None]
+        mask = torch.ones(tensor.shape[:2], dtype=torch.bool)
+        return self.estimator.estimate(
+            tensor, mask, torch.as_tensor(wrench)[None], torch.as_tensor(grasp_pose)[None],
+            prior_axis=self.prior_axis)
+
+    def _markers(self, transform, imprint, header):
+        posed = self.model @ transform[:3, :3].T + transform[:3, 3]
+        header = make_header(time_to_ns(header.stamp), contract.GRASP_FRAME)
+
+        def points_marker(marker_id, ns, xyz, color):
+            marker = Marker(header=header, ns=ns, id=marker_id, type=Marker.POINTS,
+                            action=Marker.ADD, color=ColorRGBA(**color))
+            marker.scale.x = marker.scale.y = 0.001
+            marker.pose.orientation.w = 1.0
+            marker.points = [type(marker.pose.position)(x=float(x), y=float(y), z=float(z))
+                             for x, y, z in xyz[::4]]
+            return marker
+        return MarkerArray(markers=[
+            points_marker(0, 'tool', posed, {'r': 0.2, 'g': 0.6, 'b': 1.0, 'a': 1.0}),
+            points_marker(1, 'imprint', imprint, {'r': 1.0, 'g': 0.4, 'b': 0.1, 'a': 1.0})])
+
+    def _publish_diagnostics(self):
+        ready = self.estimator is not None
+        values = {'estimates': self.estimates, 'rmse_mm': self.last_rmse * 1e3, **self.timings,
+                  **{f'count {k}': v for k, v in self.health.counts.items()}}
+        status = diagnostic_status('pose_estimator', OK if ready else WARN,
+                                   'running' if ready else 'waiting for the tool model', values)
+        self.pub[contract.DIAGNOSTICS.name].publish(
+            diagnostic_array([status], self.get_clock().now().nanoseconds))
+
+
+def main(argv=None):
+    parse_node_args('pose_estimator', __doc__.split('\n')[0], PARAMETERS, argv)
+    torch.set_num_threads(1)
+    return spin_node(PoseEstimatorNode, argv)
+
+
+if __name__ == '__main__':
+    raise SystemExit(main())

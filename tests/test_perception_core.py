@@ -1,0 +1,189 @@
+"""bubble_perception core: depth processing, imprint, closest-point field, ICP, contact."""
+
+import math
+from pathlib import Path
+
+from bubble_msgs_py.camera_info import PICOFLEXX_NOMINAL
+from bubble_perception.closest_point_field import ClosestPointField, exact_closest
+from bubble_perception.contact import in_contact, project_to_surface, surface_distance
+from bubble_perception.depth_processing import (camera_rays, Crop, deformation_map,
+                                                membrane_points, reference_from_frames,
+                                                tactile_signature, upsample)
+from bubble_perception.icp import icp, IcpParams, rotation_x
+from bubble_perception.imprint import extract_imprint, ImprintParams
+from bubble_sim.tools import TOOLS
+import numpy as np
+import pytest
+import torch
+
+RNG = np.random.default_rng(5)
+
+
+def test_crop_pool_and_upsample_have_the_papers_sizes():
+    depth = RNG.random((3, 171, 224)).astype(np.float32)
+    cropped = Crop().apply(depth)
+    assert cropped.shape == (3, 140, 175)
+    np.testing.assert_array_equal(cropped[0], depth[0, 15:155, 24:199])
+    tactile = tactile_signature(torch.as_tensor(cropped))
+    assert tactile.shape == (3, 20, 25)
+    assert tactile[1, 2, 3] == pytest.approx(cropped[1, 14:21, 21:28].mean(), rel=1e-5)
+    up = upsample(torch.full((2, 2, 20, 25), 0.004))
+    assert up.shape == (2, 2, 140, 175) and torch.allclose(up, torch.tensor(0.004))
+
+
+def test_reference_ignores_invalid_samples_and_deformation_points_toward_the_camera():
+    frames = np.full((4, 3, 3), 0.1, np.float32)
+    frames[0, 0, 0] = 0.0        # dropped once: still valid
+    frames[:3, 1, 1] = np.nan    # invalid in 3 of 4 frames: invalid
+    reference, valid = reference_from_frames(frames)
+    assert reference[0, 0] == pytest.approx(0.1) and valid[0, 0] and not valid[1, 1]
+    depth = np.full((3, 3), 0.096, np.float32)
+    depth[2, 2] = 0.0
+    deformation, repaired = deformation_map(depth, reference, valid)
+    assert deformation[0, 0] == pytest.approx(0.004)  # pushed 4 mm toward the camera
+    assert deformation[2, 2] == 0 and repaired[2, 2] and deformation[1, 1] == 0
+
+
+def test_membrane_points_lie_along_the_camera_rays():
+    crop = Crop()
+    rays = camera_rays(PICOFLEXX_NOMINAL, crop)
+    reference = torch.full((140, 175), 0.1)
+    deformation = torch.zeros(140, 175)
+    deformation[70, 87] = 0.01
+    transform = torch.eye(4)
+    transform[:3, 3] = torch.tensor([0.0, 0.0, -0.1])
+    points = membrane_points(deformation, reference, rays, transform)
+    assert points[70, 87, 2].item() == pytest.approx(0.09 - 0.1, abs=1e-6)
+    u, v = 87 + crop.left, 70 + crop.top
+    expected_x = (u - PICOFLEXX_NOMINAL.cx) / PICOFLEXX_NOMINAL.fx * 0.09
+    expected_y = (v - PICOFLEXX_NOMINAL.cy) / PICOFLEXX_NOMINAL.fy * 0.09
+    assert points[70, 87, 0].item() == pytest.approx(expected_x, abs=1e-6)
+    assert points[70, 87, 1].item() == pytest.approx(expected_y, abs=1e-6)
+
+
+def test_imprint_keeps_the_deep_patch_and_drops_stray_pixels():
+    h, w = 40, 50
+    deformation = torch.zeros(2, h * w)
+    grid = torch.stack(torch.meshgrid(torch.arange(h), torch.arange(w), indexing='ij'), -1)
+    points = torch.cat([grid.reshape(-1, 2).float() * 0.001,
+                        torch.zeros(h * w, 1)], 1).expand(2, -1, -1).contiguous()
+    patch = ((grid[..., 0] - 20) ** 2 + (grid[..., 1] - 25) ** 2 <= 25).reshape(-1)
+    deformation[:, patch] = 0.006
+    stray = 0  # pixel (0, 0): a lone pixel 32 mm from the patch
+    deformation[0, stray] = 0.0065
+    deformation[1, 10 * w + 10] = 0.002  # under 3 mm: never imprint
+    imprint = extract_imprint(deformation, points, ImprintParams(max_points=200),
+                              torch.Generator().manual_seed(0))
+    assert imprint.points.shape == (2, 200, 3)
+    assert imprint.counts.tolist() == [int(patch.sum())] * 2
+    kept = imprint.points[0][imprint.mask[0]]
+    assert not any(torch.all(p == points[0, stray]) for p in kept)
+
+
+def posed(model, angle, shift):
+    transform = torch.eye(4)
+    transform[:3, :3] = rotation_x(torch.tensor([angle + math.pi]))[0]
+    transform[1:3, 3] = torch.tensor(shift)
+    return transform, model @ transform[:3, :3].T + transform[:3, 3]
+
+
+@pytest.mark.parametrize('tool_id', sorted(TOOLS))
+@pytest.mark.parametrize('mode', ['exact', 'fast'])
+def test_icp_recovers_random_rigid_transforms_of_every_tool(tool_id, mode, tmp_path):
+    model = torch.as_tensor(TOOLS[tool_id].model_points(1024, seed=2))
+    field = ClosestPointField(model, cache_dir=tmp_path) if mode == 'fast' else None
+    rng = np.random.default_rng(sorted(TOOLS).index(tool_id))
+    batch, truths, starts = [], [], []
+    for i in range(4):
+        angle, shift = rng.uniform(-1.0, 1.0), rng.uniform(-0.005, 0.005, 2)
+        transform, cloud = posed(model, angle, shift.tolist())
+        keep = torch.as_tensor(rng.choice(len(cloud), 400, replace=False))
+        batch.append(cloud[keep])
+        truths.append(transform)
+        # start 8 degrees and 3 mm away
+        start, _ = posed(model, angle + math.radians(8), (shift + 0.003).tolist())
+        starts.append(start)
+    points = torch.stack(batch)
+    result = icp(points, torch.ones(points.shape[:2], dtype=torch.bool), model,
+                 IcpParams(iterations=40), field, initial=torch.stack(starts))
+    for estimate, truth in zip(result.transform, truths):
+        angle = math.degrees(math.atan2(estimate[2, 1], estimate[1, 1]) -
+                             math.atan2(truth[2, 1], truth[1, 1]))
+        assert abs((angle + 180) % 360 - 180) < 1.0, tool_id
+        assert torch.linalg.norm(estimate[:3, 3] - truth[:3, 3]) < 0.001, tool_id
+
+
+def test_fast_agrees_with_exact_on_simulated_imprints(tmp_path):
+    from bubble_perception.bag_replay import replay
+    from bubble_perception.icp import initial_pose
+    bag = Path(__file__).resolve().parents[1] / 'bags/pivoting_marker_20'
+    steps = list(replay(bag, cache_dir=tmp_path))
+    points = torch.cat([s.signature.imprint.points for s in steps])
+    mask = torch.cat([s.signature.imprint.mask for s in steps])
+    truth = torch.as_tensor(np.stack([s.truth for s in steps]), dtype=torch.float32)
+    model = torch.as_tensor(TOOLS['marker_20'].model_points(2048))
+    params = IcpParams()
+    start = initial_pose(points, mask, params, torch.Generator().manual_seed(0), truth[:, :3, 2])
+    field = ClosestPointField(model, cache_dir=tmp_path)
+    fast = icp(points, mask, model, params, field, initial=start.clone()).transform
+    exact = icp(points, mask, model, params, None, initial=start.clone()).transform
+    angle = torch.rad2deg(torch.atan2(fast[:, 2, 1], fast[:, 1, 1]) -
+                          torch.atan2(exact[:, 2, 1], exact[:, 1, 1]))
+    angle = ((angle + 180) % 360 - 180).abs()
+    position = torch.linalg.norm(fast[:, :3, 3] - exact[:, :3, 3], dim=1)
+    assert len(steps) > 20
+    assert angle.median() < 1.0 and position.median() < 0.001
+    assert (angle < 1.0).float().mean() > 0.8 and (position < 0.001).float().mean() > 0.8
+
+
+def test_full_se3_icp_recovers_a_3d_transform():
+    from bubble_msgs_py.se3 import axis_angle_to_matrix
+    model = torch.as_tensor(TOOLS['spoon'].model_points(1024, seed=3))
+    truth = torch.eye(4)
+    truth[:3, :3] = torch.as_tensor(axis_angle_to_matrix([0.05, -0.04, 0.3]),
+                                    dtype=torch.float32) @ rotation_x(torch.tensor([math.pi]))[0]
+    truth[:3, 3] = torch.tensor([0.001, 0.002, -0.003])
+    cloud = model @ truth[:3, :3].T + truth[:3, 3]
+    start = truth.clone()
+    start[:3, :3] = torch.as_tensor(axis_angle_to_matrix([0.04, 0.03, -0.05]),
+                                    dtype=torch.float32) @ truth[:3, :3]
+    start[:3, 3] += torch.tensor([0.002, -0.001, 0.002])
+    result = icp(cloud[None], torch.ones(1, len(cloud), dtype=torch.bool), model,
+                 IcpParams(iterations=40, planar=False), initial=start[None])
+    np.testing.assert_allclose(result.transform[0], truth, atol=1e-4)
+    assert result.rmse[0] < 1e-4
+
+
+def test_closest_point_field_matches_exact_and_is_cached(tmp_path):
+    model = torch.as_tensor(TOOLS['marker_20'].model_points(512))
+    field = ClosestPointField(model, voxel=0.001, cache_dir=tmp_path)
+    assert field.cache_path.exists()
+    query = model[None, ::7] + torch.randn(1, len(model[::7]), 3) * 0.002
+    fast, exact = field.closest(query), exact_closest(query, model)
+    fast_d, exact_d = (query - fast).norm(dim=-1), (query - exact).norm(dim=-1)
+    assert torch.all(fast_d - exact_d < 0.0015)  # within a voxel's diagonal
+    again = ClosestPointField(model, voxel=0.001, cache_dir=tmp_path)
+    assert torch.equal(again.index, field.index)
+    other = ClosestPointField(model * 1.01, voxel=0.001, cache_dir=tmp_path)
+    assert other.cache_path != field.cache_path
+    field.cache_path.write_bytes(b'damaged')
+    rebuilt = ClosestPointField(model, voxel=0.001, cache_dir=tmp_path)
+    assert torch.equal(rebuilt.index, field.index)
+
+
+def test_contact_projection_touches_without_penetrating():
+    model = torch.as_tensor(TOOLS['marker_20'].model_points(1024))
+    transform, _ = posed(model, math.radians(30), [0.0, 0.0])
+    transforms = transform.expand(3, 4, 4).clone()
+    normal = torch.tensor([[0.0, 0.0, 1.0]]).expand(3, 3)
+    plane = torch.tensor([[0.0, 0.0, -0.2], [0.0, 0.0, -0.05], [0.0, 0.0, -0.2]])
+    contact = torch.tensor([True, False, False])  # touching; penetrating; free
+    projected = project_to_surface(transforms, model, plane, normal, contact)
+    distance = surface_distance(projected, model, plane, normal)
+    assert distance[0].abs() < 1e-6 and distance[1].abs() < 1e-6
+    assert torch.equal(projected[2], transforms[2])
+    moved = projected[0, :3, 3] - transforms[0, :3, 3]
+    axis = transforms[0, :3, 2]
+    assert torch.linalg.norm(torch.linalg.cross(moved, axis)) < 1e-6  # along the tool axis
+    wrench = torch.tensor([[0.0, 1.0, 1.4, 0, 0, 0], [0.0, 0.0, -1.6, 0, 0, 0]])
+    assert in_contact(wrench, normal[:2]).tolist() == [False, True]
