@@ -13,7 +13,7 @@ SOURCES := $(foreach p,$(PACKAGES),src/$(p)/setup.py src/$(p)/setup.cfg src/$(p)
 # Off the cell the demo and tests talk over loopback only.
 export ROS_AUTOMATIC_DISCOVERY_RANGE ?= LOCALHOST
 
-.PHONY: demo test lint bench bags clean
+.PHONY: demo test lint bench bags accuracy clean
 
 $(INSTALLED): requirements.txt $(SOURCES)
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)
@@ -34,8 +34,16 @@ lint: $(INSTALLED)
 	$(PY) -m pytest tests/test_lint.py
 
 bench: $(INSTALLED)
+	$(PY) -m pip install --disable-pip-version-check -q -r requirements-bench.txt
 	$(PY) benchmarks/conversions.py
 	$(PY) benchmarks/sim_step.py
+	$(PY) benchmarks/perception.py
+
+# Pose-estimation accuracy: the sample bags plus one fresh episode per tool.
+accuracy: $(INSTALLED)
+	rm -rf /tmp/bubble_accuracy
+	$(VENV)/bin/make_sample_bags --every-tool /tmp/bubble_accuracy
+	$(VENV)/bin/perception_accuracy bags/* /tmp/bubble_accuracy/*
 
 bags: $(INSTALLED)
 	$(VENV)/bin/make_sample_bags bags

@@ -17,15 +17,21 @@ class Collector(Node):
                                  raw=raw)
 
 
-def spin_until(node, predicate, timeout):
-    """Spin `node` until `predicate()` holds or `timeout` seconds pass; return predicate()."""
-    executor = SingleThreadedExecutor(context=node.context)
-    executor.add_node(node)
+def spin_until(nodes, predicate, timeout):
+    """Spin a node (or a list of nodes) until `predicate()` holds or `timeout` seconds pass.
+
+    Returns predicate().
+    """
+    nodes = nodes if isinstance(nodes, (list, tuple)) else [nodes]
+    executor = SingleThreadedExecutor(context=nodes[0].context)
+    for node in nodes:
+        executor.add_node(node)
     deadline = time.monotonic() + timeout
     try:
         while not predicate() and time.monotonic() < deadline:
             executor.spin_once(timeout_sec=0.05)
     finally:
-        executor.remove_node(node)
+        for node in nodes:
+            executor.remove_node(node)
         executor.shutdown()
     return predicate()

@@ -4,6 +4,7 @@ rosbag2_bagfile_information:
   custom_data:
     actions: '12'
     seed: '2'
+    split: train
     task: drawing
     tool: marker_15
   duration:

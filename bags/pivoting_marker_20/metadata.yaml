@@ -4,18 +4,19 @@ rosbag2_bagfile_information:
   custom_data:
     actions: '12'
     seed: '1'
+    split: train
     task: pivoting
     tool: marker_20
   duration:
-    nanoseconds: 16610000000
+    nanoseconds: 16580000000
   files:
   - duration:
-      nanoseconds: 16610000000
-    message_count: 1716
+      nanoseconds: 16580000000
+    message_count: 1712
     path: pivoting_marker_20.mcap
     starting_time:
       nanoseconds_since_epoch: 1700000000000000000
-  message_count: 1716
+  message_count: 1712
   relative_file_paths:
   - pivoting_marker_20.mcap
   ros_distro: rosbags
@@ -23,7 +24,7 @@ rosbag2_bagfile_information:
     nanoseconds_since_epoch: 1700000000000000000
   storage_identifier: mcap
   topics_with_message_count:
-  - message_count: 346
+  - message_count: 345
     topic_metadata:
       name: /arm/wrench
       offered_qos_profiles:
@@ -46,7 +47,7 @@ rosbag2_bagfile_information:
       type: geometry_msgs/msg/WrenchStamped
       type_description_hash: 
         RIHS01_8dc3deaf06b2ab281f9f9a742a8961c328ca7cec16e3fd6586d3a5c83fa78f77
-  - message_count: 346
+  - message_count: 345
     topic_metadata:
       name: /arm/grasp_pose
       offered_qos_profiles:
@@ -69,7 +70,7 @@ rosbag2_bagfile_information:
       type: geometry_msgs/msg/PoseStamped
       type_description_hash: 
         RIHS01_10f3786d7d40fd2b54367835614bff85d4ad3b5dab62bf8bca0cc232d73b4cd8
-  - message_count: 346
+  - message_count: 345
     topic_metadata:
       name: /gripper/width
       offered_qos_profiles:
@@ -92,7 +93,7 @@ rosbag2_bagfile_information:
       type: std_msgs/msg/Float64
       type_description_hash: 
         RIHS01_705ba9c3d1a09df43737eb67095534de36fd426c0587779bda2bc51fe790182a
-  - message_count: 346
+  - message_count: 345
     topic_metadata:
       name: /sim/tool_pose
       offered_qos_profiles:

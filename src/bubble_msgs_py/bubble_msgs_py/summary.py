@@ -51,5 +51,14 @@ def summarize(msg):
         f, t = msg.wrench.force, msg.wrench.torque
         return (f'{_header(msg)}WrenchStamped force [{f.x:.3f}, {f.y:.3f}, {f.z:.3f}] N '
                 f'torque [{t.x:.4f}, {t.y:.4f}, {t.z:.4f}] N m')
+    if kind == 'DiagnosticArray':
+        levels = {0: 'OK', 1: 'WARN', 2: 'ERROR', 3: 'STALE'}
+        parts = []
+        for status in msg.status:
+            level = levels.get(int.from_bytes(bytes(status.level), 'little')
+                               if isinstance(status.level, bytes) else int(status.level), '?')
+            values = ', '.join(f'{kv.key}={kv.value}' for kv in status.values)
+            parts.append(f'{status.name} [{level}] {status.message}: {values}')
+        return f'{_header(msg)}DiagnosticArray ' + ' | '.join(parts)
     text = f'{_header(msg)}{msg}'
     return text if len(text) <= MAX_PLAIN_CHARS else text[:MAX_PLAIN_CHARS - 3] + '...'

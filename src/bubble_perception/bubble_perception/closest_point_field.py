@@ -50,7 +50,7 @@ class ClosestPointField:
         candidates: model points kept per voxel.
     """
 
-    def __init__(self, model, voxel=0.001, margin=0.02, cache_dir=None, candidates=8):
+    def __init__(self, model, voxel=0.001, margin=0.02, cache_dir=None, candidates=4):
         self.model = torch.as_tensor(np.asarray(model, dtype=np.float32))
         self.voxel, self.candidates = float(voxel), min(int(candidates), len(self.model))
         points = self.model.numpy()
@@ -62,6 +62,7 @@ class ClosestPointField:
         self.cache_path = None if cache_dir is False else (
             Path(cache_dir or default_cache_dir()) / f'closest_point_field_{self.key}.npy')
         self.index = self._load_or_build()
+        self._squared = (self.model ** 2).sum(-1)
         self._origin_t = torch.as_tensor(self.origin, dtype=torch.float32)
         self._strides = torch.tensor([self.shape[1] * self.shape[2], self.shape[2], 1])
         self._upper = torch.tensor(self.shape) - 1
@@ -96,7 +97,7 @@ class ClosestPointField:
 
     def to(self, device):
         """Move the field to a torch device ('cpu', 'cuda'); return self."""
-        for name in ('model', 'index', '_origin_t', '_strides', '_upper'):
+        for name in ('model', 'index', '_squared', '_origin_t', '_strides', '_upper'):
             setattr(self, name, getattr(self, name).to(device))
         return self
 
@@ -104,7 +105,10 @@ class ClosestPointField:
         """Return the closest model point (..., 3) of each query point (..., 3), tool frame."""
         cell = torch.round((query - self._origin_t) / self.voxel).long()
         cell = torch.minimum(torch.clamp(cell, min=0), self._upper)
-        candidates = self.model[self.index[(cell * self._strides).sum(-1)]]  # (..., K, 3)
-        nearest = ((candidates - query[..., None, :]) ** 2).sum(-1).argmin(-1)
+        index = self.index[(cell * self._strides).sum(-1)]  # (..., K)
+        candidates = self.model[index]  # (..., K, 3)
+        # |c - q|^2 up to the query's own |q|^2, which does not change the argmin
+        score = self._squared[index] - 2 * torch.einsum('...kd,...d->...k', candidates, query)
+        nearest = score.argmin(-1)
         return torch.gather(candidates, -2, nearest[..., None, None].expand(
             *nearest.shape, 1, 3))[..., 0, :]

@@ -3,11 +3,13 @@
 For each imprint cloud, fits the tool model by ICP (`fast` closest-point field by
 default), decides contact from the wrench and projects the pose onto the table or board,
 and publishes /tool/pose (grasp frame), /tool/in_contact and RViz markers on
-~/markers. The previous estimate's axis resolves which way the tool points. Inputs older
-than `max_input_age` than the imprint, or missing, drop the imprint (counted on
-/diagnostics).
+~/markers. The previous estimate's axis resolves which way the tool points. The wrench and
+grasp pose used are the buffered ones nearest the imprint's stamp; if none lies within
+`max_input_age` of it, the imprint is dropped (counted on /diagnostics).
 """
 
+import bisect
+from collections import deque
 import math
 import time
 
@@ -41,6 +43,7 @@ PARAMETERS = {
     'seed': (0, 'seeds the random ICP initialisation'),
 }
 MAX_POINTS = 512
+BUFFER = 200  # wrench and grasp-pose messages kept, to match imprints by stamp
 
 
 class PoseEstimatorNode(Node):
@@ -52,7 +55,7 @@ class PoseEstimatorNode(Node):
             self.declare_parameter(name, default)
         self.health = InputHealth()
         self.estimator, self.prior_axis = None, None
-        self.latest = {}
+        self.buffers = {'wrench': deque(maxlen=BUFFER), 'grasp': deque(maxlen=BUFFER)}
         self.timings, self.estimates, self.last_rmse = {}, 0, math.nan
         sub = self.create_subscription
         sub(PointCloud2, contract.TOOL_MODEL.name, self._on_model,
@@ -84,8 +87,19 @@ class PoseEstimatorNode(Node):
                          else pose_stamped_to_matrix(msg))
             except ContractError as err:
                 return self._drop(f'bad {key}', err)
-            self.latest[key] = (time_to_ns(msg.header.stamp), value)
+            self.buffers[key].append((time_to_ns(msg.header.stamp), value))
         return callback
+
+    def _nearest(self, key, stamp):
+        """Return (|stamp gap| s, value) of the buffered `key` nearest `stamp`, or None."""
+        buffer = self.buffers[key]
+        if not buffer:
+            return None
+        stamps = [s for s, _ in buffer]
+        i = bisect.bisect_left(stamps, stamp)
+        best = min((j for j in (i - 1, i) if 0 <= j < len(buffer)),
+                   key=lambda j: abs(stamps[j] - stamp))
+        return abs(stamps[best] - stamp) / 1e9, buffer[best][1]
 
     def _on_model(self, msg):
         try:
@@ -112,12 +126,13 @@ class PoseEstimatorNode(Node):
         stamp = time_to_ns(msg.header.stamp)
         inputs = []
         for key in ('wrench', 'grasp'):
-            if key not in self.latest:
+            nearest = self._nearest(key, stamp)
+            if nearest is None:
                 return self._drop(f'no {key} yet')
-            age = abs(stamp - self.latest[key][0]) / 1e9
-            if age > self._value('max_input_age'):
-                return self._drop(f'{key} too old for the imprint', f'{age:.3f} s')
-            inputs.append(self.latest[key][1])
+            gap, value = nearest
+            if gap > self._value('max_input_age'):
+                return self._drop(f'no {key} within max_input_age of the imprint', f'{gap:.3f} s')
+            inputs.append(value)
         try:
             points = point_cloud_to_xyz(msg)
         except ContractError as err:

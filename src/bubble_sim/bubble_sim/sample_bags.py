@@ -1,6 +1,7 @@
 """`make_sample_bags`: record the sample episodes of `bags/` from the simulated cell.
 
     make_sample_bags bags/           # or: make bags
+    make_sample_bags --every-tool DIR   # one short pivoting episode per tool (accuracy)
 
 Each episode runs the simulated cell offline, in simulated time, and records the cell's
 contract (depth, camera_info and IR of both bubbles, wrench, grasp pose, width, tool
@@ -21,6 +22,7 @@ from bubble_msgs_py.bag import BagWriter
 from bubble_msgs_py.bag.typestore import canonical_cdr
 from bubble_sim import cell_messages
 from bubble_sim.cell import CellConfig, SimulatedCell
+from bubble_sim.tools import TOOLS
 import numpy as np
 from rclpy.serialization import serialize_message
 
@@ -38,11 +40,15 @@ TOPICS = [contract.WRENCH, contract.GRASP_POSE, contract.GRIPPER_WIDTH, contract
           *contract.IR_IMAGE.values()]
 
 
-def pivoting_actions(count, seed):
-    """Return `count` random pivoting actions (m, m, m, rad) that keep the tool on the table."""
+def pivoting_actions(count, seed, thickness=0.020):
+    """Return `count` random pivoting actions (m, m, m, rad) that keep the tool on the table.
+
+    The grasp squeezes each membrane by 4 to 5.5 mm of the tool's `thickness`.
+    """
     rng = np.random.default_rng(seed)
-    return [np.array([rng.uniform(0.009, 0.012), rng.uniform(-0.02, 0.02),
-                      rng.uniform(-0.008, 0.003), rng.uniform(-0.08, 0.08)])
+    return [np.array([rng.uniform(thickness - 0.011, thickness - 0.008),
+                      rng.uniform(-0.02, 0.02), rng.uniform(-0.008, 0.003),
+                      rng.uniform(-0.08, 0.08)])
             for _ in range(count)]
 
 
@@ -51,10 +57,18 @@ def drawing_actions(count):
     return [np.array([0.005, 0.015, -0.003 if i == 0 else 0.0, 0.0]) for i in range(count)]
 
 
+def every_tool_episodes(actions=6):
+    """Return one short pivoting episode per tool of the library, for accuracy reports."""
+    return {f'pivoting_{tool_id}': {
+        'task': 'pivoting', 'tool': tool_id, 'seed': 100 + i, 'split': TOOLS[tool_id].split,
+        'actions': pivoting_actions(actions, 200 + i, TOOLS[tool_id].grip_thickness)}
+        for i, tool_id in enumerate(sorted(TOOLS))}
+
+
 EPISODES = {
     'pivoting_marker_20': {'task': 'pivoting', 'tool': 'marker_20', 'seed': 1,
-                           'actions': pivoting_actions(12, seed=11)},
-    'drawing_marker_15': {'task': 'drawing', 'tool': 'marker_15', 'seed': 2,
+                           'split': 'train', 'actions': pivoting_actions(12, seed=11)},
+    'drawing_marker_15': {'task': 'drawing', 'tool': 'marker_15', 'seed': 2, 'split': 'train',
                           'actions': drawing_actions(12)},
 }
 
@@ -125,7 +139,7 @@ def record(out_dir, name, episode):
     cell = SimulatedCell(CellConfig(task=episode['task'], tool_id=episode['tool'],
                                     tool_fed_at=EMPTY_S), seed=episode['seed'])
     recorder = EpisodeRecorder(cell, path)
-    for key in ('task', 'tool', 'seed'):
+    for key in ('task', 'tool', 'seed', 'split'):
         recorder.writer.set_custom_data(key, episode[key])
     recorder.writer.set_custom_data('actions', len(episode['actions']))
     recorder.run(episode['actions'])
@@ -139,9 +153,12 @@ def main(argv=None):
     parser = argparse.ArgumentParser(prog='make_sample_bags', description=__doc__.split('\n')[0])
     parser.add_argument('out_dir', nargs='?', default='bags')
     parser.add_argument('--only', choices=sorted(EPISODES), default=None)
+    parser.add_argument('--every-tool', action='store_true',
+                        help='record one short pivoting episode per tool instead')
     args = parser.parse_args(sys.argv[1:] if argv is None else argv)
     Path(args.out_dir).mkdir(parents=True, exist_ok=True)
-    for name, episode in EPISODES.items():
+    episodes = every_tool_episodes() if args.every_tool else EPISODES
+    for name, episode in episodes.items():
         if args.only in (None, name):
             print(record(args.out_dir, name, episode), flush=True)
     return 0
