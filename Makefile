@@ -43,7 +43,7 @@ bench: $(INSTALLED)
 accuracy: $(INSTALLED)
 	rm -rf /tmp/bubble_accuracy
 	$(VENV)/bin/make_sample_bags --every-tool /tmp/bubble_accuracy
-	$(VENV)/bin/perception_accuracy bags/* /tmp/bubble_accuracy/*
+	$(VENV)/bin/perception_accuracy bags/*/ /tmp/bubble_accuracy/*/
 
 bags: $(INSTALLED)
 	$(VENV)/bin/make_sample_bags bags

@@ -13,7 +13,6 @@
 
 import argparse
 import math
-import statistics
 import tempfile
 import time
 
@@ -25,18 +24,10 @@ from bubble_perception.pose_estimation import PoseEstimator
 from bubble_perception.signature import MembraneSignature
 from bubble_sim.cell import CellConfig, SimulatedCell
 import numpy as np
+from timing import median_ms
 import torch
 
 BATCH = 200
-
-
-def median_ms(function, rounds):
-    times = []
-    for _ in range(rounds):
-        start = time.perf_counter()
-        function()
-        times.append(time.perf_counter() - start)
-    return statistics.median(times) * 1e3
 
 
 def simulated_imprints(count, seed=0):

@@ -8,23 +8,13 @@ physics step plus both depth images under 20 ms.
     .venv/bin/python benchmarks/sim_step.py
 """
 
-import statistics
-import time
 
 from bubble_msgs_py.contract import SIDES
 from bubble_sim.cell import CellConfig, SimulatedCell
 import numpy as np
+from timing import median_ms
 
 ROUNDS = 60
-
-
-def median_ms(function, rounds=ROUNDS):
-    times = []
-    for _ in range(rounds):
-        start = time.perf_counter()
-        function()
-        times.append(time.perf_counter() - start)
-    return statistics.median(times) * 1e3
 
 
 def main():
@@ -46,9 +36,9 @@ def main():
                 camera.depth_image(camera.deformation(contact), cell.rng)
         return both
 
-    step_ms = median_ms(physics)
-    ours_ms = median_ms(render(True))
-    full_ms = median_ms(render(False))
+    step_ms = median_ms(physics, ROUNDS)
+    ours_ms = median_ms(render(True), ROUNDS)
+    full_ms = median_ms(render(False), ROUNDS)
     total = step_ms + ours_ms
     print(f'simulated cell, tool marker_20 pressed on the table, median of {ROUNDS}')
     print(f'{"stage":44s} {"ms":>8s} {"x ours":>8s}')

@@ -47,11 +47,12 @@ def test_perception_nodes_estimate_the_tool_pose_from_a_replayed_bag(rclpy_conte
 
         def up(name):
             return any(s.name == name for a in diagnostics.messages for s in a.status)
-        # the bag's first second (empty membranes) must reach a running deformation node
+        # the bag's first two seconds (empty membranes) must reach a running deformation
+        # node: wait for both nodes, and give the player's topics time to be discovered
         assert spin_until(diagnostics, lambda: up('deformation') and up('pose_estimator'), 60)
         player = group.start('bag_play', module_command(
-            'bubble_msgs_py.bag_play_node', BAG, '-d', '1.0'))
-        nodes = [poses, truth, tactile, contact]
+            'bubble_msgs_py.bag_play_node', BAG, '-d', '3.0'))
+        nodes = [poses, truth, tactile, contact, diagnostics]
         spin_until(nodes, lambda: player.process.poll() is not None, 120)
         spin_until(nodes, lambda: False, 1.0)  # the last estimates
         assert player.wait(10) == 0, player.output

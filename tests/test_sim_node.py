@@ -95,7 +95,7 @@ def test_the_cell_publishes_the_contract_and_executes_commands(rclpy_context, si
     probe.delta_pub.publish(bad)
     assert spin_until(probe, lambda: probe.diagnostic_value('count bad cartesian delta') == '1',
                       30), sim_cell.output
-    assert 'dropped a bad cartesian delta' in sim_cell.output
+    assert 'dropped input: bad cartesian delta' in sim_cell.output
 
     assert probe.reset.wait_for_service(10)
     future = probe.reset.call_async(Trigger.Request())

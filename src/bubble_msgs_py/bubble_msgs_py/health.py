@@ -23,6 +23,12 @@ class InputHealth:
         self._last_logged = {}
         self._period, self._clock = log_period_s, clock
 
+    def drop(self, logger, cause, detail=''):
+        """Count a dropped input of `cause` and log it (once per cause and period)."""
+        if self.report(cause):
+            suffix = f': {detail}' if detail else ''
+            logger.warning(f'dropped input: {cause}{suffix}')
+
     def report(self, cause):
         """Count one occurrence of `cause`; return True if it should be logged now."""
         self.counts[cause] += 1

@@ -88,5 +88,6 @@ def replay(bag_path, reference_frames=10, params=PoseEstimatorParams(), cache_di
                     frame.imprint.points, frame.imprint.mask,
                     torch.as_tensor(latest['wrench'])[None],
                     torch.as_tensor(latest['grasp'])[None], prior_axis=prior)
-                prior = estimate.transform[0, :3, 2]
+                if bool(estimate.valid[0]):  # an empty imprint says nothing of the axis
+                    prior = estimate.transform[0, :3, 2]
                 yield ReplayStep(stamp, frame, estimate, latest.get('truth'))

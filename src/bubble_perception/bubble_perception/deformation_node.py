@@ -86,9 +86,7 @@ class DeformationNode(Node):
         self.create_timer(1.0, self._publish_diagnostics)
 
     def _drop(self, cause, detail=''):
-        if self.health.report(cause):
-            suffix = f': {detail}' if detail else ''
-            self.get_logger().warning(f'dropped input: {cause}{suffix}')
+        self.health.drop(self.get_logger(), cause, detail)
 
     def _info_callback(self, side):
         def callback(msg):

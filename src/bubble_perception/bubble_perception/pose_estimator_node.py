@@ -76,9 +76,7 @@ class PoseEstimatorNode(Node):
         return self.get_parameter(name).value
 
     def _drop(self, cause, detail=''):
-        if self.health.report(cause):
-            suffix = f': {detail}' if detail else ''
-            self.get_logger().warning(f'dropped input: {cause}{suffix}')
+        self.health.drop(self.get_logger(), cause, detail)
 
     def _keep(self, key):
         def callback(msg):

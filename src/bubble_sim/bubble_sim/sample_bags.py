@@ -27,7 +27,7 @@ import numpy as np
 from rclpy.serialization import serialize_message
 
 EPOCH_NS = 1_700_000_000_000_000_000
-EMPTY_S = 1.0  # membranes without the tool at the start, for the perception's reference
+EMPTY_S = 2.0  # membranes without the tool at the start, for the perception's reference
 # Streams recorded at these rates (Hz of simulated time), and in full at every settled
 # state: enough for replay and perception tests, small enough for git. IR images come at
 # settled states only, the board camera at the start and the end of a drawing episode;
@@ -67,9 +67,9 @@ def every_tool_episodes(actions=6):
 
 EPISODES = {
     'pivoting_marker_20': {'task': 'pivoting', 'tool': 'marker_20', 'seed': 1,
-                           'split': 'train', 'actions': pivoting_actions(12, seed=11)},
+                           'split': 'train', 'actions': pivoting_actions(10, seed=11)},
     'drawing_marker_15': {'task': 'drawing', 'tool': 'marker_15', 'seed': 2, 'split': 'train',
-                          'actions': drawing_actions(12)},
+                          'actions': drawing_actions(10)},
 }
 
 

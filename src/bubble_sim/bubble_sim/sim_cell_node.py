@@ -146,8 +146,7 @@ class SimCellNode(Node):
                        cell_messages.model_message(self.cell, self.stamp_ns)])
 
     def _reject(self, cause, err):
-        if self._health.report(cause):
-            self.get_logger().warning(f'dropped a {cause}: {err}')
+        self._health.drop(self.get_logger(), cause, err)
 
     def _on_width(self, msg):
         try:
