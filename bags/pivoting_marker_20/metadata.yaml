@@ -12,11 +12,11 @@ rosbag2_bagfile_information:
   files:
   - duration:
       nanoseconds: 16760000000
-    message_count: 1736
+    message_count: 1738
     path: pivoting_marker_20.mcap
     starting_time:
       nanoseconds_since_epoch: 1700000000000000000
-  message_count: 1736
+  message_count: 1738
   relative_file_paths:
   - pivoting_marker_20.mcap
   ros_distro: rosbags
@@ -323,7 +323,7 @@ rosbag2_bagfile_information:
       type: sensor_msgs/msg/CameraInfo
       type_description_hash: 
         RIHS01_b3dfd68ff46c9d56c80fd3bd4ed22c7a4ddce8c8348f2f59c299e73118e7e275
-  - message_count: 11
+  - message_count: 12
     topic_metadata:
       name: /bubbles/left/ir/image_raw
       offered_qos_profiles:
@@ -346,7 +346,7 @@ rosbag2_bagfile_information:
       type: sensor_msgs/msg/Image
       type_description_hash: 
         RIHS01_d31d41a9a4c4bc8eae9be757b0beed306564f7526c88ea6a4588fb9582527d47
-  - message_count: 11
+  - message_count: 12
     topic_metadata:
       name: /bubbles/right/ir/image_raw
       offered_qos_profiles:

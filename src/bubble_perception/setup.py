@@ -25,6 +25,7 @@ setup(
             'deformation = bubble_perception.deformation_node:main',
             'pose_estimator = bubble_perception.pose_estimator_node:main',
             'perception_accuracy = bubble_perception.accuracy:main',
+            'dot_tracker = bubble_perception.dot_tracker:main',
         ],
     },
 )

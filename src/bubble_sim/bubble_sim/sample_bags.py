@@ -110,6 +110,7 @@ class EpisodeRecorder:
         self.write([cell_messages.model_message(cell, self.stamp),
                     cell_messages.in_grasp_message(True)])
         self._record_board()
+        self.record_streams(everything=True)  # the empty membranes, IR included (A.1)
         while not cell.tool_fed:  # empty membranes first: the reference for perception
             cell.step()
             self.record_streams()
