@@ -101,19 +101,19 @@ def initial_pose(points, mask, params, generator, prior_axis=None):
 def procrustes(source, target, weights, planar):
     """Return T (B, 4, 4) minimising sum w |T source - target|^2 over (B, M, 3) pairs."""
     total = weights.sum(1).clamp(min=1e-9)
-    src_mean = (source * weights[..., None]).sum(1) / total[:, None]
-    dst_mean = (target * weights[..., None]).sum(1) / total[:, None]
-    src = (source - src_mean[:, None]) * weights[..., None]
-    dst = target - dst_mean[:, None]
+    weighted = source * weights[..., None]
+    src_mean = weighted.sum(1) / total[:, None]
+    dst_mean = (weights[:, None, :] @ target)[:, 0] / total[:, None]
+    # sum w (s - s_mean)(d - d_mean)^T, from the uncentred sums: one batched matmul
+    h = weighted.transpose(1, 2) @ target - total[:, None, None] * (
+        src_mean[:, :, None] * dst_mean[:, None, :])
     transform = torch.eye(4, dtype=source.dtype).repeat(len(source), 1, 1)
     if planar:
-        h = src[..., 1:].transpose(1, 2) @ dst[..., 1:]
-        angle = torch.atan2(h[:, 0, 1] - h[:, 1, 0], h[:, 0, 0] + h[:, 1, 1])
+        angle = torch.atan2(h[:, 1, 2] - h[:, 2, 1], h[:, 1, 1] + h[:, 2, 2])
         rotation = rotation_x(angle)
         translation = dst_mean - (rotation @ src_mean[..., None])[..., 0]
         translation[:, 0] = 0.0
     else:
-        h = src.transpose(1, 2) @ dst
         u, _, vh = torch.linalg.svd(h)
         v = vh.transpose(1, 2)
         d = torch.sign(torch.linalg.det(v @ u.transpose(1, 2)))
