@@ -57,7 +57,9 @@ def extract_imprint(deformation, points, params=ImprintParams(), generator=None,
         generator: torch.Generator for the random subsampling (seeded: reproducible).
         eligible: optional (B, N) bool; only these pixels may join the imprint.
     """
-    threshold = torch.quantile(deformation, 1.0 - params.top_fraction, dim=1, keepdim=True)
+    # the (1 - top_fraction) quantile as an order statistic: selection, not a full sort
+    rank = int(round((1.0 - params.top_fraction) * (deformation.shape[1] - 1))) + 1
+    threshold = torch.kthvalue(deformation, rank, dim=1, keepdim=True).values
     threshold = torch.clamp(threshold, min=params.min_deformation)
     selected = deformation >= threshold
     if eligible is not None:
