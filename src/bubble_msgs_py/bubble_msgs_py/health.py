@@ -29,6 +29,10 @@ class InputHealth:
             suffix = f': {detail}' if detail else ''
             logger.warning(f'dropped input: {cause}{suffix}')
 
+    def values(self):
+        """Return the counts as diagnostic values: {'count <cause>': n}."""
+        return {f'count {cause}': n for cause, n in self.counts.items()}
+
     def report(self, cause):
         """Count one occurrence of `cause`; return True if it should be logged now."""
         self.counts[cause] += 1

@@ -51,5 +51,13 @@ def spin_node(make_node, args=None):
     return status
 
 
+def contract_publishers(node, topics):
+    """Return {topic name: publisher} for contract `Topic`s, each with its type and QoS."""
+    from bubble_msgs_py.msg_types import message_class
+    from bubble_msgs_py.qos import to_rclpy
+    return {topic.name: node.create_publisher(message_class(topic.msg_type), topic.name,
+                                              to_rclpy(topic.qos)) for topic in topics}
+
+
 class StartupError(Exception):
     """A node cannot start (bad argument, unreadable file); the text says why, in one line."""

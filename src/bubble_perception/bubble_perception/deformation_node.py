@@ -17,8 +17,8 @@ from bubble_msgs_py.camera_info import camera_info_to_intrinsics
 from bubble_msgs_py.contract import ContractError
 from bubble_msgs_py.health import diagnostic_array, diagnostic_status, InputHealth, OK, WARN
 from bubble_msgs_py.image import depth_image_to_metres, numpy_to_image
-from bubble_msgs_py.msg_types import message_class
-from bubble_msgs_py.node_runner import parse_node_args, spin_node, StartupError
+from bubble_msgs_py.node_runner import (contract_publishers, parse_node_args, spin_node,
+                                        StartupError)
 from bubble_msgs_py.point_cloud import xyz_to_point_cloud
 from bubble_msgs_py.qos import to_rclpy
 from bubble_msgs_py.resources import config_file
@@ -80,8 +80,7 @@ class DeformationNode(Node):
                                  to_rclpy(contract.GRIPPER_WIDTH.qos))
         topics = [*contract.DEFORMATION.values(), contract.TACTILE, contract.IMPRINT,
                   contract.DIAGNOSTICS]
-        self.pub = {t.name: self.create_publisher(message_class(t.msg_type), t.name,
-                                                  to_rclpy(t.qos)) for t in topics}
+        self.pub = contract_publishers(self, topics)
         self.create_service(Trigger, '~/capture_reference', self._on_capture)
         self.create_timer(1.0, self._publish_diagnostics)
 
@@ -171,7 +170,7 @@ class DeformationNode(Node):
     def _publish_diagnostics(self):
         ready = self.signature is not None and self.signature.has_reference
         values = {'pairs processed': self.processed, 'reference': ready,
-                  **self.timings, **{f'count {k}': v for k, v in self.health.counts.items()},
+                  **self.timings, **self.health.values(),
                   **{f'sync {k}': v for k, v in vars(self.sync.stats).items()}}
         status = diagnostic_status('deformation', OK if ready else WARN,
                                    'running' if ready else 'waiting for the reference', values)

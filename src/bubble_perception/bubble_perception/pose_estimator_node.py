@@ -16,8 +16,7 @@ import time
 from bubble_msgs_py import contract
 from bubble_msgs_py.contract import ContractError
 from bubble_msgs_py.health import diagnostic_array, diagnostic_status, InputHealth, OK, WARN
-from bubble_msgs_py.msg_types import message_class
-from bubble_msgs_py.node_runner import parse_node_args, spin_node
+from bubble_msgs_py.node_runner import contract_publishers, parse_node_args, spin_node
 from bubble_msgs_py.point_cloud import point_cloud_to_xyz
 from bubble_msgs_py.pose import (matrix_to_pose_stamped, pose_stamped_to_matrix,
                                  wrench_stamped_to_vector)
@@ -25,7 +24,7 @@ from bubble_msgs_py.qos import to_rclpy
 from bubble_msgs_py.stamp import make_header, time_to_ns
 from bubble_perception.icp import IcpParams
 from bubble_perception.pose_estimation import PoseEstimator, PoseEstimatorParams
-from geometry_msgs.msg import PoseStamped, WrenchStamped
+from geometry_msgs.msg import Point, PoseStamped, WrenchStamped
 import numpy as np
 from rclpy.node import Node
 from sensor_msgs.msg import PointCloud2
@@ -67,8 +66,7 @@ class PoseEstimatorNode(Node):
         sub(PointCloud2, contract.IMPRINT.name, self._on_imprint,
             to_rclpy(contract.IMPRINT.qos))
         topics = [contract.TOOL_POSE, contract.TOOL_IN_CONTACT, contract.DIAGNOSTICS]
-        self.pub = {t.name: self.create_publisher(message_class(t.msg_type), t.name,
-                                                  to_rclpy(t.qos)) for t in topics}
+        self.pub = contract_publishers(self, topics)
         self.markers = self.create_publisher(MarkerArray, '~/markers', 1)
         self.create_timer(1.0, self._publish_diagnostics)
 
@@ -167,7 +165,7 @@ class PoseEstimatorNode(Node):
                             action=Marker.ADD, color=ColorRGBA(**color))
             marker.scale.x = marker.scale.y = 0.001
             marker.pose.orientation.w = 1.0
-            marker.points = [type(marker.pose.position)(x=float(x), y=float(y), z=float(z))
+            marker.points = [Point(x=float(x), y=float(y), z=float(z))
                              for x, y, z in xyz[::4]]
             return marker
         return MarkerArray(markers=[
@@ -177,7 +175,7 @@ class PoseEstimatorNode(Node):
     def _publish_diagnostics(self):
         ready = self.estimator is not None
         values = {'estimates': self.estimates, 'rmse_mm': self.last_rmse * 1e3, **self.timings,
-                  **{f'count {k}': v for k, v in self.health.counts.items()}}
+                  **self.health.values()}
         status = diagnostic_status('pose_estimator', OK if ready else WARN,
                                    'running' if ready else 'waiting for the tool model', values)
         self.pub[contract.DIAGNOSTICS.name].publish(

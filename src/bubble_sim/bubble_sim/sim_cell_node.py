@@ -18,8 +18,8 @@ from bubble_msgs_py import contract
 from bubble_msgs_py.action import delta_to_motion, width_to_grasp_width
 from bubble_msgs_py.contract import ContractError
 from bubble_msgs_py.health import diagnostic_array, diagnostic_status, ERROR, InputHealth, OK
-from bubble_msgs_py.msg_types import message_class
-from bubble_msgs_py.node_runner import parse_node_args, spin_node, StartupError
+from bubble_msgs_py.node_runner import (contract_publishers, parse_node_args, spin_node,
+                                        StartupError)
 from bubble_msgs_py.qos import to_rclpy
 from bubble_msgs_py.stamp import ns_to_time
 from bubble_sim import cell_messages
@@ -99,9 +99,7 @@ class SimCellNode(Node):
                   contract.SIM_BOARD_IMAGE, contract.CLOCK, contract.DIAGNOSTICS]
         for per_side in (contract.DEPTH_IMAGE, contract.CAMERA_INFO, contract.IR_IMAGE):
             topics.extend(per_side.values())
-        self._pub = {topic.name: self.create_publisher(message_class(topic.msg_type),
-                                                       topic.name, to_rclpy(topic.qos))
-                     for topic in topics}
+        self._pub = contract_publishers(self, topics)
 
     def _publish(self, messages):
         for topic, msg in messages:
@@ -184,7 +182,7 @@ class SimCellNode(Node):
         message = 'running' if state.in_grasp else f'tool left the grasp: {state.loss_reason}'
         values = {'sim_time_s': self.cell.time_ns / 1e9, 'settled': self.cell.settled,
                   'tool': self.cell.tool.tool_id, **self._timings,
-                  **{f'count {k}': v for k, v in self._health.counts.items()}}
+                  **self._health.values()}
         self._publish([(contract.DIAGNOSTICS, diagnostic_array(
             [diagnostic_status('sim_cell', level, message, values, 'simulated cell')],
             self.stamp_ns))])
