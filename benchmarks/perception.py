@@ -12,6 +12,7 @@
 """
 
 import argparse
+import dataclasses
 import math
 import tempfile
 import time
@@ -28,6 +29,7 @@ from timing import median_ms
 import torch
 
 BATCH = 200
+CONTROLLER_POINTS = 128  # the controller's subsample (IcpParams.max_points)
 
 
 def simulated_imprints(count, seed=0):
@@ -101,13 +103,16 @@ def main():
     on = {k: v.to(args.device) for k, v in
           {'points': points, 'masks': masks, 'start': start, 'model': model}.items()}
 
-    def batched(mode_field):
-        result = icp(on['points'], on['masks'], on['model'], params, mode_field,
+    def batched(mode_field, settings=params):
+        result = icp(on['points'], on['masks'], on['model'], settings, mode_field,
                      initial=on['start'].clone())
         if args.device != 'cpu':
             torch.cuda.synchronize()
         return result
     fast_ms = median_ms(lambda: batched(field), 10)
+    subsampled = dataclasses.replace(params, max_points=CONTROLLER_POINTS)
+    sub_ms = median_ms(lambda: batched(field, subsampled), 10)
+    sub_error = angle_errors(batched(field, subsampled).transform.cpu().numpy(), truths)
     exact_ms = median_ms(lambda: batched(None), 3)
     fast_error = angle_errors(batched(field).transform.cpu().numpy(), truths)
     exact_error = angle_errors(batched(None).transform.cpu().numpy(), truths)
@@ -118,6 +123,8 @@ def main():
     print(f'{"one live pose estimate (fast ICP + contact)":50s} {live_ms:9.2f}   (aim <= 15 ms)')
     print(f'{"ICP, 200 imprints in one batch, fast":50s} {fast_ms:9.2f} {1.0:7.1f} '
           f'{fast_error:8.2f} deg  (aim <= 30 ms)')
+    print(f'{f"ICP, 200 imprints, fast, {CONTROLLER_POINTS} points each":50s} {sub_ms:9.2f} '
+          f'{sub_ms / fast_ms:7.1f} {sub_error:8.2f} deg')
     print(f'{"ICP, 200 imprints in one batch, exact":50s} {exact_ms:9.2f} '
           f'{exact_ms / fast_ms:7.1f} {exact_error:8.2f} deg')
     try:

@@ -15,7 +15,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
-FIELD_VERSION = 2
+FIELD_VERSION = 3
 BUILD_CHUNK = 16384
 
 
@@ -36,6 +36,11 @@ def exact_closest(query, model):
     """
     index = torch.cdist(query, model[None].expand(query.shape[0], -1, -1)).argmin(dim=2)
     return model[index]
+
+
+def exact_closest_columns(query, model):
+    """`exact_closest` of query points (B, 3, M) in columns; returns (B, 3, M)."""
+    return exact_closest(query.transpose(1, 2), model).transpose(1, 2)
 
 
 class ClosestPointField:
@@ -61,11 +66,16 @@ class ClosestPointField:
         self.key = hashlib.sha256(points.tobytes() + grid.tobytes()).hexdigest()[:32]
         self.cache_path = None if cache_dir is False else (
             Path(cache_dir or default_cache_dir()) / f'closest_point_field_{self.key}.npy')
+        # (V, K): the candidates of each voxel, together in memory; the model in columns
+        # (3, P), so that the per-candidate arithmetic runs over whole rows
         self.index = self._load_or_build()
+        self._columns = self.model.T.contiguous()
+        # (3, V): each voxel's nearest model point, for the coarse lookup
+        self._nearest = self._columns.index_select(1, self.index[:, 0].contiguous()).contiguous()
         self._squared = (self.model ** 2).sum(-1)
-        self._origin_t = torch.as_tensor(self.origin, dtype=torch.float32)
-        self._strides = torch.tensor([self.shape[1] * self.shape[2], self.shape[2], 1])
-        self._upper = torch.tensor(self.shape) - 1
+        self._scale = 1.0 / self.voxel
+        self._offset = torch.as_tensor(-self.origin / self.voxel, dtype=torch.float32)
+        self._strides = [self.shape[1] * self.shape[2], self.shape[2], 1]
 
     def _load_or_build(self):
         path = self.cache_path
@@ -97,18 +107,41 @@ class ClosestPointField:
 
     def to(self, device):
         """Move the field to a torch device ('cpu', 'cuda'); return self."""
-        for name in ('model', 'index', '_squared', '_origin_t', '_strides', '_upper'):
+        for name in ('model', 'index', '_columns', '_nearest', '_squared', '_offset'):
             setattr(self, name, getattr(self, name).to(device))
         return self
 
     def closest(self, query):
         """Return the closest model point (..., 3) of each query point (..., 3), tool frame."""
-        cell = torch.round((query - self._origin_t) / self.voxel).long()
-        cell = torch.minimum(torch.clamp(cell, min=0), self._upper)
-        index = self.index[(cell * self._strides).sum(-1)]  # (..., K)
-        candidates = self.model[index]  # (..., K, 3)
+        shape = query.shape
+        columns = query.reshape(-1, 3).T[None]
+        return self.closest_columns(columns)[0].T.reshape(shape)
+
+    def closest_columns(self, query, coarse=False):
+        """Return the closest model points (B, 3, M) of query points (B, 3, M), tool frame.
+
+        The layout ICP works in: each coordinate a contiguous row, so that the per-point
+        arithmetic runs over whole rows instead of strided triples. `coarse`: the model
+        point nearest the query's voxel centre, off by up to a voxel's half diagonal, at
+        half the cost.
+        """
+        voxel = None
+        for axis in range(3):
+            cell = torch.round(query[:, axis] * self._scale + self._offset[axis]).long()
+            cell = cell.clamp_(min=0, max=self.shape[axis] - 1) * self._strides[axis]
+            voxel = cell if voxel is None else voxel.add_(cell)
+        if coarse:
+            return self._nearest.index_select(1, voxel.view(-1)).view(
+                3, *query.shape[::2]).transpose(0, 1)
+        index = self.index.index_select(0, voxel.view(-1)).T.contiguous()  # (K, B*M)
+        candidates = self._columns.index_select(1, index.view(-1)).view(3, *index.shape)
+        flat = query.transpose(0, 1).reshape(3, 1, -1)
         # |c - q|^2 up to the query's own |q|^2, which does not change the argmin
-        score = self._squared[index] - 2 * torch.einsum('...kd,...d->...k', candidates, query)
-        nearest = score.argmin(-1)
-        return torch.gather(candidates, -2, nearest[..., None, None].expand(
-            *nearest.shape, 1, 3))[..., 0, :]
+        score = self._squared[index] - 2 * (candidates * flat).sum(0)  # (K, B*M)
+        best, nearest = score[0], index[0]
+        for rank in range(1, len(index)):  # K rows: cheaper than a strided argmin
+            better = score[rank] < best
+            best = torch.where(better, score[rank], best)
+            nearest = torch.where(better, index[rank], nearest)
+        return self._columns.index_select(1, nearest).view(
+            3, *query.shape[::2]).transpose(0, 1)

@@ -14,24 +14,35 @@ Choices where the paper is silent, each a parameter:
   cannot tell the tool's two ends apart.
 - outliers: pairs farther than `max_correspondence`, or than `outlier_factor` times the
   median pair distance, are dropped.
+- `fast` mode looks correspondences up coarsely (the model point nearest the voxel
+  centre) for the first iterations and exactly (the best of the voxel's candidates) for
+  the last `refine_iterations`, which is where the fit settles.
 """
 
 from dataclasses import dataclass
 import math
 
-from bubble_perception.closest_point_field import exact_closest
+from bubble_perception.closest_point_field import exact_closest_columns
 import torch
 
 
 @dataclass(frozen=True)
 class IcpParams:
-    """ICP settings (m, rad)."""
+    """ICP settings (m, rad).
+
+    `max_points`: fit only the first this many points of each imprint (0: all). Imprints
+    come randomly ordered with their real points first, so this is a random subsample: a
+    speed/accuracy trade for the controller's large batches.
+    """
 
     iterations: int = 20
     init_max_angle: float = math.radians(20.0)
     max_correspondence: float = 0.01
     outlier_factor: float = 3.0
     min_outlier_distance: float = 0.001
+    median_sample: int = 64
+    max_points: int = 0
+    refine_iterations: int = 10
     planar: bool = True
 
 
@@ -98,14 +109,25 @@ def initial_pose(points, mask, params, generator, prior_axis=None):
     return transform
 
 
+def _squared_distance(a, b):
+    """Return |a - b|^2 (B, M) of points in columns (B, 3, M)."""
+    difference = a - b
+    return (difference * difference).sum(1)
+
+
 def procrustes(source, target, weights, planar):
     """Return T (B, 4, 4) minimising sum w |T source - target|^2 over (B, M, 3) pairs."""
+    return procrustes_columns(source.transpose(1, 2), target.transpose(1, 2), weights, planar)
+
+
+def procrustes_columns(source, target, weights, planar):
+    """`procrustes` of pairs in columns (B, 3, M), weights (B, M)."""
     total = weights.sum(1).clamp(min=1e-9)
-    weighted = source * weights[..., None]
-    src_mean = weighted.sum(1) / total[:, None]
-    dst_mean = (weights[:, None, :] @ target)[:, 0] / total[:, None]
+    weighted = source * weights[:, None]
+    src_mean = weighted.sum(2) / total[:, None]
+    dst_mean = (target @ weights[..., None])[..., 0] / total[:, None]
     # sum w (s - s_mean)(d - d_mean)^T, from the uncentred sums: one batched matmul
-    h = weighted.transpose(1, 2) @ target - total[:, None, None] * (
+    h = weighted @ target.transpose(1, 2) - total[:, None, None] * (
         src_mean[:, :, None] * dst_mean[:, None, :])
     transform = torch.eye(4, dtype=source.dtype).repeat(len(source), 1, 1)
     if planar:
@@ -125,6 +147,12 @@ def procrustes(source, target, weights, planar):
     return transform
 
 
+def _to_tool(transform, columns):
+    """Move points (B, 3, M) in columns from the grasp frame into the tool frame."""
+    rotation, translation = transform[:, :3, :3], transform[:, :3, 3]
+    return rotation.transpose(1, 2) @ (columns - translation[..., None])
+
+
 def icp(points, mask, model, params=IcpParams(), field=None, initial=None, generator=None,
         prior_axis=None):
     """Fit the tool model to B imprints; return an `IcpResult`.
@@ -137,24 +165,37 @@ def icp(points, mask, model, params=IcpParams(), field=None, initial=None, gener
         generator: torch.Generator for the random initial orientation.
         prior_axis: see `initial_pose`.
     """
+    if params.max_points:
+        points, mask = points[:, :params.max_points], mask[:, :params.max_points]
     model = torch.as_tensor(model, dtype=points.dtype)
-    closest = field.closest if field is not None else (lambda q: exact_closest(q, model))
+    if field is not None:
+        def closest(query, iteration):
+            coarse = iteration < params.iterations - params.refine_iterations
+            return field.closest_columns(query, coarse)
+    else:
+        def closest(query, iteration):
+            return exact_closest_columns(query, model)
     transform = initial if initial is not None else initial_pose(
         points, mask, params, generator, prior_axis)
-    weights = mask.float()
-    for _ in range(params.iterations):
-        rotation, translation = transform[:, :3, :3], transform[:, :3, 3]
-        in_tool = (points - translation[:, None]) @ rotation
-        partner = closest(in_tool)
-        distance = (in_tool - partner).norm(dim=-1)
-        masked = torch.where(mask, distance, torch.full_like(distance, float('nan')))
-        median = torch.nanmedian(masked, dim=1).values.nan_to_num(params.max_correspondence)
-        limit = torch.clamp(params.outlier_factor * median, min=params.min_outlier_distance,
-                            max=params.max_correspondence)
-        weights = (mask & (distance <= limit[:, None])).float()
-        transform = procrustes(partner, points, weights, params.planar)
-    in_tool = (points - transform[:, None, :3, 3]) @ transform[:, :3, :3]
-    distance = (in_tool - closest(in_tool)).norm(dim=-1)
+    columns = points.transpose(1, 2).contiguous()  # (B, 3, M): see closest_columns
+    real = mask.float()
+    weights = real
+    # the median pair distance of each imprint, from its first `median_sample` points:
+    # imprints come randomly ordered, and a full masked median costs more than the lookup
+    sample = min(params.median_sample, points.shape[1])
+    for iteration in range(params.iterations):
+        in_tool = _to_tool(transform, columns)
+        partner = closest(in_tool, iteration)
+        squared = _squared_distance(in_tool, partner)
+        head = torch.where(mask[:, :sample], squared[:, :sample], torch.nan)
+        median = torch.nanmedian(head, dim=1).values.sqrt()
+        limit = torch.clamp(params.outlier_factor * median.nan_to_num(
+            params.max_correspondence), min=params.min_outlier_distance,
+            max=params.max_correspondence)
+        weights = real * (squared <= (limit * limit)[:, None])
+        transform = procrustes_columns(partner, columns, weights, params.planar)
+    in_tool = _to_tool(transform, columns)
+    squared = _squared_distance(in_tool, closest(in_tool, params.iterations))
     inliers = weights.sum(1).clamp(min=1)
-    rmse = torch.sqrt((distance ** 2 * weights).sum(1) / inliers)
+    rmse = torch.sqrt((squared * weights).sum(1) / inliers)
     return IcpResult(transform, rmse, weights.sum(1) / mask.sum(1).clamp(min=1))

@@ -28,7 +28,10 @@ class ImprintParams:
 
 @dataclass
 class Imprint:
-    """Padded imprints: points (B, M, 3) in the grasp frame, mask (B, M), counts (B,)."""
+    """Padded imprints: points (B, M, 3) in the grasp frame, mask (B, M), counts (B,).
+
+    Each imprint's chosen points come first, in random order, then the padding.
+    """
 
     points: torch.Tensor
     mask: torch.Tensor
