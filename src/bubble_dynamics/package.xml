@@ -13,7 +13,10 @@
   <exec_depend>std_msgs</exec_depend>
   <exec_depend>sensor_msgs</exec_depend>
   <exec_depend>geometry_msgs</exec_depend>
+  <exec_depend>std_srvs</exec_depend>
+  <exec_depend>diagnostic_msgs</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
+  <!-- torch and lightning come from pip (requirements.txt): no rosdep keys -->
   <!-- From PyPI, pinned in the repository's requirements.txt (no rosdep keys): torch. -->
 
   <test_depend>ament_flake8</test_depend>

@@ -22,6 +22,8 @@ setup(
     license='Apache-2.0',
     entry_points={
         'console_scripts': [
+            'collector = bubble_dynamics.collector_node:main',
+            'train = bubble_dynamics.train:main',
         ],
     },
 )

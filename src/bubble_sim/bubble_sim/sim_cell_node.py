@@ -4,7 +4,9 @@ Publishes what the real cell publishes (both bubbles' depth, camera_info and IR 
 the arm's wrench and grasp pose, the gripper's width, the tool model), plus ground truth
 (/sim/tool_pose, /sim/tool_in_grasp), the board camera's image, /clock and /diagnostics;
 executes /gripper/width_cmd and /arm/cartesian_delta_cmd within the task's action space.
-std_srvs/Trigger `~/reset` puts the tool back in hand (same seed, same start).
+std_srvs/Trigger `~/reset` puts the tool back in hand: the n-th reset starts from seed + n
+(pivoting: a new random side, +-45 degrees), and the membranes are empty again for
+`tool_fed_after` seconds, as when a user re-feeds the tool. Stamps keep increasing.
 
 Time: the cell runs on simulated time, `real_time_factor` times faster than the wall clock,
 published on /clock; stamps are simulated time from the node's start-up wall time, so at
@@ -77,6 +79,7 @@ class SimCellNode(Node):
         except (KeyError, ValueError) as err:
             raise StartupError(str(err).strip('"')) from None
         self._epoch_ns = time.time_ns()
+        self._seed, self._resets = self.get_parameter('seed').value, 0
         self._health = InputHealth()
         self._timings = {'step_ms': 0.0, 'render_ms': 0.0}
         self._schedule = cell_messages.StreamSchedule()
@@ -124,7 +127,7 @@ class SimCellNode(Node):
             self._publish(cell_messages.state_messages(observation, stamp))
             if observation.in_grasp != self._last_in_grasp:
                 self._publish([cell_messages.in_grasp_message(observation.in_grasp)])
-                if not observation.in_grasp:
+                if not observation.in_grasp and self.cell.tool_fed:
                     self.get_logger().error(
                         f'the tool left the grasp: {self.cell.state.loss_reason}')
                 self._last_in_grasp = observation.in_grasp
@@ -162,13 +165,17 @@ class SimCellNode(Node):
         except ContractError as err:
             return self._reject('bad cartesian delta', err)
         low, high = self.cell.space.low[1:], self.cell.space.high[1:]
-        if np.any((motion < low) | (motion > high)) and self._health.report('delta clamped'):
+        outside = (motion < low - 1e-9) | (motion > high + 1e-9)  # not the bound's rounding
+        if np.any(outside) and self._health.report('delta clamped'):
             self.get_logger().warning(f'delta {np.round(motion, 4).tolist()} clamped to the '
                                       f'{self.cell.space.name} action space')
         self.cell.command_delta(motion)
 
     def _on_reset(self, request, response):
-        self.cell.reset()
+        # stamps run on: the cell's clock restarts at 0, the epoch takes up the time so far
+        self._epoch_ns += self.cell.time_ns
+        self._resets += 1
+        self.cell.reset(seed=self._seed + self._resets)
         self._schedule.clear()
         self._publish_latched()
         response.success = True

@@ -1,0 +1,175 @@
+"""The paper's data-collection policies (appendix B.1) and the pieces of one blocking cycle.
+
+One transition: settle, observe s_t, act a_t, settle, observe s_t+1. The collector node
+(collector_node.py) drives the cell with these over the contract; this module holds what
+does not need ROS:
+
+- `PivotingPolicy`: sequences of random actions from the tool at +-45 degrees against the
+  table. Our choice where the paper is silent: the grasp width is drawn from a band around
+  the width the sequence starts with (`width_band`), since a width drawn from the whole
+  5-40 mm range drops the tool in most sequences; dy, dz and dphi span the action space.
+  Drawing's random actions do the same.
+- `DrawingPolicy`: epsilon-greedy around a Jacobian controller (random action with p =
+  0.15) that assumes the marker rigidly attached to the grasp and steps along the line
+  with the marker upright, its tip pressed `press` into the board; episodes of the kind
+  'random_line' (a third) take random actions only, from the same start (our action space
+  has no yaw, so a line's direction comes from its random steps, not from a rotation).
+- `SettleDetector`: the cell has settled when the grasp pose, the width and the wrench
+  have stopped changing (first and second half of a window agree within tolerances).
+- markers: one JSON line per event, recorded on /collector/marker, that the dataset reads.
+"""
+
+from collections import deque
+from dataclasses import dataclass
+import json
+import math
+
+from bubble_msgs_py.action import action_to_delta_matrix
+import numpy as np
+
+MARKER_EVENTS = ('reference', 'sequence', 'observation', 'action', 'discard', 'done')
+
+
+def marker(event, **fields):
+    """Return the JSON text of a collection marker."""
+    if event not in MARKER_EVENTS:
+        raise ValueError(f'unknown marker event {event!r}')
+    return json.dumps({'event': event, **fields}, sort_keys=True)
+
+
+def parse_marker(text):
+    """Return the dict of a marker's JSON text; ValueError if it is not one."""
+    try:
+        data = json.loads(text)
+    except json.JSONDecodeError as err:
+        raise ValueError(f'collection marker is not JSON: {err}') from None
+    if not isinstance(data, dict) or data.get('event') not in MARKER_EVENTS:
+        raise ValueError(f'not a collection marker: {text[:80]!r}')
+    return data
+
+
+WIDTH_BAND = (-0.002, 0.003)
+
+
+def random_action(space, rng, start_width, width_band=WIDTH_BAND):
+    """Return a uniform random action (4,) of the space, its width near `start_width`."""
+    low, high = space.low.copy(), space.high.copy()
+    low[0] = min(max(low[0], start_width + width_band[0]), high[0])
+    high[0] = max(min(high[0], start_width + width_band[1]), low[0])
+    return rng.uniform(low, high)
+
+
+class PivotingPolicy:
+    """Random pivoting actions (m, m, m, rad) within the action space (appendix B.1)."""
+
+    def __init__(self, space, rng, width_band=WIDTH_BAND):
+        self.space, self.rng, self.width_band = space, rng, width_band
+        self.start_width = None
+
+    def start_sequence(self, width):
+        """Begin a sequence at the measured grasp width (m)."""
+        self.start_width = float(width)
+
+    def act(self, grasp_pose=None, tool_pose=None, model=None):
+        """Return (action (4,), source) for the next step of the sequence."""
+        return random_action(self.space, self.rng, self.start_width, self.width_band), 'random'
+
+
+@dataclass(frozen=True)
+class DrawingGoal:
+    """The drawing goal: the marker upright, its tip `press` into the board (m)."""
+
+    board_height: float = 0.0
+    press: float = 0.002
+    step: float = 0.015
+
+
+class DrawingPolicy:
+    """Epsilon-greedy around the rigid-marker Jacobian controller (appendix B.1)."""
+
+    def __init__(self, space, rng, epsilon=0.15, goal=DrawingGoal()):
+        self.space, self.rng, self.epsilon, self.goal = space, rng, epsilon, goal
+        self.random_line = False
+
+    def start_sequence(self, width, random_line=False):
+        """Begin an episode; `random_line` episodes act at random throughout."""
+        self.width, self.random_line = float(width), random_line
+
+    def act(self, grasp_pose, tool_pose, model):
+        """Return (action (4,), 'jacobian' or 'random').
+
+        Args:
+            grasp_pose: T_base_grasp (4, 4); tool_pose: T_grasp_tool (4, 4) (estimate or
+            truth); model: (P, 3) tool model points, tool frame (m).
+        """
+        if self.random_line or self.rng.random() < self.epsilon:
+            return random_action(self.space, self.rng, self.width), 'random'
+        return self.space.clamp(jacobian_drawing_action(
+            grasp_pose, tool_pose, model, self.width, self.goal)), 'jacobian'
+
+
+def _angle_from_down(vector):
+    """Angle (rad) of a world vector in the y-z plane from -z, positive toward +y."""
+    return math.atan2(vector[1], -vector[2])
+
+
+def jacobian_drawing_action(grasp_pose, tool_pose, model, width, goal):
+    """Return the action making a marker, rigid in the grasp, upright on the line.
+
+    The tip is the model point lowest in the world; the action turns the grasp so that the
+    tool axis points straight down, and moves it so that the tip lands `goal.step` further
+    along +y at `goal.press` below the board surface. Returns (4,) unclamped.
+    """
+    tool_in_base = grasp_pose @ tool_pose
+    axis = tool_in_base[:3, 2]
+    # the tool axis toward its tip: the tip end is the one nearer the board
+    points = model @ tool_in_base[:3, :3].T + tool_in_base[:3, 3]
+    tip_index = int(np.argmin(points[:, 2]))
+    if np.dot(points[tip_index] - tool_in_base[:3, 3], axis) < 0:
+        axis = -axis
+    turn = 1.0 if grasp_pose[0, 0] >= 0 else -1.0  # grasp x along world +x or -x
+    dphi = -_angle_from_down(axis) * turn
+    rotation = action_to_delta_matrix([width, 0.0, 0.0, dphi])[:3, :3]
+    tip_in_grasp = tool_pose[:3, :3] @ model[tip_index] + tool_pose[:3, 3]
+    target = points[tip_index] + np.array([0.0, goal.step, 0.0])
+    target[2] = goal.board_height - goal.press
+    move = grasp_pose[:3, :3].T @ (target - grasp_pose[:3, 3]) - rotation @ tip_in_grasp
+    return np.array([width, move[1], move[2], dphi])
+
+
+class SettleDetector:
+    """Decides that the cell has settled from the streams of grasp pose, width and wrench.
+
+    Settled: over the last `window_s` of stamps (at least `min_samples`), the means of the
+    window's first and second halves agree within the tolerances (m, rad, N), which
+    ignores sensor noise but not drift.
+    """
+
+    def __init__(self, window_s=0.3, position_tol=2e-4, angle_tol=math.radians(0.2),
+                 width_tol=1e-4, force_tol=0.2, min_samples=6):
+        self.window_ns = int(window_s * 1e9)
+        self.tolerance = np.array([position_tol] * 3 + [angle_tol] + [width_tol]
+                                  + [force_tol] * 3)
+        self.min_samples = min_samples
+        self.samples = deque()
+
+    def add(self, stamp_ns, grasp_pose, width, wrench):
+        """Add one sample: T_base_grasp (4, 4), width (m), wrench (6,)."""
+        angle = math.atan2(grasp_pose[2, 1], grasp_pose[1, 1])
+        self.samples.append((stamp_ns, np.concatenate(
+            [grasp_pose[:3, 3], [angle, width], wrench[:3]])))
+        while self.samples and self.samples[0][0] < stamp_ns - 4 * self.window_ns:
+            self.samples.popleft()
+
+    def settled_since(self, since_ns):
+        """Return True if the samples stamped after `since_ns` show a settled cell."""
+        if not self.samples:
+            return False
+        newest = self.samples[-1][0]
+        start = max(since_ns, newest - self.window_ns)
+        window = [v for t, v in self.samples if t >= start]
+        if len(window) < self.min_samples or newest - start < self.window_ns * 0.9:
+            return False
+        half = len(window) // 2
+        first, second = np.mean(window[:half], axis=0), np.mean(window[half:], axis=0)
+        return bool(np.all(np.abs(first - second) <= self.tolerance))

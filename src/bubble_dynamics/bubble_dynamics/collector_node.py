@@ -1,0 +1,392 @@
+"""`collector`: records training transitions by driving the cell with the paper's policies.
+
+    collector --ros-args -p task:=pivoting -p bag:=data/pivoting -p transitions:=4000
+
+One blocking cycle per transition (appendix B.1): wait until the cell has settled, take the
+observation s_t, send the policy's action a_t, wait until settled, take s_t+1 (which is
+also the next cycle's s_t). Pivoting runs sequences of `sequence_length` random actions and
+discards a sequence (marker 'discard') when the tool leaves the grasp or an action never
+settles; drawing runs episodes of `sequence_length` actions, two thirds epsilon-greedy
+around the Jacobian controller, a third random lines. Between sequences the collector
+calls the cell's reset service (`reset_service`; the simulated cell's ~/reset) and waits
+until the tool is back in the membranes.
+
+Before the first sequence it records `reference_frames` depth pairs of the empty
+membranes (marker 'reference'), so the bag carries its own perception reference: it
+resets the cell first and records while the gripper is empty (the simulated cell: start it
+with `tool_fed_after` of at least reference_frames / depth_rate seconds).
+
+The bag (rosbag2, MCAP) holds, per observation, the latest depth images and camera_info of
+both bubbles, wrench, grasp pose, width, the tool pose (ground truth on the simulated
+cell, the estimate on the real one) and a marker; the commands sent; the tool model.
+It records the observations it takes, not the streams between them. Chunks are flushed
+every `flush_period` seconds, so a SIGKILL loses at most the last one.
+"""
+
+import math
+from pathlib import Path
+import time
+
+from bubble_dynamics.collection import (DrawingPolicy, marker, PivotingPolicy,
+                                        SettleDetector)
+from bubble_msgs_py import contract
+from bubble_msgs_py.action import action_to_commands
+from bubble_msgs_py.action_space import action_space
+from bubble_msgs_py.bag import BagWriter
+from bubble_msgs_py.contract import ContractError
+from bubble_msgs_py.health import diagnostic_array, diagnostic_status, InputHealth, OK
+from bubble_msgs_py.image import depth_image_to_metres
+from bubble_msgs_py.msg_types import message_class
+from bubble_msgs_py.node_runner import contract_publishers, parse_node_args, StartupError
+from bubble_msgs_py.point_cloud import point_cloud_to_xyz
+from bubble_msgs_py.pose import pose_stamped_to_matrix, wrench_stamped_to_vector
+from bubble_msgs_py.qos import to_rclpy
+from bubble_msgs_py.stamp import time_to_ns
+import numpy as np
+import rclpy
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+from rclpy.serialization import deserialize_message, serialize_message
+from std_msgs.msg import String
+from std_srvs.srv import Trigger
+
+MARKER = contract.Topic('/collector/marker', 'std_msgs/msg/String', contract.DEFAULT_QOS, '-',
+                        'collection markers, one JSON object each')
+PARAMETERS = {
+    'task': ('pivoting', "'pivoting' or 'drawing'"),
+    'bag': ('transitions', 'output bag folder (must not exist)'),
+    'transitions': (100, 'kept transitions to record (whole sequences: up to '
+                    'sequence_length - 1 more)'),
+    'sequence_length': (5, 'actions per pivoting sequence / drawing episode'),
+    'epsilon': (0.15, 'drawing: probability of a random action'),
+    'random_line_fraction': (1.0 / 3.0, 'drawing: share of random-line episodes'),
+    'seed': (0, 'seeds the policies'),
+    'reference_frames': (10, 'empty-membrane depth pairs recorded first (0: none)'),
+    'reset_service': ('/sim_cell/reset', "std_srvs/Trigger called between sequences ('': none)"),
+    'tool_pose_topic': (contract.SIM_TOOL_POSE.name,
+                        'tool pose for the Jacobian controller and the bag (/tool/pose on '
+                        'the real cell)'),
+    'in_grasp_topic': (contract.SIM_TOOL_IN_GRASP.name,
+                       'std_msgs/Bool, false when the tool is lost (empty: not watched)'),
+    'settle_timeout': (10.0, 'seconds (stamp time) an action may take to settle'),
+    'feed_timeout': (30.0, 'wall seconds to wait for the tool after a reset'),
+    'flush_period': (1.0, 'wall seconds between bag chunk flushes'),
+}
+MAX_FAILED_RESETS = 5
+FED_DEFORMATION_M = 0.003  # the tool is in the membranes when some pixel deforms this much
+
+
+class CollectionStopped(Exception):
+    """The collection cannot go on (no input, no reset service); its message says why."""
+
+
+class Collector(Node):
+    """Drives the cell and records what it sees at every settled state."""
+
+    def __init__(self):
+        super().__init__('collector')
+        for name, (default, description) in PARAMETERS.items():
+            self.declare_parameter(name, default)
+        param = lambda name: self.get_parameter(name).value  # noqa: E731
+        self.task = param('task')
+        try:
+            self.space = action_space(self.task)
+        except ContractError as err:
+            raise StartupError(str(err)) from None
+        path = Path(param('bag'))
+        if path.exists():
+            raise StartupError(f'bag {path} already exists; choose a new folder')
+        rng = np.random.default_rng(param('seed'))
+        self.rng = rng
+        self.policy = (PivotingPolicy(self.space, rng) if self.task == 'pivoting'
+                       else DrawingPolicy(self.space, rng, param('epsilon')))
+        self.target = int(param('transitions'))
+        self.settle = SettleDetector()
+        self.health = InputHealth()
+        self.latest, self.raw = {}, {}
+        self.counts = {'kept': 0, 'discarded_sequences': 0, 'observations': 0}
+        self._log_ns = 0
+        self._started = time.monotonic()
+
+        recorded = [*contract.DEPTH_IMAGE.values(), *contract.CAMERA_INFO.values(),
+                    contract.WRENCH, contract.GRASP_POSE, contract.GRIPPER_WIDTH]
+        self.tool_pose_topic = param('tool_pose_topic')
+        if self.tool_pose_topic:
+            recorded.append(contract.Topic(self.tool_pose_topic, 'geometry_msgs/msg/PoseStamped',
+                                           contract.SENSOR_QOS, 'm', 'tool pose'))
+        self.writer = BagWriter(path, flush_period_s=param('flush_period'))
+        for topic in recorded + [contract.TOOL_MODEL, contract.GRIPPER_WIDTH_CMD,
+                                 contract.CARTESIAN_DELTA_CMD, MARKER]:
+            self.writer.add_topic(topic.name, topic.msg_type, [topic.qos])
+        for key, value in (('task', self.task), ('collector_seed', param('seed'))):
+            self.writer.set_custom_data(key, value)
+        for topic in recorded + [contract.TOOL_MODEL]:
+            self.create_subscription(message_class(topic.msg_type), topic.name,
+                                     lambda data, t=topic: self._on_message(t, data),
+                                     to_rclpy(topic.qos), raw=True)
+        self.in_grasp = True
+        self.watch_grasp = bool(param('in_grasp_topic'))
+        if self.watch_grasp:
+            self.create_subscription(message_class('std_msgs/msg/Bool'),
+                                     param('in_grasp_topic'), self._on_in_grasp,
+                                     to_rclpy(contract.SIM_TOOL_IN_GRASP.qos))
+        self._pub = contract_publishers(self, [contract.GRIPPER_WIDTH_CMD,
+                                               contract.CARTESIAN_DELTA_CMD,
+                                               contract.DIAGNOSTICS])
+        self._marker_pub = self.create_publisher(String, MARKER.name, to_rclpy(MARKER.qos))
+        self.reset_client = (self.create_client(Trigger, param('reset_service'))
+                             if param('reset_service') else None)
+        self.create_timer(1.0, self._publish_diagnostics)
+
+    # inputs
+
+    def _on_in_grasp(self, msg):
+        self.in_grasp = bool(msg.data)
+
+    def _on_message(self, topic, data):
+        try:
+            msg = deserialize_message(data, message_class(topic.msg_type))
+            value, stamp = self._decode(topic, msg)
+        except (ContractError, ValueError) as err:
+            return self.health.drop(self.get_logger(), f'bad {topic.name}', err)
+        self.raw[topic.name] = data
+        self.latest[topic.name] = (stamp, value)
+        if topic.name == contract.TOOL_MODEL.name and not getattr(self, '_model_written', 0):
+            self._model_written = True
+            self._write(topic.name, data)
+        if topic.name == contract.WRENCH.name and {
+                contract.GRASP_POSE.name, contract.GRIPPER_WIDTH.name} <= self.latest.keys():
+            self.settle.add(stamp, self.latest[contract.GRASP_POSE.name][1],
+                            self.latest[contract.GRIPPER_WIDTH.name][1], value)
+
+    def _decode(self, topic, msg):
+        name = topic.name
+        if name in (contract.DEPTH_IMAGE['left'].name, contract.DEPTH_IMAGE['right'].name):
+            return depth_image_to_metres(msg), time_to_ns(msg.header.stamp)
+        if name == contract.WRENCH.name:
+            return wrench_stamped_to_vector(msg), time_to_ns(msg.header.stamp)
+        if name in (contract.GRASP_POSE.name, self.tool_pose_topic):
+            return pose_stamped_to_matrix(msg), time_to_ns(msg.header.stamp)
+        if name == contract.GRIPPER_WIDTH.name:
+            if not math.isfinite(msg.data):
+                raise ContractError(f'width {msg.data}')
+            return float(msg.data), None
+        if name == contract.TOOL_MODEL.name:
+            return point_cloud_to_xyz(msg), None
+        return msg, time_to_ns(msg.header.stamp)
+
+    def _stamp(self, name):
+        return self.latest[name][0] if name in self.latest else None
+
+    # recording
+
+    def _write(self, topic, data, stamp_ns=None):
+        # bag log time: the cell's stamps, kept strictly increasing
+        self._log_ns = max(self._log_ns + 1, stamp_ns or 0)
+        self.writer.write(topic, self._log_ns, data)
+
+    def _mark(self, event, **fields):
+        text = marker(event, **fields)
+        self._write(MARKER.name, serialize_message(String(data=text)))
+        self._marker_pub.publish(String(data=text))
+
+    def _record_observation(self, event, **fields):
+        stamp = self._depth_stamp()
+        for name in self.raw:
+            if name != contract.TOOL_MODEL.name:
+                self._write(name, self.raw[name], stamp)
+        self.counts['observations'] += 1
+        self._mark(event, **fields)
+
+    def _depth_stamp(self):
+        stamps = [self._stamp(contract.DEPTH_IMAGE[s].name) for s in contract.SIDES]
+        return min(stamps) if None not in stamps else None
+
+    # waiting
+
+    def _spin_until(self, predicate, timeout_s, what):
+        deadline = time.monotonic() + timeout_s
+        while not predicate():
+            if time.monotonic() > deadline:
+                raise CollectionStopped(f'no {what} within {timeout_s:.0f} s')
+            rclpy.spin_once(self, timeout_sec=0.02)
+
+    def _newest_stamp(self):
+        return max((v[0] for v in self.latest.values() if v[0] is not None), default=0)
+
+    def _wait_for_settled(self, since_ns, timeout_s):
+        """Wait until settled after `since_ns` and a depth pair newer than that; bool."""
+        deadline_ns = since_ns + int(timeout_s * 1e9)
+        wall_deadline = time.monotonic() + max(30.0, 4 * timeout_s)
+        settled_at = None
+        while time.monotonic() < wall_deadline:
+            rclpy.spin_once(self, timeout_sec=0.02)
+            if not self.in_grasp:
+                return False
+            if settled_at is None and self.settle.settled_since(since_ns):
+                settled_at = self._newest_stamp()
+            depth = self._depth_stamp()
+            if settled_at is not None and depth is not None and depth >= settled_at:
+                return True
+            if self._newest_stamp() > deadline_ns:
+                return False
+        return False
+
+    def _wait_for_inputs(self):
+        needed = [*(contract.DEPTH_IMAGE[s].name for s in contract.SIDES),
+                  *(contract.CAMERA_INFO[s].name for s in contract.SIDES),
+                  contract.WRENCH.name, contract.GRASP_POSE.name, contract.GRIPPER_WIDTH.name]
+        if self.task == 'drawing':
+            needed += [contract.TOOL_MODEL.name, self.tool_pose_topic]
+        self._spin_until(lambda: all(n in self.latest for n in needed), 60.0,
+                         'input on ' + ', '.join(n for n in needed if n not in self.latest))
+
+    def _max_deformation(self, reference):
+        depth = [self.latest[contract.DEPTH_IMAGE[s].name][1] for s in contract.SIDES]
+        valid = [(d > 0) & (r > 0) for d, r in zip(depth, reference)]
+        return max(float(np.max(np.where(v, r - d, 0.0))) for d, r, v in
+                   zip(depth, reference, valid))
+
+    def _record_reference(self, count, since):
+        """Record `count` empty-membrane depth pairs stamped after `since`; return the median.
+
+        The median is (2, H, W), left then right.
+        """
+        frames, last = [], since
+        while len(frames) < count:
+            self._spin_until(lambda: (self._depth_stamp() or 0) > last, 10.0, 'depth pair')
+            last = self._depth_stamp()
+            frames.append([self.latest[contract.DEPTH_IMAGE[s].name][1]
+                           for s in contract.SIDES])
+            self._record_observation('reference', index=len(frames) - 1)
+        return np.median(np.array(frames), axis=0)
+
+    def _reset_cell(self):
+        """Call the reset service (if any); return the newest stamp before the reset."""
+        since = self._newest_stamp()
+        if self.reset_client is None:
+            return since
+        if not self.reset_client.wait_for_service(timeout_sec=10.0):
+            raise CollectionStopped(f'reset service {self.reset_client.srv_name} not available')
+        future = self.reset_client.call_async(Trigger.Request())
+        self._spin_until(future.done, 10.0, 'answer from the reset service')
+        self.in_grasp = not self.watch_grasp  # the cell says when the tool is back
+        return since
+
+    def _wait_for_tool(self, since, reference):
+        """Wait until the tool is in the membranes again after a reset."""
+        timeout = self.get_parameter('feed_timeout').value
+        if reference is not None:
+            self._spin_until(lambda: (self._depth_stamp() or 0) > since and
+                             self._max_deformation(reference) > FED_DEFORMATION_M,
+                             timeout, 'tool in the membranes')
+        self._spin_until(lambda: self.in_grasp, timeout, 'tool in the grasp')
+
+    # the collection
+
+    def run(self):
+        """Collect until `transitions` are kept; return the counts."""
+        self._wait_for_inputs()
+        count = self.get_parameter('reference_frames').value
+        since = self._reset_cell()  # the membranes are empty until the tool is fed
+        reference = self._record_reference(count, since) if count > 0 else None
+        length = self.get_parameter('sequence_length').value
+        timeout = self.get_parameter('settle_timeout').value
+        sequence, failures = 0, 0
+        while self.counts['kept'] < self.target:
+            if sequence > 0:
+                since = self._reset_cell()
+            self._wait_for_tool(since, reference)
+            if not self._wait_for_settled(self._newest_stamp(), timeout):
+                self._mark('discard', sequence=sequence, reason='did not settle after reset')
+                self.counts['discarded_sequences'] += 1
+                sequence, failures = sequence + 1, failures + 1
+                if failures >= MAX_FAILED_RESETS:
+                    raise CollectionStopped(f'the cell did not settle after {failures} resets')
+                continue
+            failures = 0
+            self._run_sequence(sequence, length, timeout)
+            sequence += 1
+        self._mark('done', **self.counts)
+        return self.counts
+
+    def _run_sequence(self, sequence, length, timeout):
+        width = self.latest[contract.GRIPPER_WIDTH.name][1]
+        random_line = (self.task == 'drawing' and self.rng.random()
+                       < self.get_parameter('random_line_fraction').value)
+        if self.task == 'drawing':
+            self.policy.start_sequence(width, random_line)
+        else:
+            self.policy.start_sequence(width)
+        self._mark('sequence', sequence=sequence, kind='random_line' if random_line else
+                   ('line' if self.task == 'drawing' else 'random'))
+        kept = 0
+        for step in range(length):
+            self._record_observation('observation', sequence=sequence, step=step)
+            action, source = self.policy.act(
+                self.latest[contract.GRASP_POSE.name][1],
+                self.latest.get(self.tool_pose_topic, (None, None))[1],
+                self.latest.get(contract.TOOL_MODEL.name, (None, None))[1])
+            since = self._newest_stamp()
+            self._send(action, sequence, step, source)
+            if not self._wait_for_settled(since, timeout):
+                reason = 'tool left the grasp' if not self.in_grasp else 'did not settle'
+                self._mark('discard', sequence=sequence, reason=reason)
+                self.counts['discarded_sequences'] += 1
+                self.counts['kept'] -= kept
+                return
+            kept += 1
+            self.counts['kept'] += 1
+        self._record_observation('observation', sequence=sequence, step=length)
+        self._progress()
+
+    def _send(self, action, sequence, step, source):
+        action = self.space.clamp(action)
+        width, delta = action_to_commands(action, self.get_clock().now().nanoseconds)
+        self._mark('action', sequence=sequence, step=step, source=source,
+                   action=[float(a) for a in action])
+        self._pub[contract.GRIPPER_WIDTH_CMD.name].publish(width)
+        self._pub[contract.CARTESIAN_DELTA_CMD.name].publish(delta)
+        self._write(contract.GRIPPER_WIDTH_CMD.name, serialize_message(width))
+        self._write(contract.CARTESIAN_DELTA_CMD.name, serialize_message(delta))
+
+    def _progress(self):
+        elapsed = time.monotonic() - self._started
+        kept = self.counts['kept']
+        print(f'collector: {kept}/{self.target} transitions, {kept / max(elapsed, 1e-9):.2f}/s, '
+              f'{self.counts["discarded_sequences"]} sequences discarded', flush=True)
+
+    def _publish_diagnostics(self):
+        values = {**self.counts, 'target': self.target, **self.health.values()}
+        self._pub[contract.DIAGNOSTICS.name].publish(diagnostic_array(
+            [diagnostic_status('collector', OK, 'collecting', values, 'collector')],
+            self.get_clock().now().nanoseconds))
+
+    def destroy_node(self):
+        self.writer.close()
+        super().destroy_node()
+
+
+def main(argv=None):
+    parse_node_args('collector', __doc__.split('\n')[0], PARAMETERS, argv)
+    rclpy.init(args=argv)
+    node, status = None, 0
+    try:
+        node = Collector()
+        counts = node.run()
+        print(f'collector: done, {counts["kept"]} transitions in '
+              f'{node.get_parameter("bag").value}', flush=True)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    except (StartupError, CollectionStopped) as err:
+        print(f'error: {err}', flush=True)
+        status = 1
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return status
+
+
+if __name__ == '__main__':
+    raise SystemExit(main())

@@ -1,0 +1,35 @@
+"""Collection against the simulated cell: the sim_cell and collector command lines.
+
+Off the cell there is no `launch`; this gives the two processes' argv (for
+bubble_msgs_py.process_group) with the simulated cell set for fast collection: ten times
+real time, depth at 5 Hz, no IR or board images, and empty membranes for 2.5 s after each
+reset, long enough for the collector's reference frames. The simulated cell is named by
+its module, not imported: bubble_dynamics does not depend on bubble_sim.
+"""
+
+from bubble_msgs_py.process_group import module_command
+
+SIM_CELL_MODULE = 'bubble_sim.sim_cell_node'
+SIM_SETTINGS = {'tool_fed_after': 2.5, 'real_time_factor': 10.0, 'depth_rate': 5.0,
+                'state_rate': 50.0, 'ir_rate': 0.0, 'board_rate': 0.0}
+
+
+def ros_args(parameters):
+    """Return ['--ros-args', '-p', 'name:=value', ...] for a dict of parameters."""
+    args = ['--ros-args']
+    for name, value in parameters.items():
+        args += ['-p', f'{name}:={value}']
+    return args
+
+
+def sim_cell_command(task, tool, seed=0, **overrides):
+    """Return the argv of a simulated cell set for collection."""
+    return module_command(SIM_CELL_MODULE, *ros_args(
+        {**SIM_SETTINGS, 'task': task, 'tool': tool, 'seed': seed, **overrides}))
+
+
+def collector_command(task, bag, transitions, seed=0, **overrides):
+    """Return the argv of the collector node."""
+    return module_command('bubble_dynamics.collector_node', *ros_args(
+        {'task': task, 'bag': str(bag), 'transitions': transitions, 'seed': seed,
+         **overrides}))

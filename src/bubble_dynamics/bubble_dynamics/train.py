@@ -1,0 +1,146 @@
+"""`train`: fit the tactile autoencoder and every model from collector bags; report errors.
+
+    train --bags data/train --unseen data/unseen --out data/models
+
+Bags are found under each given folder (any folder with a metadata.yaml) and grouped by
+their task (the collector writes it into the bag). The tactile autoencoder is trained on
+every task, then frozen; each learned model (membrane, linear, object_pose) is trained per
+task; fixed and jacobian need no training. Every model is written as a checkpoint
+`<out>/<task>_<kind>.pt`, and its validation errors, on held-out transitions and on the
+unseen tools' bags, are printed and written to `<out>/report.json`.
+"""
+
+import argparse
+import json
+import math
+from pathlib import Path
+import sys
+import time
+
+from bubble_dynamics.checkpoint import save_checkpoint
+from bubble_dynamics.dataset import DatasetError, load_transitions, Transitions
+from bubble_dynamics.models import LEARNED, make_model, MODEL_KINDS
+from bubble_dynamics.training import (AutoencoderModule, config_dict, DynamicsModule,
+                                      evaluate, fit, fit_normalization, TrainConfig)
+from bubble_msgs_py.bag import BagError, BagReader
+import lightning as L
+
+TACTILE_MODELS = ('membrane', 'linear', 'fixed')
+
+
+def find_bags(folders):
+    """Return {task: [bag folders]} of the bags under the folders."""
+    by_task = {}
+    for folder in folders:
+        folder = Path(folder)
+        if not folder.exists():
+            raise SystemExit(f'error: {folder}: no such folder')
+        bags = [p.parent for p in sorted(folder.rglob('metadata.yaml'))
+                if not p.parent.name.endswith('.partial')]
+        for bag in bags:
+            with BagReader(bag) as reader:
+                task = reader.custom_data.get('task')
+            if task is None:
+                raise SystemExit(f'error: {bag}: no task in the bag: not a collector bag')
+            by_task.setdefault(task, []).append(bag)
+    return by_task
+
+
+def metrics(errors):
+    """Return readable errors: RMS tactile (mm), wrench (N), tool pose (eq. 1, mm)."""
+    out = {'wrench_rms_n': math.sqrt(errors['wrench'])}
+    if 'tactile' in errors:
+        out['tactile_rms_mm'] = 1e3 * math.sqrt(errors['tactile'])
+    if 'tool_pose' in errors:
+        out['tool_pose_rms_mm'] = 1e3 * math.sqrt(max(errors['tool_pose'], 0.0))
+    return out
+
+
+def main(argv=None):
+    parser = argparse.ArgumentParser(prog='train', description=__doc__.split('\n')[0])
+    parser.add_argument('--bags', nargs='+', required=True, help='folders of training bags')
+    parser.add_argument('--unseen', nargs='*', default=[], help='folders of unseen-tool bags')
+    parser.add_argument('--out', type=Path, required=True, help='output folder')
+    parser.add_argument('--autoencoder-epochs', type=int, default=TrainConfig.autoencoder_epochs)
+    parser.add_argument('--epochs', type=int, default=TrainConfig.dynamics_epochs)
+    parser.add_argument('--batch-size', type=int, default=TrainConfig.batch_size)
+    parser.add_argument('--seed', type=int, default=0)
+    parser.add_argument('--devices', default='auto', help="Lightning devices ('auto', 1, 2)")
+    parser.add_argument('--no-progress', action='store_true')
+    args = parser.parse_args(argv)
+    config = TrainConfig(autoencoder_epochs=args.autoencoder_epochs,
+                         dynamics_epochs=args.epochs, batch_size=args.batch_size,
+                         seed=args.seed)
+    L.seed_everything(config.seed, workers=True, verbose=False)
+    start = time.monotonic()
+    try:
+        data = {task: load_transitions(bags) for task, bags in find_bags(args.bags).items()}
+        unseen = {task: load_transitions(bags)
+                  for task, bags in find_bags(args.unseen).items()} if args.unseen else {}
+    except (DatasetError, BagError) as err:
+        print(f'error: {err}', file=sys.stderr)
+        return 1
+    if not data:
+        print('error: no collector bags found', file=sys.stderr)
+        return 1
+    splits = {task: d.split(0.2, config.seed) for task, d in data.items()}
+    for task, (train, validation) in splits.items():
+        print(f'{task}: {len(train)} training, {len(validation)} validation, '
+              f'{len(unseen[task]) if task in unseen else 0} unseen-tool transitions '
+              f'({time.monotonic() - start:.0f} s to load)', flush=True)
+
+    out, progress = args.out, not args.no_progress
+    every_train = Transitions.concatenate([s[0] for s in splits.values()])
+    every_val = Transitions.concatenate([s[1] for s in splits.values()])
+    autoencoder = fit(AutoencoderModule(fit_normalization(every_train), config), every_train,
+                      every_val, config.autoencoder_epochs, out, 'autoencoder', config,
+                      args.devices, progress).autoencoder.cpu().eval()
+    report = {'config': config_dict(config), 'tasks': {}}
+    for task, (train, validation) in splits.items():
+        normalization = fit_normalization(train)
+        rows = {}
+        for kind in MODEL_KINDS:
+            encoder = autoencoder if kind in TACTILE_MODELS else None
+            if kind in LEARNED:
+                module = fit(DynamicsModule(kind, normalization, train.models, encoder,
+                                            config), train, validation,
+                             config.dynamics_epochs, out, f'{task}_{kind}', config,
+                             args.devices, progress)
+                model = module.model.cpu()
+            else:
+                model = make_model(kind, encoder, normalization)
+            row = {'validation': metrics(evaluate(model, validation.models, validation))}
+            if task in unseen:
+                row['unseen'] = metrics(evaluate(model, unseen[task].models, unseen[task]))
+            save_checkpoint(out / f'{task}_{kind}.pt', model, task, config_dict(config), row)
+            rows[kind] = row
+            print(f'{task} {kind}: {json.dumps(row)}', flush=True)
+        report['tasks'][task] = rows
+    report['seconds'] = time.monotonic() - start
+    (out / 'report.json').write_text(json.dumps(report, indent=2))
+    print_report(report)
+    return 0
+
+
+def print_report(report):
+    """Print the validation errors of every model, and the membrane model's margins."""
+    for task, rows in report['tasks'].items():
+        print(f'\n{task}: RMS error of the next state (validation | unseen tools)')
+        print(f'{"model":12s} {"tactile mm":>19s} {"wrench N":>19s} {"tool pose mm":>19s}')
+        for kind, row in rows.items():
+            cells = []
+            for key in ('tactile_rms_mm', 'wrench_rms_n', 'tool_pose_rms_mm'):
+                values = [row[s].get(key) for s in ('validation', 'unseen') if s in row]
+                cells.append(' | '.join('-' if v is None else f'{v:.4f}' for v in values))
+            print(f'{kind:12s} ' + ' '.join(f'{c:>19s}' for c in cells))
+        membrane = rows['membrane']['validation']
+        for other in ('fixed', 'linear'):
+            base = rows[other]['validation']
+            gains = [f'{100 * (1 - membrane[k] / base[k]):.0f}% lower {k.split("_")[0]} error'
+                     for k in ('tactile_rms_mm', 'wrench_rms_n')]
+            print(f'membrane vs {other}: ' + ', '.join(gains))
+    print(f'\ntrained in {report["seconds"] / 60:.1f} min')
+
+
+if __name__ == '__main__':
+    raise SystemExit(main())

@@ -1,0 +1,193 @@
+"""Training with PyTorch Lightning (appendix A.2): the tactile autoencoder, then each model.
+
+First the tactile autoencoder on the tactile maps of every task (MSE reconstruction); then,
+with it frozen, each learned dynamics model of each task, with the paper's loss
+
+    L = a1 MSE(p_t+1) + a2 MSE(w_t+1) + a3 MSE(r_t+1),   (a1, a2, a3) = (1, 1e-4, 0)
+
+in SI units (tactile maps in m, wrench in N and N m, poses in m and rad); the object-pose
+model replaces the tactile term with equation 1's point-cloud pose error. Adam, lr 1e-3,
+betas (0.9, 0.999); the weights with the lowest validation loss are kept (Lightning's
+ModelCheckpoint). Lightning runs the loops, the progress bar, the CSV logs and, for users
+who have them, several GPUs (`devices`).
+"""
+
+from dataclasses import asdict, dataclass
+import logging
+import warnings
+
+from bubble_dynamics.models import make_model, Normalization, TactileAutoencoder
+from bubble_dynamics.models import tool_pose_loss
+import lightning as L
+import torch
+from torch.utils.data import DataLoader, TensorDataset
+
+# Lightning's start-up chatter (accelerator lines, tips) hides our own progress lines
+logging.getLogger('lightning.pytorch.utilities.rank_zero').setLevel(logging.WARNING)
+logging.getLogger('lightning.pytorch.accelerators.cuda').setLevel(logging.WARNING)
+for _message in ('.*in eval mode at the start of training.*', '.*LeafSpec.*',
+                 '.*exists and is not empty.*', '.*does not have many workers.*'):
+    warnings.filterwarnings('ignore', message=_message)
+
+FIELDS = ('tactile', 'wrench', 'grasp_pose', 'tool_pose', 'action', 'next_tactile',
+          'next_wrench', 'next_grasp_pose', 'next_tool_pose', 'tool')
+
+
+@dataclass(frozen=True)
+class TrainConfig:
+    """Training settings: the paper's (loss weights, Adam) and ours (batch, epochs)."""
+
+    tactile_weight: float = 1.0
+    wrench_weight: float = 1e-4
+    pose_weight: float = 0.0
+    lr: float = 1e-3
+    betas: tuple = (0.9, 0.999)
+    batch_size: int = 256
+    autoencoder_epochs: int = 150
+    dynamics_epochs: int = 300
+    seed: int = 0
+
+
+def loader(transitions, batch_size, shuffle, seed=0):
+    """Return a DataLoader of a `Transitions`' tensors in FIELDS order."""
+    tensors = [getattr(transitions, name) for name in FIELDS]
+    return DataLoader(TensorDataset(*tensors), batch_size=batch_size, shuffle=shuffle,
+                      generator=torch.Generator().manual_seed(seed) if shuffle else None)
+
+
+def batch_dict(batch):
+    return dict(zip(FIELDS, batch))
+
+
+class AutoencoderModule(L.LightningModule):
+    """The tactile autoencoder's training: MSE of the reconstructed maps (m^2)."""
+
+    def __init__(self, normalization, config=TrainConfig()):
+        super().__init__()
+        self.autoencoder = TactileAutoencoder(normalization)
+        self.config = config
+
+    def _loss(self, batch):
+        data = batch_dict(batch)
+        maps = torch.cat([data['tactile'], data['next_tactile']])
+        return torch.mean((self.autoencoder.decode(self.autoencoder.encode(maps)) - maps) ** 2)
+
+    def training_step(self, batch, index):
+        loss = self._loss(batch)
+        self.log('train_loss', loss, prog_bar=True, on_epoch=True, on_step=False)
+        return loss
+
+    def validation_step(self, batch, index):
+        self.log('val_loss', self._loss(batch), prog_bar=True)
+
+    def configure_optimizers(self):
+        return torch.optim.Adam(self.parameters(), lr=self.config.lr, betas=self.config.betas)
+
+
+class DynamicsModule(L.LightningModule):
+    """One learned model's training on one task, the autoencoder frozen.
+
+    `models` (T, P, 3): the tool models the batches' `tool` indices point into.
+    """
+
+    def __init__(self, kind, normalization, models, autoencoder=None, config=TrainConfig()):
+        super().__init__()
+        if autoencoder is not None:
+            autoencoder.requires_grad_(False)
+            autoencoder.eval()
+        self.model = make_model(kind, autoencoder, normalization)
+        self.register_buffer('models', models)
+        self.config = config
+
+    def train(self, mode=True):
+        super().train(mode)
+        if self.model.autoencoder is not None:  # frozen: batch norm keeps its statistics
+            self.model.autoencoder.eval()
+        return self
+
+    def losses(self, data):
+        """Return {name: loss} of a batch dict: the weighted total and its terms."""
+        model, config = self.model, self.config
+        state = model.observe(data['tactile'], data['wrench'], data['grasp_pose'],
+                              data['tool_pose'])
+        z = model.embed_objects(self.models)
+        z = z[data['tool']] if z is not None else None
+        predicted = model.step(state, z, data['action'])
+        terms = {'wrench': torch.mean((predicted.wrench - data['next_wrench']) ** 2),
+                 'grasp_pose': torch.mean((predicted.grasp_pose - data['next_grasp_pose'])
+                                          ** 2)}
+        if model.uses_tool_pose:
+            terms['tool_pose'] = tool_pose_loss(predicted.tool_pose, data['next_tool_pose'],
+                                                self.models[data['tool']])
+            first = terms['tool_pose']
+        else:
+            terms['tactile'] = torch.mean((model.decode(predicted) - data['next_tactile']) ** 2)
+            first = terms['tactile']
+        terms['loss'] = (config.tactile_weight * first + config.wrench_weight * terms['wrench']
+                         + config.pose_weight * terms['grasp_pose'])
+        return terms
+
+    def training_step(self, batch, index):
+        loss = self.losses(batch_dict(batch))['loss']
+        self.log('train_loss', loss, prog_bar=True, on_epoch=True, on_step=False)
+        return loss
+
+    def validation_step(self, batch, index):
+        terms = self.losses(batch_dict(batch))
+        self.log('val_loss', terms['loss'], prog_bar=True)
+
+    def configure_optimizers(self):
+        params = [p for p in self.parameters() if p.requires_grad]
+        return torch.optim.Adam(params, lr=self.config.lr, betas=self.config.betas)
+
+
+def fit(module, train, validation, epochs, out_dir, name, config, devices='auto',
+        progress=True):
+    """Train a module with Lightning; load and return its best-validation weights."""
+    checkpoint = L.pytorch.callbacks.ModelCheckpoint(
+        dirpath=out_dir / 'lightning', filename=name, monitor='val_loss', mode='min',
+        save_top_k=1, enable_version_counter=False)
+    trainer = L.Trainer(
+        max_epochs=epochs, accelerator='auto', devices=devices, callbacks=[checkpoint],
+        logger=L.pytorch.loggers.CSVLogger(out_dir / 'logs', name=name),
+        enable_progress_bar=progress, enable_model_summary=False, log_every_n_steps=1,
+        deterministic=True)
+    trainer.fit(module, loader(train, config.batch_size, True, config.seed),
+                loader(validation, config.batch_size, False))
+    best = torch.load(checkpoint.best_model_path, map_location='cpu', weights_only=True)
+    module.load_state_dict(best['state_dict'])
+    return module
+
+
+def evaluate(model, models, transitions, batch_size=1024):
+    """Return a model's mean errors on transitions, by term (`DynamicsModule.losses`).
+
+    Tactile in m^2, wrench in N^2, and equation 1's pose error (m^2) for pose models.
+    """
+    module = DynamicsModule.__new__(DynamicsModule)
+    L.LightningModule.__init__(module)
+    module.model, module.config = model, TrainConfig()
+    module.register_buffer('models', models)
+    model.eval()
+    sums, count = {}, 0
+    with torch.no_grad():
+        for batch in loader(transitions, batch_size, False):
+            data = batch_dict(batch)
+            terms = module.losses(data)
+            for name, value in terms.items():
+                sums[name] = sums.get(name, 0.0) + float(value) * len(data['action'])
+            count += len(data['action'])
+    return {name: value / count for name, value in sums.items()}
+
+
+def config_dict(config):
+    """Return a TrainConfig as plain values (for checkpoints)."""
+    values = asdict(config)
+    values['betas'] = list(values['betas'])
+    return values
+
+
+def fit_normalization(transitions):
+    """Return the `Normalization` of a training set."""
+    return Normalization.fit({name: getattr(transitions, name) for name in
+                              ('tactile', 'wrench', 'grasp_pose', 'action', 'tool_pose')})

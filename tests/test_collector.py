@@ -1,0 +1,125 @@
+"""The collector against the simulated cell over DDS, the dataset and a small training.
+
+The small version of issue 5's evidence: a few hundred transitions, a few epochs.
+"""
+
+import json
+from pathlib import Path
+import re
+import signal
+import time
+
+from bubble_dynamics.checkpoint import load_checkpoint
+from bubble_dynamics.dataset import DatasetError, load_transitions, transitions_from_bag
+from bubble_dynamics.sim_collection import collector_command, sim_cell_command
+from bubble_dynamics.train import main as train_main
+from bubble_dynamics.training import (DynamicsModule, evaluate, fit, fit_normalization,
+                                      TrainConfig)
+from bubble_msgs_py.bag import BagReader
+from bubble_msgs_py.process_group import ProcessGroup
+import pytest
+import torch
+
+TRANSITIONS = 200
+
+
+def collect(bag, task, transitions, tool='marker_20', seed=0):
+    with ProcessGroup() as group:
+        group.start('sim_cell', sim_cell_command(task, tool, seed))
+        collector = group.start('collector', collector_command(task, bag, transitions, seed))
+        status = collector.wait(timeout=600)
+        assert status == 0, collector.output
+    return collector.output
+
+
+@pytest.fixture(scope='module')
+def pivoting_bag(tmp_path_factory):
+    bag = tmp_path_factory.mktemp('collection') / 'pivoting'
+    output = collect(bag, 'pivoting', TRANSITIONS)
+    assert f'done, {TRANSITIONS} transitions' in output, output
+    return bag
+
+
+def markers(bag):
+    with BagReader(bag) as reader:
+        return [json.loads(m.data.data) for m in reader.messages(['/collector/marker'])]
+
+
+def test_collector_records_kept_transitions_and_the_dataset_pairs_them(pivoting_bag, tmp_path):
+    events = markers(pivoting_bag)
+    assert sum(e['event'] == 'reference' for e in events) == 10
+    assert events[-1]['event'] == 'done' and events[-1]['kept'] == TRANSITIONS
+    discarded = {e['sequence'] for e in events if e['event'] == 'discard'}
+    kept_actions = [e for e in events if e['event'] == 'action'
+                    and e['sequence'] not in discarded]
+    data = transitions_from_bag(pivoting_bag)
+    assert len(data) == len(kept_actions) == TRANSITIONS
+    assert data.tactile.shape == (TRANSITIONS, 2, 20, 25) and data.models.shape == (1, 512, 3)
+    assert data.tactile.amax(dim=(1, 2, 3)).min() > 0.002  # the tool is in every state
+    torch.testing.assert_close(data.action, torch.tensor([e['action'] for e in kept_actions]))
+    # consecutive transitions of a sequence share the state between them
+    assert torch.equal(data.next_wrench[0], data.wrench[1])
+    with BagReader(pivoting_bag) as reader:
+        assert reader.custom_data['task'] == 'pivoting'
+    cached = load_transitions([pivoting_bag], cache_dir=tmp_path)
+    again = load_transitions([pivoting_bag], cache_dir=tmp_path)
+    assert len(list(tmp_path.glob('transitions_*.pt'))) == 1
+    assert torch.equal(cached.tactile, again.tactile)
+
+
+def test_training_lowers_the_loss_and_a_reloaded_checkpoint_is_identical(pivoting_bag, tmp_path):
+    data = transitions_from_bag(pivoting_bag)
+    train, validation = data.split(0.2, seed=0)
+    config = TrainConfig(autoencoder_epochs=3, dynamics_epochs=25, batch_size=32)
+    normalization = fit_normalization(train)
+    module = DynamicsModule('object_pose', normalization, train.models, None, config)
+    before = evaluate(module.model, train.models, validation)['loss']
+    fit(module, train, validation, config.dynamics_epochs, tmp_path, 'object_pose', config,
+        devices=1, progress=False)
+    after = evaluate(module.model, train.models, validation)['loss']
+    assert after < 0.8 * before, (before, after)
+
+    status = train_main(['--bags', str(pivoting_bag), '--out', str(tmp_path / 'models'),
+                         '--autoencoder-epochs', '2', '--epochs', '2', '--batch-size', '64',
+                         '--no-progress', '--devices', '1'])
+    assert status == 0
+    report = json.loads((tmp_path / 'models' / 'report.json').read_text())
+    assert set(report['tasks']['pivoting']) == {'membrane', 'linear', 'object_pose', 'fixed',
+                                                'jacobian'}
+    model, content = load_checkpoint(tmp_path / 'models' / 'pivoting_membrane.pt')
+    again, _ = load_checkpoint(tmp_path / 'models' / 'pivoting_membrane.pt')
+    with torch.no_grad():
+        z = model.embed_objects(data.models)[data.tool[:16]]
+        outputs = [m.step(m.observe(data.tactile[:16], data.wrench[:16], data.grasp_pose[:16]),
+                          z, data.action[:16]) for m in (model, again)]
+    assert torch.equal(model.decode(outputs[0]), again.decode(outputs[1]))
+    assert content['metrics'] == report['tasks']['pivoting']['membrane']
+
+
+def test_collector_drives_the_drawing_task(tmp_path):
+    output = collect(tmp_path / 'drawing', 'drawing', 12, tool='marker_15')
+    events = markers(tmp_path / 'drawing')
+    assert 'jacobian' in {e['source'] for e in events if e['event'] == 'action'}, output
+    kept = events[-1]['kept']  # whole episodes: at least the 12 asked for
+    assert 12 <= kept < 12 + 5 and len(transitions_from_bag(tmp_path / 'drawing')) == kept
+
+
+def test_a_sigkilled_collector_keeps_every_flushed_transition(tmp_path):
+    bag = tmp_path / 'killed'
+    with ProcessGroup() as group:
+        group.start('sim_cell', sim_cell_command('pivoting', 'marker_20', 3))
+        collector = group.start('collector', collector_command('pivoting', bag, 1000, 3))
+        line = collector.wait_for_line(r'collector: 1[05]/1000 transitions', 180)
+        assert line is not None, collector.output
+        reported = int(re.search(r'(\d+)/1000', line).group(1))
+        time.sleep(2.5)  # longer than the flush period: what was reported is on disk
+        collector.send_signal(signal.SIGKILL)
+        collector.wait(10)
+    data = transitions_from_bag(bag)
+    assert len(data) >= reported
+
+
+def test_a_bag_without_markers_is_refused_with_its_name():
+    bag = Path(__file__).resolve().parents[1] / 'bags' / 'pivoting_marker_20'
+    with pytest.raises(DatasetError, match='pivoting_marker_20: no /collector/marker'):
+        transitions_from_bag(bag)

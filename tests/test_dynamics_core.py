@@ -1,0 +1,175 @@
+"""bubble_dynamics' core: poses, the models' shapes and semantics, policies, checkpoints."""
+
+import math
+
+from bubble_dynamics.checkpoint import (CheckpointError, load_checkpoint, read_checkpoint,
+                                        save_checkpoint)
+from bubble_dynamics.collection import (DrawingGoal, jacobian_drawing_action, marker,
+                                        parse_marker, PivotingPolicy, SettleDetector)
+from bubble_dynamics.models import (LinearDynamics, make_model, MembraneDynamics,
+                                    MODEL_KINDS, Normalization, PointNet, TactileAutoencoder)
+from bubble_dynamics.poses import (matrix_to_pose6, pose6_to_matrix, pose_error,
+                                   robot_action)
+from bubble_msgs_py.action import action_to_delta_matrix
+from bubble_msgs_py.action_space import pivoting_space
+import numpy as np
+import pytest
+import torch
+
+
+def random_states(batch=5, seed=0):
+    g = torch.Generator().manual_seed(seed)
+    return (torch.rand(batch, 2, 20, 25, generator=g) * 0.004,
+            torch.randn(batch, 6, generator=g),
+            torch.randn(batch, 6, generator=g) * 0.2,
+            torch.randn(batch, 6, generator=g) * 0.3,
+            torch.rand(batch, 4, generator=g) * 0.02)
+
+
+def test_pose6_round_trip_and_robot_action_match_the_contract():
+    pose = torch.tensor([[0.1, -0.2, 0.3, 0.4, -0.5, 0.6], [0.0, 0.0, 0.0, 3.0, 0.0, 0.0]],
+                        dtype=torch.float64)
+    torch.testing.assert_close(matrix_to_pose6(pose6_to_matrix(pose)), pose)
+    action = np.array([0.02, 0.01, -0.005, 0.3])
+    expected = pose6_to_matrix(pose[0]).numpy() @ action_to_delta_matrix(action)
+    moved = pose6_to_matrix(robot_action(pose[0], torch.tensor(action)))
+    np.testing.assert_allclose(moved.numpy(), expected, atol=1e-12)
+
+
+def test_equation_1_is_the_squared_offset_of_a_translation():
+    points = torch.randn(50, 3) * 0.05
+    pose = torch.zeros(1, 6)
+    shifted = pose.clone()
+    shifted[0, 1] = 0.003
+    assert pose_error(pose, pose, points).item() == 0.0
+    assert pose_error(shifted, pose, points).item() == pytest.approx(0.003 ** 2)
+
+
+def test_the_papers_shapes():
+    autoencoder = TactileAutoencoder()
+    tactile = random_states()[0]
+    assert autoencoder.encode(tactile).shape == (5, 15)
+    assert autoencoder.decode(autoencoder.encode(tactile)).shape == (5, 2, 20, 25)
+    convolutions = [m for m in autoencoder.encoder.modules() if isinstance(m, torch.nn.Conv2d)]
+    assert len(convolutions) == 3 and all(c.kernel_size == (5, 5) for c in convolutions)
+    assert PointNet()(torch.randn(3, 128, 3) * 0.05).shape == (3, 10)
+    widths = [(m.in_features, m.out_features) for m in MembraneDynamics().net
+              if isinstance(m, torch.nn.Linear)]
+    assert widths == [(41, 200), (200, 200), (200, 27)]
+    linear = LinearDynamics().net
+    assert linear.weight.shape == (21, 41) and linear.bias is None
+
+
+@pytest.mark.parametrize('kind', MODEL_KINDS)
+def test_every_model_rolls_forward_through_one_interface(kind):
+    tactile, wrench, grasp, tool, action = random_states()
+    model = make_model(kind, TactileAutoencoder()).eval()
+    state = model.observe(tactile, wrench, grasp, tool)
+    z = model.embed_objects(torch.randn(1, 64, 3) * 0.05)
+    z = z.expand(5, -1) if z is not None else None
+    for _ in range(2):  # the controller's horizon
+        state = model.step(state, z, action)
+    assert state.wrench.shape == (5, 6) and state.grasp_pose.shape == (5, 6)
+    if kind in ('membrane', 'linear', 'fixed'):
+        assert model.decode(state).shape == (5, 2, 20, 25)
+    else:
+        assert state.tool_pose.shape == (5, 6)
+    assert all(torch.isfinite(v).all() for v in (state.wrench, state.grasp_pose))
+
+
+def test_fixed_keeps_the_membranes_and_jacobian_keeps_the_tool_in_the_world():
+    tactile, wrench, grasp, tool, action = random_states()
+    fixed = make_model('fixed', TactileAutoencoder())
+    after = fixed.step(fixed.observe(tactile, wrench, grasp), None, action)
+    assert torch.equal(fixed.decode(after), tactile) and torch.equal(after.wrench, wrench)
+    jacobian = make_model('jacobian')
+    after = jacobian.step(jacobian.observe(None, wrench, grasp, tool), None, action)
+    before_world = pose6_to_matrix(grasp) @ pose6_to_matrix(tool)
+    after_world = pose6_to_matrix(after.grasp_pose) @ pose6_to_matrix(after.tool_pose)
+    torch.testing.assert_close(after_world, before_world, atol=1e-5, rtol=0)
+
+
+def test_normalization_ignores_missing_tool_poses():
+    tool = torch.randn(10, 6)
+    tool[3] = float('nan')
+    norm = Normalization.fit({'tool_pose': tool, 'wrench': torch.randn(10, 6)})
+    assert torch.isfinite(norm.tool_pose_mean).all() and torch.isfinite(norm.tool_pose_std).all()
+
+
+def test_checkpoint_round_trip_gives_identical_outputs_and_clear_errors(tmp_path):
+    tactile, wrench, grasp, tool, action = random_states()
+    model = make_model('membrane', TactileAutoencoder()).eval()
+    path = save_checkpoint(tmp_path / 'm.pt', model, 'pivoting', {'lr': 1e-3}, {'x': 1.0})
+    loaded, content = load_checkpoint(path, kind='membrane', task='pivoting')
+    assert content['config'] == {'lr': 1e-3}
+    with torch.no_grad():
+        z = model.embed_objects(torch.randn(1, 64, 3) * 0.05).expand(5, -1)
+        a = model.step(model.observe(tactile, wrench, grasp), z, action)
+        b = loaded.step(loaded.observe(tactile, wrench, grasp), z, action)
+    assert torch.equal(model.decode(a), loaded.decode(b)) and torch.equal(a.wrench, b.wrench)
+    with pytest.raises(CheckpointError, match='expected kind'):
+        load_checkpoint(path, kind='linear')
+    with pytest.raises(CheckpointError, match='no such checkpoint'):
+        load_checkpoint(tmp_path / 'missing.pt')
+    (tmp_path / 'bad.pt').write_bytes(b'not a checkpoint at all')
+    with pytest.raises(CheckpointError, match='bad.pt: not a loadable checkpoint'):
+        read_checkpoint(tmp_path / 'bad.pt')
+    content['version'] = 99
+    torch.save(content, tmp_path / 'old.pt')
+    with pytest.raises(CheckpointError, match='version 99'):
+        read_checkpoint(tmp_path / 'old.pt')
+    content['version'] = 1
+    content['state_dict'] = {k: v for k, v in content['state_dict'].items() if 'net' not in k}
+    torch.save(content, tmp_path / 'partial.pt')
+    with pytest.raises(CheckpointError, match='weights do not fit'):
+        load_checkpoint(tmp_path / 'partial.pt')
+
+
+def test_jacobian_drawing_action_makes_a_rigid_marker_upright_on_the_line():
+    # a marker 12 cm long, its tip at tool z = -0.1, tilted 20 degrees in the grasp
+    model = np.stack([np.zeros(60), np.zeros(60), np.linspace(-0.10, 0.02, 60)], 1)
+    tilt = math.radians(20)
+    tool = np.eye(4)
+    tool[1:3, 1:3] = [[math.cos(tilt), -math.sin(tilt)], [math.sin(tilt), math.cos(tilt)]]
+    grasp = np.eye(4)
+    grasp[:3, 3] = [0.0, -0.1, 0.12]
+    goal = DrawingGoal(board_height=0.0, press=0.002, step=0.015)
+    action = jacobian_drawing_action(grasp, tool, model, 0.015, goal)
+    moved = grasp @ action_to_delta_matrix(action) @ tool
+    points = model @ moved[:3, :3].T + moved[:3, 3]
+    tip = points[np.argmin(points[:, 2])]
+    before = (grasp @ tool)[:3, :3] @ model[0] + (grasp @ tool)[:3, 3]
+    np.testing.assert_allclose(moved[:3, 2], [0, 0, 1], atol=1e-9)  # upright, tip down
+    assert tip[2] == pytest.approx(-0.002) and tip[1] - before[1] == pytest.approx(0.015)
+
+
+def test_pivoting_policy_keeps_the_width_band_and_the_space():
+    space = pivoting_space()
+    policy = PivotingPolicy(space, np.random.default_rng(0))
+    policy.start_sequence(0.010)
+    actions = np.array([policy.act()[0] for _ in range(200)])
+    assert np.all(actions[:, 0] >= 0.008 - 1e-12) and np.all(actions[:, 0] <= 0.013 + 1e-12)
+    assert all(space.contains(a) for a in actions)
+    assert actions[:, 1].std() > 0.01  # dy spans the space
+
+
+def test_settle_detector_waits_for_the_motion_to_stop():
+    detector = SettleDetector(window_s=0.3)
+    rng = np.random.default_rng(0)
+    pose = np.eye(4)
+    for i in range(40):  # moving 1 mm per 10 ms
+        pose[1, 3] = 0.001 * i
+        detector.add(i * 10_000_000, pose.copy(), 0.01, rng.normal(0, 0.03, 6))
+    assert not detector.settled_since(0)
+    for i in range(40, 80):  # holding still, noisy wrench
+        detector.add(i * 10_000_000, pose.copy(), 0.01, rng.normal(0, 0.03, 6))
+    assert detector.settled_since(0)
+    assert not detector.settled_since(75 * 10_000_000)  # not a whole window since then
+
+
+def test_markers_round_trip_and_reject_other_text():
+    assert parse_marker(marker('action', step=1, action=[0.1]))['action'] == [0.1]
+    with pytest.raises(ValueError, match='not JSON'):
+        parse_marker('{oops')
+    with pytest.raises(ValueError, match='not a collection marker'):
+        parse_marker('{"event": "party"}')
