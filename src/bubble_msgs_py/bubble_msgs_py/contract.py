@@ -104,6 +104,10 @@ IR_IMAGE = _per_side(
     '/bubbles/{side}/ir/image_raw', 'sensor_msgs/msg/Image', SENSOR_QOS, '1',
     'mono16 infrared image of the membrane dot pattern (sensor evaluation)')
 
+REFERENCE_DEPTH = _per_side(
+    '/bubbles/{side}/depth/reference', 'sensor_msgs/msg/Image', LATCHED_QOS, 'm',
+    '224x171 32FC1 metres: the undeformed membrane the deformation node measures against')
+
 TACTILE = Topic(
     '/bubbles/tactile', 'sensor_msgs/msg/Image', SENSOR_QOS, 'm',
     '25x20 32FC2; channel 0 left, 1 right; the model input')
@@ -155,7 +159,7 @@ CLOCK = Topic(
 def all_topics():
     """Return every topic of the contract, as a list of `Topic`."""
     topics = []
-    for per_side in (DEPTH_IMAGE, CAMERA_INFO, DEFORMATION, IR_IMAGE):
+    for per_side in (DEPTH_IMAGE, CAMERA_INFO, DEFORMATION, IR_IMAGE, REFERENCE_DEPTH):
         topics.extend(per_side[side] for side in SIDES)
     topics.extend([
         TACTILE, IMPRINT, WRENCH, GRASP_POSE, GRIPPER_WIDTH, TOOL_POSE, TOOL_MODEL,

@@ -27,21 +27,23 @@ def parse_node_args(prog, description, parameters, argv=None):
     return parser.parse_args(cli_args(argv))
 
 
-def spin_node(make_node, args=None):
+def spin_node(make_node, args=None, run=rclpy.spin, errors=()):
     """Initialise rclpy, build a node with `make_node()`, spin it until Ctrl-C or SIGTERM.
 
-    The node is destroyed (its `destroy_node` runs its clean-up) and rclpy shut down on
-    every way out. Returns the process exit status: 0, or 1 when the node failed to start.
+    `run(node)` replaces the spinning for a node that drives its own loop; `errors` are
+    further exception classes that end it with a one-line error. The node is destroyed
+    (its `destroy_node` runs its clean-up) and rclpy shut down on every way out. Returns
+    the process exit status: 0, or 1 when the node failed to start or stopped on an error.
     """
     rclpy.init(args=args)
     node = None
     status = 0
     try:
         node = make_node()
-        rclpy.spin(node)
+        run(node)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
-    except StartupError as err:
+    except (StartupError, *errors) as err:
         print(f'error: {err}', file=sys.stderr)
         status = 1
     finally:

@@ -19,6 +19,14 @@ def module_command(module, *args):
     return [sys.executable, '-m', module, *map(str, args)]
 
 
+def ros_args(parameters):
+    """Return ['--ros-args', '-p', 'name:=value', ...] for a dict of ROS parameters."""
+    args = ['--ros-args']
+    for name, value in parameters.items():
+        args += ['-p', f'{name}:={value}']
+    return args
+
+
 class NodeProcess:
     """One child process with its collected output.
 

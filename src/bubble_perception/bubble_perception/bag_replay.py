@@ -32,12 +32,21 @@ TOPICS = [contract.DEPTH_IMAGE['left'].name, contract.DEPTH_IMAGE['right'].name,
 
 @dataclass
 class ReplayStep:
-    """One processed depth pair: stamp (ns), signature, estimate (batch 1), truth or None."""
+    """One processed depth pair and what the bag said at its time.
+
+    stamp (ns), its `SignatureFrame`, the estimate (batch 1), the truth or None, the latest
+    wrench (6,), grasp pose (4, 4) and width (m), and the `MembraneSignature` (with the
+    bag's reference) that processed it.
+    """
 
     stamp_ns: int
     signature: object
     estimate: object
     truth: np.ndarray
+    wrench: np.ndarray = None
+    grasp_pose: np.ndarray = None
+    width: float = None
+    membranes: object = None
 
 
 def replay(bag_path, reference_frames=10, params=PoseEstimatorParams(), cache_dir=None,
@@ -90,4 +99,5 @@ def replay(bag_path, reference_frames=10, params=PoseEstimatorParams(), cache_di
                     torch.as_tensor(latest['grasp'])[None], prior_axis=prior)
                 if bool(estimate.valid[0]):  # an empty imprint says nothing of the axis
                     prior = estimate.transform[0, :3, 2]
-                yield ReplayStep(stamp, frame, estimate, latest.get('truth'))
+                yield ReplayStep(stamp, frame, estimate, latest.get('truth'),
+                                 latest['wrench'], latest['grasp'], latest['width'], signature)

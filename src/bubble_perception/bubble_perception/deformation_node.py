@@ -5,7 +5,9 @@ pairs left and right frames by stamp (approximate time), and publishes for each 
 two 175x140 deformation maps, the 25x20 two-channel tactile signature and the imprint
 cloud in the grasp frame, all with the depth stamp. The reference of the undeformed
 membranes is the mean of the first `reference_frames` pairs after start-up, or after a
-call to `~/capture_reference` (std_srvs/Trigger; capture it with the gripper empty).
+call to `~/capture_reference` (std_srvs/Trigger; capture it with the gripper empty); it
+is latched on /bubbles/{left,right}/depth/reference for the controller, which turns
+predicted deformations into membrane points against it.
 Bad input is dropped, logged once per cause and counted on /diagnostics.
 """
 
@@ -16,7 +18,7 @@ from bubble_msgs_py.calibration import CalibrationError, describe, load_calibrat
 from bubble_msgs_py.camera_info import camera_info_to_intrinsics
 from bubble_msgs_py.contract import ContractError
 from bubble_msgs_py.health import diagnostic_array, diagnostic_status, InputHealth, OK, WARN
-from bubble_msgs_py.image import depth_image_to_metres, numpy_to_image
+from bubble_msgs_py.image import depth_image_to_metres, metres_to_depth_image, numpy_to_image
 from bubble_msgs_py.node_runner import (contract_publishers, parse_node_args, spin_node,
                                         StartupError)
 from bubble_msgs_py.point_cloud import xyz_to_point_cloud
@@ -24,7 +26,7 @@ from bubble_msgs_py.qos import to_rclpy
 from bubble_msgs_py.resources import config_file
 from bubble_msgs_py.stamp import time_to_ns
 from bubble_msgs_py.sync import ApproximateTimeSynchronizer
-from bubble_perception.depth_processing import Crop
+from bubble_perception.depth_processing import Crop, reference_from_frames
 from bubble_perception.imprint import ImprintParams
 from bubble_perception.signature import MembraneSignature
 import numpy as np
@@ -78,8 +80,8 @@ class DeformationNode(Node):
                                      to_rclpy(contract.CAMERA_INFO[side].qos))
         self.create_subscription(Float64, contract.GRIPPER_WIDTH.name, self._on_width,
                                  to_rclpy(contract.GRIPPER_WIDTH.qos))
-        topics = [*contract.DEFORMATION.values(), contract.TACTILE, contract.IMPRINT,
-                  contract.DIAGNOSTICS]
+        topics = [*contract.DEFORMATION.values(), *contract.REFERENCE_DEPTH.values(),
+                  contract.TACTILE, contract.IMPRINT, contract.DIAGNOSTICS]
         self.pub = contract_publishers(self, topics)
         self.create_service(Trigger, '~/capture_reference', self._on_capture)
         self.create_timer(1.0, self._publish_diagnostics)
@@ -134,7 +136,7 @@ class DeformationNode(Node):
             self.signature = MembraneSignature(self.intrinsics, self.calibration, self.crop,
                                                self.imprint_params)
         if not self.signature.has_reference:
-            return self._collect_reference(left, right)
+            return self._collect_reference(header, left, right)
         start = time.perf_counter()
         frame = self.signature.process({'left': left, 'right': right}, self.width)
         self.timings['signature_ms'] = (time.perf_counter() - start) * 1e3
@@ -143,12 +145,20 @@ class DeformationNode(Node):
         self._publish(header, frame)
         self.processed += 1
 
-    def _collect_reference(self, left, right):
+    def _publish_reference(self, header):
+        """Latch the reference depth (uncropped, 0 where invalid), for the controller."""
+        for side in contract.SIDES:
+            depth, _ = reference_from_frames(np.asarray(self.reference_frames[side]))
+            self.pub[contract.REFERENCE_DEPTH[side].name].publish(metres_to_depth_image(
+                depth, '32FC1', time_to_ns(header.stamp), contract.CAMERA_FRAMES[side]))
+
+    def _collect_reference(self, header, left, right):
         self.reference_frames['left'].append(np.array(left))
         self.reference_frames['right'].append(np.array(right))
         if len(self.reference_frames['left']) >= self.get_parameter('reference_frames').value:
             try:
                 self.signature.set_reference(self.reference_frames)
+                self._publish_reference(header)
                 self.get_logger().info('reference captured')
             except ValueError as err:
                 self._drop('unusable reference', err)

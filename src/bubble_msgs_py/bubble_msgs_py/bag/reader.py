@@ -68,6 +68,7 @@ class BagReader:
         self.warnings = []
         self.topics = {}
         self.custom_data = {}
+        self.time_span_ns = (0, 0)  # the first and last message's log time
         self._classes = {}
         self._reader = None
         try:
@@ -82,6 +83,8 @@ class BagReader:
         reader.open()
         self._reader = reader
         self.custom_data = dict(getattr(reader.storage.metadata, 'custom', None) or {})
+        if reader.message_count:
+            self.time_span_ns = (reader.start_time, reader.end_time)
         for connection in reader.connections:
             info = self.topics.setdefault(connection.topic, TopicInfo(connection.msgtype))
             info.count += connection.msgcount
@@ -91,10 +94,14 @@ class BagReader:
     def _open_salvaged(self):
         self.recovered = True
         self._files = _mcap_files(self.path)
-        counted = False
-        for msg_topic, msg_type, _, _ in self._scan():
+        counted, first, last = False, None, None
+        for msg_topic, msg_type, stamp, _ in self._scan():
             counted = True
             self.topics.setdefault(msg_topic, TopicInfo(msg_type)).count += 1
+            first = stamp if first is None else min(first, stamp)
+            last = stamp if last is None else max(last, stamp)
+        if counted:
+            self.time_span_ns = (first, last)
         if not counted and not self.topics:
             raise BagError(f'{self.path}: not a readable rosbag2 MCAP bag ({self._reason})')
 
