@@ -12,6 +12,8 @@ setup(
         ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
         ('share/' + package_name, ['package.xml']),
         ('share/' + package_name + '/config', glob('config/*.yaml')),
+        # the shipped checkpoints, so that the controller runs out of the box
+        ('share/' + package_name + '/config/checkpoints', glob('config/checkpoints/*.pt')),
     ],
     # Dependencies come from package.xml (on the cell) or requirements.txt (off it).
     install_requires=['setuptools'],

@@ -37,14 +37,14 @@ from bubble_msgs_py.contract import ContractError
 from bubble_msgs_py.health import diagnostic_array, diagnostic_status, InputHealth, OK
 from bubble_msgs_py.image import depth_image_to_metres
 from bubble_msgs_py.msg_types import message_class
-from bubble_msgs_py.node_runner import contract_publishers, parse_node_args, StartupError
+from bubble_msgs_py.node_runner import (contract_publishers, parse_node_args, spin_node,
+                                        StartupError)
 from bubble_msgs_py.point_cloud import point_cloud_to_xyz
 from bubble_msgs_py.pose import pose_stamped_to_matrix, wrench_stamped_to_vector
 from bubble_msgs_py.qos import to_rclpy
 from bubble_msgs_py.stamp import time_to_ns
 import numpy as np
 import rclpy
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.serialization import deserialize_message, serialize_message
 from std_msgs.msg import String
@@ -367,25 +367,16 @@ class Collector(Node):
         super().destroy_node()
 
 
+def run_collection(node):
+    """Collect with a `Collector` node until its target; print the outcome."""
+    counts = node.run()
+    print(f'collector: done, {counts["kept"]} transitions in '
+          f'{node.get_parameter("bag").value}', flush=True)
+
+
 def main(argv=None):
     parse_node_args('collector', __doc__.split('\n')[0], PARAMETERS, argv)
-    rclpy.init(args=argv)
-    node, status = None, 0
-    try:
-        node = Collector()
-        counts = node.run()
-        print(f'collector: done, {counts["kept"]} transitions in '
-              f'{node.get_parameter("bag").value}', flush=True)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    except (StartupError, CollectionStopped) as err:
-        print(f'error: {err}', flush=True)
-        status = 1
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
-    return status
+    return spin_node(Collector, argv, run=run_collection, errors=(CollectionStopped,))
 
 
 if __name__ == '__main__':

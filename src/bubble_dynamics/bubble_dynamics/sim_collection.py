@@ -7,19 +7,11 @@ reset, long enough for the collector's reference frames. The simulated cell is n
 its module, not imported: bubble_dynamics does not depend on bubble_sim.
 """
 
-from bubble_msgs_py.process_group import module_command
+from bubble_msgs_py.process_group import module_command, ros_args
 
 SIM_CELL_MODULE = 'bubble_sim.sim_cell_node'
 SIM_SETTINGS = {'tool_fed_after': 2.5, 'real_time_factor': 10.0, 'depth_rate': 5.0,
                 'state_rate': 50.0, 'ir_rate': 0.0, 'board_rate': 0.0}
-
-
-def ros_args(parameters):
-    """Return ['--ros-args', '-p', 'name:=value', ...] for a dict of parameters."""
-    args = ['--ros-args']
-    for name, value in parameters.items():
-        args += ['-p', f'{name}:={value}']
-    return args
 
 
 def sim_cell_command(task, tool, seed=0, **overrides):

@@ -17,7 +17,7 @@ from pathlib import Path
 import sys
 import time
 
-from bubble_dynamics.checkpoint import save_checkpoint
+from bubble_dynamics.checkpoint import CheckpointError, load_checkpoint, save_checkpoint
 from bubble_dynamics.dataset import DatasetError, load_transitions, Transitions
 from bubble_dynamics.models import LEARNED, make_model, MODEL_KINDS
 from bubble_dynamics.training import (AutoencoderModule, config_dict, DynamicsModule,
@@ -67,6 +67,11 @@ def main(argv=None):
     parser.add_argument('--seed', type=int, default=0)
     parser.add_argument('--devices', default='auto', help="Lightning devices ('auto', 1, 2)")
     parser.add_argument('--no-progress', action='store_true')
+    parser.add_argument('--autoencoder', type=Path,
+                        help='reuse the frozen autoencoder of this checkpoint instead of '
+                        'training one')
+    parser.add_argument('--models', nargs='+', default=list(MODEL_KINDS),
+                        choices=MODEL_KINDS, help='the models to train and report')
     args = parser.parse_args(argv)
     config = TrainConfig(autoencoder_epochs=args.autoencoder_epochs,
                          dynamics_epochs=args.epochs, batch_size=args.batch_size,
@@ -92,14 +97,25 @@ def main(argv=None):
     out, progress = args.out, not args.no_progress
     every_train = Transitions.concatenate([s[0] for s in splits.values()])
     every_val = Transitions.concatenate([s[1] for s in splits.values()])
-    autoencoder = fit(AutoencoderModule(fit_normalization(every_train), config), every_train,
-                      every_val, config.autoencoder_epochs, out, 'autoencoder', config,
-                      args.devices, progress).autoencoder.cpu().eval()
+    if args.autoencoder:
+        try:
+            autoencoder = load_checkpoint(args.autoencoder)[0].autoencoder
+        except CheckpointError as err:
+            print(f'error: {err}', file=sys.stderr)
+            return 1
+        if autoencoder is None:
+            print(f'error: {args.autoencoder}: holds no autoencoder', file=sys.stderr)
+            return 1
+    else:
+        autoencoder = fit(AutoencoderModule(fit_normalization(every_train), config),
+                          every_train, every_val, config.autoencoder_epochs, out,
+                          'autoencoder', config, args.devices, progress).autoencoder
+    autoencoder = autoencoder.cpu().eval()
     report = {'config': config_dict(config), 'tasks': {}}
     for task, (train, validation) in splits.items():
         normalization = fit_normalization(train)
         rows = {}
-        for kind in MODEL_KINDS:
+        for kind in args.models:
             encoder = autoencoder if kind in TACTILE_MODELS else None
             if kind in LEARNED:
                 module = fit(DynamicsModule(kind, normalization, train.models, encoder,
@@ -133,8 +149,12 @@ def print_report(report):
                 values = [row[s].get(key) for s in ('validation', 'unseen') if s in row]
                 cells.append(' | '.join('-' if v is None else f'{v:.4f}' for v in values))
             print(f'{kind:12s} ' + ' '.join(f'{c:>19s}' for c in cells))
+        if 'membrane' not in rows:
+            continue
         membrane = rows['membrane']['validation']
         for other in ('fixed', 'linear'):
+            if other not in rows:
+                continue
             base = rows[other]['validation']
             gains = [f'{100 * (1 - membrane[k] / base[k]):.0f}% lower {k.split("_")[0]} error'
                      for k in ('tactile_rms_mm', 'wrench_rms_n')]

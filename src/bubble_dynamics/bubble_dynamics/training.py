@@ -5,8 +5,11 @@ with it frozen, each learned dynamics model of each task, with the paper's loss
 
     L = a1 MSE(p_t+1) + a2 MSE(w_t+1) + a3 MSE(r_t+1),   (a1, a2, a3) = (1, 1e-4, 0)
 
-in SI units (tactile maps in m, wrench in N and N m, poses in m and rad); the object-pose
-model replaces the tactile term with equation 1's point-cloud pose error. Adam, lr 1e-3,
+with the tactile maps in millimetres and the wrench in N and N m (the object-pose model
+replaces the tactile term with equation 1's point-cloud pose error, also in mm^2). The
+paper does not give its units; the weights only make sense if the tactile term is the
+larger one (1e-4 discounts the wrench), which millimetres give (about 0.05 mm^2 against
+1e-4 x 1 N^2) and metres would turn around (5e-8 m^2): `length_scale` is the choice. Adam, lr 1e-3,
 betas (0.9, 0.999); the weights with the lowest validation loss are kept (Lightning's
 ModelCheckpoint). Lightning runs the loops, the progress bar, the CSV logs and, for users
 who have them, several GPUs (`devices`).
@@ -38,13 +41,14 @@ class TrainConfig:
     """Training settings: the paper's (loss weights, Adam) and ours (batch, epochs)."""
 
     tactile_weight: float = 1.0
+    length_scale: float = 1e3  # lengths of the tactile and pose terms in mm
     wrench_weight: float = 1e-4
     pose_weight: float = 0.0
     lr: float = 1e-3
     betas: tuple = (0.9, 0.999)
     batch_size: int = 256
-    autoencoder_epochs: int = 150
-    dynamics_epochs: int = 300
+    autoencoder_epochs: int = 60
+    dynamics_epochs: int = 100
     seed: int = 0
 
 
@@ -60,7 +64,7 @@ def batch_dict(batch):
 
 
 class AutoencoderModule(L.LightningModule):
-    """The tactile autoencoder's training: MSE of the reconstructed maps (m^2)."""
+    """The tactile autoencoder's training: MSE of the reconstructed maps (mm^2)."""
 
     def __init__(self, normalization, config=TrainConfig()):
         super().__init__()
@@ -70,7 +74,8 @@ class AutoencoderModule(L.LightningModule):
     def _loss(self, batch):
         data = batch_dict(batch)
         maps = torch.cat([data['tactile'], data['next_tactile']])
-        return torch.mean((self.autoencoder.decode(self.autoencoder.encode(maps)) - maps) ** 2)
+        error = (self.autoencoder.decode(self.autoencoder.encode(maps)) - maps) ** 2
+        return torch.mean(error) * self.config.length_scale ** 2
 
     def training_step(self, batch, index):
         loss = self._loss(batch)
@@ -123,6 +128,7 @@ class DynamicsModule(L.LightningModule):
         else:
             terms['tactile'] = torch.mean((model.decode(predicted) - data['next_tactile']) ** 2)
             first = terms['tactile']
+        first = first * config.length_scale ** 2
         terms['loss'] = (config.tactile_weight * first + config.wrench_weight * terms['wrench']
                          + config.pose_weight * terms['grasp_pose'])
         return terms
