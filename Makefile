@@ -13,7 +13,7 @@ SOURCES := $(foreach p,$(PACKAGES),src/$(p)/setup.py src/$(p)/setup.cfg src/$(p)
 # Off the cell the demo and tests talk over loopback only.
 export ROS_AUTOMATIC_DISCOVERY_RANGE ?= LOCALHOST
 
-.PHONY: demo test lint bench bags accuracy clean
+.PHONY: demo test lint bench bench-all bags accuracy dynamics clean
 
 $(INSTALLED): requirements.txt $(SOURCES)
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)
@@ -23,7 +23,7 @@ $(INSTALLED): requirements.txt $(SOURCES)
 	touch $@
 
 demo: $(INSTALLED)
-	$(PY) -m bubble_sim.demo
+	$(PY) -m bubble_mppi.demo
 
 test: $(INSTALLED)
 	@# Fast DDS processes killed earlier leave segments in /dev/shm; clear the dead ones.
@@ -38,12 +38,24 @@ bench: $(INSTALLED)
 	$(PY) benchmarks/conversions.py
 	$(PY) benchmarks/sim_step.py
 	$(PY) benchmarks/perception.py
+	$(PY) benchmarks/control_step.py
+
+# Every benchmark, one table (issue 7).
+bench-all: $(INSTALLED)
+	$(PY) -m pip install --disable-pip-version-check -q -r requirements-bench.txt
+	$(PY) benchmarks/all.py
 
 # Pose-estimation accuracy: the sample bags plus one fresh episode per tool.
 accuracy: $(INSTALLED)
 	rm -rf /tmp/bubble_accuracy
 	$(VENV)/bin/make_sample_bags --every-tool /tmp/bubble_accuracy
 	$(VENV)/bin/perception_accuracy bags/*/ /tmp/bubble_accuracy/*/
+
+# Issue 5's evidence: collect 4000 transitions per task from the simulated cell, train every
+# model, print their errors; `cp data/models/*.pt src/bubble_dynamics/config/checkpoints/`
+# ships them.
+dynamics: $(INSTALLED)
+	$(PY) experiments/dynamics_evidence.py --out data
 
 bags: $(INSTALLED)
 	$(VENV)/bin/make_sample_bags bags

@@ -22,6 +22,8 @@ setup(
     license='Apache-2.0',
     entry_points={
         'console_scripts': [
+            'controller = bubble_mppi.controller_node:main',
+            'replay = bubble_mppi.replay:main',
         ],
     },
 )

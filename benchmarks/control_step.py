@@ -1,0 +1,89 @@
+"""Benchmark: one MPPI control step, broken down as the paper's table 4, against its 3.0 s.
+
+The membrane dynamics model (the shipped pivoting checkpoint, or an untrained one with
+`--untrained`), a settled simulated state of marker_20, N x T predicted states through the
+observation model in one batch. Rows: N = 100 (the paper's), 300 and 1000 with `fast` ICP,
+and N = 100 with `exact` ICP, so that the fast path's gain shows.
+
+    .venv/bin/python benchmarks/control_step.py [--device cuda] [--untrained]
+"""
+
+import argparse
+import math
+import sys
+
+from bubble_dynamics.checkpoint import load_checkpoint
+from bubble_dynamics.models import make_model, TactileAutoencoder
+from bubble_mppi.controller import ControllerParams, MembraneController
+from bubble_mppi.costs import PivotingGoal
+from bubble_msgs_py.action_space import action_space
+from bubble_msgs_py.contract import SIDES
+from bubble_msgs_py.resources import config_file
+from bubble_perception.signature import MembraneSignature
+from bubble_sim.cell import CellConfig, SimulatedCell
+import numpy as np
+import torch
+
+PAPER_S = {'dynamics_s': 4e-5, 'pose_estimation_s': 0.6, 'cost_s': 0.4, 'total_s': 3.0}
+REPEATS = 7
+
+
+def settled_state():
+    cell = SimulatedCell(CellConfig(task='pivoting', tool_id='marker_20'), seed=0)
+    signature = MembraneSignature({s: cell.intrinsics for s in SIDES}, cell.calibration)
+    empty = np.zeros((cell.intrinsics.height, cell.intrinsics.width))
+    signature.set_reference({s: [cell.cameras[s].depth_image(empty, cell.rng)
+                                 for _ in range(10)] for s in SIDES})
+    cell.command(np.array([cell.state.width, 0.0, -0.005, 0.0]))
+    cell.run_until_settled()
+    frames = cell.render_depth()
+    frame = signature.process({s: frames[s][0] for s in SIDES}, cell.state.width)
+    observation = cell.observe()
+    return cell, signature, frame.tactile.numpy(), observation
+
+
+def main():
+    parser = argparse.ArgumentParser(description=__doc__.split('\n')[0])
+    parser.add_argument('--device', default='cpu')
+    parser.add_argument('--untrained', action='store_true')
+    args = parser.parse_args()
+    torch.set_grad_enabled(False)
+    if args.untrained:
+        model, source = make_model('membrane', TactileAutoencoder()).eval(), 'untrained'
+    else:
+        try:
+            path = config_file('bubble_dynamics', 'checkpoints/pivoting_membrane.pt')
+        except FileNotFoundError:
+            sys.exit('no shipped checkpoint; run with --untrained')
+        model, _ = load_checkpoint(path, device=args.device)
+        source = 'shipped checkpoint'
+    cell, signature, tactile, obs = settled_state()
+    space = action_space('pivoting')
+    goal = PivotingGoal(math.radians(20.0))
+    rows = [(100, 'fast'), (300, 'fast'), (1000, 'fast'), (100, 'exact')]
+    print(f'control step on {args.device}, membrane dynamics ({source}), pivoting marker_20, '
+          f'T=2, median of {REPEATS} (exact: 3)')
+    print(f'{"N":>5s} {"ICP":6s} {"dynamics ms":>12s} {"pose est ms":>12s} {"cost ms":>9s} '
+          f'{"total ms":>9s} {"vs paper 3.0 s":>15s}')
+    for samples, mode in rows:
+        controller = MembraneController(
+            model, cell.tool.model_points(2048), space, goal, signature,
+            ControllerParams(num_samples=samples, icp_mode=mode), args.device)
+        controller.command(tactile, obs.wrench, obs.grasp_pose, obs.tool_pose, obs.width)
+        runs = []
+        for _ in range(REPEATS if mode == 'fast' else 3):
+            controller.command(tactile, obs.wrench, obs.grasp_pose, obs.tool_pose, obs.width)
+            if args.device != 'cpu':
+                torch.cuda.synchronize()
+            runs.append(dict(controller.timings))
+        median = {k: float(np.median([r[k] for r in runs])) for k in PAPER_S}
+        print(f'{samples:5d} {mode:6s} {1e3 * median["dynamics_s"]:12.2f} '
+              f'{1e3 * median["pose_estimation_s"]:12.2f} {1e3 * median["cost_s"]:9.2f} '
+              f'{1e3 * median["total_s"]:9.2f} {PAPER_S["total_s"] / median["total_s"]:13.1f}x')
+    print(f'paper (RTX 3070): dynamics {1e3 * PAPER_S["dynamics_s"]:.2f} ms, pose estimation '
+          f'{1e3 * PAPER_S["pose_estimation_s"]:.0f} ms, cost {1e3 * PAPER_S["cost_s"]:.0f} ms, '
+          f'total {1e3 * PAPER_S["total_s"]:.0f} ms; aim: total <= 100 ms at N=100')
+
+
+if __name__ == '__main__':
+    main()

@@ -1,0 +1,174 @@
+"""One control step of the paper (appendix A.4): MPPI through a model and the observation.
+
+For every sample and step: dynamics model -> decoded tactile maps -> upsampled imprint
+(bubble_perception.predicted) -> batched ICP in `fast` mode (all N x T states in one
+batch) -> contact projection -> tool poses -> task cost. Models that predict the tool
+pose directly (object_pose, jacobian) skip the observation. The grasp pose follows the
+robot action model inside every model. Stage timings are kept as the paper's table 4
+reports them: dynamics queries, pose estimation, cost, total.
+"""
+
+from dataclasses import dataclass
+import time
+
+from bubble_dynamics.models import State
+from bubble_dynamics.poses import matrix_to_pose6, pose6_to_matrix
+from bubble_mppi.mppi import MPPI
+from bubble_perception.icp import IcpParams
+from bubble_perception.pose_estimation import PoseEstimator, PoseEstimatorParams
+from bubble_perception.predicted import PredictedObservation
+import numpy as np
+import torch
+
+# the cost of a predicted state whose membranes show no imprint: its pose is unknown, so
+# it ranks below every state with one (1 m^2 of equation 1 is far beyond any real error)
+NO_IMPRINT_COST = 1.0
+CONTROLLER_ICP_POINTS = 128
+
+
+@dataclass(frozen=True)
+class ControllerParams:
+    """MPPI and observation settings (table 3 defaults).
+
+    `width_band` (m, m), our choice: the grasp widths sampled are the measured width plus
+    this band (the band the collector explored, so the one the models know), its middle is
+    the nominal width and its span sets the width's noise; the paper's 5-40 mm range,
+    centred at 22.5 mm, would open the gripper off most of our tools. None: the paper's.
+    """
+
+    num_samples: int = 100
+    horizon: int = 2
+    lambda_: float = 0.01
+    sigma_fraction: float = 0.3
+    icp_mode: str = 'fast'
+    seed: int = 0
+    width_band: tuple = (-0.002, 0.003)
+
+
+def repeat_state(state, count):
+    """Return a batch-1 `State` repeated for `count` samples."""
+    values = {name: (value.expand(count, *value.shape[1:]) if value is not None else None)
+              for name, value in vars(state).items()}
+    return State(**values)
+
+
+class MembraneController:
+    """The controller's core for one tool, one model and one goal.
+
+    Args:
+        model: a bubble_dynamics model (eval mode).
+        tool_points: (P, 3) the tool model, tool frame (m).
+        space: the task's ActionSpace (bubble_msgs_py.action_space).
+        goal: a costs.PivotingGoal or costs.DrawingGoal.
+        signature: the live MembraneSignature with its reference (tactile models only).
+    """
+
+    def __init__(self, model, tool_points, space, goal, signature=None,
+                 params=ControllerParams(), device='cpu', cache_dir=None):
+        self.model, self.goal, self.params = model, goal, params
+        self.device = torch.device(device)
+        self.points = torch.as_tensor(np.asarray(tool_points), dtype=torch.float32,
+                                      device=self.device)
+        self.estimator = None
+        self.observation = None
+        if model.uses_tactile:
+            if signature is None:
+                raise ValueError(f'the {model.kind} model needs the membrane signature')
+            self.observation = PredictedObservation(signature, device=device)
+            # no random start for predicted states: with it, the ICP's spread (rotation
+            # about the grasp axis is weakly observable) would outweigh the differences
+            # between the samples' predictions that the cost must rank
+            self.estimator = PoseEstimator(
+                tool_points, PoseEstimatorParams(
+                    mode=params.icp_mode, icp=IcpParams(max_points=CONTROLLER_ICP_POINTS,
+                                                        init_max_angle=0.0)),
+                cache_dir=cache_dir, device=device, seed=params.seed)
+        with torch.no_grad():
+            subsample = self.points[torch.randperm(
+                len(self.points), generator=torch.Generator().manual_seed(0))[:512]]
+            z = model.embed_objects(subsample[None])
+        self.z = z
+        self.mppi = MPPI(None, None, space.low, space.high,
+                         params.sigma_fraction * space.span, params.num_samples,
+                         params.horizon, params.lambda_, seed=params.seed, device=device)
+        self.mppi.rollout_cost = self._rollout_cost
+        self.space = space
+        self.timings = {}
+        self._current_tool = torch.eye(4)
+
+    def observe(self, tactile, wrench, grasp_pose, tool_pose):
+        """Return the model's batch-1 `State` from one observation (numpy or torch).
+
+        tactile (2, 20, 25) m; wrench (6,); grasp_pose T_base_grasp (4, 4); tool_pose
+        T_grasp_tool (4, 4), the latest estimate.
+        """
+        as_tensor = lambda v: torch.as_tensor(np.asarray(v), dtype=torch.float32,  # noqa
+                                              device=self.device)[None]
+        grasp = matrix_to_pose6(as_tensor(grasp_pose))
+        tool = matrix_to_pose6(as_tensor(tool_pose))
+        tactile = as_tensor(tactile) if self.model.uses_tactile or tactile is not None else None
+        with torch.no_grad():
+            return self.model.observe(tactile, as_tensor(wrench), grasp, tool)
+
+    def _set_width_band(self, width):
+        """Sample grasp widths around the measured one (see ControllerParams.width_band)."""
+        band = self.params.width_band
+        if band is None or width is None:
+            return
+        low = max(self.space.low[0], min(width + band[0], self.space.high[0]))
+        high = min(self.space.high[0], max(width + band[1], self.space.low[0]))
+        mppi = self.mppi
+        mppi.low[0], mppi.high[0] = low, high
+        mppi.u_init[0] = (low + high) / 2
+        mppi.sigma[0] = self.params.sigma_fraction * (high - low)
+        mppi.U[:, 0] = mppi.U[:, 0].clamp(low, high)
+
+    def command(self, tactile, wrench, grasp_pose, tool_pose, width=None):
+        """Return the action (4,) numpy for one observation; timings in `self.timings`.
+
+        `width` (m): the measured grasp width, for `ControllerParams.width_band`.
+        """
+        start = time.perf_counter()
+        self._set_width_band(width)
+        self.timings = {'dynamics_s': 0.0, 'pose_estimation_s': 0.0, 'cost_s': 0.0}
+        self._current_tool = torch.as_tensor(np.asarray(tool_pose), dtype=torch.float32,
+                                             device=self.device)
+        with torch.no_grad():
+            state = self.observe(tactile, wrench, grasp_pose, tool_pose)
+            action = self.mppi.command(state)
+        self.timings['total_s'] = time.perf_counter() - start
+        return action.cpu().numpy().astype(np.float64)
+
+    def _rollout_cost(self, state, actions):
+        """Return the costs (N,) of action sequences (N, T, 4), all N x T states at once."""
+        count, horizon = actions.shape[:2]
+        start = time.perf_counter()
+        state = repeat_state(state, count)
+        z = self.z.expand(count, -1) if self.z is not None else None
+        states = []
+        for t in range(horizon):  # T steps, each one batch of N
+            state = self.model.step(state, z, actions[:, t])
+            states.append(state)
+        grasp = pose6_to_matrix(torch.cat([s.grasp_pose for s in states]))
+        wrench = torch.cat([s.wrench for s in states])
+        dynamics_done = time.perf_counter()
+        penalty = torch.zeros(count * horizon, device=self.device)
+        if self.observation is not None:
+            tactile = torch.cat([self.model.decode(s) for s in states])
+            widths = actions[:, :, 0].T.reshape(-1)  # step-major, as the states
+            imprint = self.observation.imprint(tactile, widths)
+            estimate = self.estimator.estimate(imprint.points, imprint.mask, wrench, grasp,
+                                               prior_axis=self._current_tool[:3, 2])
+            tool = estimate.transform
+            penalty = torch.where(estimate.valid, penalty, torch.full_like(penalty,
+                                                                           NO_IMPRINT_COST))
+        else:
+            tool = pose6_to_matrix(torch.cat([s.tool_pose for s in states]))
+        estimated = time.perf_counter()
+        cost = self.goal.cost(tool, wrench, grasp, self._current_tool, self.points) + penalty
+        cost = cost.view(horizon, count).sum(0)
+        done = time.perf_counter()
+        self.timings['dynamics_s'] += dynamics_done - start
+        self.timings['pose_estimation_s'] += estimated - dynamics_done
+        self.timings['cost_s'] += done - estimated
+        return cost

@@ -1,0 +1,320 @@
+"""`controller`: the MPPI controller of the paper on the cell's contract.
+
+    ros2 run bubble_mppi controller --ros-args --params-file controller.yaml
+    controller --ros-args -p task:=pivoting -p goal_angle_deg:=20.0      (off the cell)
+
+Inputs: the tactile signature, wrench, grasp pose, width and tool pose estimate of the
+perception nodes and the arm, the tool model, the deformation node's reference depth and
+camera_info (to turn predicted tactile maps into imprints), and /controller/goal (pivoting
+reads its angle; the `goal_angle_deg` parameter until one arrives). Outputs
+/gripper/width_cmd and /arm/cartesian_delta_cmd, and /diagnostics with the stage timings of
+the paper's table 4.
+
+Modes: `blocking` (default, as on the real cell): one action per settled observation, i.e.
+after each command it waits until grasp pose, width and wrench are still and a tactile
+signature newer than that arrives; `periodic`: one action every 1/`rate` seconds. No
+motion while any input it needs is older than `max_input_age` (by arrival time); every
+command is clamped to the task's action space and a non-finite one is never sent.
+"""
+
+import json
+import math
+import time
+
+from bubble_dynamics.checkpoint import CheckpointError, load_checkpoint
+from bubble_dynamics.collection import SettleDetector
+from bubble_mppi.controller import ControllerParams, MembraneController
+from bubble_mppi.costs import DrawingGoal, PivotingGoal
+from bubble_mppi.pseudo_random import PseudoRandomPolicy
+from bubble_msgs_py import contract
+from bubble_msgs_py.action import action_to_commands
+from bubble_msgs_py.action_space import action_space
+from bubble_msgs_py.calibration import load_calibration
+from bubble_msgs_py.camera_info import camera_info_to_intrinsics
+from bubble_msgs_py.contract import ContractError
+from bubble_msgs_py.health import diagnostic_array, diagnostic_status, InputHealth, OK, WARN
+from bubble_msgs_py.image import depth_image_to_metres, image_to_numpy
+from bubble_msgs_py.msg_types import message_class
+from bubble_msgs_py.node_runner import (contract_publishers, parse_node_args, spin_node,
+                                        StartupError)
+from bubble_msgs_py.point_cloud import point_cloud_to_xyz
+from bubble_msgs_py.pose import (pose_stamped_to_matrix, tool_angle,
+                                 wrench_stamped_to_vector)
+from bubble_msgs_py.qos import to_rclpy
+from bubble_msgs_py.resources import config_file
+from bubble_perception.signature import MembraneSignature
+import numpy as np
+from rclpy.node import Node
+from rclpy.serialization import deserialize_message
+from std_msgs.msg import String
+
+MODELS = ('membrane', 'linear', 'object_pose', 'fixed', 'jacobian', 'pseudo_random')
+STEP = contract.Topic('/controller/step', 'std_msgs/msg/String', contract.DEFAULT_QOS, '-',
+                      'one JSON object per action sent: action, estimate, timings')
+PARAMETERS = {
+    'task': ('pivoting', "'pivoting' or 'drawing'"),
+    'model': ('membrane', f'one of {MODELS}'),
+    'checkpoint': ('', 'model checkpoint (.pt); empty: the shipped <task>_<model>.pt'),
+    'd_env': (0.015, 'pivoting action space: the most one action moves toward the table (m)'),
+    'alpha_impedance': (0.005, 'drawing action space: the most one action lifts (m)'),
+    'goal_angle_deg': (0.0, 'pivoting: goal tool angle in hand (deg) until /controller/goal'),
+    'num_samples': (100, 'MPPI samples N'),
+    'horizon': (2, 'MPPI horizon T'),
+    'lambda': (0.01, 'MPPI temperature'),
+    'sigma_fraction': (0.3, 'sampling noise sigma as a fraction of each action range'),
+    'icp_mode': ('fast', "'fast' or 'exact' correspondences for predicted states"),
+    'device': ('cpu', "torch device: 'cpu' or 'cuda'"),
+    'mode': ('blocking', "'blocking' (one action per settled observation) or 'periodic'"),
+    'rate': (10.0, 'periodic mode: actions per second'),
+    'max_input_age': (1.0, 'seconds; no motion while an input is older'),
+    'max_steps': (0, 'stop commanding after this many actions (0: never)'),
+    'seed': (0, 'seeds the MPPI sampling'),
+    'calibration_file': ('', 'camera extrinsics YAML; empty: the nominal one'),
+}
+INPUTS = {'tactile': contract.TACTILE, 'wrench': contract.WRENCH,
+          'grasp_pose': contract.GRASP_POSE, 'width': contract.GRIPPER_WIDTH,
+          'tool_pose': contract.TOOL_POSE}
+
+
+class ControllerNode(Node):
+    """Subscribes to the contract, runs `MembraneController`, publishes the commands."""
+
+    def __init__(self):
+        super().__init__('controller')
+        for name, (default, description) in PARAMETERS.items():
+            self.declare_parameter(name, default)
+        self.param = lambda name: self.get_parameter(name).value  # noqa: E731
+        self.task, self.kind = self.param('task'), self.param('model')
+        if self.kind not in MODELS:
+            raise StartupError(f'unknown model {self.kind!r}; models: {MODELS}')
+        try:
+            bound = ({'d_env': self.param('d_env')} if self.task == 'pivoting' else
+                     {'alpha_impedance': self.param('alpha_impedance')})
+            self.space = action_space(self.task, **bound)
+        except ContractError as err:
+            raise StartupError(str(err)) from None
+        self.model = None
+        if self.kind != 'pseudo_random':
+            path = self.param('checkpoint') or self._shipped_checkpoint()
+            try:
+                self.model, _ = load_checkpoint(path, kind=self.kind, task=self.task,
+                                                device=self.param('device'))
+            except CheckpointError as err:
+                raise StartupError(str(err)) from None
+            self.get_logger().info(f'{self.kind} model for {self.task} from {path}')
+        calibration = self.param('calibration_file') or config_file('bubble_msgs_py',
+                                                                    'calibration.yaml')
+        self.calibration = load_calibration(calibration)
+        self.params = ControllerParams(self.param('num_samples'), self.param('horizon'),
+                                       self.param('lambda'), self.param('sigma_fraction'),
+                                       self.param('icp_mode'), self.param('seed'))
+        self.goal_angle = math.radians(self.param('goal_angle_deg'))
+        self.random = PseudoRandomPolicy(self.space, self.task, self.param('seed'))
+        self.health = InputHealth()
+        self.latest, self.arrival = {}, {}
+        self.model_points, self.reference, self.intrinsics = None, {}, {}
+        self.core, self.steps, self.timings = None, 0, {}
+        self.settle = SettleDetector()
+        self.waiting_since = 0  # blocking: the stamp of the last command
+        self.last_command_stamp = None
+        for key, topic in INPUTS.items():
+            self._subscribe(topic, lambda msg, k=key: self._on_input(k, msg))
+        self._subscribe(contract.TOOL_MODEL, self._on_model)
+        self._subscribe(contract.CONTROLLER_GOAL, self._on_goal)
+        for side in contract.SIDES:
+            self._subscribe(contract.REFERENCE_DEPTH[side],
+                            lambda msg, s=side: self._on_reference(s, msg))
+            self._subscribe(contract.CAMERA_INFO[side],
+                            lambda msg, s=side: self._on_camera_info(s, msg))
+        self.pub = contract_publishers(self, [contract.GRIPPER_WIDTH_CMD,
+                                              contract.CARTESIAN_DELTA_CMD,
+                                              contract.DIAGNOSTICS])
+        self.step_pub = self.create_publisher(String, STEP.name, to_rclpy(STEP.qos))
+        period = 1.0 / self.param('rate') if self.param('mode') == 'periodic' else 0.05
+        self.create_timer(period, self._tick)
+        self.create_timer(1.0, self._publish_diagnostics)
+
+    def _shipped_checkpoint(self):
+        try:
+            return config_file('bubble_dynamics', f'checkpoints/{self.task}_{self.kind}.pt')
+        except FileNotFoundError as err:
+            raise StartupError(f'no shipped checkpoint: {err}') from None
+
+    def _subscribe(self, topic, callback):
+        # raw, deserialised here: rclpy's own take fails on some messages (NaN fields,
+        # rclpy issue 848) and would take the node down with it
+        msg_class = message_class(topic.msg_type)
+
+        def on_raw(data):
+            try:
+                msg = deserialize_message(data, msg_class)
+            except Exception as err:  # noqa: B902 - any undecodable message is dropped
+                return self.health.drop(self.get_logger(), f'undecodable {topic.name}', err)
+            callback(msg)
+        self.create_subscription(msg_class, topic.name, on_raw, to_rclpy(topic.qos), raw=True)
+
+    # inputs
+
+    def _on_input(self, key, msg):
+        try:
+            value = self._decode(key, msg)
+        except (ContractError, ValueError) as err:
+            return self.health.drop(self.get_logger(), f'bad {key}', err)
+        self.latest[key], self.arrival[key] = value, time.monotonic()
+        if key == 'wrench' and {'grasp_pose', 'width'} <= self.latest.keys():
+            stamp = self.get_clock().now().nanoseconds
+            self.settle.add(stamp, self.latest['grasp_pose'], self.latest['width'], value)
+
+    @staticmethod
+    def _decode(key, msg):
+        if key == 'tactile':
+            tactile = image_to_numpy(msg)
+            if tactile.shape != (20, 25, 2) or not np.all(np.isfinite(tactile)):
+                raise ContractError(f'tactile signature must be finite 25x20 32FC2, got '
+                                    f'{tactile.shape}')
+            return np.moveaxis(tactile, -1, 0).astype(np.float32)
+        if key == 'wrench':
+            return wrench_stamped_to_vector(msg)
+        if key in ('grasp_pose', 'tool_pose'):
+            return pose_stamped_to_matrix(msg)
+        if not math.isfinite(msg.data) or msg.data < 0:
+            raise ContractError(f'width {msg.data}')
+        return float(msg.data)
+
+    def _on_model(self, msg):
+        try:
+            self.model_points = point_cloud_to_xyz(msg)
+        except ContractError as err:
+            return self.health.drop(self.get_logger(), 'bad tool model', err)
+        self.core = None  # rebuilt for the new tool
+
+    def _on_goal(self, msg):
+        try:
+            self.goal_angle = float(tool_angle(pose_stamped_to_matrix(msg)))
+        except ContractError as err:
+            return self.health.drop(self.get_logger(), 'bad goal', err)
+        self.core = None
+        self.get_logger().info(f'goal angle {math.degrees(self.goal_angle):.1f} deg')
+
+    def _on_reference(self, side, msg):
+        try:
+            self.reference[side] = depth_image_to_metres(msg, expect_size=contract.DEPTH_SIZE)
+        except ContractError as err:
+            return self.health.drop(self.get_logger(), f'bad {side} reference', err)
+        self.core = None
+
+    def _on_camera_info(self, side, msg):
+        try:
+            intrinsics = camera_info_to_intrinsics(msg)
+        except ContractError as err:
+            return self.health.drop(self.get_logger(), f'bad {side} camera_info', err)
+        if self.intrinsics.get(side) != intrinsics:
+            self.intrinsics[side] = intrinsics
+            self.core = None
+
+    # control
+
+    def _goal(self):
+        if self.task == 'pivoting':
+            return PivotingGoal(self.goal_angle)
+        return DrawingGoal()
+
+    def _build_core(self):
+        """Return the controller core, or the reason it cannot be built yet."""
+        if self.kind == 'pseudo_random':
+            return None
+        if self.model_points is None:
+            return 'no tool model yet'
+        signature = None
+        if self.model.uses_tactile:
+            if set(self.reference) != set(contract.SIDES) or \
+                    set(self.intrinsics) != set(contract.SIDES):
+                return 'no reference depth or camera_info yet'
+            signature = MembraneSignature(self.intrinsics, self.calibration)
+            signature.set_reference({s: [self.reference[s]] for s in contract.SIDES})
+        self.core = MembraneController(self.model, self.model_points, self.space,
+                                       self._goal(), signature, self.params,
+                                       self.param('device'))
+        self.get_logger().info(f'controller ready: {self.kind}, N={self.params.num_samples}, '
+                               f'T={self.params.horizon}')
+        return None
+
+    def _stale(self):
+        """Return the names of needed inputs missing or older than max_input_age."""
+        needed = ['wrench', 'grasp_pose', 'width', 'tool_pose']
+        if self.model is not None and self.model.uses_tactile:
+            needed.append('tactile')
+        now, limit = time.monotonic(), self.param('max_input_age')
+        return [k for k in needed if now - self.arrival.get(k, -math.inf) > limit]
+
+    def _tick(self):
+        if self.param('max_steps') and self.steps >= self.param('max_steps'):
+            return
+        if self.param('mode') == 'blocking' and self.last_command_stamp is not None:
+            if not self.settle.settled_since(self.last_command_stamp):
+                return
+            if self.arrival.get('tactile', 0) < self.settled_arrival():
+                return
+        stale = self._stale()
+        if stale:
+            self.health.report('stale input: ' + ', '.join(stale))
+            return
+        if self.core is None and self.kind != 'pseudo_random':
+            reason = self._build_core()
+            if reason:
+                self.health.report(reason)
+                return
+        self._act()
+
+    def settled_arrival(self):
+        """Return the arrival time from which a tactile signature counts as settled."""
+        if not hasattr(self, '_settled_at') or self._settled_for != self.last_command_stamp:
+            self._settled_at, self._settled_for = time.monotonic(), self.last_command_stamp
+        return self._settled_at
+
+    def _act(self):
+        latest = self.latest
+        estimate = latest['tool_pose']
+        if self.kind == 'pseudo_random':
+            action, timings = self.random.act(latest['width'], tool_angle(estimate)), {}
+        else:
+            action = self.core.command(latest.get('tactile'), latest['wrench'],
+                                       latest['grasp_pose'], estimate, latest['width'])
+            timings = self.core.timings
+        if not np.all(np.isfinite(action)):
+            self.health.report('non-finite action not sent')
+            return
+        action = self.space.clamp(action)
+        width, delta = action_to_commands(action, self.get_clock().now().nanoseconds)
+        self.pub[contract.GRIPPER_WIDTH_CMD.name].publish(width)
+        self.pub[contract.CARTESIAN_DELTA_CMD.name].publish(delta)
+        self.last_command_stamp = self.get_clock().now().nanoseconds
+        self.steps += 1
+        self.timings = {k.replace('_s', '_ms'): v * 1e3 for k, v in timings.items()}
+        angle = math.degrees(tool_angle(estimate))
+        record = {'step': self.steps, 'action': [round(float(a), 5) for a in action],
+                  'estimated_angle_deg': round(angle, 2), **self.timings}
+        self.step_pub.publish(String(data=json.dumps(record)))
+        self.get_logger().info(
+            f'step {self.steps}: action {np.round(action, 4).tolist()}, estimated angle '
+            f'{angle:.1f} deg (goal {math.degrees(self.goal_angle):.1f}), '
+            f'{self.timings.get("total_ms", 0.0):.0f} ms')
+
+    def _publish_diagnostics(self):
+        stale = self._stale()
+        level = WARN if stale else OK
+        message = ('stale input: ' + ', '.join(stale)) if stale else 'running'
+        values = {'steps': self.steps, 'model': self.kind, **self.timings,
+                  **self.health.values()}
+        self.pub[contract.DIAGNOSTICS.name].publish(diagnostic_array(
+            [diagnostic_status('controller', level, message, values, 'controller')],
+            self.get_clock().now().nanoseconds))
+
+
+def main(argv=None):
+    parse_node_args('controller', __doc__.split('\n')[0], PARAMETERS, argv)
+    return spin_node(ControllerNode, argv)
+
+
+if __name__ == '__main__':
+    raise SystemExit(main())

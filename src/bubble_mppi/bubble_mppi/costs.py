@@ -1,0 +1,82 @@
+"""The task costs of the controller (appendix A.4): equation 1 plus 1e-4 x wrench MSE.
+
+J(x_t) = L_obj_pose(q_t, q_g) + alpha_w MSE(w_t, w_g), with Q = I and R = 0.
+
+Goals, where the paper leaves the details open (each a parameter):
+- pivoting: the goal tool pose is the current estimate turned to the goal angle about the
+  grasp axis (the tool pivots about its grasp, so its position in hand is kept); the goal
+  wrench is zero.
+- drawing: the marker upright in the world (its working tip, the tool frame's +z end,
+  straight down) with the tip `press` below the board surface under where it is; the goal
+  wrench is `force` newtons from the board, pushing up.
+Poses are compared in the grasp frame for pivoting and in the base frame for drawing.
+"""
+
+from dataclasses import dataclass
+import math
+
+import torch
+
+WRENCH_WEIGHT = 1e-4
+
+
+def rotation_x(angle):
+    """Return rotations (..., 3, 3) about x by angles (...,) (rad)."""
+    c, s = torch.cos(angle), torch.sin(angle)
+    one, zero = torch.ones_like(angle), torch.zeros_like(angle)
+    return torch.stack([torch.stack([one, zero, zero], -1), torch.stack([zero, c, -s], -1),
+                        torch.stack([zero, s, c], -1)], -2)
+
+
+def point_cloud_error(transform, goal, points):
+    """Equation 1 for transforms (B, 4, 4) against goals (B, 4, 4) over points (P, 3), m^2."""
+    difference = transform - goal
+    moved = points @ difference[:, :3, :3].transpose(1, 2) + difference[:, None, :3, 3]
+    return (moved ** 2).sum(-1).mean(-1)
+
+
+@dataclass
+class PivotingGoal:
+    """Reach a tool angle in hand (rad, bubble_msgs_py.pose.tool_angle's convention)."""
+
+    angle: float
+    wrench_weight: float = WRENCH_WEIGHT
+
+    def cost(self, tool_pose, wrench, grasp_pose, current_tool_pose, points):
+        """Return (B,) costs of predicted tool poses T_grasp_tool (B, 4, 4), wrenches (B, 6).
+
+        `current_tool_pose` (4, 4): the latest estimate, whose position the goal keeps.
+        """
+        goal = torch.eye(4, dtype=tool_pose.dtype, device=tool_pose.device).repeat(
+            len(tool_pose), 1, 1)
+        goal[:, :3, :3] = rotation_x(torch.tensor(self.angle + math.pi))
+        goal[:, :3, 3] = current_tool_pose[:3, 3]
+        return (point_cloud_error(tool_pose, goal, points)
+                + self.wrench_weight * (wrench ** 2).mean(-1))
+
+
+@dataclass
+class DrawingGoal:
+    """The marker upright, its tip `press` (m) into the board, `force` (N) from it."""
+
+    board_height: float = 0.0
+    press: float = 0.002
+    force: float = 2.0
+    wrench_weight: float = WRENCH_WEIGHT
+
+    def cost(self, tool_pose, wrench, grasp_pose, current_tool_pose, points):
+        """Return (B,) costs; grasp_pose (B, 4, 4) T_base_grasp of each predicted state."""
+        in_base = grasp_pose @ tool_pose
+        tip = points[int(torch.argmax(points[:, 2]))]  # the working tip: the +z end
+        goal = torch.eye(4, dtype=tool_pose.dtype, device=tool_pose.device).repeat(
+            len(tool_pose), 1, 1)
+        goal[:, :3, :3] = rotation_x(torch.tensor(math.pi))  # tool z straight down
+        tip_now = (in_base[:, :3, :3] @ tip) + in_base[:, :3, 3]
+        target = tip_now.clone()
+        target[:, 2] = self.board_height - self.press
+        goal[:, :3, 3] = target - goal[:, :3, :3] @ tip
+        up = torch.tensor([0.0, 0.0, self.force], dtype=wrench.dtype, device=wrench.device)
+        goal_force = (grasp_pose[:, :3, :3].transpose(1, 2) @ up)  # in the grasp frame
+        wrench_goal = torch.cat([goal_force, torch.zeros_like(goal_force)], -1)
+        return (point_cloud_error(in_base, goal, points)
+                + self.wrench_weight * ((wrench - wrench_goal) ** 2).mean(-1))

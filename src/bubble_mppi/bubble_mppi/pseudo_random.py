@@ -1,0 +1,37 @@
+"""The pseudo-random baseline (appendix A.5): random actions constrained toward the goal.
+
+Rejection sampling from the task's action space: pivoting keeps the actions that push the
+grasp toward the table (dz < 0), which is what pivots a tool; drawing keeps those that
+turn the marker toward upright (dphi against the current tilt) and move toward the board
+when the tip is above it. After `max_tries` rejections the last sample is returned. The
+grasp width is drawn around the measured one, as the controller's (its `width_band`).
+"""
+
+from bubble_dynamics.collection import random_action
+import numpy as np
+
+
+class PseudoRandomPolicy:
+    """Constrained random actions for a task ('pivoting' or 'drawing')."""
+
+    def __init__(self, space, task, seed=0, max_tries=1000):
+        self.space, self.task, self.max_tries = space, task, max_tries
+        self.rng = np.random.default_rng(seed)
+
+    def accepts(self, action, tool_angle=0.0, tip_height=0.0):
+        """Return True if an action (4,) meets the task's constraint."""
+        if self.task == 'pivoting':
+            return action[2] < 0.0
+        turns_upright = action[3] * tool_angle <= 0.0
+        return turns_upright and (tip_height <= 0.0 or action[2] < 0.0)
+
+    def act(self, width, tool_angle=0.0, tip_height=0.0):
+        """Return an action (4,) around a measured width (m).
+
+        tool_angle (rad) and tip_height (m) are the drawing constraint's inputs.
+        """
+        for _ in range(self.max_tries):
+            action = random_action(self.space, self.rng, width)
+            if self.accepts(action, tool_angle, tip_height):
+                break
+        return action

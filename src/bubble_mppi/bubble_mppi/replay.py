@@ -1,0 +1,217 @@
+"""`replay BAG --out DIR`: a recorded bag through perception, dynamics and the controller.
+
+In process, as fast as the CPU allows. The bag's settled states are the last depth pair
+before each command and before the end; for each recorded action a_t between s_t and
+s_t+1 the replay reports:
+
+- the pose error of the live estimate against ground truth (bags from the simulated cell),
+  for every depth pair;
+- the model's prediction of s_t+1 from (s_t, a_t) against the recorded s_t+1: tactile map
+  (RMS, mm) and wrench (RMS, N);
+- the action the controller would have taken at s_t.
+
+It writes `report.json` and PNG figures (the deformation maps of each state, predicted
+against recorded tactile maps, errors over time) into DIR and prints a summary with the
+replay's speed against real time. Works on the sample bags and any bag that follows the
+contract (the gripper empty for its first depth pairs, which become the reference).
+"""
+
+import argparse
+import json
+import math
+from pathlib import Path
+import sys
+import time
+
+from bubble_dynamics.checkpoint import CheckpointError, load_checkpoint
+from bubble_mppi.controller import ControllerParams, MembraneController
+from bubble_mppi.costs import DrawingGoal, PivotingGoal
+from bubble_msgs_py import contract
+from bubble_msgs_py.action import commands_to_action
+from bubble_msgs_py.action_space import action_space
+from bubble_msgs_py.bag import BagError, BagReader
+from bubble_msgs_py.contract import ContractError
+from bubble_msgs_py.point_cloud import point_cloud_to_xyz
+from bubble_msgs_py.pose import tool_angle
+from bubble_msgs_py.resources import config_file
+from bubble_perception.bag_replay import replay as perceive
+import numpy as np
+import torch
+
+
+def recorded_actions(reader):
+    """Return [(stamp_ns, action (4,))] of the bag's command pairs, in order."""
+    widths, deltas = [], []
+    for message in reader.messages([contract.GRIPPER_WIDTH_CMD.name,
+                                    contract.CARTESIAN_DELTA_CMD.name]):
+        (widths if message.topic == contract.GRIPPER_WIDTH_CMD.name else deltas).append(
+            message)
+    actions = []
+    for width, delta in zip(widths, deltas):
+        try:
+            actions.append((delta.timestamp_ns, commands_to_action(width.data, delta.data)))
+        except ContractError:
+            continue  # a bad command in the bag is no action of this cell
+    return actions
+
+
+def settled_states(steps, actions):
+    """Return the settled states: the last replay step before each action, then the last.
+
+    A None stands where an action has no depth pair before it.
+    """
+    states, index = [], 0
+    for stamp, _ in actions:
+        before = [s for s in steps[index:] if s.stamp_ns <= stamp]
+        if not before:
+            states.append(None)
+            continue
+        states.append(before[-1])
+        index = steps.index(before[-1]) + 1
+    states.append(steps[-1] if steps else None)
+    return states
+
+
+def task_of(reader, actions):
+    """Return the bag's task: its custom data, else what its actions fit."""
+    task = reader.custom_data.get('task')
+    if task in ('pivoting', 'drawing'):
+        return task
+    drawing = action_space('drawing')
+    return 'drawing' if actions and all(drawing.contains(a) for _, a in actions) else 'pivoting'
+
+
+def main(argv=None):
+    parser = argparse.ArgumentParser(prog='replay', description=__doc__.split('\n')[0])
+    parser.add_argument('bag', type=Path)
+    parser.add_argument('--out', type=Path, required=True)
+    parser.add_argument('--model', default='membrane')
+    parser.add_argument('--checkpoint', help='default: the shipped <task>_<model>.pt')
+    parser.add_argument('--goal-deg', type=float, default=0.0, help='pivoting goal angle')
+    parser.add_argument('--samples', type=int, default=100, help='MPPI samples')
+    parser.add_argument('--no-figures', action='store_true')
+    args = parser.parse_args(argv)
+    torch.set_grad_enabled(False)
+    start = time.perf_counter()
+    try:
+        with BagReader(args.bag) as reader:
+            actions = recorded_actions(reader)
+            task = task_of(reader, actions)
+            duration_s = (reader.time_span_ns[1] - reader.time_span_ns[0]) / 1e9
+        steps = list(perceive(args.bag))
+    except (BagError, ValueError) as err:
+        print(f'error: {err}', file=sys.stderr)
+        return 1
+    if not steps:
+        print(f'error: {args.bag}: no depth pairs after the reference', file=sys.stderr)
+        return 1
+    try:
+        path = args.checkpoint or config_file('bubble_dynamics',
+                                              f'checkpoints/{task}_{args.model}.pt')
+        model, _ = load_checkpoint(path, kind=args.model)
+    except (CheckpointError, FileNotFoundError) as err:
+        print(f'error: {err}', file=sys.stderr)
+        return 1
+    report = replay_report(args, task, steps, actions, model, duration_s)
+    report['replay_s'] = time.perf_counter() - start
+    report['speed_vs_real_time'] = duration_s / report['replay_s']
+    args.out.mkdir(parents=True, exist_ok=True)
+    (args.out / 'report.json').write_text(json.dumps(report, indent=2))
+    if not args.no_figures:
+        from bubble_mppi.replay_figures import write_figures
+        write_figures(args.out, report, steps)
+    print_summary(report)
+    return 0
+
+
+def _pose_errors(steps):
+    rows = []
+    for step in steps:
+        if step.truth is None:
+            continue
+        estimate = step.estimate.transform[0].numpy()
+        angle = math.degrees(tool_angle(estimate) - tool_angle(step.truth))
+        rows.append({'stamp_s': step.stamp_ns / 1e9,
+                     'angle_error_deg': abs((angle + 180) % 360 - 180),
+                     'position_error_mm': 1e3 * float(np.linalg.norm(
+                         estimate[1:3, 3] - step.truth[1:3, 3]))})
+    return rows
+
+
+def replay_report(args, task, steps, actions, model, duration_s):
+    """Return the report dict of a replayed bag (see the module docstring)."""
+    states = settled_states(steps, actions)
+    space = action_space(task)
+    goal = PivotingGoal(math.radians(args.goal_deg)) if task == 'pivoting' else DrawingGoal()
+    controller = MembraneController(model, _tool_model(args.bag), space, goal,
+                                    steps[0].membranes,
+                                    ControllerParams(num_samples=args.samples))
+    transitions = []
+    for i, (stamp, action) in enumerate(actions):
+        before, after = states[i], states[i + 1]
+        if before is None or after is None or after is before:
+            continue
+        inputs = _inputs(before)
+        state = controller.observe(*inputs)
+        z = controller.z.expand(1, -1) if controller.z is not None else None
+        predicted = model.step(state, z, torch.as_tensor(action, dtype=torch.float32)[None])
+        row = {'step': i, 'stamp_s': stamp / 1e9, 'action': action.tolist(),
+               'wrench_error_n': _rms(predicted.wrench[0].numpy() - _inputs(after)[1])}
+        if model.uses_tactile:
+            tactile = model.decode(predicted)[0].numpy()
+            row['tactile_error_mm'] = 1e3 * _rms(tactile - after.signature.tactile.numpy())
+            row['predicted_tactile'] = tactile.tolist()
+            row['recorded_tactile'] = after.signature.tactile.numpy().tolist()
+        decision = controller.command(*inputs, width=before.width)
+        row['controller_action'] = decision.tolist()
+        row['controller_total_ms'] = 1e3 * controller.timings['total_s']
+        transitions.append(row)
+    poses = _pose_errors(steps)
+    summary = {
+        'pose_angle_median_deg': _median(poses, 'angle_error_deg'),
+        'pose_position_median_mm': _median(poses, 'position_error_mm'),
+        'tactile_error_mean_mm': _mean(transitions, 'tactile_error_mm'),
+        'wrench_error_mean_n': _mean(transitions, 'wrench_error_n'),
+        'controller_step_median_ms': _median(transitions, 'controller_total_ms'),
+    }
+    return {'bag': str(args.bag), 'task': task, 'model': model.kind,
+            'duration_s': duration_s, 'depth_pairs': len(steps), 'actions': len(actions),
+            'summary': summary, 'pose_errors': poses, 'transitions': transitions}
+
+
+def _tool_model(bag):
+    with BagReader(bag) as reader:
+        return point_cloud_to_xyz(next(reader.messages([contract.TOOL_MODEL.name])).data)
+
+
+def _inputs(step):
+    return (step.signature.tactile.numpy(), step.wrench, step.grasp_pose,
+            step.estimate.transform[0].numpy())
+
+
+def _rms(values):
+    return float(np.sqrt(np.mean(np.square(values))))
+
+
+def _median(rows, key):
+    values = [r[key] for r in rows if key in r]
+    return float(np.median(values)) if values else None
+
+
+def _mean(rows, key):
+    values = [r[key] for r in rows if key in r]
+    return float(np.mean(values)) if values else None
+
+
+def print_summary(report):
+    s = report['summary']
+    fmt = lambda v, unit: '-' if v is None else f'{v:.2f} {unit}'  # noqa: E731
+    print(f'replay: {report["bag"]} ({report["task"]}, {report["model"]} model): '
+          f'{report["depth_pairs"]} depth pairs, {report["actions"]} actions')
+    print(f'  pose error median: {fmt(s["pose_angle_median_deg"], "deg")}, '
+          f'{fmt(s["pose_position_median_mm"], "mm")}')
+    print(f'  prediction error mean: tactile {fmt(s["tactile_error_mean_mm"], "mm")}, '
+          f'wrench {fmt(s["wrench_error_mean_n"], "N")}')
+    print(f'  controller step median: {fmt(s["controller_step_median_ms"], "ms")}')
+    print(f'  {report["duration_s"]:.1f} s of bag in {report["replay_s"]:.1f} s: '
+          f'{report["speed_vs_real_time"]:.1f}x real time')

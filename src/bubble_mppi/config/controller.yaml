@@ -1,0 +1,17 @@
+# The controller's parameters (ros2 run bubble_mppi controller --ros-args --params-file ...).
+# Defaults are the paper's (table 3); see `controller --help` for every parameter.
+controller:
+  ros__parameters:
+    task: pivoting            # or drawing
+    model: membrane           # membrane, linear, object_pose, fixed, jacobian, pseudo_random
+    checkpoint: ''            # empty: the shipped <task>_<model>.pt of bubble_dynamics
+    goal_angle_deg: 0.0       # pivoting goal until /controller/goal says otherwise
+    num_samples: 100          # N
+    horizon: 2                # T
+    lambda: 0.01
+    sigma_fraction: 0.3       # noise sigma, fraction of each action's range
+    icp_mode: fast
+    device: cpu
+    mode: blocking            # one action per settled observation; or periodic
+    rate: 10.0                # periodic mode, Hz
+    max_input_age: 1.0        # s

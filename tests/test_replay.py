@@ -1,0 +1,33 @@
+"""`replay`: a sample bag through perception, dynamics and the controller's decision."""
+
+import json
+from pathlib import Path
+
+from bubble_mppi.replay import main as replay_main
+from bubble_msgs_py.action_space import pivoting_space
+import numpy as np
+
+BAGS = Path(__file__).resolve().parents[1] / 'bags'
+
+
+def test_replay_reports_pose_prediction_and_decision_errors_with_figures(tmp_path, capsys):
+    status = replay_main([str(BAGS / 'pivoting_marker_20'), '--out', str(tmp_path),
+                          '--samples', '30'])
+    assert status == 0
+    report = json.loads((tmp_path / 'report.json').read_text())
+    assert report['task'] == 'pivoting' and report['actions'] == 10
+    assert len(report['transitions']) == 10 and len(report['pose_errors']) > 30
+    for transition in report['transitions']:
+        assert pivoting_space().contains(transition['controller_action'])
+        assert np.isfinite(transition['tactile_error_mm'])
+        assert transition['tactile_error_mm'] < 3.0 and transition['wrench_error_n'] < 20.0
+    assert report['summary']['pose_angle_median_deg'] < 15.0
+    for figure in ('deformation.png', 'prediction.png', 'errors.png'):
+        assert (tmp_path / figure).stat().st_size > 10_000
+    assert 'x real time' in capsys.readouterr().out
+
+
+def test_replay_of_a_missing_bag_is_one_line(tmp_path, capsys):
+    assert replay_main([str(tmp_path / 'nothing'), '--out', str(tmp_path / 'out')]) == 1
+    error = capsys.readouterr().err.strip()
+    assert error.startswith('error:') and 'nothing' in error and '\n' not in error
