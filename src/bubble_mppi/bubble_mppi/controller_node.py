@@ -115,8 +115,7 @@ class ControllerNode(Node):
         self.model_points, self.reference, self.intrinsics = None, {}, {}
         self.core, self.steps, self.timings = None, 0, {}
         self.settle = SettleDetector()
-        self.waiting_since = 0  # blocking: the stamp of the last command
-        self.last_command_stamp = None
+        self.last_command_stamp, self._settled_at = None, None
         for key, topic in INPUTS.items():
             self._subscribe(topic, lambda msg, k=key: self._on_input(k, msg))
         self._subscribe(contract.TOOL_MODEL, self._on_model)
@@ -251,9 +250,13 @@ class ControllerNode(Node):
         if self.param('max_steps') and self.steps >= self.param('max_steps'):
             return
         if self.param('mode') == 'blocking' and self.last_command_stamp is not None:
-            if not self.settle.settled_since(self.last_command_stamp):
-                return
-            if self.arrival.get('tactile', 0) < self.settled_arrival():
+            # one action per settled observation: still since the command, and a tactile
+            # signature that arrived after the cell settled
+            if self._settled_at is None:
+                if not self.settle.settled_since(self.last_command_stamp):
+                    return
+                self._settled_at = time.monotonic()
+            if self.arrival.get('tactile', 0.0) <= self._settled_at:
                 return
         stale = self._stale()
         if stale:
@@ -265,12 +268,6 @@ class ControllerNode(Node):
                 self.health.report(reason)
                 return
         self._act()
-
-    def settled_arrival(self):
-        """Return the arrival time from which a tactile signature counts as settled."""
-        if not hasattr(self, '_settled_at') or self._settled_for != self.last_command_stamp:
-            self._settled_at, self._settled_for = time.monotonic(), self.last_command_stamp
-        return self._settled_at
 
     def _act(self):
         latest = self.latest
@@ -289,6 +286,7 @@ class ControllerNode(Node):
         self.pub[contract.GRIPPER_WIDTH_CMD.name].publish(width)
         self.pub[contract.CARTESIAN_DELTA_CMD.name].publish(delta)
         self.last_command_stamp = self.get_clock().now().nanoseconds
+        self._settled_at = None
         self.steps += 1
         self.timings = {k.replace('_s', '_ms'): v * 1e3 for k, v in timings.items()}
         angle = math.degrees(tool_angle(estimate))
