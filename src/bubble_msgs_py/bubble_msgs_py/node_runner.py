@@ -46,6 +46,11 @@ def spin_node(make_node, args=None, run=rclpy.spin, errors=()):
     except (StartupError, *errors) as err:
         print(f'error: {err}', file=sys.stderr)
         status = 1
+    except Exception:  # noqa: B902 - sorted below
+        if rclpy.ok():
+            raise
+        # SIGINT/SIGTERM shut the context down while a callback was publishing: rclpy
+        # raises from that publish; the shutdown asked for is what happened
     finally:
         if node is not None:
             node.destroy_node()
