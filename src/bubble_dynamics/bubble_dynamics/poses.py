@@ -79,14 +79,19 @@ def robot_action(grasp_pose6, action):
 
 
 def pose_error(pose_a, pose_b, points):
-    """Equation 1: mean squared distance of the model points moved by two poses.
+    """Equation 1 of 6-d tool poses (..., 6): see `transform_error`."""
+    return transform_error(pose6_to_matrix(pose_a), pose6_to_matrix(pose_b), points)
+
+
+def transform_error(transform_a, transform_b, points):
+    """Equation 1: mean squared distance of the model points moved by two transforms.
 
     Args:
-        pose_a, pose_b: (..., 6) tool poses.
+        transform_a, transform_b: (..., 4, 4) tool poses.
         points: (..., P, 3) or (P, 3) tool model points, tool frame (m).
     Returns (...,) in m^2. (The paper's "- 1" cancels the homogeneous coordinate's
     1 - 1 = 0 and is left out.)
     """
-    difference = pose6_to_matrix(pose_a) - pose6_to_matrix(pose_b)
+    difference = transform_a - transform_b
     moved = points @ difference[..., :3, :3].transpose(-1, -2) + difference[..., None, :3, 3]
     return (moved ** 2).sum(-1).mean(-1)

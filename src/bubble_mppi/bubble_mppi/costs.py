@@ -15,24 +15,11 @@ Poses are compared in the grasp frame for pivoting and in the base frame for dra
 from dataclasses import dataclass
 import math
 
+from bubble_dynamics.poses import transform_error
+from bubble_perception.icp import rotation_x
 import torch
 
 WRENCH_WEIGHT = 1e-4
-
-
-def rotation_x(angle):
-    """Return rotations (..., 3, 3) about x by angles (...,) (rad)."""
-    c, s = torch.cos(angle), torch.sin(angle)
-    one, zero = torch.ones_like(angle), torch.zeros_like(angle)
-    return torch.stack([torch.stack([one, zero, zero], -1), torch.stack([zero, c, -s], -1),
-                        torch.stack([zero, s, c], -1)], -2)
-
-
-def point_cloud_error(transform, goal, points):
-    """Equation 1 for transforms (B, 4, 4) against goals (B, 4, 4) over points (P, 3), m^2."""
-    difference = transform - goal
-    moved = points @ difference[:, :3, :3].transpose(1, 2) + difference[:, None, :3, 3]
-    return (moved ** 2).sum(-1).mean(-1)
 
 
 @dataclass
@@ -51,7 +38,7 @@ class PivotingGoal:
             len(tool_pose), 1, 1)
         goal[:, :3, :3] = rotation_x(torch.tensor(self.angle + math.pi))
         goal[:, :3, 3] = current_tool_pose[:3, 3]
-        return (point_cloud_error(tool_pose, goal, points)
+        return (transform_error(tool_pose, goal, points)
                 + self.wrench_weight * (wrench ** 2).mean(-1))
 
 
@@ -78,5 +65,5 @@ class DrawingGoal:
         up = torch.tensor([0.0, 0.0, self.force], dtype=wrench.dtype, device=wrench.device)
         goal_force = (grasp_pose[:, :3, :3].transpose(1, 2) @ up)  # in the grasp frame
         wrench_goal = torch.cat([goal_force, torch.zeros_like(goal_force)], -1)
-        return (point_cloud_error(in_base, goal, points)
+        return (transform_error(in_base, goal, points)
                 + self.wrench_weight * ((wrench - wrench_goal) ** 2).mean(-1))
