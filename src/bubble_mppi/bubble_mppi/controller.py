@@ -90,8 +90,8 @@ class MembraneController:
         self.z = z
         self.mppi = MPPI(None, None, space.low, space.high,
                          params.sigma_fraction * space.span, params.num_samples,
-                         params.horizon, params.lambda_, seed=params.seed, device=device)
-        self.mppi.rollout_cost = self._rollout_cost
+                         params.horizon, params.lambda_, seed=params.seed, device=device,
+                         trajectory_cost=self._rollout_cost)
         self.space = space
         self.timings = {}
         self._current_tool = torch.eye(4)
@@ -106,7 +106,7 @@ class MembraneController:
                                               device=self.device)[None]
         grasp = matrix_to_pose6(as_tensor(grasp_pose))
         tool = matrix_to_pose6(as_tensor(tool_pose))
-        tactile = as_tensor(tactile) if self.model.uses_tactile or tactile is not None else None
+        tactile = as_tensor(tactile) if tactile is not None else None
         with torch.no_grad():
             return self.model.observe(tactile, as_tensor(wrench), grasp, tool)
 

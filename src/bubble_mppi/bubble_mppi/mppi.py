@@ -27,12 +27,16 @@ class MPPI:
         repeat_state: g(state, N) -> the state repeated for N samples (default: expand a
             (1, ...) or (...) tensor).
         seed: seeds the sampling noise (same seed, same actions).
+        trajectory_cost: h(state, actions (N, T, A)) -> (N,) total costs, instead of
+            stepping `dynamics` and summing `running_cost` (for a model that evaluates
+            all N x T states in one batch); dynamics and running_cost are then unused.
     """
 
     def __init__(self, dynamics, running_cost, action_low, action_high, noise_sigma,
                  num_samples=100, horizon=2, lambda_=0.01, repeat_state=None, seed=0,
-                 device='cpu', dtype=torch.float32):
+                 device='cpu', dtype=torch.float32, trajectory_cost=None):
         self.dynamics, self.running_cost = dynamics, running_cost
+        self.trajectory_cost = trajectory_cost or self._stepped_cost
         self.device, self.dtype = torch.device(device), dtype
         as_tensor = lambda v: torch.as_tensor(v, dtype=dtype, device=self.device)  # noqa
         self.low, self.high = as_tensor(action_low), as_tensor(action_high)
@@ -54,7 +58,7 @@ class MPPI:
                             device=self.device, dtype=self.dtype) * self.sigma
         return torch.maximum(torch.minimum(self.U + noise, self.high), self.low)
 
-    def rollout_cost(self, state, actions):
+    def _stepped_cost(self, state, actions):
         """Return the total cost (N,) of action sequences (N, T, A) from a state."""
         state = self.repeat_state(state, len(actions))
         cost = torch.zeros(len(actions), device=self.device, dtype=self.dtype)
@@ -66,7 +70,7 @@ class MPPI:
     def command(self, state):
         """Return the action (A,) to send from `state`, and update and shift U."""
         actions = self.sample()
-        cost = self.rollout_cost(state, actions)
+        cost = self.trajectory_cost(state, actions)
         cost = torch.nan_to_num(cost, nan=float('inf'))  # a failed rollout gets no weight
         finite = torch.isfinite(cost)
         if not finite.any():  # every rollout failed: keep the nominal sequence
