@@ -18,10 +18,7 @@ import time
 
 from bubble_dynamics.sim_collection import collector_command, sim_cell_command
 from bubble_msgs_py.process_group import ProcessGroup
-
-TRAINING_TOOLS = ('marker_15', 'marker_20', 'stick_16', 'stick_22', 'double_stick',
-                  'rolling_pin')
-UNSEEN_TOOLS = ('spatula', 'spoon', 'diamond_stick')
+from bubble_sim.tools import TRAINING_TOOLS, UNSEEN_TOOLS
 
 
 def collect(bag, task, tool, transitions, seed):

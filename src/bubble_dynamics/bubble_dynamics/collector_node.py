@@ -105,7 +105,7 @@ class Collector(Node):
         self.health = InputHealth()
         self.latest, self.raw = {}, {}
         self.counts = {'kept': 0, 'discarded_sequences': 0, 'observations': 0}
-        self._log_ns = 0
+        self._log_ns, self._model_written = 0, False
         self._started = time.monotonic()
 
         recorded = [*contract.DEPTH_IMAGE.values(), *contract.CAMERA_INFO.values(),
@@ -151,7 +151,7 @@ class Collector(Node):
             return self.health.drop(self.get_logger(), f'bad {topic.name}', err)
         self.raw[topic.name] = data
         self.latest[topic.name] = (stamp, value)
-        if topic.name == contract.TOOL_MODEL.name and not getattr(self, '_model_written', 0):
+        if topic.name == contract.TOOL_MODEL.name and not self._model_written:
             self._model_written = True
             self._write(topic.name, data)
         if topic.name == contract.WRENCH.name and {

@@ -89,6 +89,32 @@ class AutoencoderModule(L.LightningModule):
         return torch.optim.Adam(self.parameters(), lr=self.config.lr, betas=self.config.betas)
 
 
+def dynamics_losses(model, models, data, config=TrainConfig()):
+    """Return {name: loss} of a model on a batch dict: the weighted total and its terms.
+
+    `models` (T, P, 3): the tool models the batch's `tool` indices point into. The terms
+    are in SI units (m^2, N^2); the total weighs them as the module docstring says.
+    """
+    state = model.observe(data['tactile'], data['wrench'], data['grasp_pose'],
+                          data['tool_pose'])
+    z = model.embed_objects(models)
+    z = z[data['tool']] if z is not None else None
+    predicted = model.step(state, z, data['action'])
+    terms = {'wrench': torch.mean((predicted.wrench - data['next_wrench']) ** 2),
+             'grasp_pose': torch.mean((predicted.grasp_pose - data['next_grasp_pose']) ** 2)}
+    if model.uses_tool_pose:
+        terms['tool_pose'] = tool_pose_loss(predicted.tool_pose, data['next_tool_pose'],
+                                            models[data['tool']])
+        first = terms['tool_pose']
+    else:
+        terms['tactile'] = torch.mean((model.decode(predicted) - data['next_tactile']) ** 2)
+        first = terms['tactile']
+    first = first * config.length_scale ** 2
+    terms['loss'] = (config.tactile_weight * first + config.wrench_weight * terms['wrench']
+                     + config.pose_weight * terms['grasp_pose'])
+    return terms
+
+
 class DynamicsModule(L.LightningModule):
     """One learned model's training on one task, the autoencoder frozen.
 
@@ -112,26 +138,7 @@ class DynamicsModule(L.LightningModule):
 
     def losses(self, data):
         """Return {name: loss} of a batch dict: the weighted total and its terms."""
-        model, config = self.model, self.config
-        state = model.observe(data['tactile'], data['wrench'], data['grasp_pose'],
-                              data['tool_pose'])
-        z = model.embed_objects(self.models)
-        z = z[data['tool']] if z is not None else None
-        predicted = model.step(state, z, data['action'])
-        terms = {'wrench': torch.mean((predicted.wrench - data['next_wrench']) ** 2),
-                 'grasp_pose': torch.mean((predicted.grasp_pose - data['next_grasp_pose'])
-                                          ** 2)}
-        if model.uses_tool_pose:
-            terms['tool_pose'] = tool_pose_loss(predicted.tool_pose, data['next_tool_pose'],
-                                                self.models[data['tool']])
-            first = terms['tool_pose']
-        else:
-            terms['tactile'] = torch.mean((model.decode(predicted) - data['next_tactile']) ** 2)
-            first = terms['tactile']
-        first = first * config.length_scale ** 2
-        terms['loss'] = (config.tactile_weight * first + config.wrench_weight * terms['wrench']
-                         + config.pose_weight * terms['grasp_pose'])
-        return terms
+        return dynamics_losses(self.model, self.models, data, self.config)
 
     def training_step(self, batch, index):
         loss = self.losses(batch_dict(batch))['loss']
@@ -166,20 +173,16 @@ def fit(module, train, validation, epochs, out_dir, name, config, devices='auto'
 
 
 def evaluate(model, models, transitions, batch_size=1024):
-    """Return a model's mean errors on transitions, by term (`DynamicsModule.losses`).
+    """Return a model's mean errors on transitions, by term (`dynamics_losses`).
 
     Tactile in m^2, wrench in N^2, and equation 1's pose error (m^2) for pose models.
     """
-    module = DynamicsModule.__new__(DynamicsModule)
-    L.LightningModule.__init__(module)
-    module.model, module.config = model, TrainConfig()
-    module.register_buffer('models', models)
     model.eval()
     sums, count = {}, 0
     with torch.no_grad():
         for batch in loader(transitions, batch_size, False):
             data = batch_dict(batch)
-            terms = module.losses(data)
+            terms = dynamics_losses(model, models, data)
             for name, value in terms.items():
                 sums[name] = sums.get(name, 0.0) + float(value) * len(data['action'])
             count += len(data['action'])
