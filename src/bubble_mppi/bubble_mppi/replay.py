@@ -60,14 +60,12 @@ def settled_states(steps, actions):
 
     A None stands where an action has no depth pair before it.
     """
-    states, index = [], 0
+    states, index = [], 0  # steps come in stamp order: one pass
     for stamp, _ in actions:
-        before = [s for s in steps[index:] if s.stamp_ns <= stamp]
-        if not before:
-            states.append(None)
-            continue
-        states.append(before[-1])
-        index = steps.index(before[-1]) + 1
+        start = index
+        while index < len(steps) and steps[index].stamp_ns <= stamp:
+            index += 1
+        states.append(steps[index - 1] if index > start else None)
     states.append(steps[-1] if steps else None)
     return states
 
