@@ -2,8 +2,9 @@
 
     .venv/bin/python experiments/pivoting.py [--runs 10] [--tools ...] [--methods ...]
 
-For every method, tool and run: the simulated cell (seeded) holds the tool at +-45 degrees
-against the table toward a goal drawn in [-150, 150] degrees; the controller (the shipped
+For every method, tool and run: the simulated cell (seeded) holds the tool at its feed
+angle, the grasp turned so the tool meets the table at +-45 degrees toward a goal drawn in
+[-150, 150] degrees; the controller (the shipped
 checkpoint of each method, or the pseudo-random policy) acts on the live perception
 (membrane signature, ICP pose estimate) for at most 10 actions, stopping on success (4
 degrees), slip or overshoot. The score is |goal - achieved| with the true final angle
@@ -13,6 +14,7 @@ the paper's figure C.1 into --out. Same seed, same numbers.
 """
 
 import argparse
+import dataclasses
 import json
 import math
 from pathlib import Path
@@ -37,10 +39,12 @@ import torch
 METHODS = ('membrane', 'linear', 'object_pose', 'fixed', 'jacobian', 'pseudo_random')
 
 
-def run_trial(method, tool_id, trial, seed, samples):
+def run_trial(method, tool_id, trial, seed, params):
     """Return the result dict of one execution."""
     cell = SimulatedCell(CellConfig(task='pivoting', tool_id=tool_id,
-                                    initial_angle=math.radians(trial.start_deg)), seed=seed)
+                                    initial_angle=math.radians(trial.start_deg),
+                                    initial_grasp_angle=math.radians(trial.grasp_deg)),
+                         seed=seed)
     signature = MembraneSignature({s: cell.intrinsics for s in SIDES}, cell.calibration)
     empty = np.zeros((cell.intrinsics.height, cell.intrinsics.width))
     signature.set_reference({s: [cell.cameras[s].depth_image(empty, cell.rng)
@@ -54,10 +58,12 @@ def run_trial(method, tool_id, trial, seed, samples):
                                                f'checkpoints/pivoting_{method}.pt'))
         controller = MembraneController(
             model, model_points, cell.space, PivotingGoal(math.radians(trial.goal_deg)),
-            signature, ControllerParams(num_samples=samples, seed=seed))
+            signature, dataclasses.replace(params, seed=seed))
     cell.run_until_settled()
-    stable, outcome, prior, actions = math.degrees(cell.tool_angle), None, None, 0
-    for _ in range(MAX_ACTIONS):
+    stable, prior, actions = math.degrees(cell.tool_angle), None, 0
+    trace = []  # per action: the action, the estimated angle before it, the true one after
+    outcome = pivoting_outcome(trial.start_deg, trial.goal_deg, stable, True)
+    while outcome is None and actions < MAX_ACTIONS:
         frames = cell.render_depth()
         frame = signature.process({s: frames[s][0] for s in SIDES}, cell.state.width)
         observation = cell.observe()
@@ -78,13 +84,13 @@ def run_trial(method, tool_id, trial, seed, samples):
         actions += 1
         if cell.state.in_grasp:
             stable = math.degrees(cell.tool_angle)
+        trace.append({'action': [float(v) for v in action],
+                      'estimated_deg': math.degrees(tool_angle(pose)), 'true_deg': stable})
         outcome = pivoting_outcome(trial.start_deg, trial.goal_deg, stable, cell.state.in_grasp)
-        if outcome is not None:
-            break
     return {'method': method, 'tool': tool_id, 'split': TOOLS[tool_id].split,
             'goal_deg': trial.goal_deg, 'start_deg': trial.start_deg, 'achieved_deg': stable,
             'score_deg': pivoting_score(trial.goal_deg, stable),
-            'outcome': outcome or 'out of actions', 'actions': actions}
+            'outcome': outcome or 'out of actions', 'actions': actions, 'trace': trace}
 
 
 def summary(results):
@@ -133,23 +139,28 @@ def main():
     parser.add_argument('--tools', nargs='+', default=sorted(TOOLS))
     parser.add_argument('--methods', nargs='+', default=list(METHODS), choices=METHODS)
     parser.add_argument('--samples', type=int, default=100, help='MPPI samples')
+    parser.add_argument('--lambda', dest='lambda_', type=float,
+                        default=ControllerParams.lambda_, help='MPPI temperature')
+    parser.add_argument('--horizon', type=int, default=ControllerParams.horizon)
     parser.add_argument('--seed', type=int, default=0)
     parser.add_argument('--out', type=Path, default=Path('data/pivoting'))
     args = parser.parse_args()
     torch.set_grad_enabled(False)
     start = time.monotonic()
+    params = ControllerParams(num_samples=args.samples, horizon=args.horizon,
+                              lambda_=args.lambda_)
     results = []
     for method in args.methods:
         for tool_id in args.tools:
             trials = pivoting_trials(args.runs, args.seed + sorted(TOOLS).index(tool_id))
             for run, trial in enumerate(trials):
-                results.append(run_trial(method, tool_id, trial, args.seed + run,
-                                         args.samples))
+                results.append(run_trial(method, tool_id, trial, args.seed + run, params))
         print(f'{method}: done ({time.monotonic() - start:.0f} s)', flush=True)
     args.out.mkdir(parents=True, exist_ok=True)
     table = summary(results)
     (args.out / 'results.json').write_text(json.dumps(
-        {'runs': args.runs, 'tools': args.tools, 'seed': args.seed, 'summary': table,
+        {'runs': args.runs, 'tools': args.tools, 'seed': args.seed,
+         'params': dataclasses.asdict(params), 'summary': table,
          'results': results}, indent=2))
     figure(args.out / 'pivoting.png', results)
     print(f'\npivoting score (deg), mean +- std over {args.runs} runs per tool')

@@ -14,7 +14,9 @@ import torch
 
 
 def observed(seed=0):
-    cell = SimulatedCell(CellConfig(task='pivoting', tool_id='marker_20'), seed=seed)
+    # the tool at 45 degrees in hand, straight grasp: the start this test's bound was set on
+    cell = SimulatedCell(CellConfig(task='pivoting', tool_id='marker_20',
+                                    initial_angle=math.radians(45.0)), seed=seed)
     signature = MembraneSignature({s: cell.intrinsics for s in SIDES}, cell.calibration)
     empty = np.zeros((cell.intrinsics.height, cell.intrinsics.width))
     signature.set_reference({s: [cell.cameras[s].depth_image(empty, cell.rng)

@@ -11,6 +11,7 @@ import json
 import math
 import time
 
+from bubble_mppi.evaluation import PivotingTrial
 from bubble_msgs_py import contract
 from bubble_msgs_py.pose import pose_stamped_to_matrix, tool_angle
 from bubble_msgs_py.process_group import module_command, ProcessGroup, ros_args
@@ -91,6 +92,9 @@ def run_closed_loop(task='pivoting', tool='marker_20', goal_deg=0.0, steps=8,
                     on_step=None, timeout_s=300.0, controller_parameters=None, setup=None):
     """Run the loop for `steps` actions; return a `LoopResult`.
 
+    Pivoting starts as appendix B.3 does: the tool at `initial_angle_deg` in hand, the
+    grasp turned so that the tool meets the table at +-45 degrees toward the goal.
+
     `on_step(record, watcher)` is called as each action's step record arrives;
     `setup(watcher)` before the processes start (to add subscriptions to the watcher).
     """
@@ -105,7 +109,11 @@ def run_closed_loop(task='pivoting', tool='marker_20', goal_deg=0.0, steps=8,
         with ProcessGroup(echo=echo) as group:
             group.start('sim_cell', module_command('bubble_sim.sim_cell_node', *ros_args(
                 {'task': task, 'tool': tool, 'seed': seed, 'tool_fed_after': 2.5,
-                 'initial_angle_deg': initial_angle_deg, 'depth_rate': 10.0,
+                 'initial_angle_deg': initial_angle_deg,
+                 'initial_grasp_angle_deg': (
+                     PivotingTrial(initial_angle_deg, goal_deg).grasp_deg
+                     if task == 'pivoting' else 0.0),
+                 'depth_rate': 10.0,
                  'ir_rate': 0.0, 'board_rate': 0.0})))
             group.start('deformation', module_command('bubble_perception.deformation_node'))
             group.start('pose_estimator', module_command(

@@ -1,12 +1,13 @@
 """`make demo`: the closed loop against the simulated cell with the shipped checkpoint.
 
-The simulated cell (pivoting, marker_20 fed at 45 degrees against the table), the
+The simulated cell (pivoting: marker_20 fed at 20 degrees in hand, the grasp turned so
+that it meets the table at 45 degrees toward the goal, as appendix B.3 starts), the
 `deformation` and `pose_estimator` nodes and the MPPI `controller` (membrane dynamics)
 run as separate processes over DDS; the controller pivots the tool toward the goal
 angle, one action per settled observation. Each step prints the action, the estimated
 and the true tool angle and the step's timings; the end prints the final error.
 
-    python -m bubble_mppi.demo [--goal 10] [--steps 10] [--model membrane]
+    python -m bubble_mppi.demo [--feed 20] [--goal 70] [--steps 10] [--model membrane]
 """
 
 import argparse
@@ -27,15 +28,17 @@ def print_step(record, watcher):
 
 def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.split('\n')[0])
-    parser.add_argument('--goal', type=float, default=10.0, help='goal tool angle (deg)')
+    parser.add_argument('--feed', type=float, default=20.0,
+                        help='tool angle in hand at the start (deg)')
+    parser.add_argument('--goal', type=float, default=70.0, help='goal tool angle (deg)')
     parser.add_argument('--steps', type=int, default=10)
     parser.add_argument('--model', default='membrane')
     parser.add_argument('--tool', default='marker_20')
     args = parser.parse_args(argv)
-    print(f'demo: pivoting {args.tool} from 45 deg to {args.goal:.0f} deg with the '
-          f'{args.model} model, {args.steps} actions', flush=True)
+    print(f'demo: pivoting {args.tool} from {args.feed:.0f} deg to {args.goal:.0f} deg with '
+          f'the {args.model} model, {args.steps} actions', flush=True)
     result = run_closed_loop('pivoting', args.tool, args.goal, args.steps, args.model,
-                             on_step=print_step)
+                             initial_angle_deg=args.feed, on_step=print_step)
     if not result.steps:
         print('demo: the controller sent no action; its output:\n' + result.output[-3000:])
         return 1

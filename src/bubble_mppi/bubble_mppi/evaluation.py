@@ -1,8 +1,9 @@
 """The paper's pivoting evaluation (appendix B.3) as pure logic: start, goal, stop, score.
 
-The user feeds the tool within [-45, 45] degrees, a goal angle is drawn uniformly in
-[-150, 150] degrees, the robot turns the tool to +-45 degrees against the surface (the
-sign toward the goal), then the controller has at most 10 actions. Success: within 4
+The user feeds the tool within [-45, 45] degrees (its angle in hand), a goal angle is drawn
+uniformly in [-150, 150] degrees, the robot turns the grasp so that the tool meets the
+surface at +-45 degrees (the sign of the rotation toward the goal: pushing then pivots the
+tool that way in hand), then the controller has at most 10 actions. Success: within 4
 degrees of the goal. Failure: the tool slips out of the grasp, or overshoots the goal
 (passes it by more than the tolerance). Score: |goal - achieved| in degrees, with the last
 stable angle when the tool was lost.
@@ -11,32 +12,37 @@ stable angle when the tool was lost.
 from dataclasses import dataclass
 import math
 
+from bubble_msgs_py.action_space import (PIVOTING_CONTACT_ANGLE_DEG as CONTACT_DEG,
+                                         PIVOTING_FEED_RANGE_DEG as FEED_DEG)
 import numpy as np
 
-FEED_RANGE_DEG = 45.0
 GOAL_RANGE_DEG = 150.0
-CONTACT_ANGLE_DEG = 45.0
 SUCCESS_DEG = 4.0
 MAX_ACTIONS = 10
 
 
 @dataclass
 class PivotingTrial:
-    """One execution's set-up (deg): feed angle, goal, and the start against the surface."""
+    """One execution's set-up (deg): the feed angle in hand and the goal."""
 
     feed_deg: float
     goal_deg: float
 
     @property
     def start_deg(self):
-        """The tool's angle in hand once it is at +-45 degrees toward the goal."""
-        return math.copysign(CONTACT_ANGLE_DEG, self.goal_deg)
+        """The tool's angle in hand at the start: the feed angle."""
+        return self.feed_deg
+
+    @property
+    def grasp_deg(self):
+        """The grasp's rotation that puts the tool at +-45 degrees to the surface."""
+        return math.copysign(CONTACT_DEG, self.goal_deg - self.feed_deg) - self.feed_deg
 
 
 def pivoting_trials(count, seed):
     """Return `count` seeded `PivotingTrial`s."""
     rng = np.random.default_rng(seed)
-    return [PivotingTrial(float(rng.uniform(-FEED_RANGE_DEG, FEED_RANGE_DEG)),
+    return [PivotingTrial(float(rng.uniform(-FEED_DEG, FEED_DEG)),
                           float(rng.uniform(-GOAL_RANGE_DEG, GOAL_RANGE_DEG)))
             for _ in range(count)]
 

@@ -16,6 +16,10 @@ from bubble_msgs_py.action import ACTION_NAMES
 from bubble_msgs_py.contract import ContractError
 import numpy as np
 
+# the pivoting start (appendix B.1, B.3): the user feeds the tool at an angle in hand
+# within +-FEED_RANGE_DEG, the robot brings it to the table at +-CONTACT_ANGLE_DEG
+PIVOTING_FEED_RANGE_DEG = 45.0
+PIVOTING_CONTACT_ANGLE_DEG = 45.0
 DEFAULT_D_ENV_M = 0.015
 DEFAULT_ALPHA_IMPEDANCE_M = 0.005
 

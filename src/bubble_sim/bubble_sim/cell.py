@@ -10,7 +10,8 @@ lying on it) is the plane z = 0.
 
 from dataclasses import dataclass
 
-from bubble_msgs_py.action_space import action_space
+from bubble_msgs_py.action_space import (action_space, PIVOTING_CONTACT_ANGLE_DEG,
+                                         PIVOTING_FEED_RANGE_DEG)
 from bubble_msgs_py.calibration import load_calibration
 from bubble_msgs_py.camera_info import PICOFLEXX_NOMINAL
 from bubble_msgs_py.contract import SIDES
@@ -31,7 +32,12 @@ class CellConfig:
     """What the cell holds and how it starts.
 
     initial_angle: the tool's angle in hand (rad, 0 = pointing straight down); None picks
-        the task's default: +-45 degrees (random sign) for pivoting, 0 for drawing.
+        the task's default: for pivoting, appendix B.1's start (fed at a random angle in
+        [-45, 45] degrees, then turned to meet the table at +-45 degrees, random sign);
+        0 for drawing.
+    initial_grasp_angle: the grasp's rotation about its axis at the start (rad, world x);
+        the tool meets the table at initial_grasp_angle + initial_angle. None: 0, or the
+        B.1 turn when initial_angle is None too.
     initial_squeeze: how far each membrane is pushed in at the start (m).
     drawing_start_y: world y where the marker starts on the board (m).
     tool_fed_at: simulated time (s) at which the user feeds the tool; until then the
@@ -41,6 +47,7 @@ class CellConfig:
     task: str = 'pivoting'
     tool_id: str = 'marker_20'
     initial_angle: float = None
+    initial_grasp_angle: float = None
     initial_squeeze: float = 0.005
     drawing_start_y: float = -0.15
     tool_fed_at: float = 0.0
@@ -100,14 +107,19 @@ class SimulatedCell:
         self.rng = np.random.default_rng(self.seed)
         config = self.config
         angle = initial_angle if initial_angle is not None else config.initial_angle
-        if angle is None:
-            angle = (np.radians(45) * self.rng.choice([-1.0, 1.0])
-                     if config.task == 'pivoting' else 0.0)
+        grasp_angle = config.initial_grasp_angle or 0.0
+        if angle is None and config.task == 'pivoting':
+            angle = np.radians(self.rng.uniform(-PIVOTING_FEED_RANGE_DEG, PIVOTING_FEED_RANGE_DEG))
+            if config.initial_grasp_angle is None:
+                contact = np.radians(PIVOTING_CONTACT_ANGLE_DEG) * self.rng.choice([-1.0, 1.0])
+                grasp_angle = contact - angle
+        elif angle is None:
+            angle = 0.0
         width = float(np.clip(self.tool.grip_thickness - 2 * config.initial_squeeze,
                               self.space.low[0], self.space.high[0]))
         start_y = config.drawing_start_y if config.task == 'drawing' else 0.0
-        self.state = InHandState(np.array([start_y, 0.0, 0.0]), width, np.zeros(2),
-                                 float(angle))
+        self.state = InHandState(np.array([start_y, 0.0, grasp_angle]), width,
+                                 np.zeros(2), float(angle))
         # Raise the grasp until the tool's lowest point just touches the plane.
         lowest = self.mechanics.lowest_point(self.state, np.zeros(6))
         self.state.arm_target[1] -= lowest[2]

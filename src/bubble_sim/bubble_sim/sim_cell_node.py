@@ -22,17 +22,15 @@ from bubble_msgs_py.contract import ContractError
 from bubble_msgs_py.health import diagnostic_array, diagnostic_status, ERROR, InputHealth, OK
 from bubble_msgs_py.node_runner import (contract_publishers, parse_node_args, spin_node,
                                         StartupError)
-from bubble_msgs_py.qos import to_rclpy
 from bubble_msgs_py.stamp import ns_to_time
+from bubble_msgs_py.subscription import subscribe_decoded
 from bubble_sim import cell_messages
 from bubble_sim.cell import CellConfig, SimulatedCell
 from bubble_sim.tools import TOOLS
-from geometry_msgs.msg import TransformStamped
 import numpy as np
 from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
-from std_msgs.msg import Float64
 from std_srvs.srv import Trigger
 
 
@@ -43,6 +41,8 @@ PARAMETERS = {
     'seed': (0, 'seeds the sensor noise and the random start', None),
     'initial_angle_deg': (math.nan, 'tool angle in hand at the start; NaN: the task default',
                           None),
+    'initial_grasp_angle_deg': (0.0, 'the grasp turned about its axis at the start: the tool '
+                                'meets the table at this plus its angle in hand', None),
     'tool_fed_after': (0.0, 'simulated seconds of empty membranes before the tool is fed '
                        '(time for perception to capture its reference)', (0.0, 60.0)),
     'depth_rate': (30.0, 'depth and camera_info frames per simulated second', (1.0, 30.0)),
@@ -74,6 +74,8 @@ class SimCellNode(Node):
             self.cell = SimulatedCell(CellConfig(
                 task=task, tool_id=tool,
                 initial_angle=None if math.isnan(angle) else math.radians(angle),
+                initial_grasp_angle=math.radians(
+                    self.get_parameter('initial_grasp_angle_deg').value),
                 tool_fed_at=self.get_parameter('tool_fed_after').value),
                 seed=self.get_parameter('seed').value)
         except (KeyError, ValueError) as err:
@@ -84,10 +86,8 @@ class SimCellNode(Node):
         self._timings = {'step_ms': 0.0, 'render_ms': 0.0}
         self._schedule = cell_messages.StreamSchedule()
         self._make_publishers()
-        self.create_subscription(Float64, contract.GRIPPER_WIDTH_CMD.name, self._on_width,
-                                 to_rclpy(contract.GRIPPER_WIDTH_CMD.qos))
-        self.create_subscription(TransformStamped, contract.CARTESIAN_DELTA_CMD.name,
-                                 self._on_delta, to_rclpy(contract.CARTESIAN_DELTA_CMD.qos))
+        subscribe_decoded(self, contract.GRIPPER_WIDTH_CMD, self._on_width, self._health)
+        subscribe_decoded(self, contract.CARTESIAN_DELTA_CMD, self._on_delta, self._health)
         self.create_service(Trigger, '~/reset', self._on_reset)
         rtf = self.get_parameter('real_time_factor').value
         self.create_timer(self.cell.config.physics_dt / rtf, self._tick)

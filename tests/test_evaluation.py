@@ -1,0 +1,55 @@
+"""The pivoting protocol of appendix B.3: set-up, stop rules, score, and its start in the cell."""
+
+import math
+
+from bubble_mppi.evaluation import (pivoting_outcome, pivoting_score, pivoting_trials,
+                                    PivotingTrial)
+from bubble_sim.cell import CellConfig, SimulatedCell
+import numpy as np
+import pytest
+
+
+def test_trials_are_seeded_and_in_the_paper_ranges():
+    trials = pivoting_trials(50, seed=3)
+    assert trials == pivoting_trials(50, seed=3) and trials != pivoting_trials(50, seed=4)
+    assert all(-45 <= t.feed_deg <= 45 and -150 <= t.goal_deg <= 150 for t in trials)
+
+
+@pytest.mark.parametrize('feed, goal, grasp', [(20.0, 70.0, 25.0), (20.0, -60.0, -65.0),
+                                               (-30.0, -20.0, 75.0)])
+def test_the_grasp_turns_the_tool_to_45_degrees_toward_the_goal(feed, goal, grasp):
+    trial = PivotingTrial(feed, goal)
+    assert trial.start_deg == feed and trial.grasp_deg == pytest.approx(grasp)
+
+
+def test_success_overshoot_and_loss():
+    assert pivoting_outcome(20.0, 70.0, 67.0, True) == 'success'
+    assert pivoting_outcome(20.0, 70.0, 50.0, True) is None
+    assert pivoting_outcome(20.0, 70.0, 80.0, True) == 'failure'   # overshot
+    assert pivoting_outcome(20.0, -60.0, -70.0, True) == 'failure'
+    assert pivoting_outcome(20.0, 70.0, 50.0, False) == 'failure'  # lost
+
+
+def test_the_score_is_the_angle_between_goal_and_achieved():
+    assert pivoting_score(70.0, 60.0) == pytest.approx(10.0)
+    assert pivoting_score(-150.0, 150.0) == pytest.approx(60.0)  # wraps, in [0, 180]
+
+
+@pytest.mark.parametrize('feed, goal', [(20.0, 70.0), (20.0, -40.0)])
+def test_a_push_from_the_start_pivots_the_tool_toward_the_goal(feed, goal):
+    trial = PivotingTrial(feed, goal)
+    cell = SimulatedCell(CellConfig(task='pivoting', tool_id='marker_20',
+                                    initial_angle=math.radians(trial.start_deg),
+                                    initial_grasp_angle=math.radians(trial.grasp_deg)), seed=0)
+    cell.run_until_settled()
+    world = math.degrees(cell.state.arm_target[2] + cell.tool_angle)
+    assert abs(world) == pytest.approx(45.0, abs=0.5)  # meets the table at 45 degrees
+    assert abs(cell.result.point[2]) < 1e-6  # touching the table
+    before = math.degrees(cell.tool_angle)
+    phi = cell.state.arm_target[2]  # the delta is in the grasp frame: 15 mm world down
+    down = -0.015 * np.array([math.sin(phi), math.cos(phi)])
+    cell.command(np.array([cell.state.width, *down, 0.0]))
+    cell.run_until_settled()
+    assert cell.state.in_grasp
+    moved = math.degrees(cell.tool_angle) - before
+    assert moved * math.copysign(1.0, goal - feed) > 2.0, moved
