@@ -3,7 +3,14 @@
 For every sample and step: dynamics model -> decoded tactile maps -> upsampled imprint
 (bubble_perception.predicted) -> batched ICP in `fast` mode (all N x T states in one
 batch) -> contact projection -> tool poses -> task cost. Models that predict the tool
-pose directly (object_pose, jacobian) skip the observation. The grasp pose follows the
+pose directly (object_pose, jacobian) skip the observation.
+
+The observation of a predicted map is coarser than the live one (25x20 upsampled, against
+the full-resolution deformation), and its pose differs by a few degrees, the same way for
+nearby states (measured: tests/test_predicted_observation.py). So the current state goes
+through the same path (decoded, imprinted, ICP) in the same batch, and the rotation that
+takes its pose to the live estimate corrects every predicted pose: the cost sees the
+predicted change from the live estimate, not the path's bias. The grasp pose follows the
 robot action model inside every model. Stage timings are kept as the paper's table 4
 reports them: dynamics queries, pose estimation, cost, total.
 """
@@ -28,17 +35,24 @@ CONTROLLER_ICP_POINTS = 128
 
 @dataclass(frozen=True)
 class ControllerParams:
-    """MPPI and observation settings (table 3 defaults).
+    """MPPI and observation settings (table 3 defaults, but lambda).
 
-    `width_band` (m, m), our choice: the grasp widths sampled are the measured width plus
-    this band (the band the collector explored, so the one the models know), its middle is
-    the nominal width and its span sets the width's noise; the paper's 5-40 mm range,
+    `lambda_`: the paper's 0.01 is for its cost's units; ours are m^2 (equation 1) and the
+    costs of one step's samples differ by about 1e-4, so at 0.01 every sample weighs the
+    same and the update is the mean of the noise. 1e-4 was the best of 1e-2, 1e-3, 1e-4
+    and 1e-5 on the pivoting experiment (README, Control).
+
+    `width_band` (m, m), our choice: the grasp widths sampled are the episode's first
+    measured width plus this band (the band the collector explored around each sequence's
+    start, so the one the models know), its middle is the nominal width and its span sets
+    the width's noise. Anchoring at the start, not at each measured width, keeps the grip
+    from drifting open by half a millimetre per action; the paper's 5-40 mm range,
     centred at 22.5 mm, would open the gripper off most of our tools. None: the paper's.
     """
 
     num_samples: int = 100
     horizon: int = 2
-    lambda_: float = 0.01
+    lambda_: float = 1e-4
     sigma_fraction: float = 0.3
     icp_mode: str = 'fast'
     seed: int = 0
@@ -95,6 +109,8 @@ class MembraneController:
         self.space = space
         self.timings = {}
         self._current_tool = torch.eye(4)
+        self.start_width = None  # m, the anchor of the width band
+        self._width = 0.0  # m, the measured width of the current observation
 
     def observe(self, tactile, wrench, grasp_pose, tool_pose):
         """Return the model's batch-1 `State` from one observation (numpy or torch).
@@ -126,13 +142,17 @@ class MembraneController:
     def command(self, tactile, wrench, grasp_pose, tool_pose, width=None):
         """Return the action (4,) numpy for one observation; timings in `self.timings`.
 
-        `width` (m): the measured grasp width, for `ControllerParams.width_band`.
+        `width` (m): the measured grasp width; the first one anchors
+        `ControllerParams.width_band`.
         """
         start = time.perf_counter()
-        self._set_width_band(width)
+        if self.start_width is None and width is not None:
+            self.start_width = float(width)
+            self._set_width_band(self.start_width)
         self.timings = {'dynamics_s': 0.0, 'pose_estimation_s': 0.0, 'cost_s': 0.0}
         self._current_tool = torch.as_tensor(np.asarray(tool_pose), dtype=torch.float32,
                                              device=self.device)
+        self._width = float(width) if width is not None else self.start_width or 0.0
         with torch.no_grad():
             state = self.observe(tactile, wrench, grasp_pose, tool_pose)
             action = self.mppi.command(state)
@@ -143,7 +163,7 @@ class MembraneController:
         """Return the costs (N,) of action sequences (N, T, 4), all N x T states at once."""
         count, horizon = actions.shape[:2]
         start = time.perf_counter()
-        state = repeat_state(state, count)
+        current, state = state, repeat_state(state, count)
         z = self.z.expand(count, -1) if self.z is not None else None
         states = []
         for t in range(horizon):  # T steps, each one batch of N
@@ -154,14 +174,8 @@ class MembraneController:
         dynamics_done = time.perf_counter()
         penalty = torch.zeros(count * horizon, device=self.device)
         if self.observation is not None:
-            tactile = torch.cat([self.model.decode(s) for s in states])
-            widths = actions[:, :, 0].T.reshape(-1)  # step-major, as the states
-            imprint = self.observation.imprint(tactile, widths)
-            estimate = self.estimator.estimate(imprint.points, imprint.mask, wrench, grasp,
-                                               prior_axis=self._current_tool[:3, 2])
-            tool = estimate.transform
-            penalty = torch.where(estimate.valid, penalty, torch.full_like(penalty,
-                                                                           NO_IMPRINT_COST))
+            tool, valid = self._observe_predicted(current, states, actions, wrench, grasp)
+            penalty = torch.where(valid, penalty, torch.full_like(penalty, NO_IMPRINT_COST))
         else:
             tool = pose6_to_matrix(torch.cat([s.tool_pose for s in states]))
         estimated = time.perf_counter()
@@ -172,3 +186,23 @@ class MembraneController:
         self.timings['pose_estimation_s'] += estimated - dynamics_done
         self.timings['cost_s'] += done - estimated
         return cost
+
+    def _observe_predicted(self, current, states, actions, wrench, grasp):
+        """Return tool poses (N*T, 4, 4) and validity (N*T,) of predicted states.
+
+        One batch: the N x T predicted states, then the current state (batch-1 `current`)
+        through the same path, whose pose sets the bias correction (see the module).
+        """
+        tactile = torch.cat([self.model.decode(s) for s in states] + [self.model.decode(current)])
+        widths = torch.cat([actions[:, :, 0].T.reshape(-1),  # step-major, as the states
+                            torch.tensor([self._width], device=self.device)])
+        imprint = self.observation.imprint(tactile, widths)
+        estimate = self.estimator.estimate(
+            imprint.points, imprint.mask, torch.cat([wrench, current.wrench]),
+            torch.cat([grasp, pose6_to_matrix(current.grasp_pose)]),
+            prior_axis=self._current_tool[:3, 2])
+        tool, valid = estimate.transform[:-1].clone(), estimate.valid[:-1]
+        if estimate.valid[-1]:
+            correction = self._current_tool[:3, :3] @ estimate.transform[-1, :3, :3].T
+            tool[:, :3, :3] = correction @ tool[:, :3, :3]
+        return tool, valid

@@ -3,9 +3,11 @@
 J(x_t) = L_obj_pose(q_t, q_g) + alpha_w MSE(w_t, w_g), with Q = I and R = 0.
 
 Goals, where the paper leaves the details open (each a parameter):
-- pivoting: the goal tool pose is the current estimate turned to the goal angle about the
-  grasp axis (the tool pivots about its grasp, so its position in hand is kept); the goal
-  wrench is zero.
+- pivoting: the goal tool pose is each predicted pose turned to the goal angle about the
+  grasp axis, so equation 1 measures the orientation only (the paper scores pivoting by
+  the angle alone, appendix B.3). A goal that also fixed the position in hand penalised
+  every push that pivots, since a pivoting push also moves the tool in the grasp
+  (measured: README, "pivoting cost"). The goal wrench is zero.
 - drawing: the marker upright in the world (its working tip, the tool frame's +z end,
   straight down) with the tip `press` below the board surface under where it is; the goal
   wrench is `force` newtons from the board, pushing up.
@@ -32,12 +34,10 @@ class PivotingGoal:
     def cost(self, tool_pose, wrench, grasp_pose, current_tool_pose, points):
         """Return (B,) costs of predicted tool poses T_grasp_tool (B, 4, 4), wrenches (B, 6).
 
-        `current_tool_pose` (4, 4): the latest estimate, whose position the goal keeps.
+        `current_tool_pose` (4, 4), the latest estimate, is unused: the goal is position free.
         """
-        goal = torch.eye(4, dtype=tool_pose.dtype, device=tool_pose.device).repeat(
-            len(tool_pose), 1, 1)
+        goal = tool_pose.clone()
         goal[:, :3, :3] = rotation_x(torch.tensor(self.angle + math.pi))
-        goal[:, :3, 3] = current_tool_pose[:3, 3]
         return (transform_error(tool_pose, goal, points)
                 + self.wrench_weight * (wrench ** 2).mean(-1))
 

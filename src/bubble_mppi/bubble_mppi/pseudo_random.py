@@ -4,7 +4,8 @@ Rejection sampling from the task's action space: pivoting keeps the actions that
 grasp toward the table (dz < 0), which is what pivots a tool; drawing keeps those that
 turn the marker toward upright (dphi against the current tilt) and move toward the board
 when the tip is above it. After `max_tries` rejections the last sample is returned. The
-grasp width is drawn around the measured one, as the controller's (its `width_band`).
+grasp width is drawn in a band around the first measured width, as the controller's (its
+`width_band`); `reset` starts a new episode.
 """
 
 from bubble_dynamics.collection import random_action
@@ -17,6 +18,11 @@ class PseudoRandomPolicy:
     def __init__(self, space, task, seed=0, max_tries=1000):
         self.space, self.task, self.max_tries = space, task, max_tries
         self.rng = np.random.default_rng(seed)
+        self.start_width = None
+
+    def reset(self):
+        """Start a new episode: the next measured width anchors the width band."""
+        self.start_width = None
 
     def accepts(self, action, tool_angle=0.0, tip_height=0.0):
         """Return True if an action (4,) meets the task's constraint."""
@@ -26,12 +32,14 @@ class PseudoRandomPolicy:
         return turns_upright and (tip_height <= 0.0 or action[2] < 0.0)
 
     def act(self, width, tool_angle=0.0, tip_height=0.0):
-        """Return an action (4,) around a measured width (m).
+        """Return an action (4,) for a measured width (m).
 
         tool_angle (rad) and tip_height (m) are the drawing constraint's inputs.
         """
+        if self.start_width is None:
+            self.start_width = float(width)
         for _ in range(self.max_tries):
-            action = random_action(self.space, self.rng, width)
+            action = random_action(self.space, self.rng, self.start_width)
             if self.accepts(action, tool_angle, tip_height):
                 break
         return action

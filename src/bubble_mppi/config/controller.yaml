@@ -1,5 +1,6 @@
 # The controller's parameters (ros2 run bubble_mppi controller --ros-args --params-file ...).
-# Defaults are the paper's (table 3); see `controller --help` for every parameter.
+# Defaults are the paper's (table 3) but lambda (see ControllerParams);
+# see `controller --help` for every parameter.
 controller:
   ros__parameters:
     task: pivoting            # or drawing
@@ -8,7 +9,7 @@ controller:
     goal_angle_deg: 0.0       # pivoting goal until /controller/goal says otherwise
     num_samples: 100          # N
     horizon: 2                # T
-    lambda: 0.01
+    lambda: 0.0001            # the paper's 0.01 weighs our m^2 costs all the same
     sigma_fraction: 0.3       # noise sigma, fraction of each action's range
     icp_mode: fast
     device: cpu
