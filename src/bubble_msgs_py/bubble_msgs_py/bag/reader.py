@@ -15,7 +15,6 @@ from bubble_msgs_py.bag.errors import BagError
 from bubble_msgs_py.contract import ContractError
 from bubble_msgs_py.msg_types import message_class
 from bubble_msgs_py.qos import from_bag
-from mcap.exceptions import McapError
 from mcap.records import Channel, Message, Schema
 from mcap.stream_reader import StreamReader
 from rclpy.serialization import deserialize_message
@@ -73,8 +72,8 @@ class BagReader:
         self._reader = None
         try:
             self._open_indexed()
-        except (ReaderError, FileNotFoundError, KeyError, ValueError, struct.error) as err:
-            self._reason = str(err)
+        except Exception as err:  # noqa: B902 - rosbags fails on damaged files in many ways
+            self._reason = f'{type(err).__name__}: {err}' if str(err) else type(err).__name__
             self._reader = None
             self._open_salvaged()
 
@@ -128,10 +127,12 @@ class BagReader:
                         elif isinstance(record, Message) and record.channel_id in channels:
                             topic = channels[record.channel_id]
                             yield topic, self.topics[topic].msg_type, record.log_time, record.data
-                except (McapError, EOFError, ValueError, struct.error) as err:
+                except Exception as err:  # noqa: B902 - damaged data fails in many ways
+                    # (McapError, EOFError, ZstdError, OverflowError, ...): keep what came
                     detail = f'{type(err).__name__}: {err}' if str(err) else type(err).__name__
-                    note = (f'{mcap_path}: data ends early ({detail}; the recorder did not '
-                            'close the bag); kept every complete chunk before it')
+                    note = (f'{mcap_path}: data ends early or is damaged ({detail}; the '
+                            'recorder did not close the bag?); kept every complete chunk '
+                            'before it')
                     if note not in self.warnings:
                         self.warnings.append(note)
 
