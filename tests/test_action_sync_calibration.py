@@ -82,6 +82,19 @@ def test_sync_drops_out_of_order_and_overflowing_messages():
     assert sync.add(1, 301 * MS, 'b') == (300, 'b')
 
 
+def test_sync_follows_a_clock_that_jumps_back():
+    sync = ApproximateTimeSynchronizer(2, slop_ns=5 * MS)
+    sync.add(0, 3600_000 * MS, 'bogus future')
+    assert sync.add(1, 3600_000 * MS, 'bogus future') is not None
+    groups = [(sync.add(0, t * MS, t), sync.add(1, t * MS, t)) for t in (100, 200, 300, 400)]
+    assert groups[:2] == [(None, None)] * 2 and sync.stats.dropped_out_of_order == 4
+    assert groups[2] == (None, (300, 300)) and sync.stats.clock_jumps == 1
+    assert groups[3] == (None, (400, 400))
+    for t in (399, 400, 399):  # reordered and duplicated, but not a jump
+        sync.add(0, t * MS, t)
+    assert sync.stats.clock_jumps == 1
+
+
 def test_sync_rejects_bad_arguments():
     with pytest.raises(ValueError):
         ApproximateTimeSynchronizer(0)

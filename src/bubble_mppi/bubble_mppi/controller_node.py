@@ -34,7 +34,6 @@ from bubble_msgs_py.camera_info import camera_info_to_intrinsics
 from bubble_msgs_py.contract import ContractError
 from bubble_msgs_py.health import diagnostic_array, diagnostic_status, InputHealth, OK, WARN
 from bubble_msgs_py.image import depth_image_to_metres, image_to_numpy
-from bubble_msgs_py.msg_types import message_class
 from bubble_msgs_py.node_runner import (contract_publishers, parse_node_args, spin_node,
                                         StartupError)
 from bubble_msgs_py.point_cloud import point_cloud_to_xyz
@@ -42,10 +41,11 @@ from bubble_msgs_py.pose import (pose_stamped_to_matrix, tool_angle,
                                  wrench_stamped_to_vector)
 from bubble_msgs_py.qos import to_rclpy
 from bubble_msgs_py.resources import config_file
+from bubble_msgs_py.stamp import StampGuard, time_to_ns
+from bubble_msgs_py.subscription import subscribe_decoded
 from bubble_perception.signature import MembraneSignature
 import numpy as np
 from rclpy.node import Node
-from rclpy.serialization import deserialize_message
 from std_msgs.msg import String
 
 MODELS = ('membrane', 'linear', 'object_pose', 'fixed', 'jacobian', 'pseudo_random')
@@ -60,7 +60,7 @@ PARAMETERS = {
     'goal_angle_deg': (0.0, 'pivoting: goal tool angle in hand (deg) until /controller/goal'),
     'num_samples': (100, 'MPPI samples N'),
     'horizon': (2, 'MPPI horizon T'),
-    'lambda': (0.01, 'MPPI temperature'),
+    'lambda': (1e-4, 'MPPI temperature (the paper: 0.01, for other cost units)'),
     'sigma_fraction': (0.3, 'sampling noise sigma as a fraction of each action range'),
     'icp_mode': ('fast', "'fast' or 'exact' correspondences for predicted states"),
     'device': ('cpu', "torch device: 'cpu' or 'cuda'"),
@@ -112,6 +112,10 @@ class ControllerNode(Node):
         self.random = PseudoRandomPolicy(self.space, self.task, self.param('seed'))
         self.health = InputHealth()
         self.latest, self.arrival = {}, {}
+        # stamped inputs: a message older than the newest by more than max_input_age is
+        # stale (late, replayed) and not used; arrival times judge freshness (_stale)
+        self.stamp_guards = {key: StampGuard(self.param('max_input_age') * 1e9)
+                             for key in INPUTS if key != 'width'}
         self.model_points, self.reference, self.intrinsics = None, {}, {}
         self.core, self.steps, self.timings = None, 0, {}
         self.settle = SettleDetector()
@@ -140,17 +144,7 @@ class ControllerNode(Node):
             raise StartupError(f'no shipped checkpoint: {err}') from None
 
     def _subscribe(self, topic, callback):
-        # raw, deserialised here: rclpy's own take fails on some messages (NaN fields,
-        # rclpy issue 848) and would take the node down with it
-        msg_class = message_class(topic.msg_type)
-
-        def on_raw(data):
-            try:
-                msg = deserialize_message(data, msg_class)
-            except Exception as err:  # noqa: B902 - any undecodable message is dropped
-                return self.health.drop(self.get_logger(), f'undecodable {topic.name}', err)
-            callback(msg)
-        self.create_subscription(msg_class, topic.name, on_raw, to_rclpy(topic.qos), raw=True)
+        subscribe_decoded(self, topic, callback, self.health)
 
     # inputs
 
@@ -159,6 +153,10 @@ class ControllerNode(Node):
             value = self._decode(key, msg)
         except (ContractError, ValueError) as err:
             return self.health.drop(self.get_logger(), f'bad {key}', err)
+        guard = self.stamp_guards.get(key)
+        if guard is not None and not guard.accept(time_to_ns(msg.header.stamp)):
+            return self.health.drop(self.get_logger(), f'stale {key}',
+                                    'stamped before the newest by more than max_input_age')
         self.latest[key], self.arrival[key] = value, time.monotonic()
         if key == 'wrench' and {'grasp_pose', 'width'} <= self.latest.keys():
             stamp = self.get_clock().now().nanoseconds
@@ -193,6 +191,7 @@ class ControllerNode(Node):
         except ContractError as err:
             return self.health.drop(self.get_logger(), 'bad goal', err)
         self.core = None
+        self.random.reset()
         self.get_logger().info(f'goal angle {math.degrees(self.goal_angle):.1f} deg')
 
     def _on_reference(self, side, msg):

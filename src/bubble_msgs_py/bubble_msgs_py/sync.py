@@ -6,6 +6,11 @@ queue the message nearest the pivot in time is taken; if all are present and the
 span at most `slop`, the set is emitted at once and it and everything older leave the
 queues. A message older than the last one emitted from its input is dropped (out of
 order), as is the oldest message of a full queue. Both are counted, for diagnostics.
+
+A clock that jumps back (a restarted cell or bag, or a bogus future stamp that was
+emitted) would make every later message out of order: after `jump_after` messages in a
+row on one input that are more than `jump_ns` older than its last emitted one, the
+synchroniser starts afresh from them (counted as a clock jump).
 """
 
 import bisect
@@ -19,6 +24,7 @@ class SyncStats:
     emitted: int = 0
     dropped_out_of_order: int = 0
     dropped_queue_full: int = 0
+    clock_jumps: int = 0
 
 
 class ApproximateTimeSynchronizer:
@@ -28,13 +34,18 @@ class ApproximateTimeSynchronizer:
         n_inputs: number of input streams (>= 1).
         queue_size: messages kept per input while waiting for partners (>= 1).
         slop_ns: the largest spread of stamps in one emitted set, nanoseconds (>= 0).
+        jump_ns, jump_after: how far back (ns) and how many messages in a row make a
+            clock jump (see the module).
     """
 
-    def __init__(self, n_inputs, queue_size=10, slop_ns=50_000_000):
-        if n_inputs < 1 or queue_size < 1 or slop_ns < 0:
-            raise ValueError('need n_inputs >= 1, queue_size >= 1 and slop_ns >= 0, got '
-                             f'{n_inputs}, {queue_size}, {slop_ns}')
+    def __init__(self, n_inputs, queue_size=10, slop_ns=50_000_000, jump_ns=1_000_000_000,
+                 jump_after=3):
+        if n_inputs < 1 or queue_size < 1 or slop_ns < 0 or jump_after < 1:
+            raise ValueError('need n_inputs >= 1, queue_size >= 1, slop_ns >= 0 and '
+                             f'jump_after >= 1, got {n_inputs}, {queue_size}, {slop_ns}, '
+                             f'{jump_after}')
         self.n_inputs, self.queue_size, self.slop_ns = n_inputs, queue_size, int(slop_ns)
+        self.jump_ns, self.jump_after = int(jump_ns), int(jump_after)
         self.stats = SyncStats()
         self.reset()
 
@@ -43,6 +54,7 @@ class ApproximateTimeSynchronizer:
         self._stamps = [[] for _ in range(self.n_inputs)]
         self._items = [[] for _ in range(self.n_inputs)]
         self._last_emitted = [None] * self.n_inputs
+        self._far_back = [0] * self.n_inputs  # messages in a row far older than the last
 
     def add(self, index, stamp_ns, item):
         """Queue `item` stamped `stamp_ns` on input `index`.
@@ -55,8 +67,14 @@ class ApproximateTimeSynchronizer:
         stamp_ns = int(stamp_ns)
         last = self._last_emitted[index]
         if last is not None and stamp_ns <= last:
-            self.stats.dropped_out_of_order += 1
-            return None
+            far = stamp_ns < last - self.jump_ns
+            self._far_back[index] = self._far_back[index] + 1 if far else 0
+            if self._far_back[index] < self.jump_after:
+                self.stats.dropped_out_of_order += 1
+                return None
+            self.stats.clock_jumps += 1
+            self.reset()
+        self._far_back[index] = 0
         stamps, items = self._stamps[index], self._items[index]
         position = bisect.bisect_right(stamps, stamp_ns)
         stamps.insert(position, stamp_ns)

@@ -22,17 +22,15 @@ from bubble_msgs_py.image import depth_image_to_metres, metres_to_depth_image, n
 from bubble_msgs_py.node_runner import (contract_publishers, parse_node_args, spin_node,
                                         StartupError)
 from bubble_msgs_py.point_cloud import xyz_to_point_cloud
-from bubble_msgs_py.qos import to_rclpy
 from bubble_msgs_py.resources import config_file
 from bubble_msgs_py.stamp import time_to_ns
+from bubble_msgs_py.subscription import subscribe_decoded
 from bubble_msgs_py.sync import ApproximateTimeSynchronizer
 from bubble_perception.depth_processing import Crop, reference_from_frames
 from bubble_perception.imprint import ImprintParams
 from bubble_perception.signature import MembraneSignature
 import numpy as np
 from rclpy.node import Node
-from sensor_msgs.msg import CameraInfo, Image
-from std_msgs.msg import Float64
 from std_srvs.srv import Trigger
 import torch
 
@@ -72,14 +70,11 @@ class DeformationNode(Node):
         self.timings, self.processed = {}, 0
         self.sync = ApproximateTimeSynchronizer(2, 5, int(value('sync_slop') * 1e9))
         for index, side in enumerate(contract.SIDES):
-            self.create_subscription(Image, contract.DEPTH_IMAGE[side].name,
-                                     self._depth_callback(index),
-                                     to_rclpy(contract.DEPTH_IMAGE[side].qos))
-            self.create_subscription(CameraInfo, contract.CAMERA_INFO[side].name,
-                                     self._info_callback(side),
-                                     to_rclpy(contract.CAMERA_INFO[side].qos))
-        self.create_subscription(Float64, contract.GRIPPER_WIDTH.name, self._on_width,
-                                 to_rclpy(contract.GRIPPER_WIDTH.qos))
+            subscribe_decoded(self, contract.DEPTH_IMAGE[side], self._depth_callback(index),
+                              self.health)
+            subscribe_decoded(self, contract.CAMERA_INFO[side], self._info_callback(side),
+                              self.health)
+        subscribe_decoded(self, contract.GRIPPER_WIDTH, self._on_width, self.health)
         topics = [*contract.DEFORMATION.values(), *contract.REFERENCE_DEPTH.values(),
                   contract.TACTILE, contract.IMPRINT, contract.DIAGNOSTICS]
         self.pub = contract_publishers(self, topics)

@@ -20,14 +20,13 @@ from bubble_msgs_py.node_runner import contract_publishers, parse_node_args, spi
 from bubble_msgs_py.point_cloud import point_cloud_to_xyz
 from bubble_msgs_py.pose import (matrix_to_pose_stamped, pose_stamped_to_matrix,
                                  wrench_stamped_to_vector)
-from bubble_msgs_py.qos import to_rclpy
 from bubble_msgs_py.stamp import make_header, time_to_ns
+from bubble_msgs_py.subscription import subscribe_decoded
 from bubble_perception.icp import IcpParams
 from bubble_perception.pose_estimation import PoseEstimator, PoseEstimatorParams
-from geometry_msgs.msg import Point, PoseStamped, WrenchStamped
+from geometry_msgs.msg import Point
 import numpy as np
 from rclpy.node import Node
-from sensor_msgs.msg import PointCloud2
 from std_msgs.msg import Bool, ColorRGBA
 import torch
 from visualization_msgs.msg import Marker, MarkerArray
@@ -56,15 +55,11 @@ class PoseEstimatorNode(Node):
         self.estimator, self.prior_axis = None, None
         self.buffers = {'wrench': deque(maxlen=BUFFER), 'grasp': deque(maxlen=BUFFER)}
         self.timings, self.estimates, self.last_rmse = {}, 0, math.nan
-        sub = self.create_subscription
-        sub(PointCloud2, contract.TOOL_MODEL.name, self._on_model,
-            to_rclpy(contract.TOOL_MODEL.qos))
-        sub(WrenchStamped, contract.WRENCH.name, self._keep('wrench'),
-            to_rclpy(contract.WRENCH.qos))
-        sub(PoseStamped, contract.GRASP_POSE.name, self._keep('grasp'),
-            to_rclpy(contract.GRASP_POSE.qos))
-        sub(PointCloud2, contract.IMPRINT.name, self._on_imprint,
-            to_rclpy(contract.IMPRINT.qos))
+        for topic, callback in ((contract.TOOL_MODEL, self._on_model),
+                                (contract.WRENCH, self._keep('wrench')),
+                                (contract.GRASP_POSE, self._keep('grasp')),
+                                (contract.IMPRINT, self._on_imprint)):
+            subscribe_decoded(self, topic, callback, self.health)
         topics = [contract.TOOL_POSE, contract.TOOL_IN_CONTACT, contract.DIAGNOSTICS]
         self.pub = contract_publishers(self, topics)
         self.markers = self.create_publisher(MarkerArray, '~/markers', 1)

@@ -1,0 +1,29 @@
+"""Subscriptions that take the serialized message and decode it in Python.
+
+A typed rclpy subscription whose message does not decode is dropped inside the rmw layer:
+the node survives, but nothing counts it and the log fills with rcutils error-state
+warnings. Taking the bytes and deserializing here makes an undecodable message one more
+counted, throttled cause on /diagnostics (DESIGN.md, Bad input), like any other.
+"""
+
+from bubble_msgs_py.msg_types import message_class
+from bubble_msgs_py.qos import to_rclpy
+from rclpy.serialization import deserialize_message
+
+
+def subscribe_decoded(node, topic, callback, health, qos=None):
+    """Subscribe `node` to a contract `Topic`; `callback(msg)` gets each decoded message.
+
+    `health` (an InputHealth) counts and logs messages that do not decode; `qos` (a
+    QosSpec) overrides the topic's. Returns the rclpy subscription.
+    """
+    msg_class = message_class(topic.msg_type)
+
+    def on_raw(data):
+        try:
+            msg = deserialize_message(data, msg_class)
+        except Exception as err:  # noqa: B902 - any undecodable message is dropped
+            return health.drop(node.get_logger(), f'undecodable {topic.name}', err)
+        callback(msg)
+    return node.create_subscription(msg_class, topic.name, on_raw,
+                                    to_rclpy(qos or topic.qos), raw=True)
