@@ -6,6 +6,7 @@ from bubble_msgs_py.contract import ContractError, GRASP_FRAME
 from bubble_msgs_py.pose import matrix_to_transform_stamped
 from bubble_msgs_py.resources import config_file
 from bubble_msgs_py.se3 import axis_angle_to_matrix, make_transform
+from bubble_msgs_py.stamp import StampGuard
 from bubble_msgs_py.sync import ApproximateTimeSynchronizer
 import numpy as np
 import pytest
@@ -93,6 +94,14 @@ def test_sync_follows_a_clock_that_jumps_back():
     for t in (399, 400, 399):  # reordered and duplicated, but not a jump
         sync.add(0, t * MS, t)
     assert sync.stats.clock_jumps == 1
+
+
+def test_stamp_guard_keeps_the_newest_and_follows_a_jump_back():
+    guard = StampGuard(max_age_ns=1000 * MS)
+    assert [guard.check(t * MS) for t in (100, 200, 200, 150)] == ['new', 'new', 'new', 'old']
+    assert guard.check(3600_000 * MS) == 'new'  # a bogus future stamp is taken...
+    assert [guard.check(t * MS) for t in (300, 400, 500)] == ['old', 'old', 'jump']
+    assert guard.check(600 * MS) == 'new'  # ...and the stream goes on after the jump
 
 
 def test_sync_rejects_bad_arguments():

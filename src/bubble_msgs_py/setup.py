@@ -26,6 +26,7 @@ setup(
             'bag_play = bubble_msgs_py.bag_play_node:main',
             'topic_echo = bubble_msgs_py.topic_echo_node:main',
             'depth_test_pattern = bubble_msgs_py.depth_test_pattern_node:main',
+            'fault_injector = bubble_msgs_py.fault_injector_node:main',
         ],
     },
 )

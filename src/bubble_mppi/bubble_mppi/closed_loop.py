@@ -1,28 +1,35 @@
 """The closed loop against the simulated cell, as separate processes over DDS.
 
-Starts `sim_cell`, `deformation`, `pose_estimator` and `controller` (there is no `launch`
-off the cell), watches the controller's steps (/controller/step) and the simulated cell's
-ground truth (/sim/tool_pose), and returns one record per action. The simulated cell is
-started by its module name, not imported: bubble_mppi does not depend on bubble_sim.
+`ClosedLoop` starts `sim_cell`, `deformation`, `pose_estimator` and `controller` (there
+is no `launch` off the cell), captures the membranes' reference once every node reports,
+and watches the controller's steps (/controller/step), every command it sends, every
+node's /diagnostics and the simulated cell's ground truth (/sim/tool_pose). Nodes can be
+killed and restarted with the same command line (the fault tests and the soak do).
+`run_closed_loop` runs it for a number of actions. The simulated cell is started by its
+module name, not imported: bubble_mppi does not depend on bubble_sim.
 """
 
 from dataclasses import dataclass, field
 import json
 import math
+import signal
 import time
 
 from bubble_mppi.evaluation import PivotingTrial
 from bubble_msgs_py import contract
+from bubble_msgs_py.action import commands_to_action
 from bubble_msgs_py.pose import pose_stamped_to_matrix, tool_angle
 from bubble_msgs_py.process_group import module_command, ProcessGroup, ros_args
 from bubble_msgs_py.qos import to_rclpy
 from diagnostic_msgs.msg import DiagnosticArray
-from geometry_msgs.msg import PoseStamped
+from geometry_msgs.msg import PoseStamped, TransformStamped
 import rclpy
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
-from std_msgs.msg import String
+from std_msgs.msg import Bool, Float64, String
 from std_srvs.srv import Trigger
+
+NODES = ('sim_cell', 'deformation', 'pose_estimator', 'controller')
 
 
 @dataclass
@@ -41,21 +48,47 @@ class LoopResult:
 
 
 class Watcher(Node):
-    """Keeps the latest true tool angle, every controller step and who reports."""
+    """Keeps the true tool angle, every controller step and command, and the diagnostics.
+
+    `commands`: (monotonic arrival s, action (4,)) per command pair; `steps`: the step
+    records with 'arrival_s' and 'true_angle_deg_before' added; `diagnostics`: the latest
+    {key: value} per status name; `reporting`: who has reported; `in_grasp`: whether the
+    simulated tool is in the grasp (False too before it is fed), `dropped`: whether a
+    tool that was held has left it.
+    """
 
     def __init__(self):
         super().__init__('closed_loop_watcher')
         self.angle, self.steps, self.reporting = None, [], set()
+        self.commands, self.diagnostics, self._width = [], {}, None
+        self.in_grasp, self.held = None, False
         self.create_subscription(PoseStamped, contract.SIM_TOOL_POSE.name, self._on_truth,
                                  to_rclpy(contract.SIM_TOOL_POSE.qos))
+        self.create_subscription(Bool, contract.SIM_TOOL_IN_GRASP.name, self._on_in_grasp,
+                                 to_rclpy(contract.SIM_TOOL_IN_GRASP.qos))
         self.create_subscription(String, '/controller/step', self._on_step, 10)
         self.create_subscription(DiagnosticArray, contract.DIAGNOSTICS.name,
                                  self._on_diagnostics, to_rclpy(contract.DIAGNOSTICS.qos))
+        self.create_subscription(Float64, contract.GRIPPER_WIDTH_CMD.name, self._on_width,
+                                 to_rclpy(contract.GRIPPER_WIDTH_CMD.qos))
+        self.create_subscription(TransformStamped, contract.CARTESIAN_DELTA_CMD.name,
+                                 self._on_delta, to_rclpy(contract.CARTESIAN_DELTA_CMD.qos))
         self.reset = self.create_client(Trigger, '/sim_cell/reset')
         self.capture = self.create_client(Trigger, '/deformation/capture_reference')
 
     def _on_diagnostics(self, msg):
-        self.reporting.update(status.name for status in msg.status)
+        for status in msg.status:
+            self.reporting.add(status.name)
+            self.diagnostics[status.name] = {kv.key: kv.value for kv in status.values}
+
+    def _on_in_grasp(self, msg):
+        self.in_grasp = bool(msg.data)
+        self.held = self.held or self.in_grasp
+
+    @property
+    def dropped(self):
+        """True once a tool that was held has left the grasp."""
+        return self.held and self.in_grasp is False
 
     def _on_truth(self, msg):
         self.angle = math.degrees(tool_angle(pose_stamped_to_matrix(msg)))
@@ -63,28 +96,110 @@ class Watcher(Node):
     def _on_step(self, msg):
         record = json.loads(msg.data)
         record['true_angle_deg_before'] = self.angle
+        record['arrival_s'] = time.monotonic()
         self.steps.append(record)
 
+    def _on_width(self, msg):
+        self._width = msg
 
-def _spin_until(executor, predicate, deadline):
-    while not predicate() and time.monotonic() < deadline:
-        executor.spin_once(timeout_sec=0.05)
-    return predicate()
+    def _on_delta(self, msg):
+        # the controller sends the width, then the delta: one command pair
+        if self._width is not None:
+            self.commands.append((time.monotonic(), commands_to_action(self._width, msg)))
+            self._width = None
 
 
-def _start_with_empty_membranes(executor, watcher, deadline):
-    """Once every node reports, empty the membranes and capture the reference.
+class ClosedLoop:
+    """The four processes and a watcher, as a context manager (rclpy's default context).
 
-    Processes come up at their own pace (DDS discovery takes seconds), so the simulated
-    cell's first empty seconds may pass before the deformation node listens: reset the
-    cell (empty membranes for `tool_fed_after` again) and ask for a fresh reference.
+    Args:
+        sim, controller: ROS parameters of sim_cell and controller, on top of the loop's.
+        deformation: ROS parameters of deformation (e.g. its reference_file).
+        controller_remaps: {topic: new topic} remappings of the controller's inputs.
+        extra: {name: argv} more processes (e.g. a fault injector), started first.
     """
-    nodes = {'sim_cell', 'deformation', 'pose_estimator', 'controller'}
-    _spin_until(executor, lambda: nodes <= watcher.reporting, deadline)
-    for client in (watcher.reset, watcher.capture):
-        if client.wait_for_service(timeout_sec=10.0):
-            future = client.call_async(Trigger.Request())
-            _spin_until(executor, future.done, deadline)
+
+    def __init__(self, sim, controller, deformation=None, controller_remaps=None, extra=None,
+                 echo=False):
+        remaps = [arg for topic, to in (controller_remaps or {}).items()
+                  for arg in ('-r', f'{topic}:={to}')]
+        self.commands = {
+            'sim_cell': module_command('bubble_sim.sim_cell_node', *ros_args(
+                {'tool_fed_after': 2.5, 'depth_rate': 10.0, 'ir_rate': 0.0,
+                 'board_rate': 0.0, **sim})),
+            'deformation': module_command('bubble_perception.deformation_node',
+                                          *ros_args(deformation or {})),
+            'pose_estimator': module_command('bubble_perception.pose_estimator_node'),
+            'controller': module_command('bubble_mppi.controller_node', *ros_args(controller),
+                                         *remaps),
+        }
+        self.extra, self.echo = dict(extra or {}), echo
+        self.processes = {}
+
+    def __enter__(self):
+        rclpy.init()
+        self.watcher = Watcher()
+        self.executor = SingleThreadedExecutor()
+        self.executor.add_node(self.watcher)
+        self.group = ProcessGroup(echo=self.echo)
+        try:
+            for name, argv in {**self.extra, **self.commands}.items():
+                self.processes[name] = self.group.start(name, argv)
+        except BaseException:
+            self.__exit__()
+            raise
+        return self
+
+    def __exit__(self, *exc):
+        self.group.stop()
+        self.watcher.destroy_node()
+        rclpy.try_shutdown()
+
+    def spin_until(self, predicate, timeout):
+        """Spin the watcher until `predicate()` or `timeout` s; return predicate()."""
+        deadline = time.monotonic() + timeout
+        while not predicate() and time.monotonic() < deadline:
+            self.executor.spin_once(timeout_sec=0.05)
+        return predicate()
+
+    def spin(self, seconds):
+        """Spin the watcher for `seconds`."""
+        self.spin_until(lambda: False, seconds)
+
+    def start_with_empty_membranes(self, timeout=120.0):
+        """Once every node reports, empty the membranes and capture the reference.
+
+        Processes come up at their own pace (DDS discovery takes seconds), so the
+        simulated cell's first empty seconds may pass before the deformation node
+        listens: reset the cell (empty membranes for `tool_fed_after` again) and ask for
+        a fresh reference. Returns True if every node reported.
+        """
+        deadline = time.monotonic() + timeout
+        reported = self.spin_until(lambda: set(NODES) <= self.watcher.reporting, timeout)
+        for client in (self.watcher.reset, self.watcher.capture):
+            if client.wait_for_service(timeout_sec=10.0):
+                future = client.call_async(Trigger.Request())
+                self.spin_until(future.done, max(deadline - time.monotonic(), 1.0))
+        return reported
+
+    def refeed(self, timeout=20.0):
+        """Reset the simulated cell (the tool fed again, as the user would); True if done."""
+        if not self.watcher.reset.wait_for_service(timeout_sec=timeout):
+            return False
+        self.watcher.in_grasp, self.watcher.held = None, False
+        future = self.watcher.reset.call_async(Trigger.Request())
+        return self.spin_until(future.done, timeout)
+
+    def restart(self, name, signum=signal.SIGTERM, timeout=10.0):
+        """Stop process `name` with `signum` (SIGKILL: at once) and start it again."""
+        process = self.processes[name]
+        process.stop(timeout=timeout, signum=signum)
+        self.processes[name] = self.group.start(name, (self.commands | self.extra)[name])
+        return self.processes[name]
+
+    def alive(self):
+        """Return {name: True while the process runs}."""
+        return {name: p.process.poll() is None for name, p in self.processes.items()}
 
 
 def run_closed_loop(task='pivoting', tool='marker_20', goal_deg=0.0, steps=8,
@@ -94,55 +209,35 @@ def run_closed_loop(task='pivoting', tool='marker_20', goal_deg=0.0, steps=8,
 
     Pivoting starts as appendix B.3 does: the tool at `initial_angle_deg` in hand, the
     grasp turned so that the tool meets the table at +-45 degrees toward the goal.
-
     `on_step(record, watcher)` is called as each action's step record arrives;
     `setup(watcher)` before the processes start (to add subscriptions to the watcher).
     """
-    rclpy.init()
-    watcher = Watcher()
-    if setup is not None:
-        setup(watcher)
-    executor = SingleThreadedExecutor()
-    executor.add_node(watcher)
+    sim = {'task': task, 'tool': tool, 'seed': seed, 'initial_angle_deg': initial_angle_deg,
+           'initial_grasp_angle_deg': (PivotingTrial(initial_angle_deg, goal_deg).grasp_deg
+                                       if task == 'pivoting' else 0.0)}
+    controller = {'task': task, 'model': model, 'goal_angle_deg': goal_deg,
+                  'max_steps': steps, 'seed': seed, **(controller_parameters or {})}
     result = LoopResult(goal_angle=goal_deg)
-    try:
-        with ProcessGroup(echo=echo) as group:
-            group.start('sim_cell', module_command('bubble_sim.sim_cell_node', *ros_args(
-                {'task': task, 'tool': tool, 'seed': seed, 'tool_fed_after': 2.5,
-                 'initial_angle_deg': initial_angle_deg,
-                 'initial_grasp_angle_deg': (
-                     PivotingTrial(initial_angle_deg, goal_deg).grasp_deg
-                     if task == 'pivoting' else 0.0),
-                 'depth_rate': 10.0,
-                 'ir_rate': 0.0, 'board_rate': 0.0})))
-            group.start('deformation', module_command('bubble_perception.deformation_node'))
-            group.start('pose_estimator', module_command(
-                'bubble_perception.pose_estimator_node'))
-            controller = group.start('controller', module_command(
-                'bubble_mppi.controller_node', *ros_args(
-                    {'task': task, 'model': model, 'goal_angle_deg': goal_deg,
-                     'max_steps': steps, 'seed': seed, **(controller_parameters or {})})))
-            deadline = time.monotonic() + timeout_s
-            _start_with_empty_membranes(executor, watcher, deadline)
-            seen = 0
-            while len(watcher.steps) < steps and time.monotonic() < deadline:
-                executor.spin_once(timeout_sec=0.05)
-                if result.start_angle != result.start_angle and watcher.angle is not None:
-                    result.start_angle = watcher.angle
-                while seen < len(watcher.steps):
-                    if on_step is not None:
-                        on_step(watcher.steps[seen], watcher)
-                    seen += 1
-                if controller.process.poll() is not None:
-                    break
-            settle_until = time.monotonic() + 3.0  # the last action's motion
-            while time.monotonic() < settle_until:
-                executor.spin_once(timeout_sec=0.05)
-            result.steps, result.final_angle = watcher.steps, watcher.angle
-            result.output = controller.output
-    finally:
-        watcher.destroy_node()
-        rclpy.try_shutdown()
+    with ClosedLoop(sim, controller, echo=echo) as loop:
+        watcher = loop.watcher
+        if setup is not None:
+            setup(watcher)
+        deadline = time.monotonic() + timeout_s
+        loop.start_with_empty_membranes(timeout_s)
+        seen = 0
+        while len(watcher.steps) < steps and time.monotonic() < deadline:
+            loop.executor.spin_once(timeout_sec=0.05)
+            if result.start_angle != result.start_angle and watcher.angle is not None:
+                result.start_angle = watcher.angle
+            while seen < len(watcher.steps):
+                if on_step is not None:
+                    on_step(watcher.steps[seen], watcher)
+                seen += 1
+            if not loop.alive()['controller']:
+                break
+        loop.spin(3.0)  # the last action's motion
+        result.steps, result.final_angle = watcher.steps, watcher.angle
+        result.output = loop.processes['controller'].output
     if result.final_angle is None:
         result.final_angle = math.nan
     return result

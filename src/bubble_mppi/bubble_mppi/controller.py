@@ -126,6 +126,11 @@ class MembraneController:
         with torch.no_grad():
             return self.model.observe(tactile, as_tensor(wrench), grasp, tool)
 
+    def anchor_width(self, width):
+        """Anchor the width band (`ControllerParams.width_band`) at `width` (m)."""
+        self.start_width = float(width)
+        self._set_width_band(self.start_width)
+
     def _set_width_band(self, width):
         """Sample grasp widths around the measured one (see ControllerParams.width_band)."""
         band = self.params.width_band
@@ -147,8 +152,7 @@ class MembraneController:
         """
         start = time.perf_counter()
         if self.start_width is None and width is not None:
-            self.start_width = float(width)
-            self._set_width_band(self.start_width)
+            self.anchor_width(width)
         self.timings = {'dynamics_s': 0.0, 'pose_estimation_s': 0.0, 'cost_s': 0.0}
         self._current_tool = torch.as_tensor(np.asarray(tool_pose), dtype=torch.float32,
                                              device=self.device)

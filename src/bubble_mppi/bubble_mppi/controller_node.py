@@ -112,11 +112,12 @@ class ControllerNode(Node):
         self.random = PseudoRandomPolicy(self.space, self.task, self.param('seed'))
         self.health = InputHealth()
         self.latest, self.arrival = {}, {}
-        # stamped inputs: a message older than the newest by more than max_input_age is
-        # stale (late, replayed) and not used; arrival times judge freshness (_stale)
+        # stamped inputs: only the newest message is used (a late or reordered one is
+        # not), and a clock that jumps back is followed; arrival times judge staleness
         self.stamp_guards = {key: StampGuard(self.param('max_input_age') * 1e9)
                              for key in INPUTS if key != 'width'}
         self.model_points, self.reference, self.intrinsics = None, {}, {}
+        self.start_width = None  # m, the episode's first measured width (width_band)
         self.core, self.steps, self.timings = None, 0, {}
         self.settle = SettleDetector()
         self.last_command_stamp, self._settled_at = None, None
@@ -154,9 +155,12 @@ class ControllerNode(Node):
         except (ContractError, ValueError) as err:
             return self.health.drop(self.get_logger(), f'bad {key}', err)
         guard = self.stamp_guards.get(key)
-        if guard is not None and not guard.accept(time_to_ns(msg.header.stamp)):
-            return self.health.drop(self.get_logger(), f'stale {key}',
-                                    'stamped before the newest by more than max_input_age')
+        order = guard.check(time_to_ns(msg.header.stamp)) if guard is not None else 'new'
+        if order == 'old':
+            return self.health.drop(self.get_logger(), f'out-of-order {key}',
+                                    'stamped before the newest one')
+        if order == 'jump' and self.health.report(f'clock jump on {key}'):
+            self.get_logger().warning(f'{key}: the clock jumped back; going on from it')
         self.latest[key], self.arrival[key] = value, time.monotonic()
         if key == 'wrench' and {'grasp_pose', 'width'} <= self.latest.keys():
             stamp = self.get_clock().now().nanoseconds
@@ -180,26 +184,29 @@ class ControllerNode(Node):
 
     def _on_model(self, msg):
         try:
-            self.model_points = point_cloud_to_xyz(msg)
+            points = point_cloud_to_xyz(msg)
         except ContractError as err:
             return self.health.drop(self.get_logger(), 'bad tool model', err)
-        self.core = None  # rebuilt for the new tool
+        if self.model_points is None or not np.array_equal(points, self.model_points):
+            self.model_points, self.core = points, None  # rebuilt for the new tool
 
     def _on_goal(self, msg):
         try:
             self.goal_angle = float(tool_angle(pose_stamped_to_matrix(msg)))
         except ContractError as err:
             return self.health.drop(self.get_logger(), 'bad goal', err)
-        self.core = None
+        self.core, self.start_width = None, None  # a new episode
         self.random.reset()
         self.get_logger().info(f'goal angle {math.degrees(self.goal_angle):.1f} deg')
 
     def _on_reference(self, side, msg):
         try:
-            self.reference[side] = depth_image_to_metres(msg, expect_size=contract.DEPTH_SIZE)
+            depth = depth_image_to_metres(msg, expect_size=contract.DEPTH_SIZE)
         except ContractError as err:
             return self.health.drop(self.get_logger(), f'bad {side} reference', err)
-        self.core = None
+        if side not in self.reference or not np.array_equal(depth, self.reference[side],
+                                                            equal_nan=True):
+            self.reference[side], self.core = depth, None
 
     def _on_camera_info(self, side, msg):
         try:
@@ -233,6 +240,10 @@ class ControllerNode(Node):
         self.core = MembraneController(self.model, self.model_points, self.space,
                                        self._goal(), signature, self.params,
                                        self.param('device'))
+        # the width band belongs to the episode, not to this core: a core rebuilt for a
+        # re-sent reference or camera_info must not re-anchor it at a drifted width
+        if self.start_width is not None:
+            self.core.anchor_width(self.start_width)
         self.get_logger().info(f'controller ready: {self.kind}, N={self.params.num_samples}, '
                                f'T={self.params.horizon}')
         return None
@@ -276,6 +287,7 @@ class ControllerNode(Node):
         else:
             action = self.core.command(latest.get('tactile'), latest['wrench'],
                                        latest['grasp_pose'], estimate, latest['width'])
+            self.start_width = self.core.start_width
             timings = self.core.timings
         if not np.all(np.isfinite(action)):
             self.health.report('non-finite action not sent')

@@ -25,28 +25,30 @@ def make_header(stamp_ns=0, frame_id=''):
 
 
 class StampGuard:
-    """Drops a stream's stale messages, and follows its clock when it jumps back.
+    """Keeps a stream to its newest message, and follows its clock when it jumps back.
 
-    A message stamped more than `max_age_ns` before the newest one accepted is stale (a
-    late or replayed message) and refused. But `jump_after` of them in a row mean the
-    clock itself went back (a restarted cell or bag, or a bogus future stamp accepted
-    earlier): the guard then starts afresh from them, so one bad stamp cannot stop a
-    stream for good. `jumps` counts those restarts.
+    `check(stamp)` says 'new' for a message at least as recent as the newest one so far
+    (use it), 'old' for one stamped before it (late, reordered or replayed: do not use).
+    But `jump_after` messages in a row stamped more than `max_age_ns` before the newest
+    mean the clock itself went back (a restarted cell or bag, or a bogus future stamp
+    taken earlier): the last of them is 'jump', and the stream goes on from it, so one
+    bad stamp cannot stop a stream for good.
     """
 
     def __init__(self, max_age_ns, jump_after=3):
         self.max_age_ns, self.jump_after = int(max_age_ns), int(jump_after)
-        self.newest, self.jumps, self._stale_in_a_row = None, 0, 0
+        self.newest, self._far_in_a_row = None, 0
 
-    def accept(self, stamp_ns):
-        """Return True if a message stamped `stamp_ns` (int ns) is to be used."""
+    def check(self, stamp_ns):
+        """Return 'new', 'old' or 'jump' for a message stamped `stamp_ns` (int ns)."""
         stamp_ns = int(stamp_ns)
-        if self.newest is not None and stamp_ns < self.newest - self.max_age_ns:
-            self._stale_in_a_row += 1
-            if self._stale_in_a_row < self.jump_after:
-                return False
-            self.jumps += 1
-            self.newest = None
-        self._stale_in_a_row = 0
-        self.newest = stamp_ns if self.newest is None else max(self.newest, stamp_ns)
-        return True
+        if self.newest is None or stamp_ns >= self.newest:
+            self.newest, self._far_in_a_row = stamp_ns, 0
+            return 'new'
+        if stamp_ns >= self.newest - self.max_age_ns:
+            return 'old'
+        self._far_in_a_row += 1
+        if self._far_in_a_row < self.jump_after:
+            return 'old'
+        self.newest, self._far_in_a_row = stamp_ns, 0
+        return 'jump'

@@ -7,10 +7,14 @@ cloud in the grasp frame, all with the depth stamp. The reference of the undefor
 membranes is the mean of the first `reference_frames` pairs after start-up, or after a
 call to `~/capture_reference` (std_srvs/Trigger; capture it with the gripper empty); it
 is latched on /bubbles/{left,right}/depth/reference for the controller, which turns
-predicted deformations into membrane points against it.
+predicted deformations into membrane points against it. With `reference_file` set, each
+captured reference is saved there and a (re)started node takes it from there instead of
+capturing one: a node restarted with a tool in hand must not take the pressed membranes
+for the undeformed ones.
 Bad input is dropped, logged once per cause and counted on /diagnostics.
 """
 
+import os
 import time
 
 from bubble_msgs_py import contract
@@ -36,6 +40,8 @@ import torch
 
 PARAMETERS = {
     'reference_frames': (10, 'depth pairs averaged into the reference'),
+    'reference_file': ('', 'where to save the reference and start from it (.npz); empty: '
+                       'capture at every start'),
     'sync_slop': (0.02, 'largest stamp difference of a left/right pair (s)'),
     'calibration_file': ('', 'camera extrinsics YAML; empty: bubble_msgs_py nominal'),
     'crop_top': (Crop().top, 'first row of the 140-row crop'),
@@ -67,6 +73,8 @@ class DeformationNode(Node):
         self.health = InputHealth()
         self.intrinsics, self.width, self.signature = {}, None, None
         self.reference_frames = {side: [] for side in contract.SIDES}
+        self.reference_file = value('reference_file')
+        self.saved_reference = self._load_reference()
         self.timings, self.processed = {}, 0
         self.sync = ApproximateTimeSynchronizer(2, 5, int(value('sync_slop') * 1e9))
         for index, side in enumerate(contract.SIDES):
@@ -112,7 +120,28 @@ class DeformationNode(Node):
                 self._on_pair(pair)
         return callback
 
+    def _load_reference(self):
+        """Return {side: [depth (171, 224)]} saved in reference_file, or None."""
+        if not self.reference_file or not os.path.exists(self.reference_file):
+            return None
+        try:
+            with np.load(self.reference_file) as saved:
+                reference = {side: [saved[side]] for side in contract.SIDES}
+        except (OSError, ValueError, KeyError) as err:
+            self._drop('unreadable reference file', f'{self.reference_file}: {err}')
+            return None
+        self.get_logger().info(f'reference from {self.reference_file}')
+        return reference
+
+    def _save_reference(self, depth):
+        if self.reference_file:
+            try:
+                np.savez(self.reference_file, **depth)
+            except OSError as err:
+                self._drop('reference not saved', f'{self.reference_file}: {err}')
+
     def _on_capture(self, request, response):
+        self.saved_reference = None
         self.reference_frames = {side: [] for side in contract.SIDES}
         if self.signature is not None:
             self.signature.reference = None
@@ -130,6 +159,9 @@ class DeformationNode(Node):
         if self.signature is None:
             self.signature = MembraneSignature(self.intrinsics, self.calibration, self.crop,
                                                self.imprint_params)
+        if not self.signature.has_reference and self.saved_reference is not None:
+            self.reference_frames, self.saved_reference = self.saved_reference, None
+            self._set_reference(header)
         if not self.signature.has_reference:
             return self._collect_reference(header, left, right)
         start = time.perf_counter()
@@ -142,22 +174,28 @@ class DeformationNode(Node):
 
     def _publish_reference(self, header):
         """Latch the reference depth (uncropped, 0 where invalid), for the controller."""
+        depth = {side: reference_from_frames(np.asarray(self.reference_frames[side]))[0]
+                 for side in contract.SIDES}
         for side in contract.SIDES:
-            depth, _ = reference_from_frames(np.asarray(self.reference_frames[side]))
             self.pub[contract.REFERENCE_DEPTH[side].name].publish(metres_to_depth_image(
-                depth, '32FC1', time_to_ns(header.stamp), contract.CAMERA_FRAMES[side]))
+                depth[side], '32FC1', time_to_ns(header.stamp), contract.CAMERA_FRAMES[side]))
+        return depth
+
+    def _set_reference(self, header):
+        """Make the frames in reference_frames the reference; latch and save it."""
+        try:
+            self.signature.set_reference(self.reference_frames)
+            self._save_reference(self._publish_reference(header))
+            self.get_logger().info('reference captured')
+        except ValueError as err:
+            self._drop('unusable reference', err)
+        self.reference_frames = {side: [] for side in contract.SIDES}
 
     def _collect_reference(self, header, left, right):
         self.reference_frames['left'].append(np.array(left))
         self.reference_frames['right'].append(np.array(right))
         if len(self.reference_frames['left']) >= self.get_parameter('reference_frames').value:
-            try:
-                self.signature.set_reference(self.reference_frames)
-                self._publish_reference(header)
-                self.get_logger().info('reference captured')
-            except ValueError as err:
-                self._drop('unusable reference', err)
-            self.reference_frames = {side: [] for side in contract.SIDES}
+            self._set_reference(header)
 
     def _publish(self, header, frame):
         stamp = time_to_ns(header.stamp)

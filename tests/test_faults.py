@@ -1,0 +1,113 @@
+"""Faults across the node graph, as separate processes: kills and restarts, a lossy link.
+
+The closed loop (sim_cell, deformation, pose_estimator, controller) keeps the tool at its
+start angle with the Jacobian model (cheap, so the faults, not the model, set the pace).
+Throughout, every command the controller sends must be finite and inside the action space.
+"""
+
+import signal
+import time
+
+from bubble_mppi.closed_loop import ClosedLoop, NODES
+from bubble_msgs_py.action_space import pivoting_space
+from bubble_msgs_py.contract import LATCHED_QOS
+from bubble_msgs_py.faults import FaultInjector, FaultPlan
+from bubble_msgs_py.process_group import module_command, ros_args
+from bubble_msgs_py.qos import to_rclpy
+import numpy as np
+import pytest
+from std_msgs.msg import String
+
+SIM = {'task': 'pivoting', 'tool': 'marker_20', 'seed': 2, 'initial_angle_deg': 20.0,
+       'initial_grasp_angle_deg': 25.0}
+CONTROLLER = {'task': 'pivoting', 'model': 'jacobian', 'goal_angle_deg': 20.0, 'seed': 0,
+              'max_input_age': 1.0}
+
+
+def assert_every_command_valid(commands):
+    space = pivoting_space()
+    assert commands
+    for _, action in commands:
+        assert np.all(np.isfinite(action)) and space.contains(action, tol=1e-6), action
+
+
+def steps_since(loop, t):
+    return [s for s in loop.watcher.steps if s['arrival_s'] > t]
+
+
+def refed(loop):
+    """Feed the tool again if the controller let it slip out (as the user would)."""
+    if loop.watcher.dropped:
+        loop.refeeds += 1
+        assert loop.refeed()
+    return False
+
+
+def test_the_fault_plan_drops_duplicates_reorders_delays_and_blacks_out():
+    injector = FaultInjector(FaultPlan(drop=0.2, duplicate=0.2, reorder=0.2, delay=0.5,
+                                       blackout_start=50.0, blackout_duration=10.0, seed=1))
+    sent = []
+    for t in range(100):
+        injector.receive(float(t), t)
+        sent += injector.due(float(t))
+    sent += injector.due(1e9)
+    counts = injector.counts
+    assert counts['blacked out'] == 10 and not set(range(50, 60)) & set(sent)
+    assert counts['dropped'] > 10 and counts['duplicated'] > 10 and counts['reordered'] > 5
+    assert len(sent) == counts['sent'] == (100 - counts['blacked out'] - counts['dropped']
+                                           + counts['duplicated'])
+    assert sent != sorted(sent)  # reordered
+    assert injector.due(1e9) == []
+    with pytest.raises(ValueError, match='probability'):
+        FaultPlan(drop=1.5)
+
+
+def test_every_node_killed_and_restarted_the_loop_resumes(tmp_path):
+    reference = {'reference_file': str(tmp_path / 'reference.npz')}
+    with ClosedLoop(SIM, CONTROLLER, deformation=reference) as loop:
+        assert loop.start_with_empty_membranes(), loop.watcher.reporting
+        assert loop.spin_until(lambda: len(loop.watcher.steps) >= 2, 120), \
+            loop.processes['controller'].output[-3000:]
+        restarts, loop.refeeds = 0, 0
+        for name in NODES:
+            for signum in (signal.SIGTERM, signal.SIGKILL):
+                loop.restart(name, signum)
+                restarts += 1
+                # a step on inputs the restarted node has had its part in
+                fresh = time.monotonic() + CONTROLLER['max_input_age']
+                resumed = loop.spin_until(lambda: refed(loop) or steps_since(loop, fresh), 120)
+                others = {n: up for n, up in loop.alive().items() if n != name}
+                assert all(others.values()), (name, signum, others)
+                assert resumed, (name, signum, loop.watcher.diagnostics,
+                                 loop.processes[name].output[-2000:],
+                                 loop.processes['controller'].output[-2000:])
+        assert_every_command_valid(loop.watcher.commands)
+    assert restarts == 8 and loop.refeeds <= 4
+
+
+def test_a_lossy_link_and_a_blackout_stop_the_controller_and_it_recovers():
+    injector = module_command('bubble_msgs_py.fault_injector_node', *ros_args({
+        'topic': '/tool/pose', 'output': '/faulty/tool/pose', 'drop': 0.2,
+        'duplicate': 0.2, 'reorder': 0.2, 'delay': 0.05, 'blackout_start': 20.0,
+        'blackout_duration': 8.0, 'seed': 1}))
+    with ClosedLoop(SIM, CONTROLLER, controller_remaps={'/tool/pose': '/faulty/tool/pose'},
+                    extra={'fault_injector': injector}) as loop:
+        changes = []
+        loop.watcher.create_subscription(
+            String, '/fault_injector/state',
+            lambda msg: changes.append((time.monotonic(), msg.data)), to_rclpy(LATCHED_QOS))
+        assert loop.start_with_empty_membranes(), loop.watcher.reporting
+        ended = lambda: [t for t, state in changes if state == 'flowing'][1:]  # noqa: E731
+        assert loop.spin_until(lambda: ended() and steps_since(loop, ended()[0]), 180), (
+            changes, loop.processes['controller'].output[-3000:])
+        began = [t for t, state in changes if state == 'blackout'][0]
+        during = [t for t, _ in loop.watcher.commands
+                  if began + CONTROLLER['max_input_age'] + 2.0 < t < ended()[0]]
+        assert steps_since(loop, 0.0)[0]['arrival_s'] < began  # it acted before
+        assert during == [], 'commands sent on stale input'
+        assert_every_command_valid(loop.watcher.commands)
+        health = loop.watcher.diagnostics['controller']
+        assert any(k.startswith('count stale input') for k in health), health
+        counts = loop.watcher.diagnostics['fault_injector']
+        assert int(counts['dropped']) > 0 and int(counts['duplicated']) > 0
+        assert int(counts['reordered']) > 0 and int(counts['blacked out']) > 0
