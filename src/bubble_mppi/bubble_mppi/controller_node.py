@@ -36,7 +36,7 @@ from bubble_msgs_py.health import diagnostic_array, diagnostic_status, InputHeal
 from bubble_msgs_py.image import depth_image_to_metres, image_to_numpy
 from bubble_msgs_py.node_runner import (contract_publishers, parse_node_args, spin_node,
                                         StartupError)
-from bubble_msgs_py.point_cloud import point_cloud_to_xyz
+from bubble_msgs_py.point_cloud import check_tool_model, point_cloud_to_xyz
 from bubble_msgs_py.pose import (pose_stamped_to_matrix, tool_angle,
                                  wrench_stamped_to_vector)
 from bubble_msgs_py.qos import to_rclpy
@@ -169,15 +169,20 @@ class ControllerNode(Node):
     @staticmethod
     def _decode(key, msg):
         if key == 'tactile':
+            if msg.header.frame_id != contract.GRASP_FRAME:
+                raise ContractError(f'tactile signature in frame {msg.header.frame_id!r}, '
+                                    f'expected {contract.GRASP_FRAME!r}')
             tactile = image_to_numpy(msg)
             if tactile.shape != (20, 25, 2) or not np.all(np.isfinite(tactile)):
                 raise ContractError(f'tactile signature must be finite 25x20 32FC2, got '
                                     f'{tactile.shape}')
             return np.moveaxis(tactile, -1, 0).astype(np.float32)
         if key == 'wrench':
-            return wrench_stamped_to_vector(msg)
-        if key in ('grasp_pose', 'tool_pose'):
-            return pose_stamped_to_matrix(msg)
+            return wrench_stamped_to_vector(msg, contract.GRASP_FRAME)
+        if key == 'grasp_pose':
+            return pose_stamped_to_matrix(msg, contract.BASE_FRAME)
+        if key == 'tool_pose':
+            return pose_stamped_to_matrix(msg, contract.GRASP_FRAME)
         if not math.isfinite(msg.data) or msg.data < 0:
             raise ContractError(f'width {msg.data}')
         return float(msg.data)
@@ -185,6 +190,7 @@ class ControllerNode(Node):
     def _on_model(self, msg):
         try:
             points = point_cloud_to_xyz(msg)
+            check_tool_model(points)
         except ContractError as err:
             return self.health.drop(self.get_logger(), 'bad tool model', err)
         if self.model_points is None or not np.array_equal(points, self.model_points):

@@ -83,3 +83,14 @@ def xyz_to_point_cloud(xyz, stamp_ns=0, frame_id=''):
         header=make_header(stamp_ns, frame_id), height=1, width=len(xyz), fields=fields,
         is_bigendian=False, point_step=12, row_step=12 * len(xyz), data=buffer,
         is_dense=True)
+
+
+TOOL_MODEL_POINTS = (10, 200_000)  # fewer cannot be fitted; more is no tool model but a scan
+
+
+def check_tool_model(xyz):
+    """Return a tool model's points (P, 3) if their count is usable, else raise ContractError."""
+    low, high = TOOL_MODEL_POINTS
+    if not low <= len(xyz) <= high:
+        raise ContractError(f'a tool model needs {low} to {high} points, got {len(xyz)}')
+    return xyz

@@ -17,7 +17,7 @@ from bubble_msgs_py import contract
 from bubble_msgs_py.contract import ContractError
 from bubble_msgs_py.health import diagnostic_array, diagnostic_status, InputHealth, OK, WARN
 from bubble_msgs_py.node_runner import contract_publishers, parse_node_args, spin_node
-from bubble_msgs_py.point_cloud import point_cloud_to_xyz
+from bubble_msgs_py.point_cloud import check_tool_model, point_cloud_to_xyz
 from bubble_msgs_py.pose import (matrix_to_pose_stamped, pose_stamped_to_matrix,
                                  wrench_stamped_to_vector)
 from bubble_msgs_py.stamp import make_header, time_to_ns
@@ -75,7 +75,7 @@ class PoseEstimatorNode(Node):
         def callback(msg):
             try:
                 value = (wrench_stamped_to_vector(msg, contract.GRASP_FRAME) if key == 'wrench'
-                         else pose_stamped_to_matrix(msg))
+                         else pose_stamped_to_matrix(msg, contract.BASE_FRAME))
             except ContractError as err:
                 return self._drop(f'bad {key}', err)
             self.buffers[key].append((time_to_ns(msg.header.stamp), value))
@@ -94,11 +94,9 @@ class PoseEstimatorNode(Node):
 
     def _on_model(self, msg):
         try:
-            model = point_cloud_to_xyz(msg)
+            model = check_tool_model(point_cloud_to_xyz(msg))
         except ContractError as err:
             return self._drop('bad tool model', err)
-        if len(model) < 10:
-            return self._drop('tool model has fewer than 10 points')
         start = time.perf_counter()
         params = PoseEstimatorParams(
             mode=self._value('mode'), icp=IcpParams(iterations=self._value('iterations')),
@@ -114,6 +112,13 @@ class PoseEstimatorNode(Node):
     def _on_imprint(self, msg):
         if self.estimator is None:
             return self._drop('no tool model yet')
+        try:
+            if msg.header.frame_id != contract.GRASP_FRAME:
+                raise ContractError(f'imprint in frame {msg.header.frame_id!r}, expected '
+                                    f'{contract.GRASP_FRAME!r}')
+            points = point_cloud_to_xyz(msg)
+        except ContractError as err:
+            return self._drop('bad imprint', err)
         stamp = time_to_ns(msg.header.stamp)
         inputs = []
         for key in ('wrench', 'grasp'):
@@ -124,10 +129,6 @@ class PoseEstimatorNode(Node):
             if gap > self._value('max_input_age'):
                 return self._drop(f'no {key} within max_input_age of the imprint', f'{gap:.3f} s')
             inputs.append(value)
-        try:
-            points = point_cloud_to_xyz(msg)
-        except ContractError as err:
-            return self._drop('bad imprint', err)
         if len(points) < self.estimator.params.min_imprint_points:
             return self._drop('imprint too small (no contact with the membranes?)')
         start = time.perf_counter()

@@ -84,6 +84,7 @@ class SimCellNode(Node):
         self._seed, self._resets = self.get_parameter('seed').value, 0
         self._health = InputHealth()
         self._timings = {'step_ms': 0.0, 'render_ms': 0.0}
+        self._published = {'state': 0, 'depth': 0}  # message sets, for loss figures
         self._schedule = cell_messages.StreamSchedule()
         self._make_publishers()
         subscribe_decoded(self, contract.GRIPPER_WIDTH_CMD, self._on_width, self._health)
@@ -125,6 +126,7 @@ class SimCellNode(Node):
         if self._due('state'):
             observation = self.cell.observe()
             self._publish(cell_messages.state_messages(observation, stamp))
+            self._published['state'] += 1
             if observation.in_grasp != self._last_in_grasp:
                 self._publish([cell_messages.in_grasp_message(observation.in_grasp)])
                 if not observation.in_grasp and self.cell.tool_fed:
@@ -136,6 +138,7 @@ class SimCellNode(Node):
             frames = self.cell.render_depth()
             self._timings['render_ms'] = (time.perf_counter() - start) * 1e3
             self._publish(cell_messages.depth_messages(self.cell, frames, stamp))
+            self._published['depth'] += 1
             if self._due('ir'):
                 self._publish(cell_messages.ir_messages(self.cell, frames, stamp))
         if self._due('board'):
@@ -189,6 +192,7 @@ class SimCellNode(Node):
         message = 'running' if state.in_grasp else f'tool left the grasp: {state.loss_reason}'
         values = {'sim_time_s': self.cell.time_ns / 1e9, 'settled': self.cell.settled,
                   'tool': self.cell.tool.tool_id, **self._timings,
+                  **{f'published {k}': n for k, n in self._published.items()},
                   **self._health.values()}
         self._publish([(contract.DIAGNOSTICS, diagnostic_array(
             [diagnostic_status('sim_cell', level, message, values, 'simulated cell')],
