@@ -13,7 +13,7 @@ SOURCES := $(foreach p,$(PACKAGES),src/$(p)/setup.py src/$(p)/setup.cfg src/$(p)
 # Off the cell the demo and tests talk over loopback only.
 export ROS_AUTOMATIC_DISCOVERY_RANGE ?= LOCALHOST
 
-.PHONY: demo test lint bench bench-all bags accuracy dynamics clean
+.PHONY: demo test lint bench bench-all bags accuracy dynamics pivoting soak clean
 
 $(INSTALLED): requirements.txt $(SOURCES)
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)
@@ -59,6 +59,14 @@ dynamics: $(INSTALLED)
 
 bags: $(INSTALLED)
 	$(VENV)/bin/make_sample_bags bags
+
+# The paper's pivoting experiment (appendix B.3): every method, every tool, 10 runs each.
+pivoting: $(INSTALLED)
+	$(PY) experiments/pivoting.py --runs 10 --out data/pivoting
+
+# Issue 8's soak: 30 minutes of closed loop with the recorder on (not part of CI).
+soak: $(INSTALLED)
+	$(PY) experiments/soak.py --minutes 30 --out data/soak
 
 clean:
 	rm -rf $(VENV) build install log .pytest_cache

@@ -104,7 +104,8 @@ def test_collector_drives_the_drawing_task(tmp_path):
     assert 12 <= kept < 12 + 5 and len(transitions_from_bag(tmp_path / 'drawing')) == kept
 
 
-def test_a_sigkilled_collector_keeps_every_flushed_transition(tmp_path):
+@pytest.mark.parametrize('signum', [signal.SIGKILL, signal.SIGTERM])
+def test_a_killed_collector_keeps_every_flushed_transition(tmp_path, signum):
     bag = tmp_path / 'killed'
     with ProcessGroup() as group:
         group.start('sim_cell', sim_cell_command('pivoting', 'marker_20', 3))
@@ -113,8 +114,8 @@ def test_a_sigkilled_collector_keeps_every_flushed_transition(tmp_path):
         assert line is not None, collector.output
         reported = int(re.search(r'(\d+)/1000', line).group(1))
         time.sleep(2.5)  # longer than the flush period: what was reported is on disk
-        collector.send_signal(signal.SIGKILL)
-        collector.wait(10)
+        collector.send_signal(signum)
+        assert collector.wait(10) is not None
     data = transitions_from_bag(bag)
     assert len(data) >= reported
 

@@ -6,11 +6,11 @@ batch) -> contact projection -> tool poses -> task cost. Models that predict the
 pose directly (object_pose, jacobian) skip the observation.
 
 The observation of a predicted map is coarser than the live one (25x20 upsampled, against
-the full-resolution deformation), and its pose differs by a few degrees, the same way for
-nearby states (measured: tests/test_predicted_observation.py). So the current state goes
-through the same path (decoded, imprinted, ICP) in the same batch, and the rotation that
-takes its pose to the live estimate corrects every predicted pose: the cost sees the
-predicted change from the live estimate, not the path's bias. The grasp pose follows the
+the full-resolution deformation), and its pose is a few degrees off the live estimate. So
+the current state goes through the same path (decoded, imprinted, ICP) in the same batch,
+and the rotation that takes its pose to the live estimate corrects every predicted pose:
+the cost sees the predicted change from the live estimate rather than the path's offset.
+(Its effect on the pivoting experiment was within the scores' noise; README, Control.) The grasp pose follows the
 robot action model inside every model. Stage timings are kept as the paper's table 4
 reports them: dynamics queries, pose estimation, cost, total.
 """
@@ -39,8 +39,8 @@ class ControllerParams:
 
     `lambda_`: the paper's 0.01 is for its cost's units; ours are m^2 (equation 1) and the
     costs of one step's samples differ by about 1e-4, so at 0.01 every sample weighs the
-    same and the update is the mean of the noise. 1e-4 was the best of 1e-2, 1e-3, 1e-4
-    and 1e-5 on the pivoting experiment (README, Control).
+    same and the update is the mean of the noise. 1e-4 scored best of 1e-3, 1e-4 and 1e-5
+    on a small pivoting experiment (README, Control).
 
     `width_band` (m, m), our choice: the grasp widths sampled are the episode's first
     measured width plus this band (the band the collector explored around each sequence's

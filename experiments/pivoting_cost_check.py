@@ -1,0 +1,113 @@
+"""Does the controller's rollout rank pivoting actions as the simulated cell rewards them?
+
+    .venv/bin/python experiments/pivoting_cost_check.py [--goal 70] [--actions 300]
+
+From the settled start (marker_20 at 45 degrees in hand, straight grasp), draws random
+actions (widths in the controller's band), simulates each from a copy of the cell for the
+true tool angle after it, and scores the same actions with the controller's one-step
+rollout (membrane dynamics -> predicted maps -> ICP -> cost). Prints how well the
+predicted angles follow the true ones, and the true angles reached by the ten actions each
+cost ranks best: the controller's orientation-only goal, and the goal that also keeps the
+tool's position in hand (the cost this project used before).
+"""
+
+import argparse
+import copy
+import math
+
+from bubble_dynamics.checkpoint import load_checkpoint
+from bubble_dynamics.poses import transform_error
+from bubble_mppi.controller import ControllerParams, MembraneController
+from bubble_mppi.costs import PivotingGoal
+from bubble_msgs_py.contract import SIDES
+from bubble_msgs_py.pose import tool_angle
+from bubble_msgs_py.resources import config_file
+from bubble_perception.icp import rotation_x
+from bubble_perception.pose_estimation import PoseEstimator
+from bubble_perception.signature import MembraneSignature
+from bubble_sim.cell import CellConfig, SimulatedCell
+import numpy as np
+import torch
+
+
+class Spy:
+    """A pivoting goal that keeps the predicted tool poses and wrenches it scores."""
+
+    def __init__(self, goal):
+        self.goal, self.tool, self.wrench = goal, None, None
+
+    def cost(self, tool_pose, wrench, grasp_pose, current_tool_pose, points):
+        self.tool, self.wrench = tool_pose.clone(), wrench.clone()
+        return self.goal.cost(tool_pose, wrench, grasp_pose, current_tool_pose, points)
+
+
+def main():
+    parser = argparse.ArgumentParser(description=__doc__.split('\n')[0])
+    parser.add_argument('--goal', type=float, default=70.0, help='goal tool angle (deg)')
+    parser.add_argument('--actions', type=int, default=300)
+    parser.add_argument('--seed', type=int, default=0)
+    args = parser.parse_args()
+    torch.set_grad_enabled(False)
+    cell = SimulatedCell(CellConfig(task='pivoting', tool_id='marker_20',
+                                    initial_angle=math.radians(45.0)), seed=args.seed)
+    signature = MembraneSignature({s: cell.intrinsics for s in SIDES}, cell.calibration)
+    empty = np.zeros((cell.intrinsics.height, cell.intrinsics.width))
+    signature.set_reference({s: [cell.cameras[s].depth_image(empty, cell.rng)
+                                 for _ in range(10)] for s in SIDES})
+    points = cell.tool.model_points(2048)
+    model, _ = load_checkpoint(config_file('bubble_dynamics', 'checkpoints/pivoting_membrane.pt'))
+    goal = PivotingGoal(math.radians(args.goal))
+    spy = Spy(goal)
+    controller = MembraneController(model, points, cell.space, spy, signature,
+                                    ControllerParams(num_samples=args.actions, horizon=1))
+    cell.run_until_settled()
+    frames = cell.render_depth()
+    frame = signature.process({s: frames[s][0] for s in SIDES}, cell.state.width)
+    observation = cell.observe()
+    live = PoseEstimator(points, seed=args.seed).estimate(
+        frame.imprint.points, frame.imprint.mask,
+        torch.as_tensor(observation.wrench, dtype=torch.float32)[None],
+        torch.as_tensor(observation.grasp_pose, dtype=torch.float32)[None])
+    pose = live.transform[0].numpy()
+    rng = np.random.default_rng(args.seed)
+    actions, true = [], []
+    for _ in range(args.actions):
+        action = rng.uniform(cell.space.low, cell.space.high)
+        action[0] = cell.state.width + rng.uniform(*ControllerParams.width_band)
+        trial = copy.deepcopy(cell)
+        trial.command(action)
+        trial.run_until_settled()
+        actions.append(action)
+        true.append(math.degrees(trial.tool_angle))
+    true = np.array(true)
+    # one command sets up the controller's state as in the loop; then score every action
+    controller.command(frame.tactile.numpy(), observation.wrench, observation.grasp_pose,
+                       pose, observation.width)
+    state = controller.observe(frame.tactile.numpy(), observation.wrench,
+                               observation.grasp_pose, pose)
+    controller.timings = dict.fromkeys(('dynamics_s', 'pose_estimation_s', 'cost_s'), 0.0)
+    batch = torch.tensor(np.array(actions), dtype=torch.float32)[:, None]
+    cost = controller._rollout_cost(state, batch).numpy()
+    predicted = np.array([math.degrees(tool_angle(t.numpy())) for t in spy.tool])
+    old_goal = spy.tool.clone()
+    old_goal[:, :3, :3] = rotation_x(torch.tensor([math.radians(args.goal) + math.pi]))[0]
+    old_goal[:, :3, 3] = torch.as_tensor(pose[:3, 3], dtype=torch.float32)
+    old_cost = (transform_error(spy.tool, old_goal, controller.points)
+                + goal.wrench_weight * (spy.wrench ** 2).mean(-1)).numpy()
+    print(f'start {math.degrees(cell.tool_angle):.1f} deg, goal {args.goal:.1f} deg, '
+          f'{args.actions} random actions')
+    print(f'predicted against true angle after the action: correlation '
+          f'{np.corrcoef(predicted, true)[0, 1]:.2f}, median error '
+          f'{np.median(np.abs(predicted - true)):.2f} deg')
+    near = np.argsort(np.abs(true - args.goal))[:5]
+    for name, values in (('orientation-only goal (ours)', cost),
+                         ('goal keeping the position in hand', old_cost)):
+        ranks = np.argsort(np.argsort(values))
+        print(f'{name}: the ten best-ranked actions reach '
+              f'{np.round(np.sort(true[np.argsort(values)[:10]]), 1).tolist()} deg; the five '
+              f'actions nearest the goal rank {sorted((ranks[near] + 1).tolist())}')
+    return 0
+
+
+if __name__ == '__main__':
+    raise SystemExit(main())
