@@ -1,4 +1,4 @@
-"""Does the controller's rollout rank pivoting actions as the simulated cell rewards them?
+"""Check that the controller's rollout ranks pivoting actions as the simulated cell does.
 
     .venv/bin/python experiments/pivoting_cost_check.py [--goal 70] [--actions 300]
 

@@ -10,9 +10,10 @@ the full-resolution deformation), and its pose is a few degrees off the live est
 the current state goes through the same path (decoded, imprinted, ICP) in the same batch,
 and the rotation that takes its pose to the live estimate corrects every predicted pose:
 the cost sees the predicted change from the live estimate rather than the path's offset.
-(Its effect on the pivoting experiment was within the scores' noise; README, Control.) The grasp pose follows the
-robot action model inside every model. Stage timings are kept as the paper's table 4
-reports them: dynamics queries, pose estimation, cost, total.
+(Its effect on the pivoting experiment was within the scores' noise; README, Control.)
+
+The grasp pose follows the robot action model inside every model. Stage timings are kept
+as the paper's table 4 reports them: dynamics queries, pose estimation, cost, total.
 """
 
 from dataclasses import dataclass
