@@ -1,53 +1,26 @@
 """The drawing board: the marker's trace at 1 px/mm, AprilTags, and a top-down camera view.
 
-The board (0.56 m along world x by 0.86 m along world y) lies on the table, its top at
-z = 0, centred at world (0, 0). Its raster has one pixel per millimetre: row r covers
-world x = -0.28 + r mm, column c covers world y = -0.43 + c mm. Three AprilTag 36h11
-markers (ids 0, 1, 2) sit in three corners, so that the paper's evaluation (appendix B.2:
-detect the tags, unwarp, threshold) can find the board in the camera image.
+The layout (size, tags, pixel <-> world) is bubble_msgs_py.board's, which the drawing
+evaluation shares.
 """
 
 from dataclasses import dataclass
 
+from bubble_msgs_py.board import (board_shape, BOARD_SIZE_M, PX_PER_M, tag_corners_on_board,
+                                  TAG_SIZE_M, world_to_board_px)
 import cv2
 import numpy as np
 
-BOARD_SIZE_M = (0.56, 0.86)   # along world x (rows), along world y (columns)
-PX_PER_M = 1000
-TAG_SIZE_M = 0.06
-TAG_MARGIN_M = 0.015
-TAG_IDS = (0, 1, 2)
 INK_RGB = (20, 40, 160)
 TABLE_RGB = (90, 110, 120)
 TRACE_WIDTH_M = 0.003
-
-
-def tag_corners_on_board():
-    """Return {tag id: (4, 2) corners in board pixels (col, row)}, clockwise from top-left.
-
-    Tags 0, 1, 2 are in the corners at (row 0, col 0), (row 0, last col), (last row, col 0).
-    """
-    rows, cols = (int(round(s * PX_PER_M)) for s in BOARD_SIZE_M)
-    size = TAG_SIZE_M * PX_PER_M
-    margin = TAG_MARGIN_M * PX_PER_M
-    origins = {0: (margin, margin), 1: (cols - margin - size, margin),
-               2: (margin, rows - margin - size)}
-    square = np.array([[0, 0], [size, 0], [size, size], [0, size]])
-    return {tag: square + np.array(origin) for tag, origin in origins.items()}
-
-
-def world_to_board_px(x, y):
-    """Return board (col, row) pixel coordinates of a world point (x, y) on the board, m."""
-    return ((np.asarray(y) + BOARD_SIZE_M[1] / 2) * PX_PER_M,
-            (np.asarray(x) + BOARD_SIZE_M[0] / 2) * PX_PER_M)
 
 
 class DrawingBoard:
     """The board's RGB raster, to which the marker adds ink where it touches."""
 
     def __init__(self):
-        rows, cols = (int(round(s * PX_PER_M)) for s in BOARD_SIZE_M)
-        self.shape = (rows, cols)
+        self.shape = board_shape()
         self.clear()
 
     def clear(self):

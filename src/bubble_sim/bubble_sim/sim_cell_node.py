@@ -145,8 +145,9 @@ class SimCellNode(Node):
             self._publish([cell_messages.board_message(self.cell, stamp)])
 
     def _publish_latched(self):
-        self._last_in_grasp = True
-        self._publish([cell_messages.in_grasp_message(True),
+        # in the grasp as observed: not before the tool is fed (it would flap to False)
+        self._last_in_grasp = bool(self.cell.state.in_grasp and self.cell.tool_fed)
+        self._publish([cell_messages.in_grasp_message(self._last_in_grasp),
                        cell_messages.model_message(self.cell, self.stamp_ns)])
 
     def _reject(self, cause, err):

@@ -1,0 +1,111 @@
+"""The paper's drawing experiment (appendix B.2) against the simulated cell, in process.
+
+    .venv/bin/python experiments/drawing.py [--runs 3] [--tools ...] [--methods ...]
+
+For every method, tool and run: the simulated cell (seeded) holds the marker-like tool
+touching the board; the controller (the shipped drawing checkpoint of each method, or the
+pseudo-random policy) acts on the live perception for `--actions` actions, the marker
+drawing where it presses; then the board camera's image is scored as B.2 does
+(bubble_mppi.drawing_evaluation: AprilTags, unwarp to 565x860 at 1 px/mm, adaptive
+threshold, |D_meas AND D_goal| / |D_meas|) against the evaluation line, and the line's
+coverage is reported beside it. Our choices where the paper is silent: the evaluation line
+runs along +y from the tip's start for `--line` metres (15 actions at the action space's
+mean of 10 mm); each run starts from its seed's sensor noise. Writes results.json and a
+figure like C.1 into --out. Same seed, same numbers.
+"""
+
+import argparse
+import dataclasses
+import json
+from pathlib import Path
+import time
+
+from bubble_dynamics.checkpoint import load_checkpoint
+from bubble_mppi.cell_perception import CellPerception
+from bubble_mppi.controller import ControllerParams, MembraneController
+from bubble_mppi.costs import DrawingGoal
+from bubble_mppi.drawing_evaluation import DrawingEvaluationError, evaluate_drawing
+from bubble_mppi.experiment_report import figure, print_table, summary
+from bubble_mppi.pseudo_random import PseudoRandomPolicy
+from bubble_msgs_py.pose import tool_angle
+from bubble_msgs_py.resources import config_file
+from bubble_sim.cell import CellConfig, SimulatedCell
+from bubble_sim.tools import TOOLS
+import torch
+
+METHODS = ('membrane', 'linear', 'object_pose', 'fixed', 'jacobian', 'pseudo_random')
+
+
+def run_trial(method, tool_id, seed, params, actions, line):
+    """Return the result dict of one drawing."""
+    cell = SimulatedCell(CellConfig(task='drawing', tool_id=tool_id), seed=seed)
+    perception = CellPerception(cell, seed)
+    if method == 'pseudo_random':
+        policy = PseudoRandomPolicy(cell.space, 'drawing', seed)
+    else:
+        model, _ = load_checkpoint(config_file('bubble_dynamics',
+                                               f'checkpoints/drawing_{method}.pt'))
+        controller = MembraneController(model, perception.model_points, cell.space,
+                                        DrawingGoal(), perception.signature,
+                                        dataclasses.replace(params, seed=seed))
+    cell.run_until_settled()
+    tip = cell.mechanics.lowest_point(cell.state, cell.result.deflection)
+    start, end = (float(tip[0]), float(tip[1])), (float(tip[0]), float(tip[1]) + line)
+    for _ in range(actions):
+        if not cell.state.in_grasp:
+            break
+        frame, observation, pose = perception.observe()
+        if method == 'pseudo_random':
+            tip_now = cell.mechanics.lowest_point(cell.state, cell.result.deflection)
+            action = policy.act(observation.width, tool_angle(pose), float(tip_now[2]))
+        else:
+            action = controller.command(frame.tactile.numpy(), observation.wrench,
+                                        observation.grasp_pose, pose, observation.width)
+        cell.command(action)
+        cell.run_until_settled()
+    try:
+        result = evaluate_drawing(cell.render_board(), start, end)
+        score, coverage, error = result.score, result.coverage, None
+    except DrawingEvaluationError as err:
+        score, coverage, error = 0.0, 0.0, str(err)
+    return {'method': method, 'tool': tool_id, 'split': TOOLS[tool_id].split, 'seed': seed,
+            'score': score, 'coverage': coverage, 'in_grasp': bool(cell.state.in_grasp),
+            'line': [start, end], 'error': error}
+
+
+def main():
+    parser = argparse.ArgumentParser(description=__doc__.split('\n')[0])
+    parser.add_argument('--runs', type=int, default=3, help='drawings per tool')
+    parser.add_argument('--tools', nargs='+', default=sorted(TOOLS))
+    parser.add_argument('--methods', nargs='+', default=list(METHODS), choices=METHODS)
+    parser.add_argument('--actions', type=int, default=15)
+    parser.add_argument('--line', type=float, default=0.15, help='evaluation line (m)')
+    parser.add_argument('--samples', type=int, default=100, help='MPPI samples')
+    parser.add_argument('--seed', type=int, default=0)
+    parser.add_argument('--out', type=Path, default=Path('data/drawing'))
+    args = parser.parse_args()
+    torch.set_grad_enabled(False)
+    params = ControllerParams(num_samples=args.samples)
+    start = time.monotonic()
+    results = []
+    for method in args.methods:
+        for tool_id in args.tools:
+            for run in range(args.runs):
+                results.append(run_trial(method, tool_id, args.seed + run, params,
+                                         args.actions, args.line))
+        print(f'{method}: done ({time.monotonic() - start:.0f} s)', flush=True)
+    args.out.mkdir(parents=True, exist_ok=True)
+    scores, coverage = summary(results, 'score'), summary(results, 'coverage')
+    (args.out / 'results.json').write_text(json.dumps(
+        {'args': {k: str(v) for k, v in vars(args).items()},
+         'params': dataclasses.asdict(params), 'score': scores, 'coverage': coverage,
+         'results': results}, indent=2))
+    figure(args.out / 'drawing.png', results, 'score', 'drawing score (B.2)')
+    print_table(scores, f'drawing score, mean +- std over {args.runs} runs per tool',
+                '{:6.2f} +- {:5.2f}')
+    print_table(coverage, 'coverage of the evaluation line', '{:6.2f} +- {:5.2f}')
+    print(f'({time.monotonic() - start:.0f} s)')
+
+
+if __name__ == '__main__':
+    raise SystemExit(main())

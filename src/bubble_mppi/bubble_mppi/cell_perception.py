@@ -1,0 +1,42 @@
+"""The live perception of an in-process simulated cell, for the experiments.
+
+What the `deformation` and `pose_estimator` nodes do on the cell, done in process on a
+`bubble_sim.cell.SimulatedCell` (passed in, not imported: bubble_mppi does not depend on
+bubble_sim): the reference from ten empty-membrane frames, then per observation the
+membrane signature and the ICP pose estimate, its prior axis the previous estimate's.
+"""
+
+from bubble_msgs_py.contract import SIDES
+from bubble_perception.pose_estimation import PoseEstimator
+from bubble_perception.signature import MembraneSignature
+import numpy as np
+import torch
+
+
+class CellPerception:
+    """Membrane signature and pose estimate of a simulated cell's observations."""
+
+    def __init__(self, cell, seed=0, reference_frames=10):
+        self.cell = cell
+        self.signature = MembraneSignature({s: cell.intrinsics for s in SIDES},
+                                           cell.calibration)
+        empty = np.zeros((cell.intrinsics.height, cell.intrinsics.width))
+        self.signature.set_reference({s: [cell.cameras[s].depth_image(empty, cell.rng)
+                                          for _ in range(reference_frames)] for s in SIDES})
+        self.model_points = cell.tool.model_points(2048)
+        self.estimator = PoseEstimator(self.model_points, seed=seed)
+        self.prior = None
+
+    def observe(self):
+        """Return (signature frame, cell observation, estimated T_grasp_tool (4, 4))."""
+        cell = self.cell
+        frames = cell.render_depth()
+        frame = self.signature.process({s: frames[s][0] for s in SIDES}, cell.state.width)
+        observation = cell.observe()
+        estimate = self.estimator.estimate(
+            frame.imprint.points, frame.imprint.mask,
+            torch.as_tensor(observation.wrench, dtype=torch.float32)[None],
+            torch.as_tensor(observation.grasp_pose, dtype=torch.float32)[None],
+            prior_axis=self.prior)
+        self.prior = estimate.transform[0, :3, 2]
+        return frame, observation, estimate.transform[0].numpy()

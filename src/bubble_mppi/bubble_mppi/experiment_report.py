@@ -1,0 +1,56 @@
+"""The experiments' results table and figure (the paper's figure C.1 style), per method.
+
+Each result is a dict with at least 'method', 'split' ('train' or 'unseen') and the score.
+"""
+
+import numpy as np
+
+SPLITS = ('train', 'unseen')
+
+
+def summary(results, key='score_deg'):
+    """Return {method: {split: (mean, std, n)}} of results[key]."""
+    table = {}
+    for method in dict.fromkeys(r['method'] for r in results):
+        for split in SPLITS:
+            scores = [r[key] for r in results if r['method'] == method and r['split'] == split]
+            if scores:
+                table.setdefault(method, {})[split] = (float(np.mean(scores)),
+                                                       float(np.std(scores)), len(scores))
+    return table
+
+
+def print_table(table, title, fmt='{:6.1f} +- {:5.1f}'):
+    """Print a summary table: one row per method, training and unseen tools."""
+    print(f'\n{title}')
+    print(f'{"method":14s} {"training tools":>18s} {"unseen tools":>18s}')
+    for method, row in table.items():
+        cells = [fmt.format(*row[s][:2]) if s in row else '-' for s in SPLITS]
+        print(f'{method:14s} {cells[0]:>18s} {cells[1]:>18s}')
+
+
+def figure(path, results, key='score_deg', ylabel='score', title=''):
+    """Scores per method, training and unseen tools side by side, mean and std marked."""
+    import matplotlib
+    matplotlib.use('Agg')
+    import matplotlib.pyplot as plt
+    methods = list(dict.fromkeys(r['method'] for r in results))
+    fig, ax = plt.subplots(figsize=(1.6 * len(methods) + 2, 4))
+    jitter = np.random.default_rng(0)
+    for i, method in enumerate(methods):
+        for k, split in enumerate(SPLITS):
+            scores = [r[key] for r in results if r['method'] == method and r['split'] == split]
+            if not scores:
+                continue
+            x = 2 * i + k
+            ax.scatter(np.full(len(scores), x) + jitter.uniform(-0.2, 0.2, len(scores)),
+                       scores, s=12, color='C0' if k == 0 else 'C1')
+            mean, std = np.mean(scores), np.std(scores)
+            ax.hlines([mean - std, mean, mean + std], x - 0.3, x + 0.3, color='k',
+                      linewidth=[1, 2, 1])
+    ax.set_xticks([2 * i + 0.5 for i in range(len(methods))], methods)
+    ax.set_ylabel(ylabel)
+    ax.set_title(title or f'{ylabel}: training tools (blue), unseen tools (orange)')
+    fig.tight_layout()
+    fig.savefig(path, dpi=90)
+    plt.close(fig)
