@@ -127,6 +127,17 @@ class MembraneController:
         with torch.no_grad():
             return self.model.observe(tactile, as_tensor(wrench), grasp, tool)
 
+    def set_goal(self, goal):
+        """Start a new episode toward `goal`: the nominal sequence and the width band restart.
+
+        Cheaper than a new controller (the closest-point field, the predicted-observation
+        grids and the tool embedding stay), and it keeps the process from growing: every
+        rebuilt controller left ~15 MB of native memory behind (measured in the soak).
+        """
+        self.goal = goal
+        self.mppi.reset()
+        self.start_width = None
+
     def anchor_width(self, width):
         """Anchor the width band (`ControllerParams.width_band`) at `width` (m)."""
         self.start_width = float(width)

@@ -201,7 +201,9 @@ class ControllerNode(Node):
             self.goal_angle = float(tool_angle(pose_stamped_to_matrix(msg)))
         except ContractError as err:
             return self.health.drop(self.get_logger(), 'bad goal', err)
-        self.core, self.start_width = None, None  # a new episode
+        self.start_width = None  # a new episode
+        if self.core is not None:
+            self.core.set_goal(self._goal())
         self.random.reset()
         self.get_logger().info(f'goal angle {math.degrees(self.goal_angle):.1f} deg')
 
