@@ -13,7 +13,7 @@ SOURCES := $(foreach p,$(PACKAGES),src/$(p)/setup.py src/$(p)/setup.cfg src/$(p)
 # Off the cell the demo and tests talk over loopback only.
 export ROS_AUTOMATIC_DISCOVERY_RANGE ?= LOCALHOST
 
-.PHONY: demo test lint bench bench-all bags accuracy dynamics pivoting soak clean
+.PHONY: demo test lint bench bench-all bags accuracy dynamics pivoting drawing soak clean
 
 $(INSTALLED): requirements.txt $(SOURCES)
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)
@@ -63,6 +63,10 @@ bags: $(INSTALLED)
 # The paper's pivoting experiment (appendix B.3): every method, every tool, 10 runs each.
 pivoting: $(INSTALLED)
 	$(PY) experiments/pivoting.py --runs 10 --out data/pivoting
+
+# The paper's drawing experiment (appendix B.2): every method, every tool, 5 runs each.
+drawing: $(INSTALLED)
+	$(PY) experiments/drawing.py --runs 5 --out data/drawing
 
 # Issue 8's soak: 30 minutes of closed loop with the recorder on (not part of CI).
 soak: $(INSTALLED)

@@ -1,6 +1,6 @@
 """The paper's drawing experiment (appendix B.2) against the simulated cell, in process.
 
-    .venv/bin/python experiments/drawing.py [--runs 3] [--tools ...] [--methods ...]
+    .venv/bin/python experiments/drawing.py [--runs 5] [--tools ...] [--methods ...]
 
 For every method, tool and run: the simulated cell (seeded) holds the marker-like tool
 touching the board; the controller (the shipped drawing checkpoint of each method, or the
@@ -75,7 +75,7 @@ def run_trial(method, tool_id, seed, params, actions, line):
 
 def main():
     parser = argparse.ArgumentParser(description=__doc__.split('\n')[0])
-    parser.add_argument('--runs', type=int, default=3, help='drawings per tool')
+    parser.add_argument('--runs', type=int, default=5, help='drawings per tool')
     parser.add_argument('--tools', nargs='+', default=sorted(TOOLS))
     parser.add_argument('--methods', nargs='+', default=list(METHODS), choices=METHODS)
     parser.add_argument('--actions', type=int, default=15)
