@@ -213,3 +213,7 @@ def print_summary(report):
     print(f'  controller step median: {fmt(s["controller_step_median_ms"], "ms")}')
     print(f'  {report["duration_s"]:.1f} s of bag in {report["replay_s"]:.1f} s: '
           f'{report["speed_vs_real_time"]:.1f}x real time')
+
+
+if __name__ == '__main__':
+    raise SystemExit(main())
