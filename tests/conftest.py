@@ -4,7 +4,14 @@ import os
 import random
 
 from domain_coordinator import domain_id
+from hypothesis import settings
 import pytest
+
+# Property tests draw the same examples on every run, so CI is repeatable;
+# HYPOTHESIS_PROFILE=explore draws fresh ones, many more, to look for new failures.
+settings.register_profile('ci', derandomize=True)
+settings.register_profile('explore', max_examples=2000)
+settings.load_profile(os.environ.get('HYPOTHESIS_PROFILE', 'ci'))
 
 _selector_start = random.randrange(100)
 

@@ -9,7 +9,6 @@ was lost). Anything else fails with one `BagError` line that names the file.
 
 from dataclasses import dataclass, field
 from pathlib import Path
-import struct
 
 from bubble_msgs_py.bag.errors import BagError
 from bubble_msgs_py.contract import ContractError
@@ -172,8 +171,10 @@ class BagReader:
                 for connection, stamp, data in self._reader.messages(
                         connections, start=start_ns, stop=stop_ns):
                     yield connection.topic, connection.msgtype, stamp, data
-            except (ReaderError, ValueError, struct.error) as err:
-                raise BagError(f'{self.path}: corrupt data: {err}') from None
+            except Exception as err:  # noqa: B902 - damaged chunks fail in many ways
+                # (ReaderError, ZstdError, struct.error, ...): one line naming the file
+                raise BagError(f'{self.path}: corrupt data: {type(err).__name__}: '
+                               f'{err}') from None
             return
         for topic, msg_type, stamp, data in self._scan():
             if wanted is not None and topic not in wanted:
