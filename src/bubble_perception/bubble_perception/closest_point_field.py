@@ -66,16 +66,25 @@ class ClosestPointField:
         self.key = hashlib.sha256(points.tobytes() + grid.tobytes()).hexdigest()[:32]
         self.cache_path = None if cache_dir is False else (
             Path(cache_dir or default_cache_dir()) / f'closest_point_field_{self.key}.npy')
-        # (V, K): the candidates of each voxel, together in memory; the model in columns
-        # (3, P), so that the per-candidate arithmetic runs over whole rows
+        # (V, K): the candidates of each voxel, as model indices (what the cache stores)
         self.index = self._load_or_build()
-        self._columns = self.model.T.contiguous()
-        # (3, V): each voxel's nearest model point, for the coarse lookup
-        self._nearest = self._columns.index_select(1, self.index[:, 0].contiguous()).contiguous()
-        self._squared = (self.model ** 2).sum(-1)
+        self._pack()
         self._scale = 1.0 / self.voxel
         self._offset = torch.as_tensor(-self.origin / self.voxel, dtype=torch.float32)
-        self._strides = [self.shape[1] * self.shape[2], self.shape[2], 1]
+        strides = [self.shape[1] * self.shape[2], self.shape[2], 1]
+        self._stride_column = torch.tensor(strides, dtype=torch.float32)[:, None]
+        self._low = torch.zeros(3, 1)
+        self._coordinate_offsets = torch.arange(3) * self.candidates
+        self._high = torch.tensor(self.shape, dtype=torch.float32)[:, None] - 1
+
+    def _pack(self):
+        # Each voxel's lookup reads one contiguous row instead of chasing indices: per
+        # voxel [x_1..x_K, y_1..y_K, z_1..z_K, |c_1|^2..|c_K|^2] of its candidates (V, 4K),
+        # one 64-byte cache line for K = 4; and its nearest point [x, y, z, 0] (V, 4).
+        candidates = self.model[self.index].permute(0, 2, 1)  # (V, 3, K)
+        squared = (candidates ** 2).sum(1, keepdim=True)
+        self._rows = torch.cat([candidates, squared], 1).reshape(len(self.index), -1)
+        self._nearest = torch.cat([candidates[:, :, 0], torch.zeros(len(self.index), 1)], 1)
 
     def _load_or_build(self):
         path = self.cache_path
@@ -107,7 +116,8 @@ class ClosestPointField:
 
     def to(self, device):
         """Move the field to a torch device ('cpu', 'cuda'); return self."""
-        for name in ('model', 'index', '_columns', '_nearest', '_squared', '_offset'):
+        for name in ('model', 'index', '_rows', '_nearest', '_offset', '_stride_column',
+                     '_low', '_high', '_coordinate_offsets'):
             setattr(self, name, getattr(self, name).to(device))
         return self
 
@@ -117,31 +127,46 @@ class ClosestPointField:
         columns = query.reshape(-1, 3).T[None]
         return self.closest_columns(columns)[0].T.reshape(shape)
 
-    def closest_columns(self, query, coarse=False):
+    def _flat_index(self, cells):
+        """Flat voxel index (B, M) of voxel coordinates (B, 3, M), rounded and clamped."""
+        cells = cells.round_().clamp_(min=self._low, max=self._high)
+        # in float: exact, as V < 2^24
+        return (cells * self._stride_column).sum(1).long()
+
+    def voxels(self, query):
+        """Return the flat voxel index (B, M) of query points (B, 3, M), tool frame."""
+        return self._flat_index(query * self._scale + self._offset[:, None])
+
+    def voxels_of(self, motion, columns):
+        """Return `voxels` of the points motion[:, :, :3] @ columns + motion[:, :, 3:].
+
+        motion (B, 3, 4): a rigid motion into the tool frame; columns (B, 3, M). The
+        grid's scale and offset are folded into the motion: one batched product.
+        """
+        scaled = motion * self._scale
+        shift = scaled[:, :, 3:] + self._offset[:, None]
+        return self._flat_index(torch.baddbmm(shift, scaled[:, :, :3], columns))
+
+    def closest_columns(self, query, coarse=False, voxels=None):
         """Return the closest model points (B, 3, M) of query points (B, 3, M), tool frame.
 
         The layout ICP works in: each coordinate a contiguous row, so that the per-point
         arithmetic runs over whole rows instead of strided triples. `coarse`: the model
         point nearest the query's voxel centre, off by up to a voxel's half diagonal, at
-        half the cost.
+        a quarter of the cost. `voxels`: the query's `voxels`, when already known.
         """
-        voxel = None
-        for axis in range(3):
-            cell = torch.round(query[:, axis] * self._scale + self._offset[axis]).long()
-            cell = cell.clamp_(min=0, max=self.shape[axis] - 1) * self._strides[axis]
-            voxel = cell if voxel is None else voxel.add_(cell)
+        voxel = (self.voxels(query) if voxels is None else voxels).reshape(-1)
+        batch, _, count = query.shape
         if coarse:
-            return self._nearest.index_select(1, voxel.view(-1)).view(
-                3, *query.shape[::2]).transpose(0, 1)
-        index = self.index.index_select(0, voxel.view(-1)).T.contiguous()  # (K, B*M)
-        candidates = self._columns.index_select(1, index.view(-1)).view(3, *index.shape)
-        flat = query.transpose(0, 1).reshape(3, 1, -1)
+            best = self._nearest.index_select(0, voxel)[:, :3]
+            return best.T.reshape(3, batch, count).transpose(0, 1)
+        k = self.candidates
+        rows = self._rows.index_select(0, voxel).view(-1, 4, k)  # (B*M, 4, K)
+        flat = query.transpose(0, 1).reshape(3, -1, 1)
         # |c - q|^2 up to the query's own |q|^2, which does not change the argmin
-        score = self._squared[index] - 2 * (candidates * flat).sum(0)  # (K, B*M)
-        best, nearest = score[0], index[0]
-        for rank in range(1, len(index)):  # K rows: cheaper than a strided argmin
-            better = score[rank] < best
-            best = torch.where(better, score[rank], best)
-            nearest = torch.where(better, index[rank], nearest)
-        return self._columns.index_select(1, nearest).view(
-            3, *query.shape[::2]).transpose(0, 1)
+        score = torch.addcmul(rows[:, 3], rows[:, 0], flat[0], value=-2)
+        score.addcmul_(rows[:, 1], flat[1], value=-2).addcmul_(rows[:, 2], flat[2], value=-2)
+        best = score.min(1).indices  # faster than argmin on CPU
+        # the winner's x, y, z sit at k apart in its row
+        best = rows.view(len(rows), -1).gather(1, best[:, None] + self._coordinate_offsets)
+        return best.T.reshape(3, batch, count).transpose(0, 1)

@@ -42,7 +42,7 @@ class IcpParams:
     min_outlier_distance: float = 0.001
     median_sample: int = 64
     max_points: int = 0
-    refine_iterations: int = 10
+    refine_iterations: int = 8
     planar: bool = True
 
 
@@ -153,6 +153,18 @@ def _to_tool(transform, columns):
     return rotation.transpose(1, 2) @ (columns - translation[..., None])
 
 
+def _median_limit(squared, mask, params):
+    """Return each imprint's squared outlier limit (B,) from its pair distances (B, M)."""
+    # the median pair distance of each imprint, from its first `median_sample` points:
+    # imprints come randomly ordered, and a full masked median costs more than the lookup
+    sample = min(params.median_sample, squared.shape[1])
+    head = torch.where(mask[:, :sample], squared[:, :sample], torch.nan)
+    median = torch.nanmedian(head, dim=1).values.sqrt()
+    limit = torch.clamp(params.outlier_factor * median.nan_to_num(params.max_correspondence),
+                        min=params.min_outlier_distance, max=params.max_correspondence)
+    return limit * limit
+
+
 def icp(points, mask, model, params=IcpParams(), field=None, initial=None, generator=None,
         prior_axis=None):
     """Fit the tool model to B imprints; return an `IcpResult`.
@@ -161,41 +173,98 @@ def icp(points, mask, model, params=IcpParams(), field=None, initial=None, gener
         points: (B, M, 3) imprint points, grasp frame (m); mask (B, M) marks real ones.
         model: (P, 3) tool model points, tool frame (m).
         field: a `ClosestPointField` of the model for `fast` mode; None is `exact` mode.
-        initial: (B, 4, 4) initial T_grasp_tool; None for the paper's initialisation.
+        initial: (B, 4, 4) initial T_grasp_tool; None for the paper's initialisation. In
+            `planar` mode it is taken in the grasp plane (its angle about x, its y-z shift).
         generator: torch.Generator for the random initial orientation.
         prior_axis: see `initial_pose`.
     """
     if params.max_points:
         points, mask = points[:, :params.max_points], mask[:, :params.max_points]
     model = torch.as_tensor(model, dtype=points.dtype)
-    if field is not None:
-        def closest(query, iteration):
-            coarse = iteration < params.iterations - params.refine_iterations
-            return field.closest_columns(query, coarse)
-    else:
-        def closest(query, iteration):
-            return exact_closest_columns(query, model)
     transform = initial if initial is not None else initial_pose(
         points, mask, params, generator, prior_axis)
     columns = points.transpose(1, 2).contiguous()  # (B, 3, M): see closest_columns
     real = mask.float()
     weights = real
-    # the median pair distance of each imprint, from its first `median_sample` points:
-    # imprints come randomly ordered, and a full masked median costs more than the lookup
-    sample = min(params.median_sample, points.shape[1])
-    for iteration in range(params.iterations):
-        in_tool = _to_tool(transform, columns)
-        partner = closest(in_tool, iteration)
+    fit = _PlanarFit(transform, columns) if params.planar else _Se3Fit(transform)
+    for iteration in range(params.iterations + 1):
+        # T^-1 as (B, 3, 4): moves the imprint into the tool frame in one batched product
+        motion = fit.inverse()
+        in_tool = torch.baddbmm(motion[:, :, 3:], motion[:, :, :3], columns)
+        if field is None:
+            partner = exact_closest_columns(in_tool, model)
+        else:
+            coarse = iteration < params.iterations - params.refine_iterations
+            partner = field.closest_columns(in_tool, coarse, field.voxels_of(motion, columns))
         squared = _squared_distance(in_tool, partner)
-        head = torch.where(mask[:, :sample], squared[:, :sample], torch.nan)
-        median = torch.nanmedian(head, dim=1).values.sqrt()
-        limit = torch.clamp(params.outlier_factor * median.nan_to_num(
-            params.max_correspondence), min=params.min_outlier_distance,
-            max=params.max_correspondence)
-        weights = real * (squared <= (limit * limit)[:, None])
-        transform = procrustes_columns(partner, columns, weights, params.planar)
-    in_tool = _to_tool(transform, columns)
-    squared = _squared_distance(in_tool, closest(in_tool, params.iterations))
+        if iteration == params.iterations:
+            break  # the last lookup only scores the fit
+        weights = (squared <= _median_limit(squared, mask, params)[:, None]).float().mul_(real)
+        fit.update(partner, columns, weights)
     inliers = weights.sum(1).clamp(min=1)
     rmse = torch.sqrt((squared * weights).sum(1) / inliers)
-    return IcpResult(transform, rmse, weights.sum(1) / mask.sum(1).clamp(min=1))
+    return IcpResult(fit.transform(), rmse, weights.sum(1) / mask.sum(1).clamp(min=1))
+
+
+class _Se3Fit:
+    """The estimate as a full T_grasp_tool (B, 4, 4)."""
+
+    def __init__(self, transform):
+        self._transform = transform
+
+    def inverse(self):
+        rotation_t = self._transform[:, :3, :3].transpose(1, 2)
+        shift = -(rotation_t @ self._transform[:, :3, 3:])
+        return torch.cat([rotation_t, shift], 2)
+
+    def update(self, partner, columns, weights):
+        """Solve for the new estimate from tool-frame partners of the columns (B, 3, M)."""
+        self._transform = procrustes_columns(partner, columns, weights, planar=False)
+
+    def transform(self):
+        return self._transform
+
+
+class _PlanarFit:
+    """The estimate in the grasp plane: angle about x (B,) and y-z shift (B, 2), per imprint.
+
+    `procrustes(planar=True)` written out on these scalars, so that an iteration is a few
+    batched products instead of building 4x4 matrices.
+    """
+
+    def __init__(self, transform, columns):
+        self.angle = torch.atan2(transform[:, 2, 1], transform[:, 1, 1])
+        self.shift = transform[:, 1:3, 3].clone()
+        # the imprint's [gy, gz, 1] (B, M, 3), fixed over the iterations
+        self._target = torch.cat([columns[:, 1:], torch.ones_like(columns[:, :1])],
+                                 1).transpose(1, 2).contiguous()
+
+    def inverse(self):
+        c, s = torch.cos(self.angle), torch.sin(self.angle)
+        one, zero = torch.ones_like(c), torch.zeros_like(c)
+        sy, sz = self.shift.unbind(1)
+        # R^T = [[1, 0, 0], [0, c, s], [0, -s, c]] and -R^T t, t = (0, sy, sz)
+        return torch.stack([torch.stack([one, zero, zero, zero], 1),
+                            torch.stack([zero, c, s, -(c * sy + s * sz)], 1),
+                            torch.stack([zero, -s, c, s * sy - c * sz], 1)], 1)
+
+    def update(self, partner, columns, weights):
+        # sums of [w py, w pz, w] against [gy, gz, 1]: the cross-covariance, both means
+        # and the total weight of every imprint, by one batched product
+        source = torch.cat([partner[:, 1:] * weights[:, None], weights[:, None]], 1)
+        sums = source @ self._target  # (B, 3, 3)
+        total = sums[:, 2, 2].clamp(min=1e-9)
+        src = sums[:, :2, 2] / total[:, None]
+        dst = sums[:, 2, :2] / total[:, None]
+        h = sums[:, :2, :2] - total[:, None, None] * src[:, :, None] * dst[:, None, :]
+        self.angle = torch.atan2(h[:, 0, 1] - h[:, 1, 0], h[:, 0, 0] + h[:, 1, 1])
+        c, s = torch.cos(self.angle), torch.sin(self.angle)
+        self.shift = dst - torch.stack([c * src[:, 0] - s * src[:, 1],
+                                        s * src[:, 0] + c * src[:, 1]], 1)
+
+    def transform(self):
+        transform = torch.eye(4, dtype=self.angle.dtype, device=self.angle.device).repeat(
+            len(self.angle), 1, 1)
+        transform[:, :3, :3] = rotation_x(self.angle)
+        transform[:, 1:3, 3] = self.shift
+        return transform
