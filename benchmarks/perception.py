@@ -6,7 +6,8 @@
 - ICP of 200 simulated imprints in one batch, `fast` (aim <= 30 ms) against `exact`
   and against Open3D's registration_icp on the same clouds from the same start (when
   Open3D is installed: pip install -r requirements-bench.txt; it needs Debian's
-  libusb-1.0-0); aim >= 5x faster than Open3D at equal or lower error.
+  libusb-1.0-0); aim >= 5x faster than Open3D at equal or lower error. Also at twice
+  the imprint's size (512 points), the speed/accuracy trade of ImprintParams.max_points.
 
     .venv/bin/python benchmarks/perception.py [--device cuda]
 """
@@ -21,6 +22,7 @@ from bubble_msgs_py.contract import SIDES
 from bubble_msgs_py.pose import tool_angle
 from bubble_perception.closest_point_field import ClosestPointField
 from bubble_perception.icp import icp, IcpParams, initial_pose
+from bubble_perception.imprint import ImprintParams
 from bubble_perception.pose_estimation import PoseEstimator
 from bubble_perception.signature import MembraneSignature
 from bubble_sim.cell import CellConfig, SimulatedCell
@@ -86,6 +88,12 @@ def main():
     frames = [signature.process(d, w) for d, w, _ in samples]
     points = torch.cat([f.imprint.points for f in frames])
     masks = torch.cat([f.imprint.mask for f in frames])
+    wide = MembraneSignature({s: cell.intrinsics for s in SIDES}, cell.calibration,
+                             imprint_params=ImprintParams(max_points=2 * points.shape[1]))
+    wide.reference = signature.reference
+    wide_frames = [wide.process(d, w).imprint for d, w, _ in samples]
+    wide_points = torch.cat([f.points for f in wide_frames])
+    wide_masks = torch.cat([f.mask for f in wide_frames])
     truths = [t for _, _, t in samples]
     model = torch.as_tensor(cell.tool.model_points(2048))
     params = IcpParams()
@@ -97,15 +105,18 @@ def main():
     wrench, grasp = torch.zeros(1, 6), torch.eye(4)[None]
     live_ms = median_ms(lambda: estimator.estimate(points[:1], masks[:1], wrench, grasp), 30)
 
-    start = initial_pose(points, masks, params, torch.Generator().manual_seed(0),
-                         torch.as_tensor(np.stack([t[:3, 2] for t in truths]),
-                                         dtype=torch.float32))
+    axes = torch.as_tensor(np.stack([t[:3, 2] for t in truths]), dtype=torch.float32)
+    start = initial_pose(points, masks, params, torch.Generator().manual_seed(0), axes)
+    wide_start = initial_pose(wide_points, wide_masks, params,
+                              torch.Generator().manual_seed(0), axes)
     on = {k: v.to(args.device) for k, v in
-          {'points': points, 'masks': masks, 'start': start, 'model': model}.items()}
+          {'points': points, 'masks': masks, 'start': start, 'model': model,
+           'wide_points': wide_points, 'wide_masks': wide_masks,
+           'wide_start': wide_start}.items()}
 
-    def batched(mode_field, settings=params):
-        result = icp(on['points'], on['masks'], on['model'], settings, mode_field,
-                     initial=on['start'].clone())
+    def batched(mode_field, settings=params, prefix=''):
+        result = icp(on[prefix + 'points'], on[prefix + 'masks'], on['model'], settings,
+                     mode_field, initial=on[prefix + 'start'].clone())
         if args.device != 'cpu':
             torch.cuda.synchronize()
         return result
@@ -113,6 +124,8 @@ def main():
     subsampled = dataclasses.replace(params, max_points=CONTROLLER_POINTS)
     sub_ms = median_ms(lambda: batched(field, subsampled), 10)
     sub_error = angle_errors(batched(field, subsampled).transform.cpu().numpy(), truths)
+    wide_ms = median_ms(lambda: batched(field, prefix='wide_'), 10)
+    wide_error = angle_errors(batched(field, prefix='wide_').transform.cpu().numpy(), truths)
     exact_ms = median_ms(lambda: batched(None), 3)
     fast_error = angle_errors(batched(field).transform.cpu().numpy(), truths)
     exact_error = angle_errors(batched(None).transform.cpu().numpy(), truths)
@@ -121,8 +134,10 @@ def main():
     print(f'{"stage":50s} {"ms":>9s} {"x fast":>7s} {"angle err":>10s}')
     print(f'{"membrane signature, one depth pair":50s} {signature_ms:9.2f}   (aim <= 3 ms)')
     print(f'{"one live pose estimate (fast ICP + contact)":50s} {live_ms:9.2f}   (aim <= 15 ms)')
-    print(f'{"ICP, 200 imprints in one batch, fast":50s} {fast_ms:9.2f} {1.0:7.1f} '
-          f'{fast_error:8.2f} deg  (aim <= 30 ms)')
+    print(f'{f"ICP, 200 imprints in one batch, fast, {points.shape[1]} points":50s} '
+          f'{fast_ms:9.2f} {1.0:7.1f} {fast_error:8.2f} deg  (aim <= 30 ms)')
+    print(f'{f"ICP, 200 imprints, fast, {wide_points.shape[1]} points each":50s} '
+          f'{wide_ms:9.2f} {wide_ms / fast_ms:7.1f} {wide_error:8.2f} deg')
     print(f'{f"ICP, 200 imprints, fast, {CONTROLLER_POINTS} points each":50s} {sub_ms:9.2f} '
           f'{sub_ms / fast_ms:7.1f} {sub_error:8.2f} deg')
     print(f'{"ICP, 200 imprints in one batch, exact":50s} {exact_ms:9.2f} '

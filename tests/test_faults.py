@@ -78,9 +78,10 @@ def test_every_node_killed_and_restarted_the_loop_resumes(tmp_path):
                 resumed = loop.spin_until(lambda: refed(loop) or steps_since(loop, fresh), 120)
                 others = {n: up for n, up in loop.alive().items() if n != name}
                 assert all(others.values()), (name, signum, others)
-                assert resumed, (name, signum, loop.watcher.diagnostics,
-                                 loop.processes[name].output[-2000:],
-                                 loop.processes['controller'].output[-2000:])
+                # a string, so that pytest shows all of it
+                assert resumed, (f'{name} {signum!r} {loop.watcher.diagnostics}\n'
+                                 f'{loop.processes[name].output[-2000:]}\n'
+                                 f'{loop.processes["controller"].output[-2000:]}')
         assert_every_command_valid(loop.watcher.commands)
     assert restarts == 8 and loop.refeeds <= 4
 

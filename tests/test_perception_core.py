@@ -187,3 +187,23 @@ def test_contact_projection_touches_without_penetrating():
     assert torch.linalg.norm(torch.linalg.cross(moved, axis)) < 1e-6  # along the tool axis
     wrench = torch.tensor([[0.0, 1.0, 1.4, 0, 0, 0], [0.0, 0.0, -1.6, 0, 0, 0]])
     assert in_contact(wrench, normal[:2]).tolist() == [False, True]
+
+
+def test_contact_projection_with_a_pivot_turns_a_wrong_angle_toward_the_contact():
+    # the tool truly touches the table at 30 degrees; the estimate is 4 degrees off,
+    # turned about the imprint's centre (the grasp origin), so its tip is in the air
+    model = torch.as_tensor(TOOLS['marker_20'].model_points(1024))
+    truth, _ = posed(model, math.radians(30), [0.0, 0.0])
+    normal = torch.tensor([[0.0, 0.0, 1.0]])
+    plane = torch.tensor([[0.0, 0.0, float(surface_distance(
+        truth[None], model, torch.zeros(1, 3), normal)[0])]])
+    estimate, _ = posed(model, math.radians(34), [0.0, 0.0])
+    pivot = torch.zeros(1, 3)
+    projected = project_to_surface(estimate[None], model, plane, normal,
+                                   torch.tensor([True]), pivot)
+    assert surface_distance(projected, model, plane, normal).abs()[0] < 1e-6
+    angle = lambda t: math.degrees(math.atan2(t[2, 1], t[1, 1]))  # noqa: E731
+    # the move is split between the turn and the slide: about half the error goes
+    assert abs(angle(projected[0]) - angle(truth)) < 2.4  # was 4
+    slid = project_to_surface(estimate[None], model, plane, normal, torch.tensor([True]))
+    assert abs(angle(slid[0]) - angle(estimate)) < 1e-4  # no pivot: a slide only

@@ -1,11 +1,23 @@
-"""A closest-point field: for every voxel around a tool model, its closest model points.
+"""Closest points on a tool model: brute force, and a field cached per voxel.
 
-ICP's correspondence search is a lookup in this field instead of a distance matrix per
-iteration (DESIGN.md's performance budget). Each voxel keeps the `candidates` model points
-closest to its centre; a query picks the nearest of its voxel's candidates, which is the
-exact nearest model point unless the model is sparser than the voxel size. The field is
-built once per tool geometry, by exact search, and cached on disk under a hash of the
-geometry and the grid, so a tool's second use costs a file read.
+ICP pairs each imprint point with its closest point on the model (Besl and McKay's
+closest point on the shape). The model comes as a point cloud, so we take the surface
+near a model point as its tangent plane: the closest surface point of a query is its
+projection onto the tangent plane of its nearest model point. Against the bare points
+(about 2 mm apart on a 2048-point marker) the pairs are off by up to half that spacing
+along the surface, which biased the fitted angle by 1-2 degrees. The normals come from the
+model's own points (the least-variance direction of each one's neighbours), so any point
+cloud on `/tool/model` works. The nearest model point itself is kept as the other lookup:
+ICP's first iterations use it, since it also pulls along the surface.
+
+`exact` mode finds the nearest model point by brute force. The closest-point field
+(`fast` mode, DESIGN.md's performance budget) keeps, per voxel of a grid around the model,
+the model point nearest the voxel centre and that point's tangent plane, each one 16-byte
+row: a query reads its voxel's row. The plane lookup moves the query along the normal
+only, so it is off the surface by the curvature within half a voxel (0.05 mm on a 7.5 mm
+radius), not by the voxel size; the point lookup is off by up to half a voxel's diagonal.
+The field is built once per tool geometry, by brute force, and cached on disk under a
+hash of the geometry and the grid, so a tool's second use costs a file read.
 """
 
 import hashlib
@@ -15,8 +27,9 @@ from pathlib import Path
 import numpy as np
 import torch
 
-FIELD_VERSION = 3
+FIELD_VERSION = 4
 BUILD_CHUNK = 16384
+NORMAL_NEIGHBOURS = 12
 
 
 def default_cache_dir():
@@ -27,24 +40,61 @@ def default_cache_dir():
     return Path(base) / 'bubble_cell'
 
 
-def exact_closest(query, model):
-    """Return the closest model point (..., 3) to each query point (..., 3), brute force.
+def nearest_index(query, model):
+    """Return the index (N,) of the nearest model point (P, 3) of each query point (N, 3)."""
+    index = torch.empty(len(query), dtype=torch.int64, device=query.device)
+    for start in range(0, len(query), BUILD_CHUNK):
+        index[start:start + BUILD_CHUNK] = torch.cdist(
+            query[start:start + BUILD_CHUNK], model).argmin(dim=1)
+    return index
+
+
+def model_normals(model, neighbours=NORMAL_NEIGHBOURS):
+    """Return unit surface normals (P, 3) of model points (P, 3), sign arbitrary.
+
+    Each is the least-variance direction of the point's `neighbours` nearest model points.
+    """
+    model = torch.as_tensor(model, dtype=torch.float32)
+    count = min(neighbours, len(model))
+    normals = torch.empty_like(model)
+    for start in range(0, len(model), BUILD_CHUNK):
+        near = torch.topk(torch.cdist(model[start:start + BUILD_CHUNK], model), count,
+                          dim=1, largest=False).indices
+        patch = model[near] - model[near].mean(dim=1, keepdim=True)  # (n, k, 3)
+        _, vectors = torch.linalg.eigh(patch.transpose(1, 2) @ patch)
+        normals[start:start + BUILD_CHUNK] = vectors[..., 0]
+    return normals
+
+
+def onto_plane(query, foot, normal):
+    """Return query points (..., 3) projected onto the planes through `foot` with `normal`."""
+    return query - ((query - foot) * normal).sum(-1, keepdim=True) * normal
+
+
+def exact_closest(query, model, normals=None, surface=True):
+    """Return the closest surface point (B, M, 3) of each query point (B, M, 3), brute force.
 
     Args:
         query: (B, M, 3) points.
         model: (P, 3) model points, same frame.
+        normals: (P, 3) `model_normals` of the model; None computes them.
+        surface: False returns the nearest model point itself.
     """
-    index = torch.cdist(query, model[None].expand(query.shape[0], -1, -1)).argmin(dim=2)
-    return model[index]
+    index = nearest_index(query.reshape(-1, 3), model).view(query.shape[:-1])
+    if not surface:
+        return model[index]
+    if normals is None:
+        normals = model_normals(model)
+    return onto_plane(query, model[index], normals[index])
 
 
-def exact_closest_columns(query, model):
+def exact_closest_columns(query, model, normals=None, surface=True):
     """`exact_closest` of query points (B, 3, M) in columns; returns (B, 3, M)."""
-    return exact_closest(query.transpose(1, 2), model).transpose(1, 2)
+    return exact_closest(query.transpose(1, 2), model, normals, surface).transpose(1, 2)
 
 
 class ClosestPointField:
-    """The closest model point, per voxel of a grid around the model (tool frame, m).
+    """The closest surface point, per voxel of a grid around the model (tool frame, m).
 
     Args:
         model: (P, 3) model points.
@@ -52,50 +102,50 @@ class ClosestPointField:
         margin: how far beyond the model's bounding box the grid reaches (m); queries
             outside it are clamped to its boundary (they are outliers anyway).
         cache_dir: where fields are cached; None for `default_cache_dir()`, False for none.
-        candidates: model points kept per voxel.
     """
 
-    def __init__(self, model, voxel=0.001, margin=0.02, cache_dir=None, candidates=4):
+    def __init__(self, model, voxel=0.001, margin=0.02, cache_dir=None):
         self.model = torch.as_tensor(np.asarray(model, dtype=np.float32))
-        self.voxel, self.candidates = float(voxel), min(int(candidates), len(self.model))
+        self.voxel = float(voxel)
         points = self.model.numpy()
         self.origin = points.min(axis=0) - margin
         self.shape = tuple(int(n) for n in
                            np.ceil((points.max(axis=0) + margin - self.origin) / voxel) + 1)
-        grid = np.array([voxel, margin, self.candidates, FIELD_VERSION], np.float64)
+        grid = np.array([voxel, margin, NORMAL_NEIGHBOURS, FIELD_VERSION], np.float64)
         self.key = hashlib.sha256(points.tobytes() + grid.tobytes()).hexdigest()[:32]
         self.cache_path = None if cache_dir is False else (
             Path(cache_dir or default_cache_dir()) / f'closest_point_field_{self.key}.npy')
-        # (V, K): the candidates of each voxel, as model indices (what the cache stores)
+        self.normals = model_normals(self.model)
+        # (V,): each voxel centre's nearest model point (what the cache stores)
         self.index = self._load_or_build()
-        self._pack()
+        # (V, 4) each, one 16-byte read per lookup: per voxel the nearest model point c as
+        # [c_x, c_y, c_z, 0], and its tangent plane as [n_x, n_y, n_z, n . c]
+        nearest, normal = self.model[self.index], self.normals[self.index]
+        self._nearest = torch.cat([nearest, torch.zeros(len(nearest), 1)], 1)
+        self._planes = torch.cat([normal, (normal * nearest).sum(1, keepdim=True)], 1)
         self._scale = 1.0 / self.voxel
         self._offset = torch.as_tensor(-self.origin / self.voxel, dtype=torch.float32)
         strides = [self.shape[1] * self.shape[2], self.shape[2], 1]
         self._stride_column = torch.tensor(strides, dtype=torch.float32)[:, None]
         self._low = torch.zeros(3, 1)
-        self._coordinate_offsets = torch.arange(3) * self.candidates
         self._high = torch.tensor(self.shape, dtype=torch.float32)[:, None] - 1
 
-    def _pack(self):
-        # Each voxel's lookup reads one contiguous row instead of chasing indices: per
-        # voxel [x_1..x_K, y_1..y_K, z_1..z_K, |c_1|^2..|c_K|^2] of its candidates (V, 4K),
-        # one 64-byte cache line for K = 4; and its nearest point [x, y, z, 0] (V, 4).
-        candidates = self.model[self.index].permute(0, 2, 1)  # (V, 3, K)
-        squared = (candidates ** 2).sum(1, keepdim=True)
-        self._rows = torch.cat([candidates, squared], 1).reshape(len(self.index), -1)
-        self._nearest = torch.cat([candidates[:, :, 0], torch.zeros(len(self.index), 1)], 1)
+    def _centres(self):
+        """Return the voxel centres (V, 3), in the flat index's order."""
+        axes = [self.origin[i] + self.voxel * np.arange(n) for i, n in enumerate(self.shape)]
+        grid = np.stack(np.meshgrid(*axes, indexing='ij'), -1).reshape(-1, 3)
+        return torch.as_tensor(grid, dtype=torch.float32)
 
     def _load_or_build(self):
         path = self.cache_path
         if path is not None and path.exists():
             try:
                 index = np.load(path)
-                if index.shape == (int(np.prod(self.shape)), self.candidates):
+                if index.shape == (int(np.prod(self.shape)),):
                     return torch.as_tensor(index.astype(np.int64))
             except (OSError, ValueError):
                 pass  # a damaged cache file is rebuilt below
-        index = self._build()
+        index = nearest_index(self._centres(), self.model)
         if path is not None:
             path.parent.mkdir(parents=True, exist_ok=True)
             temporary = path.with_suffix('.tmp.npy')
@@ -103,26 +153,16 @@ class ClosestPointField:
             temporary.replace(path)
         return index
 
-    def _build(self):
-        axes = [self.origin[i] + self.voxel * np.arange(n) for i, n in enumerate(self.shape)]
-        grid = np.stack(np.meshgrid(*axes, indexing='ij'), -1).reshape(-1, 3)
-        grid = torch.as_tensor(grid, dtype=torch.float32)
-        index = torch.empty(len(grid), self.candidates, dtype=torch.int64)
-        for start in range(0, len(grid), BUILD_CHUNK):
-            distance = torch.cdist(grid[start:start + BUILD_CHUNK], self.model)
-            index[start:start + BUILD_CHUNK] = torch.topk(
-                distance, self.candidates, dim=1, largest=False).indices
-        return index
-
     def to(self, device):
         """Move the field to a torch device ('cpu', 'cuda'); return self."""
-        for name in ('model', 'index', '_rows', '_nearest', '_offset', '_stride_column',
-                     '_low', '_high', '_coordinate_offsets'):
+        for name in ('model', 'normals', 'index', '_nearest', '_planes', '_offset',
+                     '_stride_column',
+                     '_low', '_high'):
             setattr(self, name, getattr(self, name).to(device))
         return self
 
     def closest(self, query):
-        """Return the closest model point (..., 3) of each query point (..., 3), tool frame."""
+        """Return the closest surface point (..., 3) of each query point (..., 3), tool frame."""
         shape = query.shape
         columns = query.reshape(-1, 3).T[None]
         return self.closest_columns(columns)[0].T.reshape(shape)
@@ -147,26 +187,20 @@ class ClosestPointField:
         shift = scaled[:, :, 3:] + self._offset[:, None]
         return self._flat_index(torch.baddbmm(shift, scaled[:, :, :3], columns))
 
-    def closest_columns(self, query, coarse=False, voxels=None):
-        """Return the closest model points (B, 3, M) of query points (B, 3, M), tool frame.
+    def closest_columns(self, query, voxels=None, surface=True):
+        """Return the closest surface points (B, 3, M) of query points (B, 3, M), tool frame.
 
         The layout ICP works in: each coordinate a contiguous row, so that the per-point
-        arithmetic runs over whole rows instead of strided triples. `coarse`: the model
-        point nearest the query's voxel centre, off by up to a voxel's half diagonal, at
-        a quarter of the cost. `voxels`: the query's `voxels`, when already known.
+        arithmetic runs over whole rows. `voxels`: the query's `voxels`, when known.
+        `surface` False: the model point nearest the voxel centre instead, off by up to
+        a voxel's half diagonal from the query's nearest.
         """
         voxel = (self.voxels(query) if voxels is None else voxels).reshape(-1)
         batch, _, count = query.shape
-        if coarse:
-            best = self._nearest.index_select(0, voxel)[:, :3]
-            return best.T.reshape(3, batch, count).transpose(0, 1)
-        k = self.candidates
-        rows = self._rows.index_select(0, voxel).view(-1, 4, k)  # (B*M, 4, K)
-        flat = query.transpose(0, 1).reshape(3, -1, 1)
-        # |c - q|^2 up to the query's own |q|^2, which does not change the argmin
-        score = torch.addcmul(rows[:, 3], rows[:, 0], flat[0], value=-2)
-        score.addcmul_(rows[:, 1], flat[1], value=-2).addcmul_(rows[:, 2], flat[2], value=-2)
-        best = score.min(1).indices  # faster than argmin on CPU
-        # the winner's x, y, z sit at k apart in its row
-        best = rows.view(len(rows), -1).gather(1, best[:, None] + self._coordinate_offsets)
-        return best.T.reshape(3, batch, count).transpose(0, 1)
+        if not surface:
+            nearest = self._nearest.index_select(0, voxel)
+            return nearest.T.reshape(4, batch, count)[:3].transpose(0, 1)
+        plane = self._planes.index_select(0, voxel).T.reshape(4, batch, count)
+        normal = plane[:3].transpose(0, 1)
+        along = (query * normal).sum(1, keepdim=True) - plane[3, :, None]
+        return query - along * normal

@@ -14,22 +14,35 @@ Choices where the paper is silent, each a parameter:
   cannot tell the tool's two ends apart.
 - outliers: pairs farther than `max_correspondence`, or than `outlier_factor` times the
   median pair distance, are dropped.
-- `fast` mode looks correspondences up coarsely (the model point nearest the voxel
-  centre) for the first iterations and exactly (the best of the voxel's candidates) for
-  the last `refine_iterations`, which is where the fit settles.
+- in planar mode, an angle step that keeps the previous step's direction is lengthened
+  (`extrapolation`, after Besl and McKay's accelerated ICP): the plain iteration creeps
+  along the imprint's weak rotation and stops short of the fit in 20 iterations.
+- correspondences: the nearest model point for the first iterations, which pulls the
+  fit in from afar; for the last `surface_iterations`, the closest point on the model's
+  surface, taken as the tangent plane of the nearest model point (closest_point_field),
+  which removes the model's sampling from the fit (1-2 degrees of bias on a 2048-point
+  model). `exact` finds the nearest by brute force, `fast` in the cached field.
 """
 
 from dataclasses import dataclass
 import math
 
-from bubble_perception.closest_point_field import exact_closest_columns
+from bubble_perception.closest_point_field import exact_closest_columns, model_normals
 import torch
+
+
+# A radian of the fit's angle weighs as much as this shift (m), about an imprint's half-length.
+ANGLE_LENGTH = 0.03
 
 
 @dataclass(frozen=True)
 class IcpParams:
     """ICP settings (m, rad).
 
+    `surface_iterations`: the last iterations pair points with the model's surface rather
+    than its points. `extrapolation`: an angle step that keeps the last step's direction
+    is extended by this many times its own length (planar mode; 0: plain ICP); see
+    `_PlanarFit._extrapolate`.
     `max_points`: fit only the first this many points of each imprint (0: all). Imprints
     come randomly ordered with their real points first, so this is a random subsample: a
     speed/accuracy trade for the controller's large batches.
@@ -42,8 +55,10 @@ class IcpParams:
     min_outlier_distance: float = 0.001
     median_sample: int = 64
     max_points: int = 0
-    refine_iterations: int = 8
     planar: bool = True
+    surface_iterations: int = 5
+    extrapolation: float = 3.0
+    extrapolation_max_angle: float = math.radians(10.0)
 
 
 @dataclass
@@ -166,7 +181,7 @@ def _median_limit(squared, mask, params):
 
 
 def icp(points, mask, model, params=IcpParams(), field=None, initial=None, generator=None,
-        prior_axis=None):
+        prior_axis=None, normals=None):
     """Fit the tool model to B imprints; return an `IcpResult`.
 
     Args:
@@ -177,25 +192,28 @@ def icp(points, mask, model, params=IcpParams(), field=None, initial=None, gener
             `planar` mode it is taken in the grasp plane (its angle about x, its y-z shift).
         generator: torch.Generator for the random initial orientation.
         prior_axis: see `initial_pose`.
+        normals: (P, 3) `model_normals` of the model for `exact` mode (None: computed).
     """
     if params.max_points:
         points, mask = points[:, :params.max_points], mask[:, :params.max_points]
     model = torch.as_tensor(model, dtype=points.dtype)
+    if field is None and normals is None:
+        normals = model_normals(model)
     transform = initial if initial is not None else initial_pose(
         points, mask, params, generator, prior_axis)
     columns = points.transpose(1, 2).contiguous()  # (B, 3, M): see closest_columns
     real = mask.float()
     weights = real
-    fit = _PlanarFit(transform, columns) if params.planar else _Se3Fit(transform)
+    fit = _PlanarFit(transform, columns, params) if params.planar else _Se3Fit(transform)
     for iteration in range(params.iterations + 1):
         # T^-1 as (B, 3, 4): moves the imprint into the tool frame in one batched product
         motion = fit.inverse()
         in_tool = torch.baddbmm(motion[:, :, 3:], motion[:, :, :3], columns)
+        surface = iteration >= params.iterations - params.surface_iterations
         if field is None:
-            partner = exact_closest_columns(in_tool, model)
+            partner = exact_closest_columns(in_tool, model, normals, surface)
         else:
-            coarse = iteration < params.iterations - params.refine_iterations
-            partner = field.closest_columns(in_tool, coarse, field.voxels_of(motion, columns))
+            partner = field.closest_columns(in_tool, field.voxels_of(motion, columns), surface)
         squared = _squared_distance(in_tool, partner)
         if iteration == params.iterations:
             break  # the last lookup only scores the fit
@@ -232,9 +250,12 @@ class _PlanarFit:
     batched products instead of building 4x4 matrices.
     """
 
-    def __init__(self, transform, columns):
+    def __init__(self, transform, columns, params):
         self.angle = torch.atan2(transform[:, 2, 1], transform[:, 1, 1])
         self.shift = transform[:, 1:3, 3].clone()
+        self._extrapolation = params.extrapolation
+        self._min_cos = math.cos(params.extrapolation_max_angle)
+        self._step = None
         # the imprint's [gy, gz, 1] (B, M, 3), fixed over the iterations
         self._target = torch.cat([columns[:, 1:], torch.ones_like(columns[:, :1])],
                                  1).transpose(1, 2).contiguous()
@@ -257,10 +278,33 @@ class _PlanarFit:
         src = sums[:, :2, 2] / total[:, None]
         dst = sums[:, 2, :2] / total[:, None]
         h = sums[:, :2, :2] - total[:, None, None] * src[:, :, None] * dst[:, None, :]
-        self.angle = torch.atan2(h[:, 0, 1] - h[:, 1, 0], h[:, 0, 0] + h[:, 1, 1])
-        c, s = torch.cos(self.angle), torch.sin(self.angle)
-        self.shift = dst - torch.stack([c * src[:, 0] - s * src[:, 1],
-                                        s * src[:, 0] + c * src[:, 1]], 1)
+        angle = torch.atan2(h[:, 0, 1] - h[:, 1, 0], h[:, 0, 0] + h[:, 1, 1])
+        c, s = torch.cos(angle), torch.sin(angle)
+        shift = dst - torch.stack([c * src[:, 0] - s * src[:, 1],
+                                   s * src[:, 0] + c * src[:, 1]], 1)
+        if self._extrapolation:
+            angle = self._extrapolate(angle, shift)
+        self.angle, self.shift = angle, shift
+
+    def _extrapolate(self, angle, shift):
+        """Return the new angle (B,), its step lengthened where it goes the way the last went.
+
+        After Besl and McKay's accelerated ICP. Point-to-point ICP creeps along the
+        imprint's weakly constrained rotation: each step goes the same way as the one
+        before, and 20 of them stop short. Where two successive steps (angle weighed by
+        `ANGLE_LENGTH`, and shift) differ in direction by less than
+        `extrapolation_max_angle`, the angle's step is extended by `extrapolation` times
+        itself. The shift is left to the next Procrustes solve: extrapolating it too
+        overshot the slide along the tool, which only the tool's ends constrain.
+        """
+        step = torch.cat([(angle - self.angle)[:, None] * ANGLE_LENGTH, shift - self.shift], 1)
+        if self._step is not None:
+            cos = (step * self._step).sum(1) / (
+                step.norm(dim=1) * self._step.norm(dim=1)).clamp(min=1e-12)
+            gain = self._extrapolation * (cos > self._min_cos).to(angle.dtype)
+            angle = angle + gain * (angle - self.angle)
+        self._step = step
+        return angle
 
     def transform(self):
         transform = torch.eye(4, dtype=self.angle.dtype, device=self.angle.device).repeat(

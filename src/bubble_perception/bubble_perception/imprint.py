@@ -16,13 +16,18 @@ import torch
 
 @dataclass(frozen=True)
 class ImprintParams:
-    """The paper's thresholds (m, fractions) and our padding and sampling sizes."""
+    """The paper's thresholds (m, fractions) and our padding and sampling sizes.
+
+    `max_points`: the imprint's random subsample. 256 fits as well as 512 (median angle
+    error 1.1 against 0.9 degrees in benchmarks/perception.py, and within each other's
+    spread in `perception_accuracy`) at 0.7 of the ICP time.
+    """
 
     top_fraction: float = 0.10
     min_deformation: float = 0.003
     cluster_radius: float = 0.015
     core_fraction: float = 0.5
-    max_points: int = 512
+    max_points: int = 256
     density_samples: int = 128
 
 

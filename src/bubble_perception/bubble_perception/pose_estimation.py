@@ -78,6 +78,9 @@ class PoseEstimator:
         normal = (rotation_t @ self._plane_normal)
         point = (rotation_t @ (self._plane_point - grasp_pose[:, :3, 3])[..., None])[..., 0]
         contact = in_contact(wrench, normal, self.params.contact_threshold)
-        transform = project_to_surface(result.transform, self.model, point, normal, contact)
+        weights = mask.float()[..., None]
+        pivot = (points * weights).sum(1) / weights.sum(1).clamp(min=1)
+        transform = project_to_surface(result.transform, self.model, point, normal, contact,
+                                       pivot)
         valid = mask.sum(1) >= self.params.min_imprint_points
         return PoseEstimate(transform, contact, result.rmse, valid)

@@ -23,6 +23,7 @@ from bubble_msgs_py.pose import (matrix_to_pose_stamped, pose_stamped_to_matrix,
 from bubble_msgs_py.stamp import make_header, time_to_ns
 from bubble_msgs_py.subscription import subscribe_decoded
 from bubble_perception.icp import IcpParams
+from bubble_perception.imprint import ImprintParams
 from bubble_perception.pose_estimation import PoseEstimator, PoseEstimatorParams
 from geometry_msgs.msg import Point
 import numpy as np
@@ -40,7 +41,7 @@ PARAMETERS = {
     'device': ('cpu', "torch device: 'cpu' or 'cuda'"),
     'seed': (0, 'seeds the random ICP initialisation'),
 }
-MAX_POINTS = 512
+MAX_POINTS = ImprintParams().max_points  # a longer cloud is thinned to the imprint's size
 BUFFER = 200  # wrench and grasp-pose messages kept, to match imprints by stamp
 
 
