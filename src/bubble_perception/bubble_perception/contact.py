@@ -40,9 +40,14 @@ def lowest_point(transform, model, point, normal):
     transform: (B, 4, 4) T_grasp_tool; model (P, 3); plane through `point` (B, 3) with unit
     `normal` (B, 3), all in the grasp frame; negative means penetration.
     """
-    posed = model @ transform[:, :3, :3].transpose(1, 2) + transform[:, None, :3, 3]
-    distance, index = ((posed - point[:, None]) * normal[:, None]).sum(-1).min(dim=1)
-    return posed[torch.arange(len(posed)), index], distance
+    rotation, translation = transform[:, :3, :3], transform[:, :3, 3]
+    # (R m + t - point) . n = m . (R^T n) + (t - point) . n: one product with the model
+    # instead of posing all of it
+    direction = (rotation.transpose(1, 2) @ normal[..., None])[..., 0]  # (B, 3), tool frame
+    height, index = (model @ direction.T).min(dim=0)  # (B,)
+    distance = height + ((translation - point) * normal).sum(-1)
+    lowest = (rotation @ model[index][..., None])[..., 0] + translation
+    return lowest, distance
 
 
 def surface_distance(transform, model, point, normal):

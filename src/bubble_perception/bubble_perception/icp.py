@@ -270,6 +270,7 @@ class _PlanarFit:
                             torch.stack([zero, -s, c, s * sy - c * sz], 1)], 1)
 
     def update(self, partner, columns, weights):
+        """Solve for the new estimate from tool-frame partners of the columns (B, 3, M)."""
         # sums of [w py, w pz, w] against [gy, gz, 1]: the cross-covariance, both means
         # and the total weight of every imprint, by one batched product
         source = torch.cat([partner[:, 1:] * weights[:, None], weights[:, None]], 1)
@@ -297,12 +298,14 @@ class _PlanarFit:
         itself. The shift is left to the next Procrustes solve: extrapolating it too
         overshot the slide along the tool, which only the tool's ends constrain.
         """
-        step = torch.cat([(angle - self.angle)[:, None] * ANGLE_LENGTH, shift - self.shift], 1)
+        # atan2 wraps at +-pi, where a tool hanging straight down sits
+        turn = torch.remainder(angle - self.angle + math.pi, 2 * math.pi) - math.pi
+        step = torch.cat([turn[:, None] * ANGLE_LENGTH, shift - self.shift], 1)
         if self._step is not None:
             cos = (step * self._step).sum(1) / (
                 step.norm(dim=1) * self._step.norm(dim=1)).clamp(min=1e-12)
             gain = self._extrapolation * (cos > self._min_cos).to(angle.dtype)
-            angle = angle + gain * (angle - self.angle)
+            angle = angle + gain * turn
         self._step = step
         return angle
 
