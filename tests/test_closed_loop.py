@@ -24,8 +24,8 @@ def test_the_controller_pivots_the_tool_toward_the_goal_with_valid_commands():
     assert abs(result.start_angle - FEED_DEG) < 1.0
     space = pivoting_space()
     for record in result.steps:
-        action = np.array(record['action'])
-        assert np.all(np.isfinite(action)) and space.contains(action), action
+        action = np.array(record['action'])  # logged to 5 decimals: a clamped 0.5235988 is 0.5236
+        assert np.all(np.isfinite(action)) and space.contains(action, tol=1e-5), action
     commands = watched['watcher'].commands
     assert len(commands) == 6
     for _, action in commands:

@@ -28,7 +28,7 @@ import numpy as np
 import torch
 
 FIELD_VERSION = 4
-BUILD_CHUNK = 16384
+CHUNK_DISTANCES = 32_000_000  # distances per brute-force block: 128 MB, whatever the model
 NORMAL_NEIGHBOURS = 12
 
 
@@ -40,12 +40,17 @@ def default_cache_dir():
     return Path(base) / 'bubble_cell'
 
 
+def _chunk(model):
+    """Query rows per brute-force block against a model of P points."""
+    return max(1, CHUNK_DISTANCES // max(len(model), 1))
+
+
 def nearest_index(query, model):
     """Return the index (N,) of the nearest model point (P, 3) of each query point (N, 3)."""
     index = torch.empty(len(query), dtype=torch.int64, device=query.device)
-    for start in range(0, len(query), BUILD_CHUNK):
-        index[start:start + BUILD_CHUNK] = torch.cdist(
-            query[start:start + BUILD_CHUNK], model).argmin(dim=1)
+    chunk = _chunk(model)
+    for start in range(0, len(query), chunk):
+        index[start:start + chunk] = torch.cdist(query[start:start + chunk], model).argmin(dim=1)
     return index
 
 
@@ -57,12 +62,13 @@ def model_normals(model, neighbours=NORMAL_NEIGHBOURS):
     model = torch.as_tensor(model, dtype=torch.float32)
     count = min(neighbours, len(model))
     normals = torch.empty_like(model)
-    for start in range(0, len(model), BUILD_CHUNK):
-        near = torch.topk(torch.cdist(model[start:start + BUILD_CHUNK], model), count,
+    chunk = _chunk(model)
+    for start in range(0, len(model), chunk):
+        near = torch.topk(torch.cdist(model[start:start + chunk], model), count,
                           dim=1, largest=False).indices
         patch = model[near] - model[near].mean(dim=1, keepdim=True)  # (n, k, 3)
         _, vectors = torch.linalg.eigh(patch.transpose(1, 2) @ patch)
-        normals[start:start + BUILD_CHUNK] = vectors[..., 0]
+        normals[start:start + chunk] = vectors[..., 0]
     return normals
 
 
