@@ -268,9 +268,11 @@ class Collector(Node):
             return since
         if not self.reset_client.wait_for_service(timeout_sec=10.0):
             raise CollectionStopped(f'reset service {self.reset_client.srv_name} not available')
+        # cleared before the call: the cell may report the tool back in the grasp while the
+        # call is answered, and clearing afterwards would lose that report for good
+        self.in_grasp = not self.watch_grasp
         future = self.reset_client.call_async(Trigger.Request())
         self._spin_until(future.done, 10.0, 'answer from the reset service')
-        self.in_grasp = not self.watch_grasp  # the cell says when the tool is back
         return since
 
     def _wait_for_tool(self, since, reference):
