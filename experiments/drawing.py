@@ -20,15 +20,13 @@ import json
 from pathlib import Path
 import time
 
-from bubble_dynamics.checkpoint import load_checkpoint
 from bubble_mppi.cell_perception import CellPerception
-from bubble_mppi.controller import ControllerParams, MembraneController
+from bubble_mppi.controller import ControllerParams
 from bubble_mppi.costs import DrawingGoal
 from bubble_mppi.drawing_evaluation import DrawingEvaluationError, evaluate_drawing
 from bubble_mppi.experiment_report import figure, print_table, summary
 from bubble_mppi.pseudo_random import PseudoRandomPolicy
 from bubble_msgs_py.pose import tool_angle
-from bubble_msgs_py.resources import config_file
 from bubble_sim.cell import CellConfig, SimulatedCell
 from bubble_sim.tools import TOOLS
 import torch
@@ -43,11 +41,7 @@ def run_trial(method, tool_id, seed, params, actions, line):
     if method == 'pseudo_random':
         policy = PseudoRandomPolicy(cell.space, 'drawing', seed)
     else:
-        model, _ = load_checkpoint(config_file('bubble_dynamics',
-                                               f'checkpoints/drawing_{method}.pt'))
-        controller = MembraneController(model, perception.model_points, cell.space,
-                                        DrawingGoal(), perception.signature,
-                                        dataclasses.replace(params, seed=seed))
+        controller = perception.controller(method, DrawingGoal(), params)
     cell.run_until_settled()
     tip = cell.mechanics.lowest_point(cell.state, cell.result.deflection)
     start, end = (float(tip[0]), float(tip[1])), (float(tip[0]), float(tip[1]) + line)

@@ -20,16 +20,14 @@ import math
 from pathlib import Path
 import time
 
-from bubble_dynamics.checkpoint import load_checkpoint
 from bubble_mppi.cell_perception import CellPerception
-from bubble_mppi.controller import ControllerParams, MembraneController
+from bubble_mppi.controller import ControllerParams
 from bubble_mppi.costs import PivotingGoal
 from bubble_mppi.evaluation import (MAX_ACTIONS, pivoting_outcome, pivoting_score,
                                     pivoting_trials)
 from bubble_mppi.experiment_report import figure, print_table, summary
 from bubble_mppi.pseudo_random import PseudoRandomPolicy
 from bubble_msgs_py.pose import tool_angle
-from bubble_msgs_py.resources import config_file
 from bubble_sim.cell import CellConfig, SimulatedCell
 from bubble_sim.tools import TOOLS
 import torch
@@ -47,12 +45,8 @@ def run_trial(method, tool_id, trial, seed, params):
     if method == 'pseudo_random':
         policy = PseudoRandomPolicy(cell.space, 'pivoting', seed)
     else:
-        model, _ = load_checkpoint(config_file('bubble_dynamics',
-                                               f'checkpoints/pivoting_{method}.pt'))
-        controller = MembraneController(
-            model, perception.model_points, cell.space,
-            PivotingGoal(math.radians(trial.goal_deg)), perception.signature,
-            dataclasses.replace(params, seed=seed))
+        controller = perception.controller(
+            method, PivotingGoal(math.radians(trial.goal_deg)), params)
     cell.run_until_settled()
     stable, actions = math.degrees(cell.tool_angle), 0
     trace = []  # per action: the action, the estimated angle before it, the true one after

@@ -3,10 +3,16 @@
 What the `deformation` and `pose_estimator` nodes do on the cell, done in process on a
 `bubble_sim.cell.SimulatedCell` (passed in, not imported: bubble_mppi does not depend on
 bubble_sim): the reference from ten empty-membrane frames, then per observation the
-membrane signature and the ICP pose estimate, its prior axis the previous estimate's.
+membrane signature and the ICP pose estimate, its prior axis the previous estimate's; and
+the MPPI controller of a shipped checkpoint on that perception.
 """
 
+import dataclasses
+
+from bubble_dynamics.checkpoint import load_checkpoint
+from bubble_mppi.controller import MembraneController
 from bubble_msgs_py.contract import SIDES
+from bubble_msgs_py.resources import config_file
 from bubble_perception.pose_estimation import PoseEstimator
 from bubble_perception.signature import MembraneSignature
 import numpy as np
@@ -24,8 +30,20 @@ class CellPerception:
         self.signature.set_reference({s: [cell.cameras[s].depth_image(empty, cell.rng)
                                           for _ in range(reference_frames)] for s in SIDES})
         self.model_points = cell.tool.model_points(2048)
+        self.seed = seed
         self.estimator = PoseEstimator(self.model_points, seed=seed)
         self.prior = None
+
+    def controller(self, method, goal, params):
+        """Return a `MembraneController` with the shipped `<task>_<method>.pt` checkpoint.
+
+        Its goal a costs.*Goal, its params `ControllerParams` (seeded with this seed).
+        """
+        path = config_file('bubble_dynamics',
+                           f'checkpoints/{self.cell.config.task}_{method}.pt')
+        model, _ = load_checkpoint(path)
+        return MembraneController(model, self.model_points, self.cell.space, goal,
+                                  self.signature, dataclasses.replace(params, seed=self.seed))
 
     def observe(self):
         """Return (signature frame, cell observation, estimated T_grasp_tool (4, 4))."""

@@ -18,6 +18,7 @@ Everything is in the grasp frame, batched.
 
 import math
 
+from bubble_perception.icp import rotation_x
 import torch
 
 # Below this |cos| between tool axis and surface normal, slide along the normal instead.
@@ -57,10 +58,7 @@ def surface_distance(transform, model, point, normal):
 
 def _rotate_about_x(transform, angle, pivot):
     """Turn T_grasp_tool (B, 4, 4) by `angle` (B,) about the grasp x axis through `pivot`."""
-    c, s = torch.cos(angle), torch.sin(angle)
-    rotation = torch.zeros(len(angle), 3, 3, dtype=transform.dtype, device=transform.device)
-    rotation[:, 0, 0] = 1.0
-    rotation[:, 1, 1], rotation[:, 1, 2], rotation[:, 2, 1], rotation[:, 2, 2] = c, -s, s, c
+    rotation = rotation_x(angle)
     turned = transform.clone()
     turned[:, :3, :3] = rotation @ transform[:, :3, :3]
     turned[:, :3, 3] = (rotation @ (transform[:, :3, 3] - pivot)[..., None])[..., 0] + pivot

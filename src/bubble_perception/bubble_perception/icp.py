@@ -130,13 +130,11 @@ def _squared_distance(a, b):
     return (difference * difference).sum(1)
 
 
-def procrustes(source, target, weights, planar):
-    """Return T (B, 4, 4) minimising sum w |T source - target|^2 over (B, M, 3) pairs."""
-    return procrustes_columns(source.transpose(1, 2), target.transpose(1, 2), weights, planar)
+def procrustes_columns(source, target, weights):
+    """Return T (B, 4, 4) minimising sum w |T source - target|^2 (SE(3)).
 
-
-def procrustes_columns(source, target, weights, planar):
-    """`procrustes` of pairs in columns (B, 3, M), weights (B, M)."""
+    Pairs in columns (B, 3, M), weights (B, M). The planar solve is `_PlanarFit.update`.
+    """
     total = weights.sum(1).clamp(min=1e-9)
     weighted = source * weights[:, None]
     src_mean = weighted.sum(2) / total[:, None]
@@ -144,28 +142,15 @@ def procrustes_columns(source, target, weights, planar):
     # sum w (s - s_mean)(d - d_mean)^T, from the uncentred sums: one batched matmul
     h = weighted @ target.transpose(1, 2) - total[:, None, None] * (
         src_mean[:, :, None] * dst_mean[:, None, :])
+    u, _, vh = torch.linalg.svd(h)
+    v = vh.transpose(1, 2)
+    d = torch.sign(torch.linalg.det(v @ u.transpose(1, 2)))
+    fix = torch.diag_embed(torch.stack([torch.ones_like(d), torch.ones_like(d), d], -1))
+    rotation = v @ fix @ u.transpose(1, 2)
     transform = torch.eye(4, dtype=source.dtype).repeat(len(source), 1, 1)
-    if planar:
-        angle = torch.atan2(h[:, 1, 2] - h[:, 2, 1], h[:, 1, 1] + h[:, 2, 2])
-        rotation = rotation_x(angle)
-        translation = dst_mean - (rotation @ src_mean[..., None])[..., 0]
-        translation[:, 0] = 0.0
-    else:
-        u, _, vh = torch.linalg.svd(h)
-        v = vh.transpose(1, 2)
-        d = torch.sign(torch.linalg.det(v @ u.transpose(1, 2)))
-        fix = torch.diag_embed(torch.stack([torch.ones_like(d), torch.ones_like(d), d], -1))
-        rotation = v @ fix @ u.transpose(1, 2)
-        translation = dst_mean - (rotation @ src_mean[..., None])[..., 0]
     transform[:, :3, :3] = rotation
-    transform[:, :3, 3] = translation
+    transform[:, :3, 3] = dst_mean - (rotation @ src_mean[..., None])[..., 0]
     return transform
-
-
-def _to_tool(transform, columns):
-    """Move points (B, 3, M) in columns from the grasp frame into the tool frame."""
-    rotation, translation = transform[:, :3, :3], transform[:, :3, 3]
-    return rotation.transpose(1, 2) @ (columns - translation[..., None])
 
 
 def _median_limit(squared, mask, params):
@@ -237,7 +222,7 @@ class _Se3Fit:
 
     def update(self, partner, columns, weights):
         """Solve for the new estimate from tool-frame partners of the columns (B, 3, M)."""
-        self._transform = procrustes_columns(partner, columns, weights, planar=False)
+        self._transform = procrustes_columns(partner, columns, weights)
 
     def transform(self):
         return self._transform
@@ -246,8 +231,8 @@ class _Se3Fit:
 class _PlanarFit:
     """The estimate in the grasp plane: angle about x (B,) and y-z shift (B, 2), per imprint.
 
-    `procrustes(planar=True)` written out on these scalars, so that an iteration is a few
-    batched products instead of building 4x4 matrices.
+    The weighted Procrustes solve restricted to the plane, on these scalars, so that an
+    iteration is a few batched products instead of building 4x4 matrices.
     """
 
     def __init__(self, transform, columns, params):

@@ -7,7 +7,7 @@ given in the arm's base frame and moved into each sample's grasp frame.
 
 from dataclasses import dataclass, field
 
-from bubble_perception.closest_point_field import ClosestPointField
+from bubble_perception.closest_point_field import ClosestPointField, model_normals
 from bubble_perception.contact import in_contact, project_to_surface
 from bubble_perception.icp import icp, IcpParams
 import numpy as np
@@ -56,6 +56,8 @@ class PoseEstimator:
         self.model = torch.as_tensor(np.asarray(model, dtype=np.float32), device=self.device)
         self.field = (ClosestPointField(model, cache_dir=cache_dir).to(self.device)
                       if params.mode == 'fast' else None)
+        # exact mode's surface normals, once per model rather than per estimate
+        self.normals = None if self.field is not None else model_normals(self.model)
         self.generator = torch.Generator(device=self.device).manual_seed(seed)
         self._plane_point = torch.tensor(params.plane_point, device=self.device)
         self._plane_normal = torch.tensor(params.plane_normal, device=self.device)
@@ -73,7 +75,7 @@ class PoseEstimator:
         points, mask = points.to(device), mask.to(device)
         wrench, grasp_pose = wrench.to(device).float(), grasp_pose.to(device).float()
         result = icp(points, mask, self.model, self.params.icp, self.field,
-                     generator=self.generator, prior_axis=prior_axis)
+                     generator=self.generator, prior_axis=prior_axis, normals=self.normals)
         rotation_t = grasp_pose[:, :3, :3].transpose(1, 2)
         normal = (rotation_t @ self._plane_normal)
         point = (rotation_t @ (self._plane_point - grasp_pose[:, :3, 3])[..., None])[..., 0]
