@@ -34,6 +34,7 @@ def test_strided_deformation_is_the_full_upsampling_and_points_are_its_back_proj
     expected = upsample(tactile)  # (1, 2, 140, 175)
     ref_valid = torch.stack([signature.reference[s][1] for s in SIDES])
     expected = torch.where(ref_valid, expected[0], torch.zeros(())).reshape(1, -1)
+    expected = expected[:, full.pixels]  # the observation keeps its pixels in random order
     torch.testing.assert_close(full.deformation(tactile), expected, atol=1e-7, rtol=0)
     width = torch.tensor([cell.state.width], dtype=torch.float32)
     imprint = full.imprint(tactile, width)

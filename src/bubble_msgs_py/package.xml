@@ -17,7 +17,8 @@
   <exec_depend>visualization_msgs</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
-  <!-- From PyPI, pinned in the repository's requirements.txt (no rosdep keys): rosbags, mcap. -->
+  <!-- From PyPI, pinned in the repository's requirements.txt (no rosdep keys): rosbags, mcap,
+       ruamel.yaml.clib (the C YAML parser rosbags uses when it is there). -->
 
   <test_depend>ament_flake8</test_depend>
   <test_depend>python3-pytest</test_depend>

@@ -94,8 +94,25 @@ class Normalization(nn.Module):
         return values * getattr(self, f'{name}_std') + getattr(self, f'{name}_mean')
 
 
+class Deconvolution(nn.ConvTranspose2d):
+    """A stride-1 unpadded transposed convolution, computed as the convolution it equals.
+
+    The full convolution with the flipped, transposed kernel gives the same maps, and on
+    the CPU torch runs it about 3x faster than conv_transpose2d (12 -> 4 ms for the 201
+    states of a control step). The parameters, so the checkpoints, are the layer's own.
+    """
+
+    def __init__(self, channels_in, channels_out, kernel_size):
+        super().__init__(channels_in, channels_out, kernel_size)  # stride 1, no padding
+
+    def forward(self, maps):
+        kernel = self.weight.flip(2, 3).transpose(0, 1)
+        padding = (self.kernel_size[0] - 1, self.kernel_size[1] - 1)
+        return nn.functional.conv2d(maps, kernel, self.bias, padding=padding)
+
+
 def _conv_block(channels_in, channels_out, transpose=False):
-    conv = nn.ConvTranspose2d if transpose else nn.Conv2d
+    conv = Deconvolution if transpose else nn.Conv2d
     return [conv(channels_in, channels_out, 5), nn.BatchNorm2d(channels_out), nn.ReLU()]
 
 
@@ -130,7 +147,7 @@ class TactileDecoder(nn.Module):
                                     nn.ReLU())
         self.deconvolutions = nn.Sequential(
             *_conv_block(channels[0], channels[1], transpose=True),
-            nn.ConvTranspose2d(channels[1], TACTILE_SHAPE[0], 5))
+            Deconvolution(channels[1], TACTILE_SHAPE[0], 5))
 
     def forward(self, embedding):
         return self.deconvolutions(self.linear(embedding).view(-1, *self.start_shape))

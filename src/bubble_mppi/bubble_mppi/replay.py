@@ -96,6 +96,7 @@ def main(argv=None):
             actions = recorded_actions(reader)
             task = task_of(reader, actions)
             duration_s = (reader.time_span_ns[1] - reader.time_span_ns[0]) / 1e9
+            tool_points = _tool_model(reader)
         steps = list(perceive(args.bag))
     except (BagError, ValueError) as err:
         print(f'error: {err}', file=sys.stderr)
@@ -110,7 +111,7 @@ def main(argv=None):
     except (CheckpointError, FileNotFoundError) as err:
         print(f'error: {err}', file=sys.stderr)
         return 1
-    report = replay_report(args, task, steps, actions, model, duration_s)
+    report = replay_report(args, task, steps, actions, model, duration_s, tool_points)
     report['replay_s'] = time.perf_counter() - start
     report['speed_vs_real_time'] = duration_s / report['replay_s']
     args.out.mkdir(parents=True, exist_ok=True)
@@ -136,12 +137,15 @@ def _pose_errors(steps):
     return rows
 
 
-def replay_report(args, task, steps, actions, model, duration_s):
-    """Return the report dict of a replayed bag (see the module docstring)."""
+def replay_report(args, task, steps, actions, model, duration_s, tool_points):
+    """Return the report dict of a replayed bag (see the module docstring).
+
+    `tool_points` (P, 3): the bag's tool model, tool frame (m).
+    """
     states = settled_states(steps, actions)
     space = action_space(task)
     goal = PivotingGoal(math.radians(args.goal_deg)) if task == 'pivoting' else DrawingGoal()
-    controller = MembraneController(model, _tool_model(args.bag), space, goal,
+    controller = MembraneController(model, tool_points, space, goal,
                                     steps[0].membranes,
                                     ControllerParams(num_samples=args.samples))
     transitions = []
@@ -177,9 +181,10 @@ def replay_report(args, task, steps, actions, model, duration_s):
             'summary': summary, 'pose_errors': poses, 'transitions': transitions}
 
 
-def _tool_model(bag):
-    with BagReader(bag) as reader:
-        return point_cloud_to_xyz(next(reader.messages([contract.TOOL_MODEL.name])).data)
+def _tool_model(reader):
+    if contract.TOOL_MODEL.name not in reader.topics:
+        raise BagError(f'{reader.path}: no {contract.TOOL_MODEL.name} in the bag')
+    return point_cloud_to_xyz(next(reader.messages([contract.TOOL_MODEL.name])).data)
 
 
 def _inputs(step):

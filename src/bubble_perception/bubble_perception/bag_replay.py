@@ -5,6 +5,12 @@ Reads a bag that follows the contract, pairs the two bubbles' depth images as th
 empty then, as in the sample bags), and yields for every later pair the membrane
 signature, the estimated tool pose and, where the bag has it (bags from the simulated
 cell), the ground truth.
+
+The pose estimates are batched: `batch` consecutive depth pairs go through ICP at once
+(one ICP of 8 imprints costs about what one of a single imprint costs). The prior tool
+axis, which picks the sign of each imprint's main axis, is then the last estimate before
+the batch rather than the previous pair's, as the `pose_estimator` node has it: 8 pairs
+span 0.3-1.6 s of a bag (30 to 5 Hz depth), in which no tool turns by 90 degrees.
 """
 
 from dataclasses import dataclass
@@ -19,10 +25,11 @@ from bubble_msgs_py.pose import pose_stamped_to_matrix, wrench_stamped_to_vector
 from bubble_msgs_py.resources import config_file
 from bubble_msgs_py.stamp import time_to_ns
 from bubble_msgs_py.sync import ApproximateTimeSynchronizer
-from bubble_perception.pose_estimation import PoseEstimator, PoseEstimatorParams
+from bubble_perception.pose_estimation import PoseEstimate, PoseEstimator, PoseEstimatorParams
 from bubble_perception.signature import MembraneSignature
 import numpy as np
 import torch
+import torch.nn.functional as F
 
 TOPICS = [contract.DEPTH_IMAGE['left'].name, contract.DEPTH_IMAGE['right'].name,
           contract.CAMERA_INFO['left'].name, contract.CAMERA_INFO['right'].name,
@@ -49,37 +56,69 @@ class ReplayStep:
     membranes: object = None
 
 
+BATCH = 8
+GRIPPER_WIDTH, WRENCH = contract.GRIPPER_WIDTH.name, contract.WRENCH.name
+GRASP_POSE, SIM_TOOL_POSE = contract.GRASP_POSE.name, contract.SIM_TOOL_POSE.name
+# the arm's state streams (20 Hz in the sample bags) and how each message becomes a value
+STATE = {GRIPPER_WIDTH: lambda msg: float(msg.data), WRENCH: wrench_stamped_to_vector,
+         GRASP_POSE: pose_stamped_to_matrix, SIM_TOOL_POSE: pose_stamped_to_matrix}
+CAMERA_INFO_SIDES = {contract.CAMERA_INFO[side].name: side for side in ('left', 'right')}
+
+
+class _Latest:
+    """The latest message of each state stream, decoded only when a depth pair needs it.
+
+    Most state messages are superseded before the next depth pair: deserializing and
+    converting them all was a fifth of the replay's perception time.
+    """
+
+    def __init__(self, reader):
+        self._reader, self._raw, self._values = reader, {}, {}
+
+    def put(self, topic, message):
+        self._raw[topic] = message
+        self._values.pop(topic, None)
+
+    def __contains__(self, topic):
+        return topic in self._raw
+
+    def get(self, topic):
+        """Return the topic's latest value, or None if it has none yet."""
+        if topic not in self._raw:
+            return None
+        if topic not in self._values:
+            self._values[topic] = STATE[topic](self._reader.decode(self._raw[topic]))
+        return self._values[topic]
+
+
 def replay(bag_path, reference_frames=10, params=PoseEstimatorParams(), cache_dir=None,
-           calibration_file=None):
+           calibration_file=None, batch=BATCH):
     """Yield a `ReplayStep` for every depth pair of a bag after the reference frames."""
     calibration = load_calibration(calibration_file or config_file('bubble_msgs_py',
                                                                    'calibration.yaml'))
     with BagReader(bag_path) as reader:
         topics = [t for t in TOPICS if t in reader.topics]
-        latest, intrinsics, reference = {}, {}, {'left': [], 'right': []}
+        latest, intrinsics, reference = _Latest(reader), {}, {'left': [], 'right': []}
         sync = ApproximateTimeSynchronizer(2, 5, 20_000_000)
-        signature = estimator = prior = None
-        for message in reader.messages(topics):
-            topic, msg = message.topic, message.data
-            if topic == contract.TOOL_MODEL.name:
-                estimator = PoseEstimator(point_cloud_to_xyz(msg), params, cache_dir)
-            elif topic in (contract.CAMERA_INFO['left'].name,
-                           contract.CAMERA_INFO['right'].name):
-                side = 'left' if 'left' in topic else 'right'
-                intrinsics[side] = camera_info_to_intrinsics(msg)
-            elif topic == contract.GRIPPER_WIDTH.name:
-                latest['width'] = float(msg.data)
-            elif topic == contract.WRENCH.name:
-                latest['wrench'] = wrench_stamped_to_vector(msg)
-            elif topic == contract.GRASP_POSE.name:
-                latest['grasp'] = pose_stamped_to_matrix(msg)
-            elif topic == contract.SIM_TOOL_POSE.name:
-                latest['truth'] = pose_stamped_to_matrix(msg)
+        signature = estimator = None
+        pending, prior = [], None  # steps waiting for their batch's estimate
+        for message in reader.messages(topics, raw=True):
+            topic = message.topic
+            if topic in STATE:
+                latest.put(topic, message)
+            elif topic == contract.TOOL_MODEL.name:
+                estimator = PoseEstimator(point_cloud_to_xyz(reader.decode(message)), params,
+                                          cache_dir)
+            elif topic in CAMERA_INFO_SIDES:
+                side = CAMERA_INFO_SIDES[topic]
+                if side not in intrinsics:  # the signature keeps the first ones
+                    intrinsics[side] = camera_info_to_intrinsics(reader.decode(message))
             else:
+                msg = reader.decode(message)
                 index = 0 if 'left' in topic else 1
                 pair = sync.add(index, time_to_ns(msg.header.stamp),
                                 (time_to_ns(msg.header.stamp), depth_image_to_metres(msg)))
-                if pair is None or len(intrinsics) < 2 or 'width' not in latest:
+                if pair is None or len(intrinsics) < 2 or GRIPPER_WIDTH not in latest:
                     continue
                 (stamp, left), (_, right) = pair
                 if signature is None:
@@ -90,14 +129,38 @@ def replay(bag_path, reference_frames=10, params=PoseEstimatorParams(), cache_di
                     if len(reference['left']) >= reference_frames:
                         signature.set_reference(reference)
                     continue
-                if estimator is None or 'wrench' not in latest or 'grasp' not in latest:
+                if estimator is None or WRENCH not in latest or GRASP_POSE not in latest:
                     continue
-                frame = signature.process({'left': left, 'right': right}, latest['width'])
-                estimate = estimator.estimate(
-                    frame.imprint.points, frame.imprint.mask,
-                    torch.as_tensor(latest['wrench'])[None],
-                    torch.as_tensor(latest['grasp'])[None], prior_axis=prior)
-                if bool(estimate.valid[0]):  # an empty imprint says nothing of the axis
-                    prior = estimate.transform[0, :3, 2]
-                yield ReplayStep(stamp, frame, estimate, latest.get('truth'),
-                                 latest['wrench'], latest['grasp'], latest['width'], signature)
+                width = latest.get(GRIPPER_WIDTH)
+                frame = signature.process({'left': left, 'right': right}, width)
+                pending.append(ReplayStep(stamp, frame, None, latest.get(SIM_TOOL_POSE),
+                                          latest.get(WRENCH), latest.get(GRASP_POSE), width,
+                                          signature))
+                if len(pending) == batch:
+                    prior = _estimate(estimator, pending, prior)
+                    yield from pending
+                    pending = []
+        if pending:
+            _estimate(estimator, pending, prior)
+            yield from pending
+
+
+def _estimate(estimator, steps, prior):
+    """Estimate the steps' poses in one batch (each `estimate` of batch 1); return the prior.
+
+    `prior` (3,): the tool axis before the batch, or None (straight down); the returned
+    one is that of the batch's last valid estimate.
+    """
+    imprints = [step.signature.imprint for step in steps]
+    size = max(imprint.points.shape[1] for imprint in imprints)
+    points = torch.cat([F.pad(i.points, (0, 0, 0, size - i.points.shape[1])) for i in imprints])
+    mask = torch.cat([F.pad(i.mask, (0, size - i.mask.shape[1])) for i in imprints])
+    estimate = estimator.estimate(
+        points, mask, torch.as_tensor(np.stack([s.wrench for s in steps])),
+        torch.as_tensor(np.stack([s.grasp_pose for s in steps])), prior_axis=prior)
+    for k, step in enumerate(steps):
+        step.estimate = PoseEstimate(*(value[k:k + 1] for value in (
+            estimate.transform, estimate.in_contact, estimate.rmse, estimate.valid)))
+        if bool(estimate.valid[k]):  # an empty imprint says nothing of the axis
+            prior = estimate.transform[k, :3, 2]
+    return prior

@@ -46,37 +46,55 @@ class Imprint:
         return self.mask.sum(dim=1)
 
 
-def _subsample(mask, count, generator, keys=None):
-    """Return indices (B, count) of random members of `mask` (B, N); and their validity.
-
-    `keys` (N,) in [0, 1): fixed random priorities to use instead of fresh ones.
-    """
-    if keys is None:
-        keys = torch.rand(mask.shape, generator=generator, device=mask.device)
-    keys = keys.expand(mask.shape)
+def _subsample(mask, count, generator):
+    """Return indices (B, count) of random members of `mask` (B, N); and their validity."""
+    keys = torch.rand(mask.shape, generator=generator, device=mask.device)
     keys = torch.where(mask, keys, torch.full_like(keys, -1.0))
     values, index = torch.topk(keys, min(count, mask.shape[1]), dim=1)
     return index, values >= 0
 
 
-def select_imprint(deformation, params=ImprintParams(), generator=None, eligible=None,
-                   quantile_stride=1, keys=None):
+def first_members(mask, count):
+    """Return indices (B, count) of the first `count` members of `mask` (B, N); validity.
+
+    For pixels that come in a fixed random order: the same subsample as random
+    priorities would give, found by binary search in the running count of members
+    instead of a top-k over all N.
+    """
+    running = mask.cumsum(dim=1, dtype=torch.int32)
+    wanted = torch.arange(1, count + 1, dtype=torch.int32, device=mask.device)
+    index = torch.searchsorted(running, wanted.expand(len(mask), count).contiguous())
+    valid = index < mask.shape[1]
+    return index.clamp_(max=mask.shape[1] - 1), valid
+
+
+def imprint_threshold(deformation, params=ImprintParams()):
+    """Return each sample's imprint threshold (B, 1) (m) from deformations (B, N).
+
+    The (1 - top_fraction) quantile, taken as an order statistic (selection, not a full
+    sort), and at least `min_deformation`.
+    """
+    rank = int(round((1.0 - params.top_fraction) * (deformation.shape[1] - 1))) + 1
+    threshold = torch.kthvalue(deformation, rank, dim=1, keepdim=True).values
+    return torch.clamp(threshold, min=params.min_deformation)
+
+
+def select_imprint(deformation, params=ImprintParams(), generator=None, eligible=None):
     """Return (index (B, M), valid (B, M)): a random subsample of the imprint's pixels.
 
     The pixels whose deformation (B, N) (m) is in the top `top_fraction` and at least
     `min_deformation`, and `eligible` (B, N) if given; at most `max_points` per sample,
-    the chosen first, in random order. `quantile_stride` > 1 takes the top fraction's
-    threshold from every stride-th pixel only (for smooth maps); `keys` see `_subsample`.
+    the chosen first, in random order.
     """
-    # the (1 - top_fraction) quantile as an order statistic: selection, not a full sort
-    sample = deformation[:, ::quantile_stride]
-    rank = int(round((1.0 - params.top_fraction) * (sample.shape[1] - 1))) + 1
-    threshold = torch.kthvalue(sample, rank, dim=1, keepdim=True).values
-    threshold = torch.clamp(threshold, min=params.min_deformation)
-    selected = deformation >= threshold
+    selected = deformation >= imprint_threshold(deformation, params)
     if eligible is not None:
         selected = selected & eligible
-    return _subsample(selected, params.max_points, generator, keys)
+    return _subsample(selected, params.max_points, generator)
+
+
+def _count(flags):
+    """Return the number of true flags (B, M) along the last axis of bools (B, M, S)."""
+    return flags.view(torch.uint8).sum(dim=-1, dtype=torch.int32)
 
 
 def near_core(chosen, valid, params=ImprintParams()):
@@ -86,16 +104,22 @@ def near_core(chosen, valid, params=ImprintParams()):
     neighbours within `cluster_radius`, counted among a sample of the chosen points.
     """
     samples = min(params.density_samples, chosen.shape[1])
-    sample_points, sample_valid = chosen[:, :samples], valid[:, :samples]
-    # squared distances by one batched matmul; neighbours as 0/1 floats, so that counting
-    # them and finding the core's are matmuls too
-    squared = ((chosen ** 2).sum(-1)[:, :, None] + (sample_points ** 2).sum(-1)[:, None, :]
-               - 2 * chosen @ sample_points.transpose(1, 2))
-    near = (squared <= params.cluster_radius ** 2).float() * sample_valid[:, None, :]
-    density = near.sum(dim=2) * valid
+    # an invalid sample is moved 1 km away, so that it neighbours nothing
+    far = torch.where(valid[:, :samples, None], 0.0, 1e3)
+    sample_points = chosen[:, :samples] + far
+    # squared distances (B, M, S) as one batched product, [p, |p|^2, 1] . [-2 q, 1, |q|^2];
+    # the neighbour relation is kept as bytes: at B = 201 states the (B, M, S) passes are
+    # most of the imprint's cost
+    ones = torch.ones_like(chosen[..., :1])
+    squared = torch.cat([chosen, (chosen * chosen).sum(-1, keepdim=True), ones], -1) @ \
+        torch.cat([-2 * sample_points, ones[:, :samples],
+                   (sample_points * sample_points).sum(-1, keepdim=True)], -1).transpose(1, 2)
+    near = squared <= params.cluster_radius ** 2
+    # counted as bytes: torch's bool sum and any() convert or loop (3-7x slower)
+    density = _count(near).masked_fill_(~valid, 0)
     core_sample = density[:, :samples] >= params.core_fraction * density.max(
         dim=1, keepdim=True).values
-    touches_core = (near @ core_sample.float()[..., None])[..., 0] > 0
+    touches_core = _count(near.logical_and_(core_sample[:, None, :])) > 0
     return valid & touches_core
 
 

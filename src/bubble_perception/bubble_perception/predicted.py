@@ -11,8 +11,9 @@ calibration).
 """
 
 from bubble_msgs_py.calibration import SIDE_SIGN
-from bubble_msgs_py.contract import DEFORMATION_SIZE, SIDES
-from bubble_perception.imprint import Imprint, ImprintParams, near_core, select_imprint
+from bubble_msgs_py.contract import DEFORMATION_SIZE, SIDES, TACTILE_SIZE
+from bubble_perception.imprint import (first_members, Imprint, imprint_threshold, ImprintParams,
+                                       near_core)
 import torch
 import torch.nn.functional as F
 
@@ -20,10 +21,16 @@ import torch.nn.functional as F
 PREDICTED_IMPRINT = ImprintParams(max_points=128)
 # the top-10 % threshold of a smooth upsampled map, from every 4th of the pixels evaluated
 QUANTILE_STRIDE = 4
+TACTILE_WIDTH = TACTILE_SIZE[0]
+SIDE_BY_SIDE_WIDTH = 2 * TACTILE_WIDTH + 2  # see PredictedObservation.__init__
 
 
 class PredictedObservation:
     """Imprints of predicted tactile maps, in the grasp frame of each state's grasp width.
+
+    The pixels are kept in a fixed random order (`pixels`: their flat index, left
+    membrane then right, stride-th rows and columns), so that an imprint's random
+    subsample is its first pixels in that order: no random draw or top-k per state.
 
     Args:
         signature: the live `MembraneSignature`, with its reference captured.
@@ -37,39 +44,50 @@ class PredictedObservation:
         self.params, self.device = params, torch.device(device)
         height, width = DEFORMATION_SIZE[1], DEFORMATION_SIZE[0]
         rows, cols = torch.arange(0, height, stride), torch.arange(0, width, stride)
-        # grid_sample at these pixels' centres gives what F.interpolate to 140x175 gives
-        y = (rows.float() + 0.5) / height * 2 - 1
-        x = (cols.float() + 0.5) / width * 2 - 1
-        grid_y, grid_x = torch.meshgrid(y, x, indexing='ij')
-        self.grid = torch.stack([grid_x, grid_y], -1)[None].to(self.device)
-        references, valid, rays, rotation, offset = [], [], [], [], []
-        for side in SIDES:
+        # grid_sample at these pixels' centres gives what F.interpolate to 140x175 gives;
+        # both maps are sampled side by side, [left, its last column, right's first,
+        # right], so that the repeated columns stand in for each map's border padding
+        columns = (cols.float() + 0.5) / width * TACTILE_WIDTH - 0.5  # in map pixels
+        grid_y, grid_x = torch.meshgrid((rows.float() + 0.5) / height * 2 - 1, columns,
+                                        indexing='ij')
+        valid, geometry, grid = [], [], []
+        for k, side in enumerate(SIDES):
             depth, ok = signature.reference[side]
-            references.append(depth[rows][:, cols].reshape(-1))
             valid.append(ok[rows][:, cols].reshape(-1))
-            rays.append(signature.rays[side][rows][:, cols].reshape(-1, 3))
+            rays = signature.rays[side][rows][:, cols].reshape(-1, 3)
             transform = torch.as_tensor(signature.calibration[side].grasp_to_camera(0.0),
                                         dtype=torch.float32)
-            count = len(references[-1])
-            rotation.append(transform[:3, :3].expand(count, 3, 3))
-            offset.append(transform[:3, 3].expand(count, 3))
-        self.sign = torch.cat([torch.full((len(r),), SIDE_SIGN[s] / 2)
-                               for s, r in zip(SIDES, references)]).to(self.device)
-        to = lambda values: torch.cat(values).to(self.device)  # noqa: E731
-        self.reference, self.valid, self.rays = to(references), to(valid), to(rays)
-        self.rotation, self.offset = to(rotation), to(offset)
-        generator = torch.Generator(device=self.device).manual_seed(seed)
-        # fixed random priorities for the subsample: the same draw for every state, so
-        # none is spent per call (the states differ in which pixels are selected)
-        self.keys = torch.rand(len(self.reference), generator=generator, device=self.device)
+            # a pixel's point at depth d is d (R ray) + t, its x moved by sign / 2 of the
+            # width: rows [R ray, t, sign / 2, reference depth] let one gather place them
+            geometry.append(torch.cat([rays @ transform[:3, :3].T,
+                                       transform[:3, 3].expand(len(rays), 3),
+                                       torch.full((len(rays), 1), SIDE_SIGN[side] / 2),
+                                       depth[rows][:, cols].reshape(-1, 1)], 1))
+            x = grid_x + k * (TACTILE_WIDTH + 2)
+            grid.append(torch.stack([(2 * x + 1) / SIDE_BY_SIDE_WIDTH - 1, grid_y], -1)
+                        .reshape(-1, 2))
+        generator = torch.Generator().manual_seed(seed)
+        self.pixels = torch.argsort(torch.rand(len(torch.cat(valid)), generator=generator),
+                                    descending=True)
+        order = lambda values: torch.cat(values)[self.pixels].to(self.device)  # noqa: E731
+        self.invalid = ~order(valid)
+        self.geometry = order(geometry)  # (N, 8): ray (3), offset (3), sign / 2, depth
+        self.grid = order(grid)[None, None]  # (1, 1, N, 2)
+        # where the every-QUANTILE_STRIDE-th pixels of the flat layout now are
+        rank = torch.argsort(self.pixels)
+        self.quantile_index = rank[::QUANTILE_STRIDE].sort().values.to(self.device)
 
     def deformation(self, tactile):
-        """Return the strided upsampled deformations (B, N) of tactile maps (B, 2, 20, 25)."""
-        batch = len(tactile)
-        maps = tactile.reshape(batch * 2, 1, *tactile.shape[-2:]).float()
-        up = F.grid_sample(maps, self.grid.expand(batch * 2, -1, -1, -1), mode='bilinear',
-                           padding_mode='border', align_corners=False)
-        return torch.where(self.valid, up.reshape(batch, -1), torch.zeros(()))
+        """Return the upsampled deformations (B, N) of tactile maps (B, 2, 20, 25) m.
+
+        At the pixels of `pixels`, in that order; 0 where the reference is invalid.
+        """
+        maps = tactile.float()
+        side_by_side = torch.cat([maps[:, 0], maps[:, 0, :, -1:], maps[:, 1, :, :1],
+                                  maps[:, 1]], -1)[:, None]
+        up = F.grid_sample(side_by_side, self.grid.expand(len(maps), -1, -1, -1),
+                           mode='bilinear', padding_mode='border', align_corners=False)
+        return up.reshape(len(maps), -1).masked_fill_(self.invalid, 0.0)
 
     def imprint(self, tactile, widths):
         """Return the `Imprint` of tactile maps (B, 2, 20, 25) m, grasp frame.
@@ -77,10 +95,11 @@ class PredictedObservation:
         `widths` (B,) m: each state's grasp width, which places the membranes.
         """
         deformation = self.deformation(tactile.to(self.device))
-        index, valid = select_imprint(deformation, self.params, quantile_stride=QUANTILE_STRIDE,
-                                      keys=self.keys)
-        depth = self.reference[index] - torch.gather(deformation, 1, index)
-        in_camera = depth[..., None] * self.rays[index]
-        points = (self.rotation[index] @ in_camera[..., None])[..., 0] + self.offset[index]
-        points[..., 0] += self.sign[index] * widths.to(self.device)[:, None]
+        threshold = imprint_threshold(deformation.index_select(1, self.quantile_index),
+                                      self.params)
+        index, valid = first_members(deformation >= threshold, self.params.max_points)
+        rows = self.geometry.index_select(0, index.reshape(-1)).view(*index.shape, 8)
+        depth = rows[..., 7] - torch.gather(deformation, 1, index)
+        points = torch.addcmul(rows[..., 3:6], depth[..., None], rows[..., :3])
+        points[..., 0] += rows[..., 6] * widths.to(self.device)[:, None]
         return Imprint(points, near_core(points, valid, self.params))

@@ -184,6 +184,14 @@ class BagReader:
                 continue
             yield topic, msg_type, stamp, data
 
+    def decode(self, message):
+        """Return the deserialized message of a `BagMessage` read with raw=True.
+
+        Raises:
+            BagError: the bytes are not a valid message of the recorded type.
+        """
+        return self._deserialize(message.topic, message.msg_type, message.data)
+
     def _deserialize(self, topic, msg_type, data):
         try:
             cls = self._classes.get(msg_type) or self._classes.setdefault(
