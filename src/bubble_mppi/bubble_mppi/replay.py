@@ -24,6 +24,7 @@ import sys
 import time
 
 from bubble_dynamics.checkpoint import CheckpointError, load_checkpoint
+from bubble_mppi.allocator import keep_freed_memory
 from bubble_mppi.controller import ControllerParams, MembraneController
 from bubble_mppi.costs import DrawingGoal, PivotingGoal
 from bubble_msgs_py import contract
@@ -90,6 +91,7 @@ def main(argv=None):
     parser.add_argument('--no-figures', action='store_true')
     args = parser.parse_args(argv)
     torch.set_grad_enabled(False)
+    keep_freed_memory()
     start = time.perf_counter()
     try:
         with BagReader(args.bag) as reader:

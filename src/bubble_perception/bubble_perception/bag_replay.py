@@ -6,11 +6,12 @@ empty then, as in the sample bags), and yields for every later pair the membrane
 signature, the estimated tool pose and, where the bag has it (bags from the simulated
 cell), the ground truth.
 
-The pose estimates are batched: `batch` consecutive depth pairs go through ICP at once
-(one ICP of 8 imprints costs about what one of a single imprint costs). The prior tool
-axis, which picks the sign of each imprint's main axis, is then the last estimate before
-the batch rather than the previous pair's, as the `pose_estimator` node has it: 8 pairs
-span 0.3-1.6 s of a bag (30 to 5 Hz depth), in which no tool turns by 90 degrees.
+The depth pairs are processed in batches: `batch` consecutive pairs go through the
+signature and ICP at once (one ICP of 8 imprints costs about what one of a single imprint
+costs). The prior tool axis, which picks the sign of each imprint's main axis, is then the
+last estimate before the batch rather than the previous pair's, as the `pose_estimator`
+node has it: 8 pairs span 0.3-1.6 s of a bag (30 to 5 Hz depth), in which no tool turns
+by 90 degrees.
 """
 
 from dataclasses import dataclass
@@ -132,17 +133,30 @@ def replay(bag_path, reference_frames=10, params=PoseEstimatorParams(), cache_di
                 if estimator is None or WRENCH not in latest or GRASP_POSE not in latest:
                     continue
                 width = latest.get(GRIPPER_WIDTH)
-                frame = signature.process({'left': left, 'right': right}, width)
-                pending.append(ReplayStep(stamp, frame, None, latest.get(SIM_TOOL_POSE),
-                                          latest.get(WRENCH), latest.get(GRASP_POSE), width,
-                                          signature))
+                pending.append((ReplayStep(stamp, None, None, latest.get(SIM_TOOL_POSE),
+                                           latest.get(WRENCH), latest.get(GRASP_POSE), width,
+                                           signature), left, right))
                 if len(pending) == batch:
-                    prior = _estimate(estimator, pending, prior)
-                    yield from pending
+                    prior = _perceive(signature, estimator, pending, prior)
+                    yield from (step for step, _, _ in pending)
                     pending = []
         if pending:
-            _estimate(estimator, pending, prior)
-            yield from pending
+            _perceive(signature, estimator, pending, prior)
+            yield from (step for step, _, _ in pending)
+
+
+def _perceive(signature, estimator, pending, prior):
+    """Fill in the signature frames and pose estimates of pending (step, left, right).
+
+    Returns the prior for the next batch (see `_estimate`).
+    """
+    steps = [step for step, _, _ in pending]
+    frames = signature.process_batch({'left': np.stack([left for _, left, _ in pending]),
+                                      'right': np.stack([right for _, _, right in pending])},
+                                     [step.width for step in steps])
+    for step, frame in zip(steps, frames):
+        step.signature = frame
+    return _estimate(estimator, steps, prior)
 
 
 def _estimate(estimator, steps, prior):

@@ -126,9 +126,12 @@ class ClosestPointField:
         self.index = self._load_or_build()
         # (V, 4) each, one 16-byte read per lookup: per voxel the nearest model point c as
         # [c_x, c_y, c_z, 0], and its tangent plane as [n_x, n_y, n_z, n . c]
-        nearest, normal = self.model[self.index], self.normals[self.index]
-        self._nearest = torch.cat([nearest, torch.zeros(len(nearest), 1)], 1)
-        self._planes = torch.cat([normal, (normal * nearest).sum(1, keepdim=True)], 1)
+        # (gathered from per-model-point rows: two passes over the V voxels, not six)
+        model, normals = self.model, self.normals
+        self._nearest = torch.cat([model, torch.zeros(len(model), 1)], 1).index_select(
+            0, self.index)
+        self._planes = torch.cat([normals, (normals * model).sum(1, keepdim=True)],
+                                 1).index_select(0, self.index)
         self._scale = 1.0 / self.voxel
         self._offset = torch.as_tensor(-self.origin / self.voxel, dtype=torch.float32)
         strides = [self.shape[1] * self.shape[2], self.shape[2], 1]

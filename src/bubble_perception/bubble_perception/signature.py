@@ -16,7 +16,7 @@ from bubble_msgs_py.contract import SIDES
 from bubble_perception.depth_processing import (camera_rays, Crop, deformation_map,
                                                 membrane_points, reference_from_frames,
                                                 tactile_signature)
-from bubble_perception.imprint import extract_imprint, ImprintParams
+from bubble_perception.imprint import extract_imprint, Imprint, ImprintParams
 import numpy as np
 import torch
 import torch.nn.functional as F
@@ -72,27 +72,40 @@ class MembraneSignature:
 
     def process(self, depth, grasp_width):
         """Return the `SignatureFrame` of depth images {side: (171, 224)} at a width (m)."""
+        return self.process_batch({side: np.asarray(depth[side])[None] for side in SIDES},
+                                  [grasp_width])[0]
+
+    def process_batch(self, depths, grasp_widths):
+        """Return the `SignatureFrame`s of B depth pairs {side: (B, 171, 224)} at widths (B,) m.
+
+        One pass of batched tensor work for all B (the replay's batches of depth pairs).
+        """
         deformations, points, repaired = [], [], 0
         for side in SIDES:
             ref_depth, ref_valid = self.reference[side]
-            deformation, fixed = deformation_map(self.crop.apply(np.asarray(depth[side])),
+            deformation, fixed = deformation_map(self.crop.apply(np.asarray(depths[side])),
                                                  ref_depth, ref_valid)
-            repaired += int(fixed.sum())
-            grasp_to_camera = torch.as_tensor(
-                self.calibration[side].grasp_to_camera(grasp_width), dtype=torch.float32)
+            repaired = repaired + fixed.flatten(1).sum(1)
+            grasp_to_camera = torch.as_tensor(np.stack([
+                self.calibration[side].grasp_to_camera(width) for width in grasp_widths]),
+                dtype=torch.float32)
             deformations.append(deformation)
             points.append(membrane_points(deformation, ref_depth, self.rays[side],
                                           grasp_to_camera))
-        deformation = torch.stack(deformations)
-        points = torch.stack(points)
-        imprint = extract_imprint(deformation.reshape(1, -1), points.reshape(1, -1, 3),
+        deformation = torch.stack(deformations, 1)  # (B, 2, H, W)
+        points = torch.stack(points, 1)
+        batch = len(deformation)
+        imprint = extract_imprint(deformation.reshape(batch, -1), points.reshape(batch, -1, 3),
                                   self.imprint_params, self._generator,
-                                  eligible=self._supported(deformation).reshape(1, -1))
-        return SignatureFrame(deformation, tactile_signature(deformation), points, imprint,
-                              repaired)
+                                  eligible=self._supported(deformation).reshape(batch, -1))
+        tactile = tactile_signature(deformation)
+        return [SignatureFrame(deformation[k], tactile[k], points[k],
+                               Imprint(imprint.points[k:k + 1], imprint.mask[k:k + 1]),
+                               int(repaired[k])) for k in range(batch)]
 
     def _supported(self, deformation):
-        """Return (2, H, W) bool: pixels over the threshold with enough neighbours over it."""
-        over = (deformation >= self.imprint_params.min_deformation).float()[:, None]
-        neighbours = F.conv2d(over, torch.ones(1, 1, 3, 3), padding=1)[:, 0] - over[:, 0]
-        return (over[:, 0] > 0) & (neighbours >= self.min_support)
+        """Return (..., H, W) bool: pixels over the threshold with enough neighbours over it."""
+        maps = deformation.reshape(-1, 1, *deformation.shape[-2:])
+        over = (maps >= self.imprint_params.min_deformation).float()
+        neighbours = F.conv2d(over, torch.ones(1, 1, 3, 3), padding=1) - over
+        return ((over > 0) & (neighbours >= self.min_support)).reshape(deformation.shape)
