@@ -64,7 +64,8 @@ def test_the_fault_plan_drops_duplicates_reorders_delays_and_blacks_out():
 
 def test_every_node_killed_and_restarted_the_loop_resumes(tmp_path):
     reference = {'reference_file': str(tmp_path / 'reference.npz')}
-    with ClosedLoop(SIM, CONTROLLER, deformation=reference) as loop:
+    episode = dict(CONTROLLER, episode_file=str(tmp_path / 'episode.json'))
+    with ClosedLoop(SIM, episode, deformation=reference) as loop:
         assert loop.start_with_empty_membranes(), loop.watcher.reporting
         assert loop.spin_until(lambda: len(loop.watcher.steps) >= 2, 120), \
             loop.processes['controller'].output[-3000:]
@@ -82,6 +83,8 @@ def test_every_node_killed_and_restarted_the_loop_resumes(tmp_path):
                 assert resumed, (f'{name} {signum!r} {loop.watcher.diagnostics}\n'
                                  f'{loop.processes[name].output[-2000:]}\n'
                                  f'{loop.processes["controller"].output[-2000:]}')
+                if name == 'controller':  # it went on with the episode's width band
+                    assert 'width band anchored at' in loop.processes[name].output
         assert_every_command_valid(loop.watcher.commands)
     assert restarts == 8 and loop.refeeds <= 4
 

@@ -71,8 +71,10 @@ def test_bag_record_then_bag_play_into_a_live_subscriber(rclpy_context, pattern,
 
     pattern.stop()  # only the player publishes from here on
     replayed = Collector(rclpy_context, Image, DEPTH, SENSOR_QOS, name='replayed')
+    # -d: best-effort frames sent before discovery completes are lost; under the full
+    # suite's load 2 s was once too short (15 of 16 frames)
     player = NodeProcess('bag_play', module_command(
-        'bubble_msgs_py.bag_play_node', bag, '--rate', '2.0', '-d', '2.0'))
+        'bubble_msgs_py.bag_play_node', bag, '--rate', '2.0', '-d', '5.0'))
     spin_until(replayed, lambda: len(replayed.messages) >= len(ours), timeout=60)
     assert player.wait(30) == 0, player.output
     assert f'published {len(ours) + reader_count(bag, INFO)} messages' in player.output

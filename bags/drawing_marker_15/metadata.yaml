@@ -45,8 +45,7 @@ rosbag2_bagfile_information:
         reliability: best_effort
       serialization_format: cdr
       type: geometry_msgs/msg/WrenchStamped
-      type_description_hash: 
-        RIHS01_8dc3deaf06b2ab281f9f9a742a8961c328ca7cec16e3fd6586d3a5c83fa78f77
+      type_description_hash: RIHS01_8dc3deaf06b2ab281f9f9a742a8961c328ca7cec16e3fd6586d3a5c83fa78f77
   - message_count: 167
     topic_metadata:
       name: /arm/grasp_pose
@@ -68,8 +67,7 @@ rosbag2_bagfile_information:
         reliability: best_effort
       serialization_format: cdr
       type: geometry_msgs/msg/PoseStamped
-      type_description_hash: 
-        RIHS01_10f3786d7d40fd2b54367835614bff85d4ad3b5dab62bf8bca0cc232d73b4cd8
+      type_description_hash: RIHS01_10f3786d7d40fd2b54367835614bff85d4ad3b5dab62bf8bca0cc232d73b4cd8
   - message_count: 167
     topic_metadata:
       name: /gripper/width
@@ -91,8 +89,7 @@ rosbag2_bagfile_information:
         reliability: best_effort
       serialization_format: cdr
       type: std_msgs/msg/Float64
-      type_description_hash: 
-        RIHS01_705ba9c3d1a09df43737eb67095534de36fd426c0587779bda2bc51fe790182a
+      type_description_hash: RIHS01_705ba9c3d1a09df43737eb67095534de36fd426c0587779bda2bc51fe790182a
   - message_count: 167
     topic_metadata:
       name: /sim/tool_pose
@@ -114,8 +111,7 @@ rosbag2_bagfile_information:
         reliability: best_effort
       serialization_format: cdr
       type: geometry_msgs/msg/PoseStamped
-      type_description_hash: 
-        RIHS01_10f3786d7d40fd2b54367835614bff85d4ad3b5dab62bf8bca0cc232d73b4cd8
+      type_description_hash: RIHS01_10f3786d7d40fd2b54367835614bff85d4ad3b5dab62bf8bca0cc232d73b4cd8
   - message_count: 1
     topic_metadata:
       name: /sim/tool_in_grasp
@@ -137,8 +133,7 @@ rosbag2_bagfile_information:
         reliability: reliable
       serialization_format: cdr
       type: std_msgs/msg/Bool
-      type_description_hash: 
-        RIHS01_feb91e995ff9ebd09c0cb3d2aed18b11077585839fb5db80193b62d74528f6c9
+      type_description_hash: RIHS01_feb91e995ff9ebd09c0cb3d2aed18b11077585839fb5db80193b62d74528f6c9
   - message_count: 1
     topic_metadata:
       name: /tool/model
@@ -160,8 +155,7 @@ rosbag2_bagfile_information:
         reliability: reliable
       serialization_format: cdr
       type: sensor_msgs/msg/PointCloud2
-      type_description_hash: 
-        RIHS01_9198cabf7da3796ae6fe19c4cb3bdd3525492988c70522628af5daa124bae2b5
+      type_description_hash: RIHS01_9198cabf7da3796ae6fe19c4cb3bdd3525492988c70522628af5daa124bae2b5
   - message_count: 2
     topic_metadata:
       name: /sim/board/image_raw
@@ -183,8 +177,7 @@ rosbag2_bagfile_information:
         reliability: reliable
       serialization_format: cdr
       type: sensor_msgs/msg/Image
-      type_description_hash: 
-        RIHS01_d31d41a9a4c4bc8eae9be757b0beed306564f7526c88ea6a4588fb9582527d47
+      type_description_hash: RIHS01_d31d41a9a4c4bc8eae9be757b0beed306564f7526c88ea6a4588fb9582527d47
   - message_count: 10
     topic_metadata:
       name: /gripper/width_cmd
@@ -206,8 +199,7 @@ rosbag2_bagfile_information:
         reliability: reliable
       serialization_format: cdr
       type: std_msgs/msg/Float64
-      type_description_hash: 
-        RIHS01_705ba9c3d1a09df43737eb67095534de36fd426c0587779bda2bc51fe790182a
+      type_description_hash: RIHS01_705ba9c3d1a09df43737eb67095534de36fd426c0587779bda2bc51fe790182a
   - message_count: 10
     topic_metadata:
       name: /arm/cartesian_delta_cmd
@@ -229,8 +221,7 @@ rosbag2_bagfile_information:
         reliability: reliable
       serialization_format: cdr
       type: geometry_msgs/msg/TransformStamped
-      type_description_hash: 
-        RIHS01_0a241f87d04668d94099cbb5ba11691d5ad32c2f29682e4eb5653424bd275206
+      type_description_hash: RIHS01_0a241f87d04668d94099cbb5ba11691d5ad32c2f29682e4eb5653424bd275206
   - message_count: 49
     topic_metadata:
       name: /bubbles/left/depth/image_raw
@@ -252,8 +243,7 @@ rosbag2_bagfile_information:
         reliability: best_effort
       serialization_format: cdr
       type: sensor_msgs/msg/Image
-      type_description_hash: 
-        RIHS01_d31d41a9a4c4bc8eae9be757b0beed306564f7526c88ea6a4588fb9582527d47
+      type_description_hash: RIHS01_d31d41a9a4c4bc8eae9be757b0beed306564f7526c88ea6a4588fb9582527d47
   - message_count: 49
     topic_metadata:
       name: /bubbles/right/depth/image_raw
@@ -275,8 +265,7 @@ rosbag2_bagfile_information:
         reliability: best_effort
       serialization_format: cdr
       type: sensor_msgs/msg/Image
-      type_description_hash: 
-        RIHS01_d31d41a9a4c4bc8eae9be757b0beed306564f7526c88ea6a4588fb9582527d47
+      type_description_hash: RIHS01_d31d41a9a4c4bc8eae9be757b0beed306564f7526c88ea6a4588fb9582527d47
   - message_count: 49
     topic_metadata:
       name: /bubbles/left/depth/camera_info
@@ -298,8 +287,7 @@ rosbag2_bagfile_information:
         reliability: best_effort
       serialization_format: cdr
       type: sensor_msgs/msg/CameraInfo
-      type_description_hash: 
-        RIHS01_b3dfd68ff46c9d56c80fd3bd4ed22c7a4ddce8c8348f2f59c299e73118e7e275
+      type_description_hash: RIHS01_b3dfd68ff46c9d56c80fd3bd4ed22c7a4ddce8c8348f2f59c299e73118e7e275
   - message_count: 49
     topic_metadata:
       name: /bubbles/right/depth/camera_info
@@ -321,8 +309,7 @@ rosbag2_bagfile_information:
         reliability: best_effort
       serialization_format: cdr
       type: sensor_msgs/msg/CameraInfo
-      type_description_hash: 
-        RIHS01_b3dfd68ff46c9d56c80fd3bd4ed22c7a4ddce8c8348f2f59c299e73118e7e275
+      type_description_hash: RIHS01_b3dfd68ff46c9d56c80fd3bd4ed22c7a4ddce8c8348f2f59c299e73118e7e275
   - message_count: 12
     topic_metadata:
       name: /bubbles/left/ir/image_raw
@@ -344,8 +331,7 @@ rosbag2_bagfile_information:
         reliability: best_effort
       serialization_format: cdr
       type: sensor_msgs/msg/Image
-      type_description_hash: 
-        RIHS01_d31d41a9a4c4bc8eae9be757b0beed306564f7526c88ea6a4588fb9582527d47
+      type_description_hash: RIHS01_d31d41a9a4c4bc8eae9be757b0beed306564f7526c88ea6a4588fb9582527d47
   - message_count: 12
     topic_metadata:
       name: /bubbles/right/ir/image_raw
@@ -367,6 +353,5 @@ rosbag2_bagfile_information:
         reliability: best_effort
       serialization_format: cdr
       type: sensor_msgs/msg/Image
-      type_description_hash: 
-        RIHS01_d31d41a9a4c4bc8eae9be757b0beed306564f7526c88ea6a4588fb9582527d47
+      type_description_hash: RIHS01_d31d41a9a4c4bc8eae9be757b0beed306564f7526c88ea6a4588fb9582527d47
   version: 9

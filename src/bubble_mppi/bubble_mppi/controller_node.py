@@ -12,13 +12,16 @@ the paper's table 4.
 
 Modes: `blocking` (default, as on the real cell): one action per settled observation, i.e.
 after each command it waits until grasp pose, width and wrench are still and a tactile
-signature newer than that arrives; `periodic`: one action every 1/`rate` seconds. No
-motion while any input it needs is older than `max_input_age` (by arrival time); every
-command is clamped to the task's action space and a non-finite one is never sent.
+signature and a tool pose estimate newer than that arrive; `periodic`: one action every
+1/`rate` seconds. No motion while any input it needs is older than `max_input_age` (by
+arrival time); every command is clamped to the task's action space and a non-finite one
+is never sent. With `episode_file` set, a restarted controller goes on with the episode
+(goal and width band) instead of starting a new one.
 """
 
 import json
 import math
+import os
 import time
 
 from bubble_dynamics.checkpoint import CheckpointError, load_checkpoint
@@ -70,6 +73,9 @@ PARAMETERS = {
     'max_steps': (0, 'stop commanding after this many actions (0: never)'),
     'seed': (0, 'seeds the MPPI sampling'),
     'calibration_file': ('', 'camera extrinsics YAML; empty: the nominal one'),
+    'episode_file': ('', "where to keep the episode's goal and width-band anchor, so that a "
+                     'restarted controller goes on with it (.json); empty: a restart '
+                     'starts a new episode'),
 }
 INPUTS = {'tactile': contract.TACTILE, 'wrench': contract.WRENCH,
           'grasp_pose': contract.GRASP_POSE, 'width': contract.GRIPPER_WIDTH,
@@ -109,6 +115,7 @@ class ControllerNode(Node):
                                        self.param('lambda'), self.param('sigma_fraction'),
                                        self.param('icp_mode'), self.param('seed'))
         self.goal_angle = math.radians(self.param('goal_angle_deg'))
+        self.episode_file = self.param('episode_file')
         self.random = PseudoRandomPolicy(self.space, self.task, self.param('seed'))
         self.health = InputHealth()
         self.latest, self.arrival = {}, {}
@@ -117,7 +124,12 @@ class ControllerNode(Node):
         self.stamp_guards = {key: StampGuard(self.param('max_input_age') * 1e9)
                              for key in INPUTS if key != 'width'}
         self.model_points, self.reference, self.intrinsics = None, {}, {}
-        self.start_width = None  # m, the episode's first measured width (width_band)
+        # m, the episode's first measured width (width_band): the anchor a restarted
+        # controller must keep, or each restart may open the grip by up to the band's
+        # upper part (a CI run of the fault test: about 16 mm on the 20 mm marker after
+        # restarts, where it started at 10, and no imprint left to estimate a pose from)
+        self.episode = self._load_episode()  # (goal angle, anchor) saved, or None
+        self.start_width = self._saved_anchor(self.goal_angle)
         self.core, self.steps, self.timings = None, 0, {}
         self.settle = SettleDetector()
         self.last_command_stamp, self._settled_at = None, None
@@ -198,12 +210,17 @@ class ControllerNode(Node):
 
     def _on_goal(self, msg):
         try:
-            self.goal_angle = float(tool_angle(pose_stamped_to_matrix(msg)))
+            goal_angle = float(tool_angle(pose_stamped_to_matrix(msg)))
         except ContractError as err:
             return self.health.drop(self.get_logger(), 'bad goal', err)
-        self.start_width = None  # a new episode
+        if goal_angle == self.goal_angle and self.start_width is not None:
+            return  # the latched goal again (after a restart): the same episode
+        self.goal_angle = goal_angle
+        self.start_width = self._saved_anchor(goal_angle)  # None: a new episode
         if self.core is not None:
             self.core.set_goal(self._goal())
+            if self.start_width is not None:
+                self.core.anchor_width(self.start_width)
         self.random.reset()
         self.get_logger().info(f'goal angle {math.degrees(self.goal_angle):.1f} deg')
 
@@ -224,6 +241,49 @@ class ControllerNode(Node):
         if self.intrinsics.get(side) != intrinsics:
             self.intrinsics[side] = intrinsics
             self.core = None
+
+    # the episode across restarts
+
+    def _load_episode(self):
+        """Return the (goal angle rad, width-band anchor m) saved in episode_file, or None."""
+        if not self.episode_file or not os.path.exists(self.episode_file):
+            return None
+        try:
+            with open(self.episode_file) as stream:
+                saved = json.load(stream)
+            goal, width = float(saved['goal_angle_rad']), float(saved['start_width_m'])
+        except (OSError, ValueError, KeyError, TypeError) as err:
+            self.health.drop(self.get_logger(), 'unreadable episode file',
+                             f'{self.episode_file}: {err}')
+            return None
+        if not self.space.low[0] <= width <= self.space.high[0]:
+            self.health.drop(self.get_logger(), 'unreadable episode file',
+                             f'{self.episode_file}: width {width} m is outside the action '
+                             'space')
+            return None
+        return goal, width
+
+    def _saved_anchor(self, goal_angle):
+        """Return the saved episode's anchor if it was toward `goal_angle`, else None."""
+        if self.episode is None or self.episode[0] != goal_angle:
+            return None
+        self.get_logger().info(f'episode from {self.episode_file}: width band anchored at '
+                               f'{1e3 * self.episode[1]:.1f} mm')
+        return self.episode[1]
+
+    def _save_episode(self):
+        if not self.episode_file:
+            return
+        self.episode = (self.goal_angle, self.start_width)
+        temporary = f'{self.episode_file}.tmp'
+        try:
+            with open(temporary, 'w') as stream:
+                json.dump({'goal_angle_rad': self.goal_angle, 'start_width_m': self.start_width},
+                          stream)
+            os.replace(temporary, self.episode_file)  # never a half-written file
+        except OSError as err:
+            self.health.drop(self.get_logger(), 'episode not saved',
+                             f'{self.episode_file}: {err}')
 
     # control
 
@@ -267,19 +327,22 @@ class ControllerNode(Node):
     def _tick(self):
         if self.param('max_steps') and self.steps >= self.param('max_steps'):
             return
-        if self.param('mode') == 'blocking' and self.last_command_stamp is not None:
-            # one action per settled observation: still since the command, and a tactile
-            # signature that arrived after the cell settled
-            if self._settled_at is None:
-                if not self.settle.settled_since(self.last_command_stamp):
-                    return
-                self._settled_at = time.monotonic()
-            if self.arrival.get('tactile', 0.0) <= self._settled_at:
-                return
         stale = self._stale()
         if stale:
             self.health.report('stale input: ' + ', '.join(stale))
             return
+        if self.param('mode') == 'blocking' and self.last_command_stamp is not None:
+            # one action per settled observation: still since the command, and a tactile
+            # signature and a tool pose estimate that arrived after the cell settled (the
+            # estimate comes a stage later: under load, the one before came from a frame
+            # of the motion)
+            if self._settled_at is None:
+                if not self.settle.settled_since(self.last_command_stamp):
+                    return
+                self._settled_at = time.monotonic()
+            if any(self.arrival.get(key, 0.0) <= self._settled_at
+                   for key in ('tactile', 'tool_pose')):
+                return
         if self.core is None and self.kind != 'pseudo_random':
             reason = self._build_core()
             if reason:
@@ -295,7 +358,9 @@ class ControllerNode(Node):
         else:
             action = self.core.command(latest.get('tactile'), latest['wrench'],
                                        latest['grasp_pose'], estimate, latest['width'])
-            self.start_width = self.core.start_width
+            if self.start_width != self.core.start_width:
+                self.start_width = self.core.start_width
+                self._save_episode()
             timings = self.core.timings
         if not np.all(np.isfinite(action)):
             self.health.report('non-finite action not sent')
