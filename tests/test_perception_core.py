@@ -10,7 +10,7 @@ from bubble_perception.depth_processing import (camera_rays, Crop, deformation_m
                                                 membrane_points, reference_from_frames,
                                                 tactile_signature, upsample)
 from bubble_perception.icp import icp, IcpParams, rotation_x
-from bubble_perception.imprint import extract_imprint, ImprintParams
+from bubble_perception.imprint import extract_imprint, first_members, ImprintParams
 from bubble_sim.tools import TOOLS
 import numpy as np
 import pytest
@@ -78,6 +78,22 @@ def test_imprint_keeps_the_deep_patch_and_drops_stray_pixels():
     assert imprint.counts.tolist() == [int(patch.sum())] * 2
     kept = imprint.points[0][imprint.mask[0]]
     assert not any(torch.all(p == points[0, stray]) for p in kept)
+
+
+def test_first_members_are_what_fixed_random_priorities_pick():
+    # the predicted imprints' subsample: pixels in a fixed random order, the first ones
+    generator = torch.Generator().manual_seed(0)
+    mask = torch.rand(6, 500, generator=generator) < 0.15
+    mask[0] = False  # no member
+    mask[1, :] = True  # more members than wanted
+    keys = torch.rand(500, generator=generator)
+    order = torch.argsort(keys, descending=True)
+    index, valid = first_members(mask[:, order], 40)
+    by_priority = torch.topk(torch.where(mask, keys, torch.full_like(keys, -1.0)), 40, dim=1)
+    for row in range(6):
+        count = min(40, int(mask[row].sum()))
+        assert valid[row].tolist() == [True] * count + [False] * (40 - count)
+        assert order[index[row, :count]].tolist() == by_priority.indices[row, :count].tolist()
 
 
 def posed(model, angle, shift):

@@ -98,8 +98,9 @@ class Deconvolution(nn.ConvTranspose2d):
     """A stride-1 unpadded transposed convolution, computed as the convolution it equals.
 
     The full convolution with the flipped, transposed kernel gives the same maps, and on
-    the CPU torch runs it about 3x faster than conv_transpose2d (12 -> 4 ms for the 201
-    states of a control step). The parameters, so the checkpoints, are the layer's own.
+    the CPU torch runs it faster than conv_transpose2d (the decoder's two layers for the
+    201 states of a control step: 12.4 -> 8.3 ms in torch's profiler). The parameters, so
+    the checkpoints, are the layer's own.
     """
 
     def __init__(self, channels_in, channels_out, kernel_size):

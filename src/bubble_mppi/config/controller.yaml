@@ -16,3 +16,4 @@ controller:
     mode: blocking            # one action per settled observation; or periodic
     rate: 10.0                # periodic mode, Hz
     max_input_age: 1.0        # s
+    episode_file: ''          # e.g. /var/tmp/controller_episode.json: a restart goes on with the episode

@@ -30,7 +30,6 @@ from bubble_perception.pose_estimation import PoseEstimate, PoseEstimator, PoseE
 from bubble_perception.signature import MembraneSignature
 import numpy as np
 import torch
-import torch.nn.functional as F
 
 TOPICS = [contract.DEPTH_IMAGE['left'].name, contract.DEPTH_IMAGE['right'].name,
           contract.CAMERA_INFO['left'].name, contract.CAMERA_INFO['right'].name,
@@ -165,10 +164,9 @@ def _estimate(estimator, steps, prior):
     `prior` (3,): the tool axis before the batch, or None (straight down); the returned
     one is that of the batch's last valid estimate.
     """
-    imprints = [step.signature.imprint for step in steps]
-    size = max(imprint.points.shape[1] for imprint in imprints)
-    points = torch.cat([F.pad(i.points, (0, 0, 0, size - i.points.shape[1])) for i in imprints])
-    mask = torch.cat([F.pad(i.mask, (0, size - i.mask.shape[1])) for i in imprints])
+    imprints = [step.signature.imprint for step in steps]  # one batch's: all the same size
+    points = torch.cat([imprint.points for imprint in imprints])
+    mask = torch.cat([imprint.mask for imprint in imprints])
     estimate = estimator.estimate(
         points, mask, torch.as_tensor(np.stack([s.wrench for s in steps])),
         torch.as_tensor(np.stack([s.grasp_pose for s in steps])), prior_axis=prior)
