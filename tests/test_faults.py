@@ -22,6 +22,11 @@ SIM = {'task': 'pivoting', 'tool': 'marker_20', 'seed': 2, 'initial_angle_deg': 
        'initial_grasp_angle_deg': 25.0}
 CONTROLLER = {'task': 'pivoting', 'model': 'jacobian', 'goal_angle_deg': 20.0, 'seed': 0,
               'max_input_age': 1.0}
+# Fast DDS 2.14's shared-memory transport can stop delivering some writers' samples to a
+# reader whose process was SIGKILLed and restarted (eProsima/Fast-DDS#5469, open): a CI run
+# saw the restarted controller get the tactile maps but no wrench, pose or width for 120 s.
+# The kill test is about our nodes' restarts, so its processes talk over UDP on loopback.
+UDP_ONLY = {'FASTDDS_BUILTIN_TRANSPORTS': 'UDPv4'}
 
 
 def assert_every_command_valid(commands):
@@ -65,7 +70,7 @@ def test_the_fault_plan_drops_duplicates_reorders_delays_and_blacks_out():
 def test_every_node_killed_and_restarted_the_loop_resumes(tmp_path):
     reference = {'reference_file': str(tmp_path / 'reference.npz')}
     episode = dict(CONTROLLER, episode_file=str(tmp_path / 'episode.json'))
-    with ClosedLoop(SIM, episode, deformation=reference) as loop:
+    with ClosedLoop(SIM, episode, deformation=reference, env=UDP_ONLY) as loop:
         assert loop.start_with_empty_membranes(), loop.watcher.reporting
         assert loop.spin_until(lambda: len(loop.watcher.steps) >= 2, 120), \
             loop.processes['controller'].output[-3000:]

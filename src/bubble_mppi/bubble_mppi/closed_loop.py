@@ -117,10 +117,11 @@ class ClosedLoop:
         deformation: ROS parameters of deformation (e.g. its reference_file).
         controller_remaps: {topic: new topic} remappings of the controller's inputs.
         extra: {name: argv} more processes (e.g. a fault injector), started first.
+        env: extra environment variables of the processes.
     """
 
     def __init__(self, sim, controller, deformation=None, controller_remaps=None, extra=None,
-                 echo=False):
+                 echo=False, env=None):
         remaps = [arg for topic, to in (controller_remaps or {}).items()
                   for arg in ('-r', f'{topic}:={to}')]
         self.commands = {
@@ -133,7 +134,7 @@ class ClosedLoop:
             'controller': module_command('bubble_mppi.controller_node', *ros_args(controller),
                                          *remaps),
         }
-        self.extra, self.echo = dict(extra or {}), echo
+        self.extra, self.echo, self.env = dict(extra or {}), echo, env
         self.processes = {}
 
     def __enter__(self):
@@ -141,7 +142,7 @@ class ClosedLoop:
         self.watcher = Watcher()
         self.executor = SingleThreadedExecutor()
         self.executor.add_node(self.watcher)
-        self.group = ProcessGroup(echo=self.echo)
+        self.group = ProcessGroup(env=self.env, echo=self.echo)
         try:
             for name, argv in {**self.extra, **self.commands}.items():
                 self.processes[name] = self.group.start(name, argv)
