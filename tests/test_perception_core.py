@@ -9,8 +9,9 @@ from bubble_perception.contact import in_contact, project_to_surface, surface_di
 from bubble_perception.depth_processing import (camera_rays, Crop, deformation_map,
                                                 membrane_points, reference_from_frames,
                                                 tactile_signature, upsample)
-from bubble_perception.icp import icp, IcpParams, rotation_x
-from bubble_perception.imprint import extract_imprint, first_members, ImprintParams
+from bubble_perception.icp import icp, IcpParams, masked_median, rotation_x
+from bubble_perception.imprint import (extract_imprint, first_members, imprint_threshold,
+                                       ImprintParams)
 from bubble_sim.tools import TOOLS
 import numpy as np
 import pytest
@@ -94,6 +95,33 @@ def test_first_members_are_what_fixed_random_priorities_pick():
         count = min(40, int(mask[row].sum()))
         assert valid[row].tolist() == [True] * count + [False] * (40 - count)
         assert order[index[row, :count]].tolist() == by_priority.indices[row, :count].tolist()
+
+
+def test_imprint_threshold_is_the_clamped_quantile_with_or_without_the_selection():
+    params = ImprintParams()
+    deformation = torch.rand(5, 400, generator=torch.Generator().manual_seed(1)) * 0.004
+    deformation[0] *= 0.1  # every value under the floor
+    deformation[1] += 0.003  # every value over it: the quantile decides
+    rank = int(round((1 - params.top_fraction) * 399)) + 1
+    expected = torch.kthvalue(deformation, rank, dim=1, keepdim=True).values.clamp(
+        min=params.min_deformation)
+    threshold = imprint_threshold(deformation, params)
+    assert torch.equal(threshold, expected)
+    assert threshold[0] == params.min_deformation and threshold[1] > params.min_deformation
+
+
+def test_masked_median_is_the_lower_median_of_the_valid_values():
+    generator = torch.Generator().manual_seed(2)
+    values = torch.rand(7, 64, generator=generator)
+    valid = torch.rand(7, 64, generator=generator) < 0.6
+    valid[0] = False  # none valid: NaN
+    valid[1] = True
+    valid[2] = False
+    valid[2, 5] = True  # one valid
+    median = masked_median(values, valid)
+    expected = torch.nanmedian(torch.where(valid, values, torch.nan), dim=1).values
+    assert torch.isnan(median[0]) and torch.equal(median[1:], expected[1:])
+    assert median[2] == values[2, 5]
 
 
 def posed(model, angle, shift):

@@ -124,19 +124,22 @@ class ClosestPointField:
         self.normals = model_normals(self.model)
         # (V,): each voxel centre's nearest model point (what the cache stores)
         self.index = self._load_or_build()
-        # (V, 4) each, one 16-byte read per lookup: per voxel the nearest model point c as
-        # [c_x, c_y, c_z, 0], and its tangent plane as [n_x, n_y, n_z, n . c]
-        # (gathered from per-model-point rows: two passes over the V voxels, not six)
-        model, normals = self.model, self.normals
-        self._nearest = torch.cat([model, torch.zeros(len(model), 1)], 1).index_select(
-            0, self.index)
-        self._planes = torch.cat([normals, (normals * model).sum(1, keepdim=True)],
-                                 1).index_select(0, self.index)
+        # (4, V) each: per voxel the nearest model point c as [c_x, c_y, c_z, 0], and its
+        # tangent plane as [n_x, n_y, n_z, n . c]; gathered from per-model-point columns
+        # (two passes over the V voxels, not six), and kept as four rows so that a
+        # lookup's coordinates come out as contiguous rows: element-wise work on strided
+        # ones costs 3-5 times as much on the CPU
+        model, normals = self.model.T, self.normals.T
+        self._nearest = torch.cat([model, torch.zeros(1, model.shape[1])]).index_select(
+            1, self.index)
+        self._planes = torch.cat([normals, (normals * model).sum(0, keepdim=True)]
+                                 ).index_select(1, self.index)
         self._scale = 1.0 / self.voxel
         self._offset = torch.as_tensor(-self.origin / self.voxel, dtype=torch.float32)
         strides = [self.shape[1] * self.shape[2], self.shape[2], 1]
         self._stride_column = torch.tensor(strides, dtype=torch.float32)[:, None]
         self._low = torch.zeros(3, 1)
+        self._grid = (self._offset.tolist(), [float(n) for n in strides])  # offset, strides
         self._high = torch.tensor(self.shape, dtype=torch.float32)[:, None] - 1
 
     def _centres(self):
@@ -207,9 +210,39 @@ class ClosestPointField:
         voxel = (self.voxels(query) if voxels is None else voxels).reshape(-1)
         batch, _, count = query.shape
         if not surface:
-            nearest = self._nearest.index_select(0, voxel)
-            return nearest.T.reshape(4, batch, count)[:3].transpose(0, 1)
-        plane = self._planes.index_select(0, voxel).T.reshape(4, batch, count)
+            nearest = self._nearest.index_select(1, voxel)
+            return nearest.view(4, batch, count)[:3].transpose(0, 1)
+        plane = self._planes.index_select(1, voxel).view(4, batch, count)
         normal = plane[:3].transpose(0, 1)
         along = (query * normal).sum(1, keepdim=True) - plane[3, :, None]
         return query - along * normal
+
+    def plane_voxels(self, x):
+        """Return the x part (B, M) of the flat voxel index of tool-frame x coordinates (B, M).
+
+        For queries that move in the y-z plane only (planar ICP): computed once.
+        """
+        cells = (x * self._scale).add_(self._grid[0][0]).round_().clamp_(0, self.shape[0] - 1)
+        return cells.mul_(self._grid[1][0])
+
+    def closest_in_plane(self, x_voxels, x, y, z, surface=True):
+        """Return the closest surface points' y, z (B, M) each, and squared distances (B, M).
+
+        Queries in the tool frame as coordinate planes x, y, z (B, M), with
+        `plane_voxels(x)`: the planar ICP's lookup, in about half the operations of
+        `closest_columns`, on contiguous planes only.
+        """
+        voxel = x_voxels
+        for axis, values in ((1, y), (2, z)):  # (Python scalars: no broadcast tensors)
+            cells = (values * self._scale).add_(self._grid[0][axis]).round_().clamp_(
+                0, self.shape[axis] - 1)
+            voxel = cells.mul_(self._grid[1][axis]).add_(voxel)
+        table = self._planes if surface else self._nearest
+        rows = table.index_select(1, voxel.int().view(-1)).view(4, *x.shape)
+        if not surface:  # the nearest model point
+            dx, dy, dz = x - rows[0], y - rows[1], z - rows[2]
+            return rows[1], rows[2], (dx * dx).addcmul_(dy, dy).addcmul_(dz, dz)
+        # the query is `along` off its tangent plane, along the plane's normal
+        along = (rows[0] * x).addcmul_(rows[1], y).addcmul_(rows[2], z).sub_(rows[3])
+        return (torch.addcmul(y, along, rows[1], value=-1),
+                torch.addcmul(z, along, rows[2], value=-1), along * along)

@@ -28,6 +28,7 @@ from dataclasses import dataclass
 import math
 
 from bubble_perception.closest_point_field import exact_closest_columns, model_normals
+import numpy as np
 import torch
 
 
@@ -153,13 +154,28 @@ def procrustes_columns(source, target, weights):
     return transform
 
 
+def masked_median(values, valid):
+    """Return the lower median (B,) of each row's valid values (B, S); NaN where none is.
+
+    As torch.nanmedian of the values with the invalid ones NaN; on the CPU through
+    numpy's row sort, which at the ICP's (201, 64) costs a fifth of torch's selection.
+    """
+    if values.device.type != 'cpu':
+        return torch.nanmedian(torch.where(valid, values, torch.nan), dim=1).values
+    valid = valid.numpy()
+    ordered = np.sort(np.where(valid, values.numpy(), np.inf), axis=1)
+    count = np.count_nonzero(valid, axis=1)
+    median = np.take_along_axis(ordered, (np.maximum(count, 1)[:, None] - 1) // 2, 1)[:, 0]
+    median[count == 0] = np.nan
+    return torch.from_numpy(median)
+
+
 def _median_limit(squared, mask, params):
     """Return each imprint's squared outlier limit (B,) from its pair distances (B, M)."""
     # the median pair distance of each imprint, from its first `median_sample` points:
     # imprints come randomly ordered, and a full masked median costs more than the lookup
     sample = min(params.median_sample, squared.shape[1])
-    head = torch.where(mask[:, :sample], squared[:, :sample], torch.nan)
-    median = torch.nanmedian(head, dim=1).values.sqrt()
+    median = masked_median(squared[:, :sample], mask[:, :sample]).sqrt()
     limit = torch.clamp(params.outlier_factor * median.nan_to_num(params.max_correspondence),
                         min=params.min_outlier_distance, max=params.max_correspondence)
     return limit * limit
@@ -186,88 +202,122 @@ def icp(points, mask, model, params=IcpParams(), field=None, initial=None, gener
         normals = model_normals(model)
     transform = initial if initial is not None else initial_pose(
         points, mask, params, generator, prior_axis)
-    columns = points.transpose(1, 2).contiguous()  # (B, 3, M): see closest_columns
+    fit = (_PlanarFit if params.planar else _Se3Fit)(transform, points, params, field, model,
+                                                     normals)
     real = mask.float()
     weights = real
-    fit = _PlanarFit(transform, columns, params) if params.planar else _Se3Fit(transform)
     for iteration in range(params.iterations + 1):
-        # T^-1 as (B, 3, 4): moves the imprint into the tool frame in one batched product
-        motion = fit.inverse()
-        in_tool = torch.baddbmm(motion[:, :, 3:], motion[:, :, :3], columns)
         surface = iteration >= params.iterations - params.surface_iterations
-        if field is None:
-            partner = exact_closest_columns(in_tool, model, normals, surface)
-        else:
-            partner = field.closest_columns(in_tool, field.voxels_of(motion, columns), surface)
-        squared = _squared_distance(in_tool, partner)
+        *partner, squared = fit.pairs(surface)
         if iteration == params.iterations:
             break  # the last lookup only scores the fit
-        weights = (squared <= _median_limit(squared, mask, params)[:, None]).float().mul_(real)
-        fit.update(partner, columns, weights)
+        # (a broadcast difference then an in-place test: a broadcast <= costs 3 times more)
+        weights = (squared - _median_limit(squared, mask, params)[:, None]).le_(0).mul_(real)
+        fit.update(*partner, weights)
     inliers = weights.sum(1).clamp(min=1)
     rmse = torch.sqrt((squared * weights).sum(1) / inliers)
     return IcpResult(fit.transform(), rmse, weights.sum(1) / mask.sum(1).clamp(min=1))
 
 
 class _Se3Fit:
-    """The estimate as a full T_grasp_tool (B, 4, 4)."""
+    """The estimate as a full T_grasp_tool (B, 4, 4); pairs in columns (B, 3, M)."""
 
-    def __init__(self, transform):
+    def __init__(self, transform, points, params, field, model, normals):
         self._transform = transform
+        self._columns = points.transpose(1, 2).contiguous()  # see closest_columns
+        self._field, self._model, self._normals = field, model, normals
 
-    def inverse(self):
+    def pairs(self, surface):
+        """Return the imprint's partners (B, 3, M) in the tool frame, squared distances (B, M)."""
         rotation_t = self._transform[:, :3, :3].transpose(1, 2)
-        shift = -(rotation_t @ self._transform[:, :3, 3:])
-        return torch.cat([rotation_t, shift], 2)
+        # T^-1 as (B, 3, 4): moves the imprint into the tool frame in one batched product
+        motion = torch.cat([rotation_t, -(rotation_t @ self._transform[:, :3, 3:])], 2)
+        in_tool = torch.baddbmm(motion[:, :, 3:], motion[:, :, :3], self._columns)
+        if self._field is None:
+            partner = exact_closest_columns(in_tool, self._model, self._normals, surface)
+        else:
+            partner = self._field.closest_columns(
+                in_tool, self._field.voxels_of(motion, self._columns), surface)
+        return partner, _squared_distance(in_tool, partner)
 
-    def update(self, partner, columns, weights):
-        """Solve for the new estimate from tool-frame partners of the columns (B, 3, M)."""
-        self._transform = procrustes_columns(partner, columns, weights)
+    def update(self, partner, weights):
+        """Solve for the new estimate from the tool-frame partners (B, 3, M) of `pairs`."""
+        self._transform = procrustes_columns(partner, self._columns, weights)
 
     def transform(self):
         return self._transform
 
 
-class _PlanarFit:
-    """The estimate in the grasp plane: angle about x (B,) and y-z shift (B, 2), per imprint.
+def _complex_sums(device):
+    """Return the (9, 6) map of `_PlanarFit.update`'s sums to its complex ones.
 
-    The weighted Procrustes solve restricted to the plane, on these scalars, so that an
-    iteration is a few batched products instead of building 4x4 matrices.
+    The sums S (B, 3, 3), flattened, of [w p_y, w p_z, w] against [g_y, g_z, 1], to
+    [sum w conj(p) g, sum w conj(p), sum w g] as (real, imaginary) pairs.
+    """
+    entries = {(0, 0): 1, (4, 0): 1, (1, 1): 1, (3, 1): -1, (2, 2): 1, (5, 3): -1,
+               (6, 4): 1, (7, 5): 1}
+    matrix = torch.zeros(9, 6, device=device)
+    for (row, column), value in entries.items():
+        matrix[row, column] = value
+    return matrix
+
+
+class _PlanarFit:
+    """The estimate in the grasp plane, per imprint: angle about x (B,), y-z shift (B,).
+
+    The shift is a complex number y + i z, and so is a rotation in the plane, e^(i angle):
+    the estimate maps a tool point p to e^(i angle) p + shift, and the Procrustes solve
+    restricted to the plane is a few complex sums. The per-point work keeps real,
+    contiguous coordinate planes (B, M): on the CPU, element-wise work on strided
+    (B, 3, M) views or complex (B, M) tensors costs 3-10 times as much, and at the
+    controller's 201 imprints of 128 points the per-point work is most of the ICP.
     """
 
-    def __init__(self, transform, columns, params):
+    def __init__(self, transform, points, params, field, model, normals):
         self.angle = torch.atan2(transform[:, 2, 1], transform[:, 1, 1])
-        self.shift = transform[:, 1:3, 3].clone()
+        self.shift = torch.complex(transform[:, 1, 3], transform[:, 2, 3])
+        self._x, self._y, self._z = (points[..., k].contiguous() for k in range(3))
+        # the imprint's [g_y, g_z, 1] (B, M, 3), fixed over the iterations
+        self._target = torch.stack([self._y, self._z, torch.ones_like(self._y)], 2)
+        self._source = self._target.new_empty(len(points), 3, points.shape[1])  # see update
+        self._field, self._model, self._normals = field, model, normals
+        if field is not None:
+            self._x_voxels = field.plane_voxels(self._x)
+        self._complex_sums = _complex_sums(points.device)
         self._extrapolation = params.extrapolation
         self._min_cos = math.cos(params.extrapolation_max_angle)
         self._step = None
-        # the imprint's [gy, gz, 1] (B, M, 3), fixed over the iterations
-        self._target = torch.cat([columns[:, 1:], torch.ones_like(columns[:, :1])],
-                                 1).transpose(1, 2).contiguous()
 
-    def inverse(self):
-        c, s = torch.cos(self.angle), torch.sin(self.angle)
-        one, zero = torch.ones_like(c), torch.zeros_like(c)
-        sy, sz = self.shift.unbind(1)
-        # R^T = [[1, 0, 0], [0, c, s], [0, -s, c]] and -R^T t, t = (0, sy, sz)
-        return torch.stack([torch.stack([one, zero, zero, zero], 1),
-                            torch.stack([zero, c, s, -(c * sy + s * sz)], 1),
-                            torch.stack([zero, -s, c, s * sy - c * sz], 1)], 1)
+    def pairs(self, surface):
+        """Return the partners' y, z (B, M) each, tool frame, and squared distances (B, M)."""
+        # the imprint in the tool frame: e^(-i angle) (g - shift)
+        unit = torch.polar(torch.ones_like(self.angle), -self.angle)
+        offset = -(unit * self.shift)
+        c, s = unit.real[:, None], unit.imag[:, None]
+        # (a broadcast addcmul costs 5 times a broadcast product and sum on the CPU)
+        y = (c * self._y).sub_(s * self._z).add_(offset.real[:, None])
+        z = (c * self._z).add_(s * self._y).add_(offset.imag[:, None])
+        if self._field is not None:
+            return self._field.closest_in_plane(self._x_voxels, self._x, y, z, surface)
+        in_tool = torch.stack([self._x, y, z], 1)
+        partner = exact_closest_columns(in_tool, self._model, self._normals, surface)
+        return partner[:, 1], partner[:, 2], _squared_distance(in_tool, partner)
 
-    def update(self, partner, columns, weights):
-        """Solve for the new estimate from tool-frame partners of the columns (B, 3, M)."""
-        # sums of [w py, w pz, w] against [gy, gz, 1]: the cross-covariance, both means
-        # and the total weight of every imprint, by one batched product
-        source = torch.cat([partner[:, 1:] * weights[:, None], weights[:, None]], 1)
-        sums = source @ self._target  # (B, 3, 3)
-        total = sums[:, 2, 2].clamp(min=1e-9)
-        src = sums[:, :2, 2] / total[:, None]
-        dst = sums[:, 2, :2] / total[:, None]
-        h = sums[:, :2, :2] - total[:, None, None] * src[:, :, None] * dst[:, None, :]
-        angle = torch.atan2(h[:, 0, 1] - h[:, 1, 0], h[:, 0, 0] + h[:, 1, 1])
-        c, s = torch.cos(angle), torch.sin(angle)
-        shift = dst - torch.stack([c * src[:, 0] - s * src[:, 1],
-                                   s * src[:, 0] + c * src[:, 1]], 1)
+    def update(self, partner_y, partner_z, weights):
+        """Solve for the new estimate from the tool-frame partners of `pairs`."""
+        # sums of [w p_y, w p_z, w] against [g_y, g_z, 1]: one batched product
+        source = self._source
+        torch.mul(partner_y, weights, out=source[:, 0])
+        torch.mul(partner_z, weights, out=source[:, 1])
+        source[:, 2] = weights
+        sums = torch.bmm(source, self._target).view(-1, 9)
+        cross, partners, imprint = torch.view_as_complex(
+            (sums @ self._complex_sums).view(-1, 3, 2)).unbind(1)
+        total = sums[:, 8].clamp(min=1e-9)
+        # the centred cross sum, sum w conj(p - p_mean)(g - g_mean): its argument is the
+        # rotation that takes the partners onto the imprint
+        angle = torch.angle(cross - partners * imprint / total)
+        shift = (imprint - torch.polar(torch.ones_like(angle), angle) * partners.conj()) / total
         if self._extrapolation:
             angle = self._extrapolate(angle, shift)
         self.angle, self.shift = angle, shift
@@ -285,18 +335,19 @@ class _PlanarFit:
         """
         # atan2 wraps at +-pi, where a tool hanging straight down sits
         turn = torch.remainder(angle - self.angle + math.pi, 2 * math.pi) - math.pi
-        step = torch.cat([turn[:, None] * ANGLE_LENGTH, shift - self.shift], 1)
+        step = (turn * ANGLE_LENGTH, shift - self.shift)
+        length = step[0].square() + step[1].abs().square()  # squared
         if self._step is not None:
-            cos = (step * self._step).sum(1) / (
-                step.norm(dim=1) * self._step.norm(dim=1)).clamp(min=1e-12)
-            gain = self._extrapolation * (cos > self._min_cos).to(angle.dtype)
-            angle = angle + gain * turn
-        self._step = step
+            (turn_before, shift_before), length_before = self._step
+            dot = step[0] * turn_before + (step[1] * shift_before.conj()).real
+            cos_limit = self._min_cos * torch.sqrt(length * length_before).clamp(min=1e-12)
+            angle = angle + self._extrapolation * (dot > cos_limit) * turn
+        self._step = step, length
         return angle
 
     def transform(self):
         transform = torch.eye(4, dtype=self.angle.dtype, device=self.angle.device).repeat(
             len(self.angle), 1, 1)
         transform[:, :3, :3] = rotation_x(self.angle)
-        transform[:, 1:3, 3] = self.shift
+        transform[:, 1, 3], transform[:, 2, 3] = self.shift.real, self.shift.imag
         return transform

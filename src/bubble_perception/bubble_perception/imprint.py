@@ -72,11 +72,21 @@ def imprint_threshold(deformation, params=ImprintParams()):
     """Return each sample's imprint threshold (B, 1) (m) from deformations (B, N).
 
     The (1 - top_fraction) quantile, taken as an order statistic (selection, not a full
-    sort), and at least `min_deformation`.
+    sort), and at least `min_deformation`. The selection runs only on the samples whose
+    quantile may pass that floor: where `rank` or more values lie below it, the floor is
+    the threshold (for the controller's predicted maps, nearly every one).
     """
     rank = int(round((1.0 - params.top_fraction) * (deformation.shape[1] - 1))) + 1
-    threshold = torch.kthvalue(deformation, rank, dim=1, keepdim=True).values
-    return torch.clamp(threshold, min=params.min_deformation)
+    floor = params.min_deformation
+    threshold = torch.full((len(deformation), 1), floor, dtype=deformation.dtype,
+                           device=deformation.device)
+    below = _count(deformation < floor)
+    rows = torch.nonzero(below < rank)[:, 0]
+    if len(rows):
+        selected = torch.kthvalue(deformation.index_select(0, rows), rank, dim=1,
+                                  keepdim=True).values
+        threshold[rows] = torch.clamp(selected, min=floor)
+    return threshold
 
 
 def select_imprint(deformation, params=ImprintParams(), generator=None, eligible=None):

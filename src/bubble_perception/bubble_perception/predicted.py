@@ -71,6 +71,8 @@ class PredictedObservation:
                                     descending=True)
         order = lambda values: torch.cat(values)[self.pixels].to(self.device)  # noqa: E731
         self.invalid = ~order(valid)
+        if not self.invalid.any():
+            self.invalid = None  # a reference valid everywhere: nothing to zero
         self.geometry = order(geometry)  # (N, 8): ray (3), offset (3), sign / 2, depth
         self.grid = order(grid)[None, None]  # (1, 1, N, 2)
         # where the every-QUANTILE_STRIDE-th pixels of the flat layout now are
@@ -87,7 +89,8 @@ class PredictedObservation:
                                   maps[:, 1]], -1)[:, None]
         up = F.grid_sample(side_by_side, self.grid.expand(len(maps), -1, -1, -1),
                            mode='bilinear', padding_mode='border', align_corners=False)
-        return up.reshape(len(maps), -1).masked_fill_(self.invalid, 0.0)
+        up = up.reshape(len(maps), -1)
+        return up if self.invalid is None else up.masked_fill_(self.invalid, 0.0)
 
     def imprint(self, tactile, widths):
         """Return the `Imprint` of tactile maps (B, 2, 20, 25) m, grasp frame.
