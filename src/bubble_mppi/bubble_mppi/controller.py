@@ -209,7 +209,8 @@ class MembraneController:
         One batch: the N x T predicted states, then the current state (batch-1 `current`)
         through the same path, whose pose sets the bias correction (see the module).
         """
-        predicted = State(wrench, grasp, torch.cat([s.embedding for s in states]))
+        # the N x T predicted embeddings, decoded as one batch
+        predicted = State(None, None, torch.cat([s.embedding for s in states]))
         tactile = torch.cat([self.model.decode(predicted), self.model.decode(current)])
         widths = torch.cat([actions[:, :, 0].T.reshape(-1),  # step-major, as the states
                             torch.tensor([self._width], device=self.device)])

@@ -248,7 +248,7 @@ class _Se3Fit:
         return self._transform
 
 
-def _complex_sums(device):
+def _complex_sums():
     """Return the (9, 6) map of `_PlanarFit.update`'s sums to its complex ones.
 
     The sums S (B, 3, 3), flattened, of [w p_y, w p_z, w] against [g_y, g_z, 1], to
@@ -256,10 +256,13 @@ def _complex_sums(device):
     """
     entries = {(0, 0): 1, (4, 0): 1, (1, 1): 1, (3, 1): -1, (2, 2): 1, (5, 3): -1,
                (6, 4): 1, (7, 5): 1}
-    matrix = torch.zeros(9, 6, device=device)
+    matrix = torch.zeros(9, 6)
     for (row, column), value in entries.items():
         matrix[row, column] = value
     return matrix
+
+
+COMPLEX_SUMS = _complex_sums()  # built once: every fit only moves it to its device
 
 
 class _PlanarFit:
@@ -283,7 +286,7 @@ class _PlanarFit:
         self._field, self._model, self._normals = field, model, normals
         if field is not None:
             self._x_voxels = field.plane_voxels(self._x)
-        self._complex_sums = _complex_sums(points.device)
+        self._complex_sums = COMPLEX_SUMS.to(points.device)
         self._extrapolation = params.extrapolation
         self._min_cos = math.cos(params.extrapolation_max_angle)
         self._step = None

@@ -103,7 +103,7 @@ def select_imprint(deformation, params=ImprintParams(), generator=None, eligible
 
 
 def _count(flags):
-    """Return the number of true flags (B, M) along the last axis of bools (B, M, S)."""
+    """Return the number of true flags (...) along the last axis of bools (..., S)."""
     return flags.view(torch.uint8).sum(dim=-1, dtype=torch.int32)
 
 
