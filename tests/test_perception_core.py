@@ -4,14 +4,15 @@ import math
 from pathlib import Path
 
 from bubble_msgs_py.camera_info import PICOFLEXX_NOMINAL
-from bubble_perception.closest_point_field import ClosestPointField, exact_closest
+from bubble_perception.closest_point_field import (ClosestPointField, exact_closest,
+                                                   SHARED_FIELDS)
 from bubble_perception.contact import in_contact, project_to_surface, surface_distance
 from bubble_perception.depth_processing import (camera_rays, Crop, deformation_map,
                                                 membrane_points, reference_from_frames,
                                                 tactile_signature, upsample)
 from bubble_perception.icp import icp, IcpParams, masked_median, rotation_x
 from bubble_perception.imprint import (extract_imprint, first_members, imprint_threshold,
-                                       ImprintParams)
+                                       ImprintParams, near_core)
 from bubble_sim.tools import TOOLS
 import numpy as np
 import pytest
@@ -79,6 +80,25 @@ def test_imprint_keeps_the_deep_patch_and_drops_stray_pixels():
     assert imprint.counts.tolist() == [int(patch.sum())] * 2
     kept = imprint.points[0][imprint.mask[0]]
     assert not any(torch.all(p == points[0, stray]) for p in kept)
+
+
+def test_near_core_is_the_cluster_rule_by_brute_force():
+    # a cluster over points strewn through a box of a few radii, padding: against the
+    # rule in plain distances and loops
+    generator = torch.Generator().manual_seed(3)
+    params = ImprintParams(density_samples=48)
+    for count, spread in ((1, 0.002), (20, 0.005), (64, 0.01)):
+        chosen = torch.rand(count, 96, 3, generator=generator) * 0.05
+        chosen[:, ::2] = 0.025 + torch.randn(count, 48, 3, generator=generator) * spread
+        valid = torch.rand(count, 96, generator=generator) < 0.9
+        kept = near_core(chosen, valid, params)
+        for b in range(count):
+            near = torch.cdist(chosen[b], chosen[b, :48]) <= params.cluster_radius
+            near &= valid[b, None, :48]
+            density = torch.where(valid[b], near.sum(1), 0)
+            core = (density[:48] >= params.core_fraction * density.max()) & valid[b, :48]
+            expected = valid[b] & (near & core).any(1)
+            assert torch.equal(kept[b], expected)
 
 
 def test_first_members_are_what_fixed_random_priorities_pick():
@@ -213,6 +233,16 @@ def test_closest_point_field_matches_exact_and_is_cached(tmp_path):
     field.cache_path.write_bytes(b'damaged')
     rebuilt = ClosestPointField(model, voxel=0.001, cache_dir=tmp_path)
     assert torch.equal(rebuilt.index, field.index)
+
+
+def test_a_tools_field_is_shared_per_process_for_the_latest_tools(tmp_path):
+    model = RNG.uniform(0.0, 0.01, (64, 3)).astype(np.float32)
+    first = ClosestPointField.shared(model, tmp_path)
+    assert ClosestPointField.shared(model.copy(), tmp_path) is first
+    for k in range(SHARED_FIELDS):  # as many other tools: the first one drops out
+        assert ClosestPointField.shared(model + 0.001 * (k + 1), tmp_path) is not first
+    again = ClosestPointField.shared(model, tmp_path)
+    assert again is not first and torch.equal(again.index, first.index)
 
 
 def test_contact_projection_touches_without_penetrating():

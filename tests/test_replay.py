@@ -3,8 +3,10 @@
 import json
 from pathlib import Path
 
-from bubble_mppi.replay import main as replay_main
+from bubble_mppi.replay import COMMAND_TOPICS, main as replay_main
 from bubble_msgs_py.action_space import pivoting_space
+from bubble_msgs_py.bag import BagMessage, BagReader
+from bubble_perception.bag_replay import replay as perceive
 import numpy as np
 
 BAGS = Path(__file__).resolve().parents[1] / 'bags'
@@ -31,3 +33,13 @@ def test_replay_of_a_missing_bag_is_one_line(tmp_path, capsys):
     assert replay_main([str(tmp_path / 'nothing'), '--out', str(tmp_path / 'out')]) == 1
     error = capsys.readouterr().err.strip()
     assert error.startswith('error:') and 'nothing' in error and '\n' not in error
+
+
+def test_perception_passes_the_commands_through_in_the_same_pass():
+    with BagReader(BAGS / 'pivoting_marker_20') as reader:
+        items = list(perceive(reader, passthrough=COMMAND_TOPICS))
+        # the reader is left open, and the commands came in bag order
+        expected = [(m.topic, m.timestamp_ns) for m in reader.messages(COMMAND_TOPICS, raw=True)]
+    passed = [(m.topic, m.timestamp_ns) for m in items if isinstance(m, BagMessage)]
+    assert passed == expected and len(passed) == 20
+    assert len(items) - len(passed) == 37  # the depth pairs after the reference

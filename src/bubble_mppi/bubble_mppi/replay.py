@@ -30,7 +30,7 @@ from bubble_mppi.costs import DrawingGoal, PivotingGoal
 from bubble_msgs_py import contract
 from bubble_msgs_py.action import commands_to_action
 from bubble_msgs_py.action_space import action_space
-from bubble_msgs_py.bag import BagError, BagReader
+from bubble_msgs_py.bag import BagError, BagMessage, BagReader
 from bubble_msgs_py.contract import ContractError
 from bubble_msgs_py.point_cloud import point_cloud_to_xyz
 from bubble_msgs_py.pose import tool_angle
@@ -40,17 +40,22 @@ import numpy as np
 import torch
 
 
-def recorded_actions(reader):
-    """Return [(stamp_ns, action (4,))] of the bag's command pairs, in order."""
+COMMAND_TOPICS = (contract.GRIPPER_WIDTH_CMD.name, contract.CARTESIAN_DELTA_CMD.name)
+
+
+def recorded_actions(reader, messages):
+    """Return [(stamp_ns, action (4,))] of the bag's command pairs, in order.
+
+    `messages`: the bag's raw `BagMessage`s on `COMMAND_TOPICS`, in bag order.
+    """
     widths, deltas = [], []
-    for message in reader.messages([contract.GRIPPER_WIDTH_CMD.name,
-                                    contract.CARTESIAN_DELTA_CMD.name]):
+    for message in messages:
         (widths if message.topic == contract.GRIPPER_WIDTH_CMD.name else deltas).append(
-            message)
+            (message.timestamp_ns, reader.decode(message)))
     actions = []
-    for width, delta in zip(widths, deltas):
+    for (_, width), (stamp, delta) in zip(widths, deltas):
         try:
-            actions.append((delta.timestamp_ns, commands_to_action(width.data, delta.data)))
+            actions.append((stamp, commands_to_action(width, delta)))
         except ContractError:
             continue  # a bad command in the bag is no action of this cell
     return actions
@@ -94,12 +99,14 @@ def main(argv=None):
     keep_freed_memory()
     start = time.perf_counter()
     try:
-        with BagReader(args.bag) as reader:
-            actions = recorded_actions(reader)
-            task = task_of(reader, actions)
+        with BagReader(args.bag) as reader:  # one pass: the commands come with perception
             duration_s = (reader.time_span_ns[1] - reader.time_span_ns[0]) / 1e9
             tool_points = _tool_model(reader)
-        steps = list(perceive(args.bag))
+            steps, commands = [], []
+            for item in perceive(reader, passthrough=COMMAND_TOPICS):
+                (commands if isinstance(item, BagMessage) else steps).append(item)
+            actions = recorded_actions(reader, commands)
+            task = task_of(reader, actions)
     except (BagError, ValueError) as err:
         print(f'error: {err}', file=sys.stderr)
         return 1

@@ -14,6 +14,7 @@ node has it: 8 pairs span 0.3-1.6 s of a bag (30 to 5 Hz depth), in which no too
 by 90 degrees.
 """
 
+from contextlib import nullcontext
 from dataclasses import dataclass
 
 from bubble_msgs_py import contract
@@ -91,20 +92,30 @@ class _Latest:
         return self._values[topic]
 
 
-def replay(bag_path, reference_frames=10, params=PoseEstimatorParams(), cache_dir=None,
-           calibration_file=None, batch=BATCH):
-    """Yield a `ReplayStep` for every depth pair of a bag after the reference frames."""
+def replay(bag, reference_frames=10, params=PoseEstimatorParams(), cache_dir=None,
+           calibration_file=None, batch=BATCH, passthrough=()):
+    """Yield a `ReplayStep` for every depth pair of a bag after the reference frames.
+
+    `bag`: a bag path, or an open `BagReader` (left open). The messages of the
+    `passthrough` topics are yielded too, as raw `BagMessage`s, in bag order among
+    themselves (a step comes out after its batch is complete): one pass over the bag for
+    a caller that needs more of it, such as the replay's recorded commands.
+    """
     calibration = load_calibration(calibration_file or config_file('bubble_msgs_py',
                                                                    'calibration.yaml'))
-    with BagReader(bag_path) as reader:
-        topics = [t for t in TOPICS if t in reader.topics]
+    with (nullcontext(bag) if isinstance(bag, BagReader) else BagReader(bag)) as reader:
+        passthrough = [t for t in passthrough if t in reader.topics]
+        topics = [t for t in TOPICS if t in reader.topics] + passthrough
+        passthrough = set(passthrough)
         latest, intrinsics, reference = _Latest(reader), {}, {'left': [], 'right': []}
         sync = ApproximateTimeSynchronizer(2, 5, 20_000_000)
         signature = estimator = None
         pending, prior = [], None  # steps waiting for their batch's estimate
         for message in reader.messages(topics, raw=True):
             topic = message.topic
-            if topic in STATE:
+            if topic in passthrough:
+                yield message
+            elif topic in STATE:
                 latest.put(topic, message)
             elif topic == contract.TOOL_MODEL.name:
                 estimator = PoseEstimator(point_cloud_to_xyz(reader.decode(message)), params,

@@ -20,6 +20,7 @@ The field is built once per tool geometry, by brute force, and cached on disk un
 hash of the geometry and the grid, so a tool's second use costs a file read.
 """
 
+from collections import OrderedDict
 import hashlib
 import os
 from pathlib import Path
@@ -30,6 +31,9 @@ import torch
 FIELD_VERSION = 4
 CHUNK_DISTANCES = 32_000_000  # distances per brute-force block: 128 MB, whatever the model
 NORMAL_NEIGHBOURS = 12
+VOXEL, MARGIN = 0.001, 0.02  # the field's default grid spacing and reach beyond the model (m)
+SHARED_FIELDS = 4  # fields kept per process by `ClosestPointField.shared`: the latest tools
+_SHARED = OrderedDict()  # (geometry key, cache folder, device) -> ClosestPointField
 
 
 def default_cache_dir():
@@ -99,6 +103,12 @@ def exact_closest_columns(query, model, normals=None, surface=True):
     return exact_closest(query.transpose(1, 2), model, normals, surface).transpose(1, 2)
 
 
+def _geometry_key(points, voxel, margin):
+    """Return the cache key of a model's field: a hash of its points (P, 3) and its grid."""
+    grid = np.array([voxel, margin, NORMAL_NEIGHBOURS, FIELD_VERSION], np.float64)
+    return hashlib.sha256(points.tobytes() + grid.tobytes()).hexdigest()[:32]
+
+
 class ClosestPointField:
     """The closest surface point, per voxel of a grid around the model (tool frame, m).
 
@@ -110,15 +120,14 @@ class ClosestPointField:
         cache_dir: where fields are cached; None for `default_cache_dir()`, False for none.
     """
 
-    def __init__(self, model, voxel=0.001, margin=0.02, cache_dir=None):
+    def __init__(self, model, voxel=VOXEL, margin=MARGIN, cache_dir=None):
         self.model = torch.as_tensor(np.asarray(model, dtype=np.float32))
         self.voxel = float(voxel)
         points = self.model.numpy()
         self.origin = points.min(axis=0) - margin
         self.shape = tuple(int(n) for n in
                            np.ceil((points.max(axis=0) + margin - self.origin) / voxel) + 1)
-        grid = np.array([voxel, margin, NORMAL_NEIGHBOURS, FIELD_VERSION], np.float64)
-        self.key = hashlib.sha256(points.tobytes() + grid.tobytes()).hexdigest()[:32]
+        self.key = _geometry_key(points, self.voxel, margin)
         self.cache_path = None if cache_dir is False else (
             Path(cache_dir or default_cache_dir()) / f'closest_point_field_{self.key}.npy')
         self.normals = model_normals(self.model)
@@ -141,6 +150,24 @@ class ClosestPointField:
         self._low = torch.zeros(3, 1)
         self._grid = (self._offset.tolist(), [float(n) for n in strides])  # offset, strides
         self._high = torch.tensor(self.shape, dtype=torch.float32)[:, None] - 1
+
+    @classmethod
+    def shared(cls, model, cache_dir=None, device='cpu'):
+        """Return the field of `model` (P, 3) on `device`, built once per process.
+
+        For the latest `SHARED_FIELDS` geometries: the replay's perception and its
+        controller, and an experiment's controllers, fit the same tool, and each field
+        costs 20-30 ms to load (its normals and tables). The field is read-only to ICP.
+        """
+        points = np.asarray(model, dtype=np.float32)
+        key = (_geometry_key(points, VOXEL, MARGIN), str(cache_dir), str(torch.device(device)))
+        field = _SHARED.pop(key, None)
+        if field is None:
+            field = cls(points, cache_dir=cache_dir).to(device)
+        _SHARED[key] = field
+        while len(_SHARED) > SHARED_FIELDS:
+            _SHARED.popitem(last=False)
+        return field
 
     def _centres(self):
         """Return the voxel centres (V, 3), in the flat index's order."""

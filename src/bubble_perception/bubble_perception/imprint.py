@@ -117,19 +117,20 @@ def near_core(chosen, valid, params=ImprintParams()):
     # an invalid sample is moved 1 km away, so that it neighbours nothing
     far = torch.where(valid[:, :samples, None], 0.0, 1e3)
     sample_points = chosen[:, :samples] + far
-    # squared distances (B, M, S) as one batched product, [p, |p|^2, 1] . [-2 q, 1, |q|^2];
-    # the neighbour relation is kept as bytes: at B = 201 states the (B, M, S) passes are
-    # most of the imprint's cost
+    # squared distances (B, M, S) as one batched product, [p, |p|^2, 1] . [-2 q, 1, |q|^2],
+    # then tested in place: 1.0 for a neighbour. The counts are float sums and a batched
+    # product (exact: integers far below 2^24); at B = 201 states these (B, M, S) passes are
+    # most of the imprint's cost, and a bool relation's comparison and byte counts cost
+    # twice as much
     ones = torch.ones_like(chosen[..., :1])
-    squared = torch.cat([chosen, (chosen * chosen).sum(-1, keepdim=True), ones], -1) @ \
+    near = torch.cat([chosen, (chosen * chosen).sum(-1, keepdim=True), ones], -1) @ \
         torch.cat([-2 * sample_points, ones[:, :samples],
                    (sample_points * sample_points).sum(-1, keepdim=True)], -1).transpose(1, 2)
-    near = squared <= params.cluster_radius ** 2
-    # counted as bytes: torch's bool sum and any() convert or loop (3-7x slower)
-    density = _count(near).masked_fill_(~valid, 0)
+    near.le_(params.cluster_radius ** 2)
+    density = near.sum(-1).masked_fill_(~valid, 0)
     core_sample = density[:, :samples] >= params.core_fraction * density.max(
         dim=1, keepdim=True).values
-    touches_core = _count(near.logical_and_(core_sample[:, None, :])) > 0
+    touches_core = torch.bmm(near, core_sample.to(near.dtype)[..., None])[..., 0] > 0
     return valid & touches_core
 
 

@@ -54,7 +54,7 @@ class PoseEstimator:
             raise ValueError(f'ICP mode {params.mode!r}; modes: {MODES}')
         self.params, self.device = params, torch.device(device)
         self.model = torch.as_tensor(np.asarray(model, dtype=np.float32), device=self.device)
-        self.field = (ClosestPointField(model, cache_dir=cache_dir).to(self.device)
+        self.field = (ClosestPointField.shared(model, cache_dir, self.device)
                       if params.mode == 'fast' else None)
         # exact mode's surface normals, once per model rather than per estimate
         self.normals = None if self.field is not None else model_normals(self.model)
