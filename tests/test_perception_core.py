@@ -281,3 +281,32 @@ def test_contact_projection_with_a_pivot_turns_a_wrong_angle_toward_the_contact(
     assert abs(angle(projected[0]) - angle(truth)) < 2.4  # was 4
     slid = project_to_surface(estimate[None], model, plane, normal, torch.tensor([True]))
     assert abs(angle(slid[0]) - angle(estimate)) < 1e-4  # no pivot: a slide only
+
+
+def test_a_batch_of_depth_pairs_takes_each_pairs_prior_from_the_estimate_before_it(tmp_path):
+    # one imprint of the sample bag turned about the grasp axis by 0, 40, ... 200 degrees,
+    # as a tool pivoting fast within one batch: with the batch's prior alone, the turns
+    # past 90 degrees would pick the imprint's axis the other way round (180 degrees off)
+    from types import SimpleNamespace
+    from bubble_perception.bag_replay import _estimate, replay
+    from bubble_perception.pose_estimation import PoseEstimator
+    bag = Path(__file__).resolve().parents[1] / 'bags/pivoting_marker_20'
+    step = list(replay(bag, cache_dir=tmp_path))[-1]
+    imprint = step.signature.imprint
+    centre = imprint.points[0][imprint.mask[0]].mean(0)
+    above = np.eye(4)
+    above[2, 3] = 1.0  # the grasp 1 m above the table: no contact to project onto
+    turns = [math.radians(40.0 * k) for k in range(6)]
+    steps = [SimpleNamespace(
+        signature=SimpleNamespace(imprint=SimpleNamespace(
+            points=(imprint.points - centre) @ rotation_x(torch.tensor([turn]))[0].T + centre,
+            mask=imprint.mask)),
+        wrench=np.zeros(6), grasp_pose=above) for turn in turns]
+    model = TOOLS['marker_20'].model_points(2048)
+    estimator = PoseEstimator(model, cache_dir=tmp_path)
+    _estimate(estimator, steps, step.estimate.transform[0, :3, 2])
+    angles = [math.atan2(s.estimate.transform[0, 2, 1], s.estimate.transform[0, 1, 1])
+              for s in steps]
+    for turn, angle in zip(turns, angles):
+        error = math.degrees(angle - angles[0] - turn)
+        assert abs((error + 180) % 360 - 180) < 10.0

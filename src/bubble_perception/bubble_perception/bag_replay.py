@@ -7,11 +7,12 @@ signature, the estimated tool pose and, where the bag has it (bags from the simu
 cell), the ground truth.
 
 The depth pairs are processed in batches: `batch` consecutive pairs go through the
-signature and ICP at once (one ICP of 8 imprints costs about what one of a single imprint
-costs). The prior tool axis, which picks the sign of each imprint's main axis, is then the
-last estimate before the batch rather than the previous pair's, as the `pose_estimator`
-node has it: 8 pairs span 0.3-1.6 s of a bag (30 to 5 Hz depth), in which no tool turns
-by 90 degrees.
+signature and ICP at once (one ICP of 16 imprints costs about what one of a single imprint
+costs). Each pair's ICP still takes its prior tool axis, which picks the sign of the
+imprint's main axis, from the latest estimate before it, as the `pose_estimator` node
+does: the batch is fitted with the prior from before it, and where a pair's sign would
+have come out otherwise from the estimates before it in the batch (the tool turned by
+more than about 90 degrees within it), the batch is fitted again from that pair on.
 """
 
 from contextlib import nullcontext
@@ -27,6 +28,7 @@ from bubble_msgs_py.pose import pose_stamped_to_matrix, wrench_stamped_to_vector
 from bubble_msgs_py.resources import config_file
 from bubble_msgs_py.stamp import time_to_ns
 from bubble_msgs_py.sync import ApproximateTimeSynchronizer
+from bubble_perception.icp import DOWN, main_axis, signed_axis
 from bubble_perception.pose_estimation import PoseEstimate, PoseEstimator, PoseEstimatorParams
 from bubble_perception.signature import MembraneSignature
 import numpy as np
@@ -57,7 +59,7 @@ class ReplayStep:
     membranes: object = None
 
 
-BATCH = 8
+BATCH = 16  # larger batches need more fresh memory than their fewer fits save
 GRIPPER_WIDTH, WRENCH = contract.GRIPPER_WIDTH.name, contract.WRENCH.name
 GRASP_POSE, SIM_TOOL_POSE = contract.GRASP_POSE.name, contract.SIM_TOOL_POSE.name
 # the arm's state streams (20 Hz in the sample bags) and how each message becomes a value
@@ -172,18 +174,45 @@ def _perceive(signature, estimator, pending, prior):
 def _estimate(estimator, steps, prior):
     """Estimate the steps' poses in one batch (each `estimate` of batch 1); return the prior.
 
-    `prior` (3,): the tool axis before the batch, or None (straight down); the returned
-    one is that of the batch's last valid estimate.
+    `prior` (3,): the tool axis before the batch, or None (straight down). Each step's
+    prior is the axis of the latest valid estimate before it (see the module); the
+    returned one is that of the batch's last valid estimate.
     """
     imprints = [step.signature.imprint for step in steps]  # one batch's: all the same size
     points = torch.cat([imprint.points for imprint in imprints])
     mask = torch.cat([imprint.mask for imprint in imprints])
-    estimate = estimator.estimate(
-        points, mask, torch.as_tensor(np.stack([s.wrench for s in steps])),
-        torch.as_tensor(np.stack([s.grasp_pose for s in steps])), prior_axis=prior)
+    wrench = torch.as_tensor(np.stack([s.wrench for s in steps]))
+    grasp_pose = torch.as_tensor(np.stack([s.grasp_pose for s in steps]))
+    axes = main_axis(points, mask)[0]
+    priors = torch.as_tensor(DOWN if prior is None else prior,
+                             dtype=torch.float32).expand(len(steps), 3).clone()
+    fields = ('transform', 'in_contact', 'rmse', 'valid')
+    estimate, start = None, 0
+    while start is not None:
+        again = estimator.estimate(points[start:], mask[start:], wrench[start:],
+                                   grasp_pose[start:], prior_axis=priors[start:])
+        estimate = again if estimate is None else PoseEstimate(*(
+            torch.cat([getattr(estimate, name)[:start], getattr(again, name)])
+            for name in fields))
+        start, prior = _first_wrong_sign(axes, priors, estimate, start)
     for k, step in enumerate(steps):
-        step.estimate = PoseEstimate(*(value[k:k + 1] for value in (
-            estimate.transform, estimate.in_contact, estimate.rmse, estimate.valid)))
-        if bool(estimate.valid[k]):  # an empty imprint says nothing of the axis
-            prior = estimate.transform[k, :3, 2]
+        step.estimate = PoseEstimate(*(getattr(estimate, name)[k:k + 1] for name in fields))
     return prior
+
+
+def _first_wrong_sign(axes, priors, estimate, start):
+    """Return the first step from `start` whose axis sign its own prior would flip; the prior.
+
+    axes (B, 2): the imprints' main axes; priors (B, 3): the ones the fit used, whose
+    rows from the step found on are set to its own prior (the latest valid estimate's
+    axis). Returns (None, the prior after the batch) when every sign holds.
+    """
+    current = priors[start]
+    for k in range(start, len(axes)):
+        if not torch.equal(signed_axis(axes[k:k + 1], current),
+                           signed_axis(axes[k:k + 1], priors[k])):
+            priors[k:] = current
+            return k, current
+        if bool(estimate.valid[k]):  # an empty imprint says nothing of the axis
+            current = estimate.transform[k, :3, 2]
+    return None, current

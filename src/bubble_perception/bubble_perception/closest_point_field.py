@@ -131,18 +131,17 @@ class ClosestPointField:
         self.cache_path = None if cache_dir is False else (
             Path(cache_dir or default_cache_dir()) / f'closest_point_field_{self.key}.npy')
         self.normals = model_normals(self.model)
-        # (V,): each voxel centre's nearest model point (what the cache stores)
+        # (V,) int32: each voxel centre's nearest model point (what the cache stores)
         self.index = self._load_or_build()
-        # (4, V) each: per voxel the nearest model point c as [c_x, c_y, c_z, 0], and its
-        # tangent plane as [n_x, n_y, n_z, n . c]; gathered from per-model-point columns
-        # (two passes over the V voxels, not six), and kept as four rows so that a
-        # lookup's coordinates come out as contiguous rows: element-wise work on strided
-        # ones costs 3-5 times as much on the CPU
+        # (4, P) each: per model point c, [c_x, c_y, c_z, 0] and its tangent plane as
+        # [n_x, n_y, n_z, n . c]. A lookup reads its voxel's point index, then that
+        # point's column: two gathers, the second from a table that stays in cache, cost
+        # less than one from (4, V) tables (and the field holds 3 MB, not 27), and the
+        # four rows make a lookup's coordinates come out contiguous (element-wise work on
+        # strided ones costs 3-5 times as much on the CPU)
         model, normals = self.model.T, self.normals.T
-        self._nearest = torch.cat([model, torch.zeros(1, model.shape[1])]).index_select(
-            1, self.index)
-        self._planes = torch.cat([normals, (normals * model).sum(0, keepdim=True)]
-                                 ).index_select(1, self.index)
+        self._nearest = torch.cat([model, torch.zeros(1, model.shape[1])])
+        self._planes = torch.cat([normals, (normals * model).sum(0, keepdim=True)])
         self._scale = 1.0 / self.voxel
         self._offset = torch.as_tensor(-self.origin / self.voxel, dtype=torch.float32)
         strides = [self.shape[1] * self.shape[2], self.shape[2], 1]
@@ -180,15 +179,15 @@ class ClosestPointField:
         if path is not None and path.exists():
             try:
                 index = np.load(path)
-                if index.shape == (int(np.prod(self.shape)),):
-                    return torch.as_tensor(index.astype(np.int64))
+                if index.shape == (int(np.prod(self.shape)),) and index.dtype == np.int32:
+                    return torch.from_numpy(index)
             except (OSError, ValueError):
                 pass  # a damaged cache file is rebuilt below
-        index = nearest_index(self._centres(), self.model)
+        index = nearest_index(self._centres(), self.model).int()
         if path is not None:
             path.parent.mkdir(parents=True, exist_ok=True)
             temporary = path.with_suffix('.tmp.npy')
-            np.save(temporary, index.numpy().astype(np.int32))
+            np.save(temporary, index.numpy())
             temporary.replace(path)
         return index
 
@@ -236,10 +235,11 @@ class ClosestPointField:
         """
         voxel = (self.voxels(query) if voxels is None else voxels).reshape(-1)
         batch, _, count = query.shape
+        point = self.index.index_select(0, voxel)
         if not surface:
-            nearest = self._nearest.index_select(1, voxel)
+            nearest = self._nearest.index_select(1, point)
             return nearest.view(4, batch, count)[:3].transpose(0, 1)
-        plane = self._planes.index_select(1, voxel).view(4, batch, count)
+        plane = self._planes.index_select(1, point).view(4, batch, count)
         normal = plane[:3].transpose(0, 1)
         along = (query * normal).sum(1, keepdim=True) - plane[3, :, None]
         return query - along * normal
@@ -265,7 +265,8 @@ class ClosestPointField:
                 0, self.shape[axis] - 1)
             voxel = cells.mul_(self._grid[1][axis]).add_(voxel)
         table = self._planes if surface else self._nearest
-        rows = table.index_select(1, voxel.int().view(-1)).view(4, *x.shape)
+        point = self.index.index_select(0, voxel.int().view(-1))
+        rows = table.index_select(1, point).view(4, *x.shape)
         if not surface:  # the nearest model point
             dx, dy, dz = x - rows[0], y - rows[1], z - rows[2]
             return rows[1], rows[2], (dx * dx).addcmul_(dy, dy).addcmul_(dz, dz)

@@ -34,6 +34,7 @@ import torch
 
 # A radian of the fit's angle weighs as much as this shift (m), about an imprint's half-length.
 ANGLE_LENGTH = 0.03
+DOWN = (0.0, 0.0, -1.0)  # the default prior tool axis, grasp frame: straight down
 
 
 @dataclass(frozen=True)
@@ -91,11 +92,11 @@ def _axis_angle_rotation(vectors):
     return eye + s * k + (1 - c) * (k @ k)
 
 
-def initial_pose(points, mask, params, generator, prior_axis=None):
-    """Return initial T_grasp_tool (B, 4, 4) from imprints (B, M, 3) with mask (B, M).
+def main_axis(points, mask):
+    """Return imprints' (B, M, 3) main axes in the grasp plane (B, 2) (y, z) and means (B, 3).
 
-    `prior_axis` (B, 3) or (3,): the expected direction of the tool's z axis in the grasp
-    frame, which fixes the sign of the imprint's main axis; default straight down.
+    The axis is the largest-variance direction of the valid points (mask (B, M)); its
+    sign is arbitrary (see `signed_axis`).
     """
     weights = mask.float()
     count = weights.sum(1).clamp(min=1)
@@ -104,11 +105,24 @@ def initial_pose(points, mask, params, generator, prior_axis=None):
     yz = centred[..., 1:]
     covariance = yz.transpose(1, 2) @ yz / count[:, None, None]
     _, vectors = torch.linalg.eigh(covariance)
-    axis = vectors[..., -1]  # (B, 2) largest-variance direction in (y, z)
-    if prior_axis is None:
-        prior_axis = torch.tensor([0.0, 0.0, -1.0])
-    prior = torch.as_tensor(prior_axis, dtype=points.dtype).expand(len(points), 3)[:, 1:]
-    axis = torch.where(((axis * prior).sum(-1) < 0)[:, None], -axis, axis)
+    return vectors[..., -1], mean
+
+
+def signed_axis(axis, prior_axis):
+    """Return main axes (B, 2) turned to point along the prior tool axes (B, 3) or (3,)."""
+    prior = torch.as_tensor(prior_axis, dtype=axis.dtype, device=axis.device).expand(
+        len(axis), 3)[:, 1:]
+    return torch.where(((axis * prior).sum(-1) < 0)[:, None], -axis, axis)
+
+
+def initial_pose(points, mask, params, generator, prior_axis=None):
+    """Return initial T_grasp_tool (B, 4, 4) from imprints (B, M, 3) with mask (B, M).
+
+    `prior_axis` (B, 3) or (3,): the expected direction of the tool's z axis in the grasp
+    frame, which fixes the sign of the imprint's main axis; default straight down.
+    """
+    axis, mean = main_axis(points, mask)
+    axis = signed_axis(axis, DOWN if prior_axis is None else prior_axis)
     angle = torch.atan2(axis[:, 0], -axis[:, 1])
     batch = len(points)
     noise = (torch.rand(batch, generator=generator) * 2 - 1) * params.init_max_angle

@@ -14,9 +14,8 @@ from dataclasses import dataclass
 
 from bubble_msgs_py.contract import SIDES
 from bubble_perception.depth_processing import (camera_rays, Crop, deformation_map,
-                                                membrane_points, reference_from_frames,
-                                                tactile_signature)
-from bubble_perception.imprint import extract_imprint, Imprint, ImprintParams
+                                                reference_from_frames, tactile_signature)
+from bubble_perception.imprint import Imprint, ImprintParams, near_core, select_imprint
 import numpy as np
 import torch
 import torch.nn.functional as F
@@ -26,13 +25,13 @@ import torch.nn.functional as F
 class SignatureFrame:
     """What one synchronised depth pair gives (torch tensors, metres, grasp frame).
 
-    deformation: (2, 140, 175), left then right; tactile: (2, 20, 25);
-    points: (2, 140, 175, 3); imprint: `Imprint` of batch 1; repaired: pixels repaired.
+    deformation: (2, 140, 175), left then right; tactile: (2, 20, 25); imprint: `Imprint`
+    of batch 1, its points back-projected (`depth_processing.membrane_points`' geometry);
+    repaired: pixels repaired.
     """
 
     deformation: torch.Tensor
     tactile: torch.Tensor
-    points: torch.Tensor
     imprint: object
     repaired: int
 
@@ -80,32 +79,55 @@ class MembraneSignature:
 
         One pass of batched tensor work for all B (the replay's batches of depth pairs).
         """
-        deformations, points, repaired = [], [], 0
+        deformations, transforms, repaired = [], [], 0
         for side in SIDES:
             ref_depth, ref_valid = self.reference[side]
             deformation, fixed = deformation_map(self.crop.apply(np.asarray(depths[side])),
                                                  ref_depth, ref_valid)
             repaired = repaired + fixed.flatten(1).sum(1)
-            grasp_to_camera = torch.as_tensor(np.stack([
-                self.calibration[side].grasp_to_camera(width) for width in grasp_widths]),
-                dtype=torch.float32)
             deformations.append(deformation)
-            points.append(membrane_points(deformation, ref_depth, self.rays[side],
-                                          grasp_to_camera))
+            transforms.append(np.stack([self.calibration[side].grasp_to_camera(width)
+                                        for width in grasp_widths]))
         deformation = torch.stack(deformations, 1)  # (B, 2, H, W)
-        points = torch.stack(points, 1)
         batch = len(deformation)
-        imprint = extract_imprint(deformation.reshape(batch, -1), points.reshape(batch, -1, 3),
-                                  self.imprint_params, self._generator,
-                                  eligible=self._supported(deformation).reshape(batch, -1))
+        index, valid = select_imprint(deformation.reshape(batch, -1), self.imprint_params,
+                                      self._generator,
+                                      eligible=self._supported(deformation).reshape(batch, -1))
+        points = self._points(deformation, index,
+                              torch.as_tensor(np.stack(transforms, 1), dtype=torch.float32))
+        imprint = Imprint(points, near_core(points, valid, self.imprint_params))
         tactile = tactile_signature(deformation)
-        return [SignatureFrame(deformation[k], tactile[k], points[k],
+        return [SignatureFrame(deformation[k], tactile[k],
                                Imprint(imprint.points[k:k + 1], imprint.mask[k:k + 1]),
                                int(repaired[k])) for k in range(batch)]
 
+    def _points(self, deformation, index, grasp_to_camera):
+        """Return the membrane points (B, M, 3), grasp frame, of the pixels `index` (B, M).
+
+        `index`: flat over both membranes' pixels of deformation (B, 2, H, W); grasp_to_camera
+        (B, 2, 4, 4) T_grasp_camera per sample and side. Only the imprint's pixels are
+        back-projected: all the membranes' points were half the signature's time (32 pairs).
+        """
+        pixels = deformation[0, 0].numel()
+        side, pixel = index // pixels, index % pixels
+        reference = torch.stack([self.reference[s][0].reshape(-1) for s in SIDES])
+        rays = torch.stack([self.rays[s].reshape(-1, 3) for s in SIDES])
+        depth = reference[side, pixel] - torch.gather(deformation.flatten(1), 1, index)
+        camera = depth[..., None] * rays[side, pixel]  # (B, M, 3), optical frame
+        transform = grasp_to_camera[torch.arange(len(index))[:, None], side]  # (B, M, 4, 4)
+        return (transform[..., :3, :3] @ camera[..., None])[..., 0] + transform[..., :3, 3]
+
     def _supported(self, deformation):
         """Return (..., H, W) bool: pixels over the threshold with enough neighbours over it."""
-        maps = deformation.reshape(-1, 1, *deformation.shape[-2:])
-        over = (maps >= self.imprint_params.min_deformation).float()
-        neighbours = F.conv2d(over, torch.ones(1, 1, 3, 3), padding=1) - over
-        return ((over > 0) & (neighbours >= self.min_support)).reshape(deformation.shape)
+        over = deformation >= self.imprint_params.min_deformation
+        # the 3x3 box sums as two passes of three shifted rows, in bytes (counts up to 9):
+        # exact, and a tenth of a one-channel convolution's time and a quarter of float
+        # sums' fresh memory
+        padded = F.pad(over.view(torch.uint8).reshape(-1, *deformation.shape[-2:]),
+                       (1, 1, 1, 1))
+        rows = padded[..., :-2] + padded[..., 1:-1]
+        rows += padded[..., 2:]
+        box = rows[..., :-2, :] + rows[..., 1:-1, :]
+        box += rows[..., 2:, :]
+        # the box counts the pixel itself where it is over
+        return over & (box.reshape(deformation.shape) >= self.min_support + 1)
