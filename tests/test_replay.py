@@ -24,6 +24,8 @@ def test_replay_reports_pose_prediction_and_decision_errors_with_figures(tmp_pat
         assert np.isfinite(transition['tactile_error_mm'])
         assert transition['tactile_error_mm'] < 3.0 and transition['wrench_error_n'] < 20.0
     assert report['summary']['pose_angle_median_deg'] < 15.0
+    poses = report['pose_errors']  # the open gripper's first pairs give no pose
+    assert 20 < report['summary']['pose_valid'] < len(poses) and not poses[0]['valid']
     for figure in ('deformation.png', 'prediction.png', 'errors.png'):
         assert (tmp_path / figure).stat().st_size > 10_000
     assert 'x real time' in capsys.readouterr().out

@@ -5,7 +5,8 @@ before each command and before the end; for each recorded action a_t between s_t
 s_t+1 the replay reports:
 
 - the pose error of the live estimate against ground truth (bags from the simulated cell),
-  for every depth pair;
+  for every depth pair, marked `valid` where its imprint gave a pose (the summary's
+  medians are over those);
 - the model's prediction of s_t+1 from (s_t, a_t) against the recorded s_t+1: tactile map
   (RMS, mm) and wrench (RMS, N);
 - the action the controller would have taken at s_t.
@@ -133,13 +134,18 @@ def main(argv=None):
 
 
 def _pose_errors(steps):
+    """Return a row per depth pair with ground truth; `valid`: the imprint gave a pose.
+
+    Pairs without one (the gripper still open, a light touch) keep their row but stay out
+    of the summary, as in `perception_accuracy`.
+    """
     rows = []
     for step in steps:
         if step.truth is None:
             continue
         estimate = step.estimate.transform[0].numpy()
         angle = math.degrees(tool_angle(estimate) - tool_angle(step.truth))
-        rows.append({'stamp_s': step.stamp_ns / 1e9,
+        rows.append({'stamp_s': step.stamp_ns / 1e9, 'valid': bool(step.estimate.valid[0]),
                      'angle_error_deg': abs((angle + 180) % 360 - 180),
                      'position_error_mm': 1e3 * float(np.linalg.norm(
                          estimate[1:3, 3] - step.truth[1:3, 3]))})
@@ -178,9 +184,11 @@ def replay_report(args, task, steps, actions, model, duration_s, tool_points):
         row['controller_total_ms'] = 1e3 * controller.timings['total_s']
         transitions.append(row)
     poses = _pose_errors(steps)
+    valid = [row for row in poses if row['valid']]
     summary = {
-        'pose_angle_median_deg': _median(poses, 'angle_error_deg'),
-        'pose_position_median_mm': _median(poses, 'position_error_mm'),
+        'pose_angle_median_deg': _median(valid, 'angle_error_deg'),
+        'pose_position_median_mm': _median(valid, 'position_error_mm'),
+        'pose_valid': len(valid),
         'tactile_error_mean_mm': _mean(transitions, 'tactile_error_mm'),
         'wrench_error_mean_n': _mean(transitions, 'wrench_error_n'),
         'controller_step_median_ms': _median(transitions, 'controller_total_ms'),
@@ -221,7 +229,8 @@ def print_summary(report):
     print(f'replay: {report["bag"]} ({report["task"]}, {report["model"]} model): '
           f'{report["depth_pairs"]} depth pairs, {report["actions"]} actions')
     print(f'  pose error median: {fmt(s["pose_angle_median_deg"], "deg")}, '
-          f'{fmt(s["pose_position_median_mm"], "mm")}')
+          f'{fmt(s["pose_position_median_mm"], "mm")} ({s["pose_valid"]} pairs with a pose '
+          f'of {len(report["pose_errors"])} with ground truth)')
     print(f'  prediction error mean: tactile {fmt(s["tactile_error_mean_mm"], "mm")}, '
           f'wrench {fmt(s["wrench_error_mean_n"], "N")}')
     print(f'  controller step median: {fmt(s["controller_step_median_ms"], "ms")}')

@@ -53,7 +53,7 @@ def _prediction(path, transitions):
 
 def _errors(path, report):
     figure, (top, bottom) = plt.subplots(2, 1, figsize=(8, 6))
-    poses = report['pose_errors']
+    poses = [row for row in report['pose_errors'] if row['valid']]  # a pose to compare
     if poses:
         t0 = poses[0]['stamp_s']
         times = [p['stamp_s'] - t0 for p in poses]
