@@ -101,13 +101,15 @@ def test_near_core_is_the_cluster_rule_by_brute_force():
             assert torch.equal(kept[b], expected)
 
 
-def test_first_members_are_what_fixed_random_priorities_pick():
+@pytest.mark.parametrize('pixels', [500, 40_000])  # the running count in int16, int32
+def test_first_members_are_what_fixed_random_priorities_pick(pixels):
     # the predicted imprints' subsample: pixels in a fixed random order, the first ones
     generator = torch.Generator().manual_seed(0)
-    mask = torch.rand(6, 500, generator=generator) < 0.15
+    mask = torch.rand(6, pixels, generator=generator) < 0.15
     mask[0] = False  # no member
     mask[1, :] = True  # more members than wanted
-    keys = torch.rand(500, generator=generator)
+    mask[2, :-30] = False  # members only at the end
+    keys = torch.rand(pixels, generator=generator)
     order = torch.argsort(keys, descending=True)
     index, valid = first_members(mask[:, order], 40)
     by_priority = torch.topk(torch.where(mask, keys, torch.full_like(keys, -1.0)), 40, dim=1)

@@ -109,6 +109,7 @@ class MembraneController:
                          trajectory_cost=self._rollout_cost)
         self.space = space
         self.timings = {}
+        self.state = None  # the model's State of the last commanded observation
         self._current_tool = torch.eye(4)
         self.start_width = None  # m, the anchor of the width band
         self._width = 0.0  # m, the measured width of the current observation
@@ -159,6 +160,8 @@ class MembraneController:
     def command(self, tactile, wrench, grasp_pose, tool_pose, width=None):
         """Return the action (4,) numpy for one observation; timings in `self.timings`.
 
+        The observation's batch-1 `State` is kept in `self.state`.
+
         `width` (m): the measured grasp width; the first one anchors
         `ControllerParams.width_band`.
         """
@@ -172,6 +175,7 @@ class MembraneController:
         with torch.no_grad():
             state = self.observe(tactile, wrench, grasp_pose, tool_pose)
             action = self.mppi.command(state)
+        self.state = state  # for callers that also predict from this observation
         self.timings['total_s'] = time.perf_counter() - start
         return action.cpu().numpy().astype(np.float64)
 

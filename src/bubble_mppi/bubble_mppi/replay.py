@@ -169,9 +169,10 @@ def replay_report(args, task, steps, actions, model, duration_s, tool_points):
         if before is None or after is None or after is before:
             continue
         inputs = _inputs(before)
-        state = controller.observe(*inputs)
+        decision = controller.command(*inputs, width=before.width)
         z = controller.z.expand(1, -1) if controller.z is not None else None
-        predicted = model.step(state, z, torch.as_tensor(action, dtype=torch.float32)[None])
+        predicted = model.step(controller.state, z,
+                               torch.as_tensor(action, dtype=torch.float32)[None])
         row = {'step': i, 'stamp_s': stamp / 1e9, 'action': action.tolist(),
                'wrench_error_n': _rms(predicted.wrench[0].numpy() - _inputs(after)[1])}
         if model.uses_tactile:
@@ -179,7 +180,6 @@ def replay_report(args, task, steps, actions, model, duration_s, tool_points):
             row['tactile_error_mm'] = 1e3 * _rms(tactile - after.signature.tactile.numpy())
             row['predicted_tactile'] = tactile.tolist()
             row['recorded_tactile'] = after.signature.tactile.numpy().tolist()
-        decision = controller.command(*inputs, width=before.width)
         row['controller_action'] = decision.tolist()
         row['controller_total_ms'] = 1e3 * controller.timings['total_s']
         transitions.append(row)

@@ -12,12 +12,14 @@ ICP's first iterations use it, since it also pulls along the surface.
 
 `exact` mode finds the nearest model point by brute force. The closest-point field
 (`fast` mode, DESIGN.md's performance budget) keeps, per voxel of a grid around the model,
-the model point nearest the voxel centre and that point's tangent plane, each one 16-byte
-row: a query reads its voxel's row. The plane lookup moves the query along the normal
-only, so it is off the surface by the curvature within half a voxel (0.05 mm on a 7.5 mm
-radius), not by the voxel size; the point lookup is off by up to half a voxel's diagonal.
-The field is built once per tool geometry, by brute force, and cached on disk under a
-hash of the geometry and the grid, so a tool's second use costs a file read.
+the index of the model point nearest the voxel centre, and per model point the point and
+its tangent plane, each one 16-byte row: a query reads its voxel's index, then that row.
+The plane lookup moves the query along the normal only, so it is off the surface by the
+curvature within half a voxel (0.05 mm on a 7.5 mm radius), not by the voxel size; the
+point lookup is off by up to half a voxel's diagonal. The field is built once per tool
+geometry, by brute force, and cached on disk under a hash of the geometry and the grid,
+so a tool's second use costs a file read, and a process's second (`ClosestPointField.
+shared`) nothing.
 """
 
 from collections import OrderedDict
@@ -156,7 +158,8 @@ class ClosestPointField:
 
         For the latest `SHARED_FIELDS` geometries: the replay's perception and its
         controller, and an experiment's controllers, fit the same tool, and each field
-        costs 20-30 ms to load (its normals and tables). The field is read-only to ICP.
+        costs about 20 ms to load (its index file and the model's normals). The field is
+        read-only to ICP.
         """
         points = np.asarray(model, dtype=np.float32)
         key = (_geometry_key(points, VOXEL, MARGIN), str(cache_dir), str(torch.device(device)))

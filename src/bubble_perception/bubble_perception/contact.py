@@ -45,7 +45,8 @@ def lowest_point(transform, model, point, normal):
     # (R m + t - point) . n = m . (R^T n) + (t - point) . n: one product with the model
     # instead of posing all of it
     direction = (rotation.transpose(1, 2) @ normal[..., None])[..., 0]  # (B, 3), tool frame
-    height, index = (model @ direction.T).min(dim=0)  # (B,)
+    # (B, P) rather than (P, B): the row-wise min costs half the column-wise one
+    height, index = (direction @ model.T).min(dim=1)  # (B,)
     distance = height + ((translation - point) * normal).sum(-1)
     lowest = (rotation @ model[index][..., None])[..., 0] + translation
     return lowest, distance

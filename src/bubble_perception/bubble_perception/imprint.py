@@ -61,8 +61,11 @@ def first_members(mask, count):
     priorities would give, found by binary search in the running count of members
     instead of a top-k over all N.
     """
-    running = mask.cumsum(dim=1, dtype=torch.int32)
-    wanted = torch.arange(1, count + 1, dtype=torch.int32, device=mask.device)
+    # the running count in place, in the narrowest integers that hold it: the (B, N)
+    # pass's memory is most of the cost
+    dtype = torch.int16 if mask.shape[1] < 2 ** 15 else torch.int32
+    running = mask.to(dtype).cumsum_(1)
+    wanted = torch.arange(1, count + 1, dtype=dtype, device=mask.device)
     index = torch.searchsorted(running, wanted.expand(len(mask), count).contiguous())
     valid = index < mask.shape[1]
     return index.clamp_(max=mask.shape[1] - 1), valid
