@@ -312,3 +312,15 @@ def test_a_batch_of_depth_pairs_takes_each_pairs_prior_from_the_estimate_before_
     for turn, angle in zip(turns, angles):
         error = math.degrees(angle - angles[0] - turn)
         assert abs((error + 180) % 360 - 180) < 10.0
+
+
+def test_the_bag_replays_estimates_do_not_depend_on_its_batch_size(tmp_path):
+    from bubble_perception.bag_replay import replay
+    bag = Path(__file__).resolve().parents[1] / 'bags/pivoting_marker_20'
+    single = list(replay(bag, cache_dir=tmp_path, batch=1))
+    batched = list(replay(bag, cache_dir=tmp_path))
+    assert len(single) == len(batched) > 30
+    for one, many in zip(single, batched):
+        torch.testing.assert_close(one.estimate.transform, many.estimate.transform,
+                                   atol=1e-5, rtol=0)
+        assert torch.equal(one.estimate.valid, many.estimate.valid)
