@@ -121,7 +121,7 @@ class MembraneSignature:
         """Return (..., H, W) bool: pixels over the threshold with enough neighbours over it."""
         over = deformation >= self.imprint_params.min_deformation
         # the 3x3 box sums as two passes of three shifted rows, in bytes (counts up to 9):
-        # exact, and a tenth of a one-channel convolution's time and a quarter of float
+        # exact, and an eighth of a one-channel convolution's time and a quarter of float
         # sums' fresh memory
         padded = F.pad(over.view(torch.uint8).reshape(-1, *deformation.shape[-2:]),
                        (1, 1, 1, 1))
