@@ -7,9 +7,10 @@ pose directly (object_pose, jacobian) skip the observation.
 
 The observation of a predicted map is coarser than the live one (25x20 upsampled, against
 the full-resolution deformation), and its pose is a few degrees off the live estimate. So
-the current state goes through the same path (decoded, imprinted, ICP) in the same batch,
-and the rotation that takes its pose to the live estimate corrects every predicted pose:
-the cost sees the predicted change from the live estimate rather than the path's offset.
+the current state goes through the same path in the same batch (its observed 25x20 map
+upsampled, imprinted, ICP), and the rotation that takes its pose to the live estimate
+corrects every predicted pose: the cost sees the predicted change from the live estimate
+rather than the path's offset.
 (Its effect on the pivoting experiment was within the scores' noise; README, Control.)
 
 The grasp pose follows the robot action model inside every model. Stage timings are kept
