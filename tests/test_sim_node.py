@@ -112,3 +112,17 @@ def test_an_unknown_tool_is_one_clear_error():
     assert process.wait(60) == 1
     errors = [line for line in process.lines if line.startswith('error:')]
     assert len(errors) == 1 and "unknown tool 'hammer'" in errors[0], process.output
+
+
+@pytest.mark.parametrize('setting, reason', [
+    ('real_time_factor:=2', 'a double is written with a decimal point: 2.0'),
+    ('real_time_factor:=50.0', 'out of range'),
+])
+def test_a_parameter_of_the_wrong_type_or_range_is_one_clear_error(setting, reason):
+    # rclpy raises from declare_parameter; every node's main turns it into one line
+    process = NodeProcess('sim_cell', module_command(
+        'bubble_sim.sim_cell_node', '--ros-args', '-p', setting))
+    assert process.wait(60) == 1
+    errors = [line for line in process.lines if line.startswith('error:')]
+    assert len(errors) == 1 and reason in errors[0], process.output
+    assert 'real_time_factor' in errors[0] and 'Traceback' not in process.output

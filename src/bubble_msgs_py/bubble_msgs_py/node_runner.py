@@ -1,9 +1,11 @@
 """The Jazzy `main()` pattern shared by every executable: init, spin, clean shutdown."""
 
 import argparse
+import re
 import sys
 
 import rclpy
+from rclpy.exceptions import InvalidParameterTypeException, ParameterException
 from rclpy.executors import ExternalShutdownException
 from rclpy.utilities import remove_ros_args
 
@@ -39,7 +41,10 @@ def spin_node(make_node, args=None, run=rclpy.spin, errors=()):
     node = None
     status = 0
     try:
-        node = make_node()
+        try:
+            node = make_node()
+        except ParameterException as err:  # a -p NAME:=VALUE of the wrong type or range
+            raise StartupError(parameter_error(err)) from None
         run(node)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
@@ -56,6 +61,15 @@ def spin_node(make_node, args=None, run=rclpy.spin, errors=()):
             node.destroy_node()
         rclpy.try_shutdown()
     return status
+
+
+def parameter_error(err):
+    """Return the one-line text of rclpy's error for a parameter set on the command line."""
+    text = ' '.join(str(err).split())
+    integer = re.search(r"to '(-?\d+)' of type 'INTEGER', expecting type 'DOUBLE'", text)
+    if isinstance(err, InvalidParameterTypeException) and integer:
+        text += f' (a double is written with a decimal point: {integer.group(1)}.0)'
+    return f'bad parameter: {text}'
 
 
 def contract_publishers(node, topics):
