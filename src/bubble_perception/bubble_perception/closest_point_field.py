@@ -238,14 +238,17 @@ class ClosestPointField:
         """
         voxel = (self.voxels(query) if voxels is None else voxels).reshape(-1)
         batch, _, count = query.shape
-        point = self.index.index_select(0, voxel)
         if not surface:
-            nearest = self._nearest.index_select(1, point)
+            nearest = self._rows(self._nearest, voxel)
             return nearest.view(4, batch, count)[:3].transpose(0, 1)
-        plane = self._planes.index_select(1, point).view(4, batch, count)
+        plane = self._rows(self._planes, voxel).view(4, batch, count)
         normal = plane[:3].transpose(0, 1)
         along = (query * normal).sum(1, keepdim=True) - plane[3, :, None]
         return query - along * normal
+
+    def _rows(self, table, voxel):
+        """Return the (4, N) columns of `table` (4, P) for flat voxel indices (N,)."""
+        return table.index_select(1, self.index.index_select(0, voxel))
 
     def plane_voxels(self, x):
         """Return the x part (B, M) of the flat voxel index of tool-frame x coordinates (B, M).
@@ -267,9 +270,8 @@ class ClosestPointField:
             cells = (values * self._scale).add_(self._grid[0][axis]).round_().clamp_(
                 0, self.shape[axis] - 1)
             voxel = cells.mul_(self._grid[1][axis]).add_(voxel)
-        table = self._planes if surface else self._nearest
-        point = self.index.index_select(0, voxel.int().view(-1))
-        rows = table.index_select(1, point).view(4, *x.shape)
+        rows = self._rows(self._planes if surface else self._nearest,
+                          voxel.int().view(-1)).view(4, *x.shape)
         if not surface:  # the nearest model point
             dx, dy, dz = x - rows[0], y - rows[1], z - rows[2]
             return rows[1], rows[2], (dx * dx).addcmul_(dy, dy).addcmul_(dz, dz)

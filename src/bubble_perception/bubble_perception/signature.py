@@ -50,6 +50,7 @@ class MembraneSignature:
         self.crop, self.calibration, self.imprint_params = crop, calibration, imprint_params
         self.min_support = min_support
         self.rays = {side: camera_rays(intrinsics[side], crop) for side in SIDES}
+        self._flat_rays = torch.stack([self.rays[s].reshape(-1, 3) for s in SIDES])  # (2, HW, 3)
         self.reference = None
         self._generator = torch.Generator().manual_seed(seed)
 
@@ -68,6 +69,8 @@ class MembraneSignature:
             reference[side] = (torch.as_tensor(self.crop.apply(depth)),
                                torch.as_tensor(self.crop.apply(valid)))
         self.reference = reference
+        # (2, H W): both membranes' reference depths, for `_points`
+        self._flat_reference = torch.stack([reference[s][0].reshape(-1) for s in SIDES])
 
     def process(self, depth, grasp_width):
         """Return the `SignatureFrame` of depth images {side: (171, 224)} at a width (m)."""
@@ -110,10 +113,9 @@ class MembraneSignature:
         """
         pixels = deformation[0, 0].numel()
         side, pixel = index // pixels, index % pixels
-        reference = torch.stack([self.reference[s][0].reshape(-1) for s in SIDES])
-        rays = torch.stack([self.rays[s].reshape(-1, 3) for s in SIDES])
-        depth = reference[side, pixel] - torch.gather(deformation.flatten(1), 1, index)
-        camera = depth[..., None] * rays[side, pixel]  # (B, M, 3), optical frame
+        depth = self._flat_reference[side, pixel] - torch.gather(deformation.flatten(1), 1,
+                                                                 index)
+        camera = depth[..., None] * self._flat_rays[side, pixel]  # (B, M, 3), optical frame
         transform = grasp_to_camera[torch.arange(len(index))[:, None], side]  # (B, M, 4, 4)
         return (transform[..., :3, :3] @ camera[..., None])[..., 0] + transform[..., :3, 3]
 
