@@ -7,7 +7,7 @@ PYTHON ?= python3
 VENV ?= .venv
 PY := $(VENV)/bin/python
 INSTALLED := $(VENV)/.installed
-PACKAGES := bubble_msgs_py bubble_perception bubble_dynamics bubble_mppi bubble_sim
+PACKAGES := bubble_msgs_py bubble_perception bubble_dynamics bubble_mppi bubble_sim bubble_experiments
 SOURCES := $(foreach p,$(PACKAGES),src/$(p)/setup.py src/$(p)/setup.cfg src/$(p)/package.xml)
 
 # Off the cell the demo and tests talk over loopback only.
@@ -23,7 +23,7 @@ $(INSTALLED): requirements.txt $(SOURCES)
 	touch $@
 
 demo: $(INSTALLED)
-	$(PY) -m bubble_mppi.demo
+	$(PY) -m bubble_experiments.demo
 
 test: $(INSTALLED)
 	@# Fast DDS processes killed earlier leave segments in /dev/shm; clear the dead ones.
@@ -55,22 +55,22 @@ accuracy: $(INSTALLED)
 # model, print their errors; `cp data/models/*.pt src/bubble_dynamics/config/checkpoints/`
 # ships them.
 dynamics: $(INSTALLED)
-	$(PY) experiments/dynamics_evidence.py --out data
+	$(PY) -m bubble_experiments.dynamics --out data
 
 bags: $(INSTALLED)
 	$(VENV)/bin/make_sample_bags bags
 
 # The paper's pivoting experiment (appendix B.3): every method, every tool, 10 runs each.
 pivoting: $(INSTALLED)
-	$(PY) experiments/pivoting.py --runs 10 --out data/pivoting
+	$(PY) -m bubble_experiments.pivoting --runs 10 --out data/pivoting
 
 # The paper's drawing experiment (appendix B.2): every method, every tool, 5 runs each.
 drawing: $(INSTALLED)
-	$(PY) experiments/drawing.py --runs 5 --out data/drawing
+	$(PY) -m bubble_experiments.drawing --runs 5 --out data/drawing
 
 # Issue 8's soak: 30 minutes of closed loop with the recorder on (not part of CI).
 soak: $(INSTALLED)
-	$(PY) experiments/soak.py --minutes 30 --out data/soak
+	$(PY) -m bubble_experiments.soak --minutes 30 --out data/soak
 
 clean:
 	rm -rf $(VENV) build install log .pytest_cache

@@ -9,7 +9,7 @@ dropped on /diagnostics, send only valid commands, and keep the loop going after
 import math
 import time
 
-from bubble_mppi.closed_loop import ClosedLoop, NODES
+from bubble_experiments.closed_loop import ClosedLoop, NODES
 from bubble_msgs_py import contract
 from bubble_msgs_py.action_space import pivoting_space
 from bubble_msgs_py.camera_info import intrinsics_to_camera_info, PICOFLEXX_NOMINAL

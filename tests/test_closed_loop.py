@@ -7,7 +7,7 @@ command must be finite and inside the action space, and the tool must pivot towa
 goal of 70 degrees: at least halfway there in 6 actions.
 """
 
-from bubble_mppi.closed_loop import run_closed_loop
+from bubble_experiments.closed_loop import run_closed_loop
 from bubble_msgs_py.action_space import pivoting_space
 import numpy as np
 

@@ -11,10 +11,10 @@ import time
 
 from bubble_dynamics.checkpoint import load_checkpoint
 from bubble_dynamics.dataset import DatasetError, load_transitions, transitions_from_bag
-from bubble_dynamics.sim_collection import collector_command, sim_cell_command
 from bubble_dynamics.train import main as train_main
 from bubble_dynamics.training import (DynamicsModule, evaluate, fit, fit_normalization,
                                       TrainConfig)
+from bubble_experiments.sim_collection import collector_command, sim_cell_command
 from bubble_msgs_py.bag import BagReader
 from bubble_msgs_py.process_group import ProcessGroup
 import pytest

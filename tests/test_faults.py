@@ -8,7 +8,7 @@ Throughout, every command the controller sends must be finite and inside the act
 import signal
 import time
 
-from bubble_mppi.closed_loop import ClosedLoop, NODES
+from bubble_experiments.closed_loop import ClosedLoop, NODES
 from bubble_msgs_py.action_space import pivoting_space
 from bubble_msgs_py.contract import LATCHED_QOS
 from bubble_msgs_py.faults import FaultInjector, FaultPlan

@@ -8,6 +8,6 @@ REPO = Path(__file__).resolve().parents[1]
 
 
 def test_flake8():
-    paths = [str(REPO / d) for d in ('src', 'tests', 'benchmarks', 'experiments')]
+    paths = [str(REPO / d) for d in ('src', 'tests', 'benchmarks')]
     rc, errors = main_with_errors(argv=paths)
     assert rc == 0, f'{len(errors)} flake8 error(s):\n' + '\n'.join(errors)

@@ -3,7 +3,7 @@
 <package format="3">
   <name>bubble_mppi</name>
   <version>0.1.0</version>
-  <description>MPPI control through the membrane dynamics: task costs, action spaces, the controller node, offline replay and closed-loop evaluation.</description>
+  <description>MPPI control through the membrane dynamics: task costs, the controller node, offline replay of recorded bags and the protocols' scoring.</description>
   <maintainer email="bubble-cell@example.org">bubble-cell developers</maintainer>
   <license>Apache-2.0</license>
 

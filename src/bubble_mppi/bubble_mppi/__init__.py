@@ -1,4 +1,4 @@
 """MPPI control through the membrane dynamics.
 
-Task costs, action spaces, the controller node, offline replay and closed-loop evaluation.
+Task costs, the controller node, offline replay of recorded bags and the protocols' scoring.
 """

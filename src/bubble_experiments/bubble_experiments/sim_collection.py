@@ -3,8 +3,7 @@
 Off the cell there is no `launch`; this gives the two processes' argv (for
 bubble_msgs_py.process_group) with the simulated cell set for fast collection: ten times
 real time, depth at 5 Hz, no IR or board images, and empty membranes for 2.5 s after each
-reset, long enough for the collector's reference frames. The simulated cell is named by
-its module, not imported: bubble_dynamics does not depend on bubble_sim.
+reset, long enough for the collector's reference frames.
 """
 
 from bubble_msgs_py.process_group import module_command, ros_args

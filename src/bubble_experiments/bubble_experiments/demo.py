@@ -7,13 +7,13 @@ run as separate processes over DDS; the controller pivots the tool toward the go
 angle, one action per settled observation. Each step prints the action, the estimated
 and the true tool angle and the step's timings; the end prints the final error.
 
-    python -m bubble_mppi.demo [--feed 20] [--goal 70] [--steps 10] [--model membrane]
+    bubble_demo [--feed 20] [--goal 70] [--steps 10] [--model membrane]
 """
 
 import argparse
 import sys
 
-from bubble_mppi.closed_loop import run_closed_loop
+from bubble_experiments.closed_loop import run_closed_loop
 
 
 def print_step(record, watcher):

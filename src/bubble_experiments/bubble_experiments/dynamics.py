@@ -1,6 +1,6 @@
-"""Issue 5's evidence: collect transitions from the simulated cell, train every model, report.
+"""The dynamics models' evidence: collect transitions from the simulated cell, train, report.
 
-    .venv/bin/python experiments/dynamics_evidence.py [--transitions 4000] [--out data]
+    dynamics_experiment [--transitions 4000] [--out data]
 
 Per task, the collector node drives a simulated cell (separate processes over DDS, like on
 the cell) for each training tool in turn, `transitions` in all, plus `unseen` transitions
@@ -16,7 +16,7 @@ import subprocess
 import sys
 import time
 
-from bubble_dynamics.sim_collection import collector_command, sim_cell_command
+from bubble_experiments.sim_collection import collector_command, sim_cell_command
 from bubble_msgs_py.process_group import ProcessGroup
 from bubble_sim.tools import TRAINING_TOOLS, UNSEEN_TOOLS
 
@@ -43,14 +43,14 @@ def collect(bag, task, tool, transitions, seed):
     return elapsed
 
 
-def main():
+def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.split('\n')[0])
     parser.add_argument('--transitions', type=int, default=4000, help='per task')
     parser.add_argument('--unseen', type=int, default=150, help='per unseen tool and task')
     parser.add_argument('--out', type=Path, default=Path('data'))
     parser.add_argument('--tasks', nargs='+', default=['pivoting', 'drawing'])
     parser.add_argument('--collect-only', action='store_true')
-    args = parser.parse_args()
+    args = parser.parse_args(argv)
     seconds = 0.0
     for task in args.tasks:
         per_tool = -(-args.transitions // len(TRAINING_TOOLS))

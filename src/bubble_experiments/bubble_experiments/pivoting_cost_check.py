@@ -1,6 +1,6 @@
 """Check that the controller's rollout ranks pivoting actions as the simulated cell does.
 
-    .venv/bin/python experiments/pivoting_cost_check.py [--goal 70] [--actions 300]
+    pivoting_cost_check [--goal 70] [--actions 300]
 
 From the settled start (marker_20 at 45 degrees in hand, straight grasp), draws random
 actions (widths in the controller's band), simulates each from a copy of the cell for the
@@ -41,12 +41,12 @@ class Spy:
         return self.goal.cost(tool_pose, wrench, grasp_pose, current_tool_pose, points)
 
 
-def main():
+def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.split('\n')[0])
     parser.add_argument('--goal', type=float, default=70.0, help='goal tool angle (deg)')
     parser.add_argument('--actions', type=int, default=300)
     parser.add_argument('--seed', type=int, default=0)
-    args = parser.parse_args()
+    args = parser.parse_args(argv)
     torch.set_grad_enabled(False)
     cell = SimulatedCell(CellConfig(task='pivoting', tool_id='marker_20',
                                     initial_angle=math.radians(45.0)), seed=args.seed)

@@ -5,8 +5,7 @@ is no `launch` off the cell), captures the membranes' reference once every node 
 and watches the controller's steps (/controller/step), every command it sends, every
 node's /diagnostics and the simulated cell's ground truth (/sim/tool_pose). Nodes can be
 killed and restarted with the same command line (the fault tests and the soak do).
-`run_closed_loop` runs it for a number of actions. The simulated cell is started by its
-module name, not imported: bubble_mppi does not depend on bubble_sim.
+`run_closed_loop` runs it for a number of actions.
 """
 
 from dataclasses import dataclass, field
@@ -15,6 +14,7 @@ import math
 import signal
 import time
 
+from bubble_experiments.sim_collection import SIM_CELL_MODULE
 from bubble_mppi.evaluation import PivotingTrial
 from bubble_msgs_py import contract
 from bubble_msgs_py.action import commands_to_action
@@ -125,7 +125,7 @@ class ClosedLoop:
         remaps = [arg for topic, to in (controller_remaps or {}).items()
                   for arg in ('-r', f'{topic}:={to}')]
         self.commands = {
-            'sim_cell': module_command('bubble_sim.sim_cell_node', *ros_args(
+            'sim_cell': module_command(SIM_CELL_MODULE, *ros_args(
                 {'tool_fed_after': 2.5, 'depth_rate': 10.0, 'ir_rate': 0.0,
                  'board_rate': 0.0, **sim})),
             'deformation': module_command('bubble_perception.deformation_node',

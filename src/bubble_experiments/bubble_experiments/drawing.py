@@ -1,6 +1,6 @@
 """The paper's drawing experiment (appendix B.2) against the simulated cell, in process.
 
-    .venv/bin/python experiments/drawing.py [--runs 5] [--tools ...] [--methods ...]
+    drawing_experiment [--runs 5] [--tools ...] [--methods ...]
 
 For every method, tool and run: the simulated cell (seeded) holds the marker-like tool
 touching the board; the controller (the shipped drawing checkpoint of each method, or the
@@ -20,11 +20,11 @@ import json
 from pathlib import Path
 import time
 
-from bubble_mppi.cell_perception import CellPerception
+from bubble_experiments.cell_perception import CellPerception
+from bubble_experiments.report import figure, print_table, summary
 from bubble_mppi.controller import ControllerParams
 from bubble_mppi.costs import DrawingGoal
 from bubble_mppi.drawing_evaluation import DrawingEvaluationError, evaluate_drawing
-from bubble_mppi.experiment_report import figure, print_table, summary
 from bubble_mppi.pseudo_random import PseudoRandomPolicy
 from bubble_msgs_py.pose import tool_angle
 from bubble_sim.cell import CellConfig, SimulatedCell
@@ -67,7 +67,7 @@ def run_trial(method, tool_id, seed, params, actions, line):
             'line': [start, end], 'error': error}
 
 
-def main():
+def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.split('\n')[0])
     parser.add_argument('--runs', type=int, default=5, help='drawings per tool')
     parser.add_argument('--tools', nargs='+', default=sorted(TOOLS))
@@ -77,7 +77,7 @@ def main():
     parser.add_argument('--samples', type=int, default=100, help='MPPI samples')
     parser.add_argument('--seed', type=int, default=0)
     parser.add_argument('--out', type=Path, default=Path('data/drawing'))
-    args = parser.parse_args()
+    args = parser.parse_args(argv)
     torch.set_grad_enabled(False)
     params = ControllerParams(num_samples=args.samples)
     start = time.monotonic()

@@ -1,6 +1,6 @@
 """The paper's pivoting experiment (appendix B.3) against the simulated cell, in process.
 
-    .venv/bin/python experiments/pivoting.py [--runs 10] [--tools ...] [--methods ...]
+    pivoting_experiment [--runs 10] [--tools ...] [--methods ...]
 
 For every method, tool and run: the simulated cell (seeded) holds the tool at its feed
 angle, the grasp turned so the tool meets the table at +-45 degrees toward a goal drawn in
@@ -20,12 +20,12 @@ import math
 from pathlib import Path
 import time
 
-from bubble_mppi.cell_perception import CellPerception
+from bubble_experiments.cell_perception import CellPerception
+from bubble_experiments.report import figure, print_table, summary
 from bubble_mppi.controller import ControllerParams
 from bubble_mppi.costs import PivotingGoal
 from bubble_mppi.evaluation import (MAX_ACTIONS, pivoting_outcome, pivoting_score,
                                     pivoting_trials)
-from bubble_mppi.experiment_report import figure, print_table, summary
 from bubble_mppi.pseudo_random import PseudoRandomPolicy
 from bubble_msgs_py.pose import tool_angle
 from bubble_sim.cell import CellConfig, SimulatedCell
@@ -72,7 +72,7 @@ def run_trial(method, tool_id, trial, seed, params):
             'outcome': outcome or 'out of actions', 'actions': actions, 'trace': trace}
 
 
-def main():
+def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.split('\n')[0])
     parser.add_argument('--runs', type=int, default=10, help='executions per tool')
     parser.add_argument('--tools', nargs='+', default=sorted(TOOLS))
@@ -83,7 +83,7 @@ def main():
     parser.add_argument('--horizon', type=int, default=ControllerParams.horizon)
     parser.add_argument('--seed', type=int, default=0)
     parser.add_argument('--out', type=Path, default=Path('data/pivoting'))
-    args = parser.parse_args()
+    args = parser.parse_args(argv)
     torch.set_grad_enabled(False)
     start = time.monotonic()
     params = ControllerParams(num_samples=args.samples, horizon=args.horizon,
@@ -107,4 +107,4 @@ def main():
 
 
 if __name__ == '__main__':
-    main()
+    raise SystemExit(main())

@@ -1,6 +1,6 @@
 """Soak: the closed loop against the simulated cell for a long time, with the recorder on.
 
-    .venv/bin/python experiments/soak.py [--minutes 30] [--window 60] [--out data/soak]
+    soak [--minutes 30] [--window 60] [--out data/soak]
 
 Runs sim_cell, deformation, pose_estimator and the membrane-dynamics controller as
 separate processes, and bag_record on the state, tactile, estimate, command and
@@ -21,7 +21,7 @@ import shutil
 import signal
 import time
 
-from bubble_mppi.closed_loop import ClosedLoop
+from bubble_experiments.closed_loop import ClosedLoop
 from bubble_msgs_py import contract
 from bubble_msgs_py.bag import BagReader
 from bubble_msgs_py.pose import matrix_to_pose_stamped
@@ -158,7 +158,7 @@ class Soak:
         return 1 if grown or not all(self.windows[-1]['alive'].values()) else 0
 
 
-def main():
+def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.split('\n')[0])
     parser.add_argument('--minutes', type=float, default=30.0)
     parser.add_argument('--window', type=float, default=60.0, help='report period (s)')
@@ -167,7 +167,7 @@ def main():
     parser.add_argument('--model', default='membrane')
     parser.add_argument('--seed', type=int, default=0)
     parser.add_argument('--out', type=Path, default=Path('data/soak'))
-    return Soak(parser.parse_args()).run()
+    return Soak(parser.parse_args(argv)).run()
 
 
 if __name__ == '__main__':

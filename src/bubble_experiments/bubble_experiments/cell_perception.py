@@ -1,10 +1,9 @@
 """The live perception of an in-process simulated cell, for the experiments.
 
 What the `deformation` and `pose_estimator` nodes do on the cell, done in process on a
-`bubble_sim.cell.SimulatedCell` (passed in, not imported: bubble_mppi does not depend on
-bubble_sim): the reference from ten empty-membrane frames, then per observation the
-membrane signature and the ICP pose estimate, its prior axis the previous estimate's; and
-the MPPI controller of a shipped checkpoint on that perception.
+`bubble_sim.cell.SimulatedCell`: the reference from ten empty-membrane frames, then per
+observation the membrane signature and the ICP pose estimate, its prior axis the previous
+estimate's; and the MPPI controller of a shipped checkpoint on that perception.
 """
 
 import dataclasses
