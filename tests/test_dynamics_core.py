@@ -10,6 +10,7 @@ from bubble_dynamics.models import (LinearDynamics, make_model, MembraneDynamics
                                     MODEL_KINDS, Normalization, PointNet, TactileAutoencoder)
 from bubble_dynamics.poses import (matrix_to_pose6, pose6_to_matrix, pose_error,
                                    robot_action)
+from bubble_dynamics.training import DynamicsModule, TrainConfig
 from bubble_msgs_py.action import action_to_delta_matrix
 from bubble_msgs_py.action_space import pivoting_space
 import numpy as np
@@ -94,6 +95,48 @@ def test_normalization_ignores_missing_tool_poses():
     tool[3] = float('nan')
     norm = Normalization.fit({'tool_pose': tool, 'wrench': torch.randn(10, 6)})
     assert torch.isfinite(norm.tool_pose_mean).all() and torch.isfinite(norm.tool_pose_std).all()
+
+
+@pytest.mark.parametrize('kind', ['membrane', 'object_pose'])
+def test_the_grasp_correction_is_applied_only_where_it_was_trained(kind, tmp_path):
+    tactile, wrench, grasp, tool, action = random_states()
+    untrained = make_model(kind, TactileAutoencoder()).eval()
+    with torch.no_grad():
+        z = untrained.embed_objects(torch.randn(1, 64, 3) * 0.05).expand(5, -1)
+        state = untrained.observe(tactile, wrench, grasp, tool)
+        assert torch.equal(untrained.step(state, z, action).grasp_pose,
+                           robot_action(grasp, action))
+        corrected = make_model(kind, TactileAutoencoder(), grasp_correction=True).eval()
+        corrected.load_state_dict(untrained.state_dict())
+        assert not torch.allclose(corrected.step(state, z, action).grasp_pose,
+                                  robot_action(grasp, action))
+    for model in (untrained, corrected):
+        path = save_checkpoint(tmp_path / f'{kind}.pt', model, 'pivoting')
+        assert load_checkpoint(path)[0].grasp_correction == model.grasp_correction
+    content = read_checkpoint(path)
+    del content['grasp_correction']  # checkpoints written before the flag: never trained
+    torch.save(content, tmp_path / 'older.pt')
+    assert not load_checkpoint(tmp_path / 'older.pt')[0].grasp_correction
+    assert not make_model('linear', grasp_correction=True).grasp_correction
+
+
+@pytest.mark.parametrize('pose_weight', [0.0, 1e-3])
+def test_the_grasp_pose_term_trains_the_correction_only_when_weighted(pose_weight):
+    tactile, wrench, grasp, tool, action = random_states()
+    next_grasp = robot_action(grasp, action) + 0.01
+    data = {'tactile': tactile, 'wrench': wrench, 'grasp_pose': grasp, 'tool_pose': tool,
+            'action': action, 'next_tactile': tactile, 'next_wrench': wrench,
+            'next_grasp_pose': next_grasp, 'next_tool_pose': tool,
+            'tool': torch.zeros(5, dtype=torch.long)}
+    module = DynamicsModule('membrane', Normalization(), torch.randn(1, 64, 3) * 0.05,
+                            TactileAutoencoder(), TrainConfig(pose_weight=pose_weight))
+    assert module.model.grasp_correction == (pose_weight > 0)
+    terms = module.losses(data)
+    assert terms['grasp_position'] > 0 and terms['grasp_rotation'] > 0
+    terms['loss'].backward()
+    last = module.model.net[-1].weight.grad  # rows: embedding, wrench, grasp correction
+    assert last[:-6].abs().sum() > 0
+    assert (last[-6:].abs().sum() > 0) == (pose_weight > 0)
 
 
 def test_checkpoint_round_trip_gives_identical_outputs_and_clear_errors(tmp_path):

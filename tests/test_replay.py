@@ -8,6 +8,7 @@ from bubble_msgs_py.action_space import pivoting_space
 from bubble_msgs_py.bag import BagMessage, BagReader
 from bubble_perception.bag_replay import replay as perceive
 import numpy as np
+import pytest
 
 BAGS = Path(__file__).resolve().parents[1] / 'bags'
 
@@ -45,3 +46,18 @@ def test_perception_passes_the_commands_through_in_the_same_pass():
     passed = [(m.topic, m.timestamp_ns) for m in items if isinstance(m, BagMessage)]
     assert passed == expected and len(passed) == 20
     assert len(items) - len(passed) == 37  # the depth pairs after the reference
+
+
+@pytest.mark.parametrize('bag', ['pivoting_marker_20', 'drawing_marker_15'])
+@pytest.mark.parametrize('model', ['membrane', 'object_pose'])
+def test_shipped_models_predict_the_grasp_no_worse_than_the_robot_action_model(
+        bag, model, tmp_path):
+    # The shipped models' grasp-pose prediction against the recorded next grasp pose, over
+    # the bag's actions: a learned correction may only bring it closer.
+    assert replay_main([str(BAGS / bag), '--out', str(tmp_path), '--model', model,
+                        '--samples', '10', '--no-figures']) == 0
+    summary = json.loads((tmp_path / 'report.json').read_text())['summary']
+    for unit in ('mm', 'deg'):
+        robot = summary[f'robot_action_grasp_error_rms_{unit}']
+        assert robot is not None and np.isfinite(robot)
+        assert summary[f'grasp_error_rms_{unit}'] <= robot + 1e-6

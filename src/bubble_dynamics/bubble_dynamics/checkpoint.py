@@ -1,8 +1,9 @@
 """Model checkpoints: one file per model, loadable with torch.load(weights_only=True).
 
 A checkpoint holds only tensors and plain values: the format name and version, the
-package version, the model kind and task, the training configuration, the validation
-metrics and the state dict (weights, normalisation buffers, the frozen autoencoder).
+package version, the model kind and task, whether its grasp-pose correction was trained
+(absent: it was not), the training configuration, the validation metrics and the state
+dict (weights, normalisation buffers, the frozen autoencoder).
 Loading checks each of them and fails with one line that names the file and the mismatch.
 """
 
@@ -27,6 +28,7 @@ def save_checkpoint(path, model, task, config=None, metrics=None):
     content = {'format': FORMAT, 'version': CHECKPOINT_VERSION,
                'package_version': PACKAGE_VERSION, 'kind': model.kind, 'task': task,
                'has_autoencoder': model.autoencoder is not None,
+               'grasp_correction': bool(model.grasp_correction),
                'config': dict(config or {}), 'metrics': dict(metrics or {}),
                'state_dict': {k: v.detach().cpu().clone() for k, v in
                               model.state_dict().items()}}
@@ -65,7 +67,8 @@ def load_checkpoint(path, kind=None, task=None, device='cpu'):
             raise CheckpointError(f'{path}: a {content[name]!r} checkpoint, expected '
                                   f'{name} {expected!r}')
     autoencoder = TactileAutoencoder() if content['has_autoencoder'] else None
-    model = make_model(content['kind'], autoencoder)
+    model = make_model(content['kind'], autoencoder,
+                       grasp_correction=bool(content.get('grasp_correction', False)))
     try:
         model.load_state_dict(content['state_dict'])
     except RuntimeError as err:

@@ -13,7 +13,11 @@ Choices where the paper is silent, documented here: every input is normalised wi
 training set's statistics (kept in the model's buffers, so in its checkpoint); the membrane
 dynamics MLP predicts the change of the embedding and of the normalised wrench (the next
 state is the current one plus the output), so that "nothing changes" is its zero output;
-the grasp pose always moves by the robot action model, plus the learned correction.
+the grasp pose always moves by the robot action model, plus the learned correction of the
+membrane and object-pose models only where that correction was trained (`grasp_correction`,
+set from the training's grasp-pose loss weight and kept in the checkpoint): an untrained
+correction head outputs noise of the grasp pose's whole spread, which the controller's
+rollouts would take as the next grasp.
 """
 
 from dataclasses import dataclass, replace
@@ -222,6 +226,7 @@ class DynamicsModel(nn.Module):
         self.autoencoder = autoencoder
         self.normalization = normalization or Normalization()
         self.objects = PointNet() if self.uses_objects else None
+        self.grasp_correction = False  # see the module docstring; make_model sets it
 
     def observe(self, tactile=None, wrench=None, grasp_pose=None, tool_pose=None):
         """Return the `State` of observations (B, ...) as this model sees them."""
@@ -243,6 +248,17 @@ class DynamicsModel(nn.Module):
     def step(self, state, z, action):
         """Return the next `State` after actions (B, 4) from states, objects z (B, 10)."""
         raise NotImplementedError
+
+    def _next_grasp(self, state, action, correction):
+        """Return the next grasp pose (B, 6): the robot action model's, corrected if trained.
+
+        `correction` (B, 6): the network's correction in units of the training set's
+        grasp-pose deviation.
+        """
+        grasp = robot_action(state.grasp_pose, action)
+        if self.grasp_correction:
+            grasp = grasp + correction * self.normalization.grasp_pose_std
+        return grasp
 
     def _inputs(self, state, z, action, first):
         norm = self.normalization
@@ -266,8 +282,8 @@ class MembraneDynamics(DynamicsModel):
             [EMBEDDING_SIZE, WRENCH_SIZE, POSE_SIZE], -1)
         norm = self.normalization
         wrench = norm.inverse('wrench', norm('wrench', state.wrench) + d_wrench)
-        grasp = robot_action(state.grasp_pose, action) + correction * norm.grasp_pose_std
-        return State(wrench, grasp, state.embedding + d_embedding)
+        return State(wrench, self._next_grasp(state, action, correction),
+                     state.embedding + d_embedding)
 
 
 class LinearDynamics(DynamicsModel):
@@ -306,8 +322,7 @@ class ObjectPoseDynamics(DynamicsModel):
         d_pose, d_wrench, correction = out.split([POSE_SIZE, WRENCH_SIZE, POSE_SIZE], -1)
         tool = norm.inverse('tool_pose', first + d_pose)
         wrench = norm.inverse('wrench', norm('wrench', state.wrench) + d_wrench)
-        grasp = robot_action(state.grasp_pose, action) + correction * norm.grasp_pose_std
-        return State(wrench, grasp, tool_pose=tool)
+        return State(wrench, self._next_grasp(state, action, correction), tool_pose=tool)
 
 
 class FixedModel(DynamicsModel):
@@ -336,13 +351,19 @@ class JacobianModel(DynamicsModel):
 MODELS = {cls.kind: cls for cls in (MembraneDynamics, LinearDynamics, ObjectPoseDynamics,
                                     FixedModel, JacobianModel)}
 LEARNED = ('membrane', 'linear', 'object_pose')
+CORRECTED = ('membrane', 'object_pose')  # the models with a grasp-pose correction head
 
 
-def make_model(kind, autoencoder=None, normalization=None):
-    """Return a model of a kind of MODEL_KINDS."""
+def make_model(kind, autoencoder=None, normalization=None, grasp_correction=False):
+    """Return a model of a kind of MODEL_KINDS.
+
+    `grasp_correction`: apply the learned grasp-pose correction (models that have one).
+    """
     if kind not in MODELS:
         raise ValueError(f'unknown model {kind!r}; models: {MODEL_KINDS}')
-    return MODELS[kind](autoencoder, normalization)
+    model = MODELS[kind](autoencoder, normalization)
+    model.grasp_correction = grasp_correction and kind in CORRECTED
+    return model
 
 
 def tool_pose_loss(predicted, target, points):

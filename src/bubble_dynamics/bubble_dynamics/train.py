@@ -47,8 +47,13 @@ def find_bags(folders):
 
 
 def metrics(errors):
-    """Return readable errors: RMS tactile (mm), wrench (N), tool pose (eq. 1, mm)."""
-    out = {'wrench_rms_n': math.sqrt(errors['wrench'])}
+    """Return readable errors: RMS tactile (mm), wrench (N), tool pose (eq. 1, mm), grasp.
+
+    The grasp pose's RMS error per component: position (mm), axis-angle rotation (deg).
+    """
+    out = {'wrench_rms_n': math.sqrt(errors['wrench']),
+           'grasp_position_rms_mm': 1e3 * math.sqrt(errors['grasp_position']),
+           'grasp_rotation_rms_deg': math.degrees(math.sqrt(errors['grasp_rotation']))}
     if 'tactile' in errors:
         out['tactile_rms_mm'] = 1e3 * math.sqrt(errors['tactile'])
     if 'tool_pose' in errors:
@@ -65,6 +70,9 @@ def main(argv=None):
     parser.add_argument('--epochs', type=int, default=TrainConfig.dynamics_epochs)
     parser.add_argument('--batch-size', type=int, default=TrainConfig.batch_size)
     parser.add_argument('--seed', type=int, default=0)
+    parser.add_argument('--pose-weight', type=float, default=TrainConfig.pose_weight,
+                        help='grasp-pose loss weight a3, per mm^2 and deg^2; > 0 trains and '
+                        'applies the grasp-pose correction')
     parser.add_argument('--devices', default='auto', help="Lightning devices ('auto', 1, 2)")
     parser.add_argument('--no-progress', action='store_true')
     parser.add_argument('--autoencoder', type=Path,
@@ -75,7 +83,7 @@ def main(argv=None):
     args = parser.parse_args(argv)
     config = TrainConfig(autoencoder_epochs=args.autoencoder_epochs,
                          dynamics_epochs=args.epochs, batch_size=args.batch_size,
-                         seed=args.seed)
+                         seed=args.seed, pose_weight=args.pose_weight)
     L.seed_everything(config.seed, workers=True, verbose=False)
     start = time.monotonic()
     try:
@@ -142,10 +150,12 @@ def print_report(report):
     """Print the validation errors of every model, and the membrane model's margins."""
     for task, rows in report['tasks'].items():
         print(f'\n{task}: RMS error of the next state (validation | unseen tools)')
-        print(f'{"model":12s} {"tactile mm":>19s} {"wrench N":>19s} {"tool pose mm":>19s}')
+        print(f'{"model":12s} {"tactile mm":>19s} {"wrench N":>19s} {"tool pose mm":>19s} '
+              f'{"grasp mm":>19s} {"grasp deg":>19s}')
         for kind, row in rows.items():
             cells = []
-            for key in ('tactile_rms_mm', 'wrench_rms_n', 'tool_pose_rms_mm'):
+            for key in ('tactile_rms_mm', 'wrench_rms_n', 'tool_pose_rms_mm',
+                        'grasp_position_rms_mm', 'grasp_rotation_rms_deg'):
                 values = [row[s].get(key) for s in ('validation', 'unseen') if s in row]
                 cells.append(' | '.join('-' if v is None else f'{v:.4f}' for v in values))
             print(f'{kind:12s} ' + ' '.join(f'{c:>19s}' for c in cells))

@@ -9,14 +9,19 @@ with the tactile maps in millimetres and the wrench in N and N m (the object-pos
 replaces the tactile term with equation 1's point-cloud pose error, also in mm^2). The
 paper does not give its units; the weights only make sense if the tactile term is the
 larger one (1e-4 discounts the wrench), which millimetres give (about 0.05 mm^2 against
-1e-4 x 1 N^2) and metres would turn around (5e-8 m^2): `length_scale` is the choice. Adam, lr 1e-3,
-betas (0.9, 0.999); the weights with the lowest validation loss are kept (Lightning's
-ModelCheckpoint). Lightning runs the loops, the progress bar, the CSV logs and, for users
-who have them, several GPUs (`devices`).
+1e-4 x 1 N^2) and metres would turn around (5e-8 m^2): `length_scale` is the choice.
+The grasp-pose term a3 is the paper's 0 (its stiff impedance makes the robot's motion near
+rigid): the models' grasp-pose correction is then neither trained nor applied, and the grasp
+follows the robot action model. With `pose_weight` > 0 the term is the grasp pose's error in
+mm^2 of position plus deg^2 of rotation (axis-angle), and the trained correction is applied.
+Adam, lr 1e-3, betas (0.9, 0.999); the weights with the lowest validation loss are kept
+(Lightning's ModelCheckpoint). Lightning runs the loops, the progress bar, the CSV logs
+and, for users who have them, several GPUs (`devices`).
 """
 
 from dataclasses import asdict, dataclass
 import logging
+import math
 import warnings
 
 from bubble_dynamics.models import make_model, Normalization, TactileAutoencoder
@@ -43,6 +48,8 @@ class TrainConfig:
     tactile_weight: float = 1.0
     length_scale: float = 1e3  # lengths of the tactile and pose terms in mm
     wrench_weight: float = 1e-4
+    # The grasp-pose correction's term, per mm^2 of position and deg^2 of rotation error;
+    # 0 leaves the correction untrained and unapplied (the robot action model alone).
     pose_weight: float = 0.0
     lr: float = 1e-3
     betas: tuple = (0.9, 0.999)
@@ -93,15 +100,17 @@ def dynamics_losses(model, models, data, config=TrainConfig()):
     """Return {name: loss} of a model on a batch dict: the weighted total and its terms.
 
     `models` (T, P, 3): the tool models the batch's `tool` indices point into. The terms
-    are in SI units (m^2, N^2); the total weighs them as the module docstring says.
+    are in SI units (m^2, N^2, rad^2); the total weighs them as the module docstring says.
     """
     state = model.observe(data['tactile'], data['wrench'], data['grasp_pose'],
                           data['tool_pose'])
     z = model.embed_objects(models)
     z = z[data['tool']] if z is not None else None
     predicted = model.step(state, z, data['action'])
+    grasp_error = predicted.grasp_pose - data['next_grasp_pose']
     terms = {'wrench': torch.mean((predicted.wrench - data['next_wrench']) ** 2),
-             'grasp_pose': torch.mean((predicted.grasp_pose - data['next_grasp_pose']) ** 2)}
+             'grasp_position': torch.mean(grasp_error[:, :3] ** 2),
+             'grasp_rotation': torch.mean(grasp_error[:, 3:] ** 2)}
     if model.uses_tool_pose:
         terms['tool_pose'] = tool_pose_loss(predicted.tool_pose, data['next_tool_pose'],
                                             models[data['tool']])
@@ -110,8 +119,10 @@ def dynamics_losses(model, models, data, config=TrainConfig()):
         terms['tactile'] = torch.mean((model.decode(predicted) - data['next_tactile']) ** 2)
         first = terms['tactile']
     first = first * config.length_scale ** 2
+    grasp = (terms['grasp_position'] * config.length_scale ** 2
+             + terms['grasp_rotation'] * math.degrees(1.0) ** 2)
     terms['loss'] = (config.tactile_weight * first + config.wrench_weight * terms['wrench']
-                     + config.pose_weight * terms['grasp_pose'])
+                     + config.pose_weight * grasp)
     return terms
 
 
@@ -126,7 +137,8 @@ class DynamicsModule(L.LightningModule):
         if autoencoder is not None:
             autoencoder.requires_grad_(False)
             autoencoder.eval()
-        self.model = make_model(kind, autoencoder, normalization)
+        self.model = make_model(kind, autoencoder, normalization,
+                                grasp_correction=config.pose_weight > 0)
         self.register_buffer('models', models)
         self.config = config
 

@@ -13,8 +13,10 @@ corrects every predicted pose: the cost sees the predicted change from the live 
 rather than the path's offset.
 (Its effect on the pivoting experiment was within the scores' noise; README, Control.)
 
-The grasp pose follows the robot action model inside every model. Stage timings are kept
-as the paper's table 4 reports them: dynamics queries, pose estimation, cost, total.
+The grasp pose follows the robot action model inside every model (plus the learned
+correction of a model whose correction was trained, bubble_dynamics.models). Stage timings
+are kept as the paper's table 4 reports them: dynamics queries, pose estimation, cost,
+total.
 """
 
 from dataclasses import dataclass

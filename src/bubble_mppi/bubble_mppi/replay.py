@@ -8,7 +8,8 @@ s_t+1 the replay reports:
   for every depth pair, marked `valid` where its imprint gave a pose (the summary's
   medians are over those);
 - the model's prediction of s_t+1 from (s_t, a_t) against the recorded s_t+1: tactile map
-  (RMS, mm) and wrench (RMS, N);
+  (RMS, mm), wrench (RMS, N) and grasp pose (position mm, rotation deg), the last beside
+  the robot action model's alone;
 - the action the controller would have taken at s_t.
 
 It writes `report.json` and PNG figures (the deformation maps of each state, predicted
@@ -25,6 +26,7 @@ import sys
 import time
 
 from bubble_dynamics.checkpoint import CheckpointError, load_checkpoint
+from bubble_dynamics.poses import pose6_to_matrix, robot_action
 from bubble_mppi.allocator import keep_freed_memory
 from bubble_mppi.controller import ControllerParams, MembraneController
 from bubble_mppi.costs import DrawingGoal, PivotingGoal
@@ -175,6 +177,12 @@ def replay_report(args, task, steps, actions, model, duration_s, tool_points):
                                torch.as_tensor(action, dtype=torch.float32)[None])
         row = {'step': i, 'stamp_s': stamp / 1e9, 'action': action.tolist(),
                'wrench_error_n': _rms(predicted.wrench[0].numpy() - _inputs(after)[1])}
+        recorded = after.grasp_pose
+        row['grasp_error_mm'], row['grasp_error_deg'] = grasp_error(
+            predicted.grasp_pose[0], recorded)
+        row['robot_action_grasp_error_mm'], row['robot_action_grasp_error_deg'] = grasp_error(
+            robot_action(controller.state.grasp_pose[0], predicted.grasp_pose.new_tensor(
+                action)), recorded)
         if model.uses_tactile:
             tactile = model.decode(predicted)[0].numpy()
             row['tactile_error_mm'] = 1e3 * _rms(tactile - after.signature.tactile.numpy())
@@ -191,6 +199,11 @@ def replay_report(args, task, steps, actions, model, duration_s, tool_points):
         'pose_valid': len(valid),
         'tactile_error_mean_mm': _mean(transitions, 'tactile_error_mm'),
         'wrench_error_mean_n': _mean(transitions, 'wrench_error_n'),
+        'grasp_error_rms_mm': _rms_of(transitions, 'grasp_error_mm'),
+        'grasp_error_rms_deg': _rms_of(transitions, 'grasp_error_deg'),
+        'robot_action_grasp_error_rms_mm': _rms_of(transitions, 'robot_action_grasp_error_mm'),
+        'robot_action_grasp_error_rms_deg': _rms_of(transitions,
+                                                    'robot_action_grasp_error_deg'),
         'controller_step_median_ms': _median(transitions, 'controller_total_ms'),
     }
     return {'bag': str(args.bag), 'task': task, 'model': model.kind,
@@ -209,8 +222,22 @@ def _inputs(step):
             step.estimate.transform[0].numpy())
 
 
+def grasp_error(predicted, recorded):
+    """Return (position mm, rotation deg) between a predicted grasp pose (6,) and a (4, 4)."""
+    predicted = pose6_to_matrix(predicted.double()).numpy()
+    position = 1e3 * float(np.linalg.norm(predicted[:3, 3] - recorded[:3, 3]))
+    relative = predicted[:3, :3].T @ recorded[:3, :3]
+    angle = math.acos(min(1.0, max(-1.0, (np.trace(relative) - 1) / 2)))
+    return position, math.degrees(angle)
+
+
 def _rms(values):
     return float(np.sqrt(np.mean(np.square(values))))
+
+
+def _rms_of(rows, key):
+    values = [r[key] for r in rows if key in r]
+    return _rms(values) if values else None
 
 
 def _median(rows, key):
@@ -233,6 +260,10 @@ def print_summary(report):
           f'of {len(report["pose_errors"])} with ground truth)')
     print(f'  prediction error mean: tactile {fmt(s["tactile_error_mean_mm"], "mm")}, '
           f'wrench {fmt(s["wrench_error_mean_n"], "N")}')
+    print(f'  grasp pose prediction RMS: {fmt(s["grasp_error_rms_mm"], "mm")}, '
+          f'{fmt(s["grasp_error_rms_deg"], "deg")} (robot action model alone: '
+          f'{fmt(s["robot_action_grasp_error_rms_mm"], "mm")}, '
+          f'{fmt(s["robot_action_grasp_error_rms_deg"], "deg")})')
     print(f'  controller step median: {fmt(s["controller_step_median_ms"], "ms")}')
     print(f'  {report["duration_s"]:.1f} s of bag in {report["replay_s"]:.1f} s: '
           f'{report["speed_vs_real_time"]:.1f}x real time')
