@@ -6,9 +6,9 @@ does not need ROS:
 
 - `PivotingPolicy`: sequences of random actions from the tool at +-45 degrees against the
   table. Our choice where the paper is silent: the grasp width is drawn from a band around
-  the width the sequence starts with (`width_band`), since a width drawn from the whole
-  5-40 mm range drops the tool in most sequences; dy, dz and dphi span the action space.
-  Drawing's random actions do the same.
+  the width the sequence starts with (action_space.GRASP_WIDTH_BAND), since a width drawn
+  from the whole 5-40 mm range drops the tool in most sequences; dy, dz and dphi span the
+  action space. Drawing's random actions do the same.
 - `DrawingPolicy`: epsilon-greedy around a Jacobian controller (random action with p =
   0.15) that assumes the marker rigidly attached to the grasp and steps along the line
   with the marker upright, its tip pressed `press` into the board; episodes of the kind
@@ -25,6 +25,7 @@ import json
 import math
 
 from bubble_msgs_py.action import action_to_delta_matrix
+from bubble_msgs_py.action_space import GRASP_WIDTH_BAND, width_band_limits
 import numpy as np
 
 MARKER_EVENTS = ('reference', 'sequence', 'observation', 'action', 'discard', 'done')
@@ -48,21 +49,17 @@ def parse_marker(text):
     return data
 
 
-WIDTH_BAND = (-0.002, 0.003)
-
-
-def random_action(space, rng, start_width, width_band=WIDTH_BAND):
+def random_action(space, rng, start_width, width_band=GRASP_WIDTH_BAND):
     """Return a uniform random action (4,) of the space, its width near `start_width`."""
     low, high = space.low.copy(), space.high.copy()
-    low[0] = min(max(low[0], start_width + width_band[0]), high[0])
-    high[0] = max(min(high[0], start_width + width_band[1]), low[0])
+    low[0], high[0] = width_band_limits(space, start_width, width_band)
     return rng.uniform(low, high)
 
 
 class PivotingPolicy:
     """Random pivoting actions (m, m, m, rad) within the action space (appendix B.1)."""
 
-    def __init__(self, space, rng, width_band=WIDTH_BAND):
+    def __init__(self, space, rng, width_band=GRASP_WIDTH_BAND):
         self.space, self.rng, self.width_band = space, rng, width_band
         self.start_width = None
 

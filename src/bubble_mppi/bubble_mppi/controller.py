@@ -22,6 +22,7 @@ import time
 
 from bubble_dynamics.models import State
 from bubble_dynamics.poses import matrix_to_pose6, pose6_to_matrix
+from bubble_msgs_py.action_space import GRASP_WIDTH_BAND, width_band_limits
 from bubble_mppi.mppi import MPPI
 from bubble_perception.icp import IcpParams
 from bubble_perception.pose_estimation import PoseEstimator, PoseEstimatorParams
@@ -58,7 +59,7 @@ class ControllerParams:
     sigma_fraction: float = 0.3
     icp_mode: str = 'fast'
     seed: int = 0
-    width_band: tuple = (-0.002, 0.003)
+    width_band: tuple = GRASP_WIDTH_BAND
 
 
 def repeat_state(state, count):
@@ -150,8 +151,7 @@ class MembraneController:
         band = self.params.width_band
         if band is None or width is None:
             return
-        low = max(self.space.low[0], min(width + band[0], self.space.high[0]))
-        high = min(self.space.high[0], max(width + band[1], self.space.low[0]))
+        low, high = width_band_limits(self.space, width, band)
         mppi = self.mppi
         mppi.low[0], mppi.high[0] = low, high
         mppi.u_init[0] = (low + high) / 2

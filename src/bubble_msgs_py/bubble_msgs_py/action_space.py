@@ -22,6 +22,10 @@ PIVOTING_FEED_RANGE_DEG = 45.0
 PIVOTING_CONTACT_ANGLE_DEG = 45.0
 DEFAULT_D_ENV_M = 0.015
 DEFAULT_ALPHA_IMPEDANCE_M = 0.005
+# The grasp widths explored and commanded: this band (m, m) around the width a collected
+# sequence or a controlled episode starts with. A width drawn from the whole action space
+# drops the tool in most sequences, and the models know only the widths collected.
+GRASP_WIDTH_BAND = (-0.002, 0.003)
 
 
 @dataclass(frozen=True)
@@ -74,3 +78,13 @@ def action_space(task, **kwargs):
     if task not in spaces:
         raise ContractError(f'unknown task {task!r}; tasks: {sorted(spaces)}')
     return spaces[task](**kwargs)
+
+
+def width_band_limits(space, start_width, band=GRASP_WIDTH_BAND):
+    """Return the (low, high) grasp widths (m) of `band` around `start_width`, in the space.
+
+    Where the band leaves the space, it is cut to the space's width range.
+    """
+    low = min(max(space.low[0], start_width + band[0]), space.high[0])
+    high = max(min(space.high[0], start_width + band[1]), low)
+    return low, high
