@@ -4,7 +4,7 @@ import math
 
 from bubble_dynamics.checkpoint import (CheckpointError, load_checkpoint, read_checkpoint,
                                         save_checkpoint)
-from bubble_dynamics.collection import (DrawingGoal, jacobian_drawing_action, marker,
+from bubble_dynamics.collection import (DrawingLine, jacobian_drawing_action, marker,
                                         parse_marker, PivotingPolicy, SettleDetector)
 from bubble_dynamics.models import (LinearDynamics, make_model, MembraneDynamics,
                                     MODEL_KINDS, Normalization, PointNet, TactileAutoencoder)
@@ -133,8 +133,8 @@ def test_jacobian_drawing_action_makes_a_rigid_marker_upright_on_the_line():
     tool[1:3, 1:3] = [[math.cos(tilt), -math.sin(tilt)], [math.sin(tilt), math.cos(tilt)]]
     grasp = np.eye(4)
     grasp[:3, 3] = [0.0, -0.1, 0.12]
-    goal = DrawingGoal(board_height=0.0, press=0.002, step=0.015)
-    action = jacobian_drawing_action(grasp, tool, model, 0.015, goal)
+    line = DrawingLine(board_height=0.0, press=0.002, step=0.015)
+    action = jacobian_drawing_action(grasp, tool, model, 0.015, line)
     moved = grasp @ action_to_delta_matrix(action) @ tool
     points = model @ moved[:3, :3].T + moved[:3, 3]
     tip = points[np.argmin(points[:, 2])]

@@ -73,8 +73,12 @@ class PivotingPolicy:
 
 
 @dataclass(frozen=True)
-class DrawingGoal:
-    """The drawing goal: the marker upright, its tip `press` into the board (m)."""
+class DrawingLine:
+    """The line to draw: the marker upright, its tip `press` (m) into the board.
+
+    The board's surface is at `board_height` (m); each action moves the tip `step` (m)
+    further along +y.
+    """
 
     board_height: float = 0.0
     press: float = 0.002
@@ -84,8 +88,8 @@ class DrawingGoal:
 class DrawingPolicy:
     """Epsilon-greedy around the rigid-marker Jacobian controller (appendix B.1)."""
 
-    def __init__(self, space, rng, epsilon=0.15, goal=DrawingGoal()):
-        self.space, self.rng, self.epsilon, self.goal = space, rng, epsilon, goal
+    def __init__(self, space, rng, epsilon=0.15, line=DrawingLine()):
+        self.space, self.rng, self.epsilon, self.line = space, rng, epsilon, line
         self.random_line = False
 
     def start_sequence(self, width, random_line=False):
@@ -102,7 +106,7 @@ class DrawingPolicy:
         if self.random_line or self.rng.random() < self.epsilon:
             return random_action(self.space, self.rng, self.width), 'random'
         return self.space.clamp(jacobian_drawing_action(
-            grasp_pose, tool_pose, model, self.width, self.goal)), 'jacobian'
+            grasp_pose, tool_pose, model, self.width, self.line)), 'jacobian'
 
 
 def _angle_from_down(vector):
@@ -110,12 +114,13 @@ def _angle_from_down(vector):
     return math.atan2(vector[1], -vector[2])
 
 
-def jacobian_drawing_action(grasp_pose, tool_pose, model, width, goal):
+def jacobian_drawing_action(grasp_pose, tool_pose, model, width, line):
     """Return the action making a marker, rigid in the grasp, upright on the line.
 
     The tip is the model point lowest in the world; the action turns the grasp so that the
-    tool axis points straight down, and moves it so that the tip lands `goal.step` further
-    along +y at `goal.press` below the board surface. Returns (4,) unclamped.
+    tool axis points straight down, and moves it so that the tip lands `line.step` further
+    along +y at `line.press` below the board surface (a `DrawingLine`). Returns (4,)
+    unclamped.
     """
     tool_in_base = grasp_pose @ tool_pose
     axis = tool_in_base[:3, 2]
@@ -128,8 +133,8 @@ def jacobian_drawing_action(grasp_pose, tool_pose, model, width, goal):
     dphi = -_angle_from_down(axis) * turn
     rotation = action_to_delta_matrix([width, 0.0, 0.0, dphi])[:3, :3]
     tip_in_grasp = tool_pose[:3, :3] @ model[tip_index] + tool_pose[:3, 3]
-    target = points[tip_index] + np.array([0.0, goal.step, 0.0])
-    target[2] = goal.board_height - goal.press
+    target = points[tip_index] + np.array([0.0, line.step, 0.0])
+    target[2] = line.board_height - line.press
     move = grasp_pose[:3, :3].T @ (target - grasp_pose[:3, 3]) - rotation @ tip_in_grasp
     return np.array([width, move[1], move[2], dphi])
 
