@@ -9,6 +9,7 @@ Loading checks each of them and fails with one line that names the file and the 
 from pathlib import Path
 
 from bubble_dynamics.models import make_model, MODEL_KINDS, TactileAutoencoder
+from bubble_msgs_py.resources import config_file
 import torch
 
 FORMAT = 'bubble_dynamics/checkpoint'
@@ -73,3 +74,14 @@ def load_checkpoint(path, kind=None, task=None, device='cpu'):
         raise CheckpointError(f'{path}: weights do not fit the {content["kind"]} model '
                               f'({first[0].strip()[:120]})') from None
     return model.to(device).eval(), content
+
+
+def shipped_checkpoint(task, kind):
+    """Return the path of the checkpoint shipped for a task and a model kind.
+
+    `config/checkpoints/<task>_<kind>.pt` of bubble_dynamics, as `make dynamics` writes them.
+
+    Raises:
+        FileNotFoundError: none is shipped; the text lists where it looked.
+    """
+    return config_file('bubble_dynamics', f'checkpoints/{task}_{kind}.pt')

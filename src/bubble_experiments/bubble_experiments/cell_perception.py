@@ -8,10 +8,9 @@ estimate's; and the MPPI controller of a shipped checkpoint on that perception.
 
 import dataclasses
 
-from bubble_dynamics.checkpoint import load_checkpoint
+from bubble_dynamics.checkpoint import load_checkpoint, shipped_checkpoint
 from bubble_mppi.controller import MembraneController
 from bubble_msgs_py.contract import SIDES
-from bubble_msgs_py.resources import config_file
 from bubble_perception.pose_estimation import PoseEstimator
 from bubble_perception.signature import MembraneSignature
 import numpy as np
@@ -38,9 +37,7 @@ class CellPerception:
 
         Its goal a costs.*Goal, its params `ControllerParams` (seeded with this seed).
         """
-        path = config_file('bubble_dynamics',
-                           f'checkpoints/{self.cell.config.task}_{method}.pt')
-        model, _ = load_checkpoint(path)
+        model, _ = load_checkpoint(shipped_checkpoint(self.cell.config.task, method))
         return MembraneController(model, self.model_points, self.cell.space, goal,
                                   self.signature, dataclasses.replace(params, seed=self.seed))
 

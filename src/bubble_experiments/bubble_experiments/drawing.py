@@ -23,7 +23,7 @@ import time
 from bubble_experiments.cell_perception import CellPerception
 from bubble_experiments.report import figure, print_table, summary
 from bubble_mppi.controller import ControllerParams
-from bubble_mppi.costs import DrawingGoal
+from bubble_mppi.costs import make_goal
 from bubble_mppi.drawing_evaluation import DrawingEvaluationError, evaluate_drawing
 from bubble_mppi.pseudo_random import PseudoRandomPolicy
 from bubble_msgs_py.pose import tool_angle
@@ -41,7 +41,7 @@ def run_trial(method, tool_id, seed, params, actions, line):
     if method == 'pseudo_random':
         policy = PseudoRandomPolicy(cell.space, 'drawing', seed)
     else:
-        controller = perception.controller(method, DrawingGoal(), params)
+        controller = perception.controller(method, make_goal('drawing'), params)
     cell.run_until_settled()
     tip = cell.mechanics.lowest_point(cell.state, cell.result.deflection)
     start, end = (float(tip[0]), float(tip[1])), (float(tip[0]), float(tip[1]) + line)

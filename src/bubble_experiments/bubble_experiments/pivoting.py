@@ -23,7 +23,7 @@ import time
 from bubble_experiments.cell_perception import CellPerception
 from bubble_experiments.report import figure, print_table, summary
 from bubble_mppi.controller import ControllerParams
-from bubble_mppi.costs import PivotingGoal
+from bubble_mppi.costs import make_goal
 from bubble_mppi.evaluation import (MAX_ACTIONS, pivoting_outcome, pivoting_score,
                                     pivoting_trials)
 from bubble_mppi.pseudo_random import PseudoRandomPolicy
@@ -46,7 +46,7 @@ def run_trial(method, tool_id, trial, seed, params):
         policy = PseudoRandomPolicy(cell.space, 'pivoting', seed)
     else:
         controller = perception.controller(
-            method, PivotingGoal(math.radians(trial.goal_deg)), params)
+            method, make_goal('pivoting', math.radians(trial.goal_deg)), params)
     cell.run_until_settled()
     stable, actions = math.degrees(cell.tool_angle), 0
     trace = []  # per action: the action, the estimated angle before it, the true one after

@@ -15,13 +15,12 @@ import argparse
 import copy
 import math
 
-from bubble_dynamics.checkpoint import load_checkpoint
+from bubble_dynamics.checkpoint import load_checkpoint, shipped_checkpoint
 from bubble_dynamics.poses import transform_error
 from bubble_mppi.controller import ControllerParams, MembraneController
-from bubble_mppi.costs import PivotingGoal
+from bubble_mppi.costs import make_goal
 from bubble_msgs_py.contract import SIDES
 from bubble_msgs_py.pose import tool_angle
-from bubble_msgs_py.resources import config_file
 from bubble_perception.icp import rotation_x
 from bubble_perception.pose_estimation import PoseEstimator
 from bubble_perception.signature import MembraneSignature
@@ -55,8 +54,8 @@ def main(argv=None):
     signature.set_reference({s: [cell.cameras[s].depth_image(empty, cell.rng)
                                  for _ in range(10)] for s in SIDES})
     points = cell.tool.model_points(2048)
-    model, _ = load_checkpoint(config_file('bubble_dynamics', 'checkpoints/pivoting_membrane.pt'))
-    goal = PivotingGoal(math.radians(args.goal))
+    model, _ = load_checkpoint(shipped_checkpoint('pivoting', 'membrane'))
+    goal = make_goal('pivoting', math.radians(args.goal))
     spy = Spy(goal)
     controller = MembraneController(model, points, cell.space, spy, signature,
                                     ControllerParams(num_samples=args.actions, horizon=1))

@@ -24,10 +24,10 @@ import math
 import os
 import time
 
-from bubble_dynamics.checkpoint import CheckpointError, load_checkpoint
+from bubble_dynamics.checkpoint import CheckpointError, load_checkpoint, shipped_checkpoint
 from bubble_dynamics.collection import SettleDetector
 from bubble_mppi.controller import ControllerParams, MembraneController
-from bubble_mppi.costs import DrawingGoal, PivotingGoal
+from bubble_mppi.costs import make_goal
 from bubble_mppi.pseudo_random import PseudoRandomPolicy
 from bubble_msgs_py import contract
 from bubble_msgs_py.action import action_to_commands
@@ -152,7 +152,7 @@ class ControllerNode(Node):
 
     def _shipped_checkpoint(self):
         try:
-            return config_file('bubble_dynamics', f'checkpoints/{self.task}_{self.kind}.pt')
+            return shipped_checkpoint(self.task, self.kind)
         except FileNotFoundError as err:
             raise StartupError(f'no shipped checkpoint: {err}') from None
 
@@ -288,9 +288,7 @@ class ControllerNode(Node):
     # control
 
     def _goal(self):
-        if self.task == 'pivoting':
-            return PivotingGoal(self.goal_angle)
-        return DrawingGoal()
+        return make_goal(self.task, self.goal_angle)
 
     def _build_core(self):
         """Return the controller core, or the reason it cannot be built yet."""

@@ -67,3 +67,16 @@ class DrawingGoal:
         wrench_goal = torch.cat([goal_force, torch.zeros_like(goal_force)], -1)
         return (transform_error(in_base, goal, points)
                 + self.wrench_weight * ((wrench - wrench_goal) ** 2).mean(-1))
+
+
+def make_goal(task, goal_angle=0.0):
+    """Return the goal of a task: 'pivoting' toward `goal_angle` (rad), or 'drawing'.
+
+    Raises:
+        ValueError: an unknown task.
+    """
+    if task == 'pivoting':
+        return PivotingGoal(goal_angle)
+    if task == 'drawing':
+        return DrawingGoal()
+    raise ValueError(f"unknown task {task!r}; tasks: 'drawing', 'pivoting'")

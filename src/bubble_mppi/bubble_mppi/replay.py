@@ -24,10 +24,10 @@ from pathlib import Path
 import sys
 import time
 
-from bubble_dynamics.checkpoint import CheckpointError, load_checkpoint
+from bubble_dynamics.checkpoint import CheckpointError, load_checkpoint, shipped_checkpoint
 from bubble_mppi.allocator import keep_freed_memory
 from bubble_mppi.controller import ControllerParams, MembraneController
-from bubble_mppi.costs import DrawingGoal, PivotingGoal
+from bubble_mppi.costs import make_goal
 from bubble_msgs_py import contract
 from bubble_msgs_py.action import commands_to_action
 from bubble_msgs_py.action_space import action_space
@@ -35,7 +35,6 @@ from bubble_msgs_py.bag import BagError, BagMessage, BagReader
 from bubble_msgs_py.contract import ContractError
 from bubble_msgs_py.point_cloud import point_cloud_to_xyz
 from bubble_msgs_py.pose import tool_angle
-from bubble_msgs_py.resources import config_file
 from bubble_perception.bag_replay import replay as perceive
 import numpy as np
 import torch
@@ -115,8 +114,7 @@ def main(argv=None):
         print(f'error: {args.bag}: no depth pairs after the reference', file=sys.stderr)
         return 1
     try:
-        path = args.checkpoint or config_file('bubble_dynamics',
-                                              f'checkpoints/{task}_{args.model}.pt')
+        path = args.checkpoint or shipped_checkpoint(task, args.model)
         model, _ = load_checkpoint(path, kind=args.model)
     except (CheckpointError, FileNotFoundError) as err:
         print(f'error: {err}', file=sys.stderr)
@@ -159,7 +157,7 @@ def replay_report(args, task, steps, actions, model, duration_s, tool_points):
     """
     states = settled_states(steps, actions)
     space = action_space(task)
-    goal = PivotingGoal(math.radians(args.goal_deg)) if task == 'pivoting' else DrawingGoal()
+    goal = make_goal(task, math.radians(args.goal_deg))
     controller = MembraneController(model, tool_points, space, goal,
                                     steps[0].membranes,
                                     ControllerParams(num_samples=args.samples))
