@@ -50,8 +50,7 @@ from rclpy.serialization import deserialize_message, serialize_message
 from std_msgs.msg import String
 from std_srvs.srv import Trigger
 
-MARKER = contract.Topic('/collector/marker', 'std_msgs/msg/String', contract.DEFAULT_QOS, '-',
-                        'collection markers, one JSON object each')
+MARKER = contract.COLLECTOR_MARKER
 PARAMETERS = {
     'task': ('pivoting', "'pivoting' or 'drawing'"),
     'bag': ('transitions', 'output bag folder (must not exist)'),
@@ -62,7 +61,8 @@ PARAMETERS = {
     'random_line_fraction': (1.0 / 3.0, 'drawing: share of random-line episodes'),
     'seed': (0, 'seeds the policies'),
     'reference_frames': (10, 'empty-membrane depth pairs recorded first (0: none)'),
-    'reset_service': ('/sim_cell/reset', "std_srvs/Trigger called between sequences ('': none)"),
+    'reset_service': (contract.SIM_CELL_RESET,
+                      "std_srvs/Trigger called between sequences ('': none)"),
     'tool_pose_topic': (contract.SIM_TOOL_POSE.name,
                         'tool pose for the Jacobian controller and the bag (/tool/pose on '
                         'the real cell)'),

@@ -34,7 +34,7 @@ import torch
 
 DATASET_VERSION = 1
 MODEL_POINTS = 512  # tool model points per object for the PointNet embedding
-MARKER_TOPIC = '/collector/marker'
+MARKER_TOPIC = contract.COLLECTOR_MARKER.name
 TOOL_POSE_TOPICS = (contract.SIM_TOOL_POSE.name, contract.TOOL_POSE.name)
 
 

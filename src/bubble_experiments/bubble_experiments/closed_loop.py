@@ -66,15 +66,16 @@ class Watcher(Node):
                                  to_rclpy(contract.SIM_TOOL_POSE.qos))
         self.create_subscription(Bool, contract.SIM_TOOL_IN_GRASP.name, self._on_in_grasp,
                                  to_rclpy(contract.SIM_TOOL_IN_GRASP.qos))
-        self.create_subscription(String, '/controller/step', self._on_step, 10)
+        self.create_subscription(String, contract.CONTROLLER_STEP.name, self._on_step,
+                                 to_rclpy(contract.CONTROLLER_STEP.qos))
         self.create_subscription(DiagnosticArray, contract.DIAGNOSTICS.name,
                                  self._on_diagnostics, to_rclpy(contract.DIAGNOSTICS.qos))
         self.create_subscription(Float64, contract.GRIPPER_WIDTH_CMD.name, self._on_width,
                                  to_rclpy(contract.GRIPPER_WIDTH_CMD.qos))
         self.create_subscription(TransformStamped, contract.CARTESIAN_DELTA_CMD.name,
                                  self._on_delta, to_rclpy(contract.CARTESIAN_DELTA_CMD.qos))
-        self.reset = self.create_client(Trigger, '/sim_cell/reset')
-        self.capture = self.create_client(Trigger, '/deformation/capture_reference')
+        self.reset = self.create_client(Trigger, contract.SIM_CELL_RESET)
+        self.capture = self.create_client(Trigger, contract.CAPTURE_REFERENCE)
 
     def _on_diagnostics(self, msg):
         for status in msg.status:

@@ -52,8 +52,6 @@ from rclpy.node import Node
 from std_msgs.msg import String
 
 MODELS = ('membrane', 'linear', 'object_pose', 'fixed', 'jacobian', 'pseudo_random')
-STEP = contract.Topic('/controller/step', 'std_msgs/msg/String', contract.DEFAULT_QOS, '-',
-                      'one JSON object per action sent: action, estimate, timings')
 PARAMETERS = {
     'task': ('pivoting', "'pivoting' or 'drawing'"),
     'model': ('membrane', f'one of {MODELS}'),
@@ -145,7 +143,8 @@ class ControllerNode(Node):
         self.pub = contract_publishers(self, [contract.GRIPPER_WIDTH_CMD,
                                               contract.CARTESIAN_DELTA_CMD,
                                               contract.DIAGNOSTICS])
-        self.step_pub = self.create_publisher(String, STEP.name, to_rclpy(STEP.qos))
+        self.step_pub = self.create_publisher(String, contract.CONTROLLER_STEP.name,
+                                              to_rclpy(contract.CONTROLLER_STEP.qos))
         period = 1.0 / self.param('rate') if self.param('mode') == 'periodic' else 0.05
         self.create_timer(period, self._tick)
         self.create_timer(1.0, self._publish_diagnostics)

@@ -139,6 +139,12 @@ CARTESIAN_DELTA_CMD = Topic(
 CONTROLLER_GOAL = Topic(
     '/controller/goal', 'geometry_msgs/msg/PoseStamped', LATCHED_QOS, 'm',
     'goal tool pose in grasp_frame')
+CONTROLLER_STEP = Topic(
+    '/controller/step', 'std_msgs/msg/String', DEFAULT_QOS, '-',
+    'one JSON object per action sent: action, estimate, timings')
+COLLECTOR_MARKER = Topic(
+    '/collector/marker', 'std_msgs/msg/String', DEFAULT_QOS, '-',
+    'collection markers, one JSON object each')
 DIAGNOSTICS = Topic(
     '/diagnostics', 'diagnostic_msgs/msg/DiagnosticArray', DEFAULT_QOS, '-',
     'per-node health and stage timings')
@@ -155,6 +161,11 @@ CLOCK = Topic(
     '/clock', 'rosgraph_msgs/msg/Clock', QosSpec('best_effort', 'volatile', 1), 's',
     'simulated cell only: simulated time, for nodes run with use_sim_time')
 
+# std_srvs/Trigger services: the nodes' private `~/reset` and `~/capture_reference` under
+# their default node names.
+SIM_CELL_RESET = '/sim_cell/reset'
+CAPTURE_REFERENCE = '/deformation/capture_reference'
+
 
 def all_topics():
     """Return every topic of the contract, as a list of `Topic`."""
@@ -163,8 +174,9 @@ def all_topics():
         topics.extend(per_side[side] for side in SIDES)
     topics.extend([
         TACTILE, IMPRINT, WRENCH, GRASP_POSE, GRIPPER_WIDTH, TOOL_POSE, TOOL_MODEL,
-        TOOL_IN_CONTACT, GRIPPER_WIDTH_CMD, CARTESIAN_DELTA_CMD, CONTROLLER_GOAL, DIAGNOSTICS,
-        SIM_TOOL_POSE, SIM_TOOL_IN_GRASP, SIM_BOARD_IMAGE, CLOCK,
+        TOOL_IN_CONTACT, GRIPPER_WIDTH_CMD, CARTESIAN_DELTA_CMD, CONTROLLER_GOAL,
+        CONTROLLER_STEP, COLLECTOR_MARKER, DIAGNOSTICS, SIM_TOOL_POSE, SIM_TOOL_IN_GRASP,
+        SIM_BOARD_IMAGE, CLOCK,
     ])
     return topics
 
