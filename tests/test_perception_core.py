@@ -10,9 +10,10 @@ from bubble_perception.contact import in_contact, project_to_surface, surface_di
 from bubble_perception.depth_processing import (camera_rays, Crop, deformation_map,
                                                 membrane_points, reference_from_frames,
                                                 tactile_signature, upsample)
-from bubble_perception.icp import icp, IcpParams, masked_median, rotation_x
+from bubble_perception.icp import icp, IcpParams, masked_median
 from bubble_perception.imprint import (extract_imprint, first_members, imprint_threshold,
                                        ImprintParams, near_core)
+from bubble_perception.se3_torch import rotation_x
 from bubble_sim.tools import TOOLS
 import numpy as np
 import pytest

@@ -18,8 +18,8 @@ the grasp pose always moves by the robot action model, plus the learned correcti
 
 from dataclasses import dataclass, replace
 
-from bubble_dynamics.poses import (action_delta, matrix_to_pose6, pose6_to_matrix,
-                                   pose_error, robot_action)
+from bubble_dynamics.poses import action_delta, pose_error, robot_action
+from bubble_perception.se3_torch import matrix_to_pose6, pose6_to_matrix
 import torch
 from torch import nn
 

@@ -21,8 +21,8 @@ from bubble_mppi.controller import ControllerParams, MembraneController
 from bubble_mppi.costs import make_goal
 from bubble_msgs_py.contract import SIDES
 from bubble_msgs_py.pose import tool_angle
-from bubble_perception.icp import rotation_x
 from bubble_perception.pose_estimation import PoseEstimator
+from bubble_perception.se3_torch import rotation_x
 from bubble_perception.signature import MembraneSignature
 from bubble_sim.cell import CellConfig, SimulatedCell
 import numpy as np

@@ -21,13 +21,12 @@ from dataclasses import dataclass
 import time
 
 from bubble_dynamics.models import State
-from bubble_dynamics.poses import matrix_to_pose6, pose6_to_matrix
-from bubble_msgs_py.action_space import GRASP_WIDTH_BAND, width_band_limits
 from bubble_mppi.mppi import MPPI
 from bubble_perception.icp import IcpParams
 from bubble_perception.pose_estimation import PoseEstimator, PoseEstimatorParams
 from bubble_perception.predicted import PredictedObservation
 import numpy as np
+from bubble_perception.se3_torch import matrix_to_pose6, pose6_to_matrix
 import torch
 
 # the cost of a predicted state whose membranes show no imprint: its pose is unknown, so

@@ -18,7 +18,7 @@ from dataclasses import dataclass
 import math
 
 from bubble_dynamics.poses import transform_error
-from bubble_perception.icp import rotation_x
+from bubble_perception.se3_torch import rotation_x
 import torch
 
 WRENCH_WEIGHT = 1e-4

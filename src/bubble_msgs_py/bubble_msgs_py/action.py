@@ -9,7 +9,7 @@ grasp frame, expressed in it).
 
 from bubble_msgs_py.contract import ContractError, GRASP_FRAME
 from bubble_msgs_py.pose import matrix_to_transform_stamped, transform_stamped_to_matrix
-from bubble_msgs_py.se3 import make_transform
+from bubble_msgs_py.se3 import make_transform, rotation_x
 import numpy as np
 from std_msgs.msg import Float64
 
@@ -21,15 +21,10 @@ PLANAR_TOLERANCE = 1e-6
 DELTA_CHILD_FRAME = GRASP_FRAME + '_next'
 
 
-def _rotation_about_x(angle):
-    c, s = np.cos(angle), np.sin(angle)
-    return np.array([[1.0, 0.0, 0.0], [0.0, c, -s], [0.0, s, c]])
-
-
 def action_to_delta_matrix(action):
     """Return the 4x4 relative motion of the grasp frame for an action (4,)."""
     _, dy, dz, dphi = _checked(action)
-    return make_transform(_rotation_about_x(dphi), [0.0, dy, dz])
+    return make_transform(rotation_x(dphi), [0.0, dy, dz])
 
 
 def _checked(action):
@@ -61,7 +56,7 @@ def delta_to_motion(delta_msg, frame_id=GRASP_FRAME):
     transform = transform_stamped_to_matrix(delta_msg, expect_frame=frame_id)
     rotation = transform[:3, :3]
     dphi = float(np.arctan2(rotation[2, 1], rotation[1, 1]))
-    off_plane = np.abs(rotation - _rotation_about_x(dphi)).max()
+    off_plane = np.abs(rotation - rotation_x(dphi)).max()
     if abs(transform[0, 3]) > PLANAR_TOLERANCE or off_plane > PLANAR_TOLERANCE:
         raise ContractError(
             'cartesian delta leaves the grasp plane: x translation '

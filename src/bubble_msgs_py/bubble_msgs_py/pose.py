@@ -6,8 +6,8 @@ pose (position in metres + axis-angle in radians); WrenchStamped <-> a 6-vector
 """
 
 from bubble_msgs_py.contract import ContractError
-from bubble_msgs_py.se3 import (is_rotation, matrix_to_pose6, matrix_to_quaternion,
-                                pose6_to_matrix, quaternion_to_matrix)
+from bubble_msgs_py.se3 import (is_rotation, make_transform, matrix_to_pose6,
+                                matrix_to_quaternion, pose6_to_matrix, quaternion_to_matrix)
 from bubble_msgs_py.stamp import make_header
 from geometry_msgs.msg import (Point, Pose, PoseStamped, Quaternion, Transform, TransformStamped,
                                Vector3, Wrench, WrenchStamped)
@@ -33,13 +33,6 @@ def _quaternion(msg_q, what):
     return q / norm
 
 
-def _transform_of(translation, quaternion):
-    transform = np.eye(4)
-    transform[:3, :3] = quaternion_to_matrix(quaternion)
-    transform[:3, 3] = translation
-    return transform
-
-
 def _rotation_parts(transform):
     transform = _finite(transform, 'transform')
     if transform.shape != (4, 4) or not is_rotation(transform[:3, :3], tol=1e-5):
@@ -50,7 +43,7 @@ def _rotation_parts(transform):
 def pose_to_matrix(pose):
     """Return a geometry_msgs/Pose as a 4x4 homogeneous transform."""
     position = _finite([pose.position.x, pose.position.y, pose.position.z], 'pose position')
-    return _transform_of(position, _quaternion(pose.orientation, 'pose'))
+    return make_transform(quaternion_to_matrix(_quaternion(pose.orientation, 'pose')), position)
 
 
 def matrix_to_pose(transform):
@@ -91,7 +84,8 @@ def transform_stamped_to_matrix(msg, expect_frame=None):
             f'transform is in frame {msg.header.frame_id!r}, expected {expect_frame!r}')
     t = msg.transform.translation
     translation = _finite([t.x, t.y, t.z], 'transform translation')
-    return _transform_of(translation, _quaternion(msg.transform.rotation, 'transform'))
+    return make_transform(quaternion_to_matrix(
+        _quaternion(msg.transform.rotation, 'transform')), translation)
 
 
 def matrix_to_transform_stamped(transform, stamp_ns=0, frame_id='', child_frame_id=''):

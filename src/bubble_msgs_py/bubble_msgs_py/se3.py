@@ -10,6 +10,12 @@ import numpy as np
 _EPS = 1e-12
 
 
+def rotation_x(angle):
+    """Return the rotation (3, 3) about x by `angle` (rad): the paper's phi and theta."""
+    c, s = np.cos(angle), np.sin(angle)
+    return np.array([[1.0, 0.0, 0.0], [0.0, c, -s], [0.0, s, c]])
+
+
 def quaternion_to_matrix(quaternion):
     """Return rotation matrices (..., 3, 3) from unit quaternions (..., 4), (x, y, z, w)."""
     q = np.asarray(quaternion, dtype=np.float64)

@@ -18,7 +18,7 @@ Everything is in the grasp frame, batched.
 
 import math
 
-from bubble_perception.icp import rotation_x
+from bubble_perception.se3_torch import rotation_x
 import torch
 
 # Below this |cos| between tool axis and surface normal, slide along the normal instead.

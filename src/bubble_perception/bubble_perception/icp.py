@@ -28,6 +28,7 @@ from dataclasses import dataclass
 import math
 
 from bubble_perception.closest_point_field import exact_closest_columns, model_normals
+from bubble_perception.se3_torch import axis_angle_to_rotation, rotation_x
 import numpy as np
 import torch
 
@@ -72,26 +73,6 @@ class IcpResult:
     inlier_fraction: torch.Tensor
 
 
-def rotation_x(angle):
-    """Return rotations (B, 3, 3) about x by angles (B,) (rad)."""
-    c, s = torch.cos(angle), torch.sin(angle)
-    one, zero = torch.ones_like(angle), torch.zeros_like(angle)
-    return torch.stack([torch.stack([one, zero, zero], -1), torch.stack([zero, c, -s], -1),
-                        torch.stack([zero, s, c], -1)], -2)
-
-
-def _axis_angle_rotation(vectors):
-    angle = vectors.norm(dim=-1, keepdim=True).clamp(min=1e-12)
-    axis = vectors / angle
-    x, y, z = axis.unbind(-1)
-    zero = torch.zeros_like(x)
-    k = torch.stack([torch.stack([zero, -z, y], -1), torch.stack([z, zero, -x], -1),
-                     torch.stack([-y, x, zero], -1)], -2)
-    eye = torch.eye(3, dtype=vectors.dtype).expand_as(k)
-    s, c = torch.sin(angle)[..., None], torch.cos(angle)[..., None]
-    return eye + s * k + (1 - c) * (k @ k)
-
-
 def main_axis(points, mask):
     """Return imprints' (B, M, 3) main axes in the grasp plane (B, 2) (y, z) and means (B, 3).
 
@@ -133,7 +114,7 @@ def initial_pose(points, mask, params, generator, prior_axis=None):
     else:
         direction = torch.randn(batch, 3, generator=generator)
         direction = direction / direction.norm(dim=1, keepdim=True)
-        perturb = _axis_angle_rotation(direction * noise.abs()[:, None])
+        perturb = axis_angle_to_rotation(direction * noise.abs()[:, None])
         transform[:, :3, :3] = perturb @ rotation_x(angle + math.pi)
         transform[:, :3, 3] = mean
     return transform

@@ -16,9 +16,10 @@ from bubble_msgs_py.calibration import load_calibration
 from bubble_msgs_py.camera_info import PICOFLEXX_NOMINAL
 from bubble_msgs_py.contract import SIDES
 from bubble_msgs_py.resources import config_file
+from bubble_msgs_py.se3 import rotation_x
 from bubble_sim.arm import ArmMotion, Gripper, MotionLimits
 from bubble_sim.board import BoardCamera, DrawingBoard
-from bubble_sim.in_hand import InHandMechanics, InHandState, MechanicsParams, rotation_x
+from bubble_sim.in_hand import InHandMechanics, InHandState, MechanicsParams
 from bubble_sim.ir import MembraneIR
 from bubble_sim.membrane import MembraneCamera
 from bubble_sim.tools import get_tool

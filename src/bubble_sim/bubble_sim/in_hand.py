@@ -16,6 +16,7 @@ the deflections of least elastic energy that keep the tool out of the plane.
 
 from dataclasses import dataclass, field
 
+from bubble_msgs_py.se3 import rotation_x
 import numpy as np
 
 GRAVITY = 9.81
@@ -35,12 +36,6 @@ class MechanicsParams:
     patch_radius: tuple = (0.004, 0.6)     # m = a + b * squeeze: torsional friction radius
     environment_friction: float = 0.8      # tool tip on the table (the board: see cell)
     contact_tolerance: float = 1e-6        # m
-
-
-def rotation_x(angle):
-    """Return the 3x3 rotation about x by `angle` (rad)."""
-    c, s = np.cos(angle), np.sin(angle)
-    return np.array([[1.0, 0.0, 0.0], [0.0, c, -s], [0.0, s, c]])
 
 
 @dataclass
