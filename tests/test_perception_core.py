@@ -292,7 +292,7 @@ def test_a_batch_of_depth_pairs_takes_each_pairs_prior_from_the_estimate_before_
     # past 90 degrees would pick the imprint's axis the other way round (180 degrees off)
     from types import SimpleNamespace
     from bubble_perception.bag_replay import _estimate, replay
-    from bubble_perception.pose_estimation import PoseEstimator
+    from bubble_perception.pose_estimation import AxisPrior, PoseEstimator
     bag = Path(__file__).resolve().parents[1] / 'bags/pivoting_marker_20'
     step = list(replay(bag, cache_dir=tmp_path))[-1]
     imprint = step.signature.imprint
@@ -307,7 +307,7 @@ def test_a_batch_of_depth_pairs_takes_each_pairs_prior_from_the_estimate_before_
         wrench=np.zeros(6), grasp_pose=above) for turn in turns]
     model = TOOLS['marker_20'].model_points(2048)
     estimator = PoseEstimator(model, cache_dir=tmp_path)
-    _estimate(estimator, steps, step.estimate.transform[0, :3, 2])
+    _estimate(estimator, steps, AxisPrior(step.estimate.transform[0, :3, 2]))
     angles = [math.atan2(s.estimate.transform[0, 2, 1], s.estimate.transform[0, 1, 1])
               for s in steps]
     for turn, angle in zip(turns, angles):

@@ -7,8 +7,8 @@ signature, the estimated tool pose and, where the bag has it (bags from the simu
 cell), the ground truth.
 
 The depth pairs are processed in batches: `batch` consecutive pairs go through the
-signature and ICP at once (one ICP of 16 imprints costs about what one of a single imprint
-costs). Each pair's ICP still takes its prior tool axis, which picks the sign of the
+signature and ICP at once (one ICP of a batch of imprints costs little more than one of a
+single imprint). Each pair's ICP still takes its prior tool axis, which picks the sign of the
 imprint's main axis, from the latest estimate before it, as the `pose_estimator` node
 does: the batch is fitted with the prior from before it, and where a pair's sign would
 have come out otherwise from the estimates before it in the batch (the tool turned by
@@ -29,7 +29,8 @@ from bubble_msgs_py.resources import config_file
 from bubble_msgs_py.stamp import time_to_ns
 from bubble_msgs_py.sync import ApproximateTimeSynchronizer
 from bubble_perception.icp import DOWN, main_axis, signed_axis
-from bubble_perception.pose_estimation import PoseEstimate, PoseEstimator, PoseEstimatorParams
+from bubble_perception.pose_estimation import (AxisPrior, PoseEstimate, PoseEstimator,
+                                               PoseEstimatorParams)
 from bubble_perception.signature import MembraneSignature
 import numpy as np
 import torch
@@ -112,7 +113,7 @@ def replay(bag, reference_frames=10, params=PoseEstimatorParams(), cache_dir=Non
         latest, intrinsics, reference = _Latest(reader), {}, {'left': [], 'right': []}
         sync = ApproximateTimeSynchronizer(2, 5, 20_000_000)
         signature = estimator = None
-        pending, prior = [], None  # steps waiting for their batch's estimate
+        pending, prior = [], AxisPrior()  # steps waiting for their batch's estimate
         for message in reader.messages(topics, raw=True):
             topic = message.topic
             if topic in passthrough:
@@ -149,7 +150,7 @@ def replay(bag, reference_frames=10, params=PoseEstimatorParams(), cache_dir=Non
                                            latest.get(WRENCH), latest.get(GRASP_POSE), width,
                                            signature), left, right))
                 if len(pending) == batch:
-                    prior = _perceive(signature, estimator, pending, prior)
+                    _perceive(signature, estimator, pending, prior)
                     yield from (step for step, _, _ in pending)
                     pending = []
         if pending:
@@ -160,7 +161,7 @@ def replay(bag, reference_frames=10, params=PoseEstimatorParams(), cache_dir=Non
 def _perceive(signature, estimator, pending, prior):
     """Fill in the signature frames and pose estimates of pending (step, left, right).
 
-    Returns the prior for the next batch (see `_estimate`).
+    `prior` (an `AxisPrior`) goes on to the next batch (see `_estimate`).
     """
     steps = [step for step, _, _ in pending]
     frames = signature.process_batch({'left': np.stack([left for _, left, _ in pending]),
@@ -168,15 +169,14 @@ def _perceive(signature, estimator, pending, prior):
                                      [step.width for step in steps])
     for step, frame in zip(steps, frames):
         step.signature = frame
-    return _estimate(estimator, steps, prior)
+    _estimate(estimator, steps, prior)
 
 
 def _estimate(estimator, steps, prior):
-    """Estimate the steps' poses in one batch (each `estimate` of batch 1); return the prior.
+    """Estimate the steps' poses in one batch (each `estimate` of batch 1).
 
-    `prior` (3,): the tool axis before the batch, or None (straight down). Each step's
-    prior is the axis of the latest valid estimate before it (see the module); the
-    returned one is that of the batch's last valid estimate.
+    `prior`: the `AxisPrior` before the batch. Each step's prior is the axis of the latest
+    valid estimate before it (see the module); `prior` is left at the batch's last one.
     """
     imprints = [step.signature.imprint for step in steps]  # one batch's: all the same size
     points = torch.cat([imprint.points for imprint in imprints])
@@ -184,7 +184,7 @@ def _estimate(estimator, steps, prior):
     wrench = torch.as_tensor(np.stack([s.wrench for s in steps]))
     grasp_pose = torch.as_tensor(np.stack([s.grasp_pose for s in steps]))
     axes = main_axis(points, mask)[0]
-    priors = torch.as_tensor(DOWN if prior is None else prior,
+    priors = torch.as_tensor(DOWN if prior.axis is None else prior.axis,
                              dtype=torch.float32).expand(len(steps), 3).clone()
     fields = ('transform', 'in_contact', 'rmse', 'valid')
     estimate, start = None, 0
@@ -194,10 +194,9 @@ def _estimate(estimator, steps, prior):
         estimate = again if estimate is None else PoseEstimate(*(
             torch.cat([getattr(estimate, name)[:start], getattr(again, name)])
             for name in fields))
-        start, prior = _first_wrong_sign(axes, priors, estimate, start)
+        start, prior.axis = _first_wrong_sign(axes, priors, estimate, start)
     for k, step in enumerate(steps):
         step.estimate = PoseEstimate(*(getattr(estimate, name)[k:k + 1] for name in fields))
-    return prior
 
 
 def _first_wrong_sign(axes, priors, estimate, start):
@@ -207,12 +206,11 @@ def _first_wrong_sign(axes, priors, estimate, start):
     rows from the step found on are set to its own prior (the latest valid estimate's
     axis). Returns (None, the prior after the batch) when every sign holds.
     """
-    current = priors[start]
+    current = AxisPrior(priors[start])
     for k in range(start, len(axes)):
         if not torch.equal(signed_axis(axes[k:k + 1], current),
                            signed_axis(axes[k:k + 1], priors[k])):
-            priors[k:] = current
-            return k, current
-        if bool(estimate.valid[k]):  # an empty imprint says nothing of the axis
-            current = estimate.transform[k, :3, 2]
-    return None, current
+            priors[k:] = current.axis
+            return k, current.axis
+        current.update(estimate, k)
+    return None, current.axis

@@ -86,3 +86,32 @@ class PoseEstimator:
                                        pivot)
         valid = mask.sum(1) >= self.params.min_imprint_points
         return PoseEstimate(transform, contact, result.rmse, valid)
+
+
+class AxisPrior:
+    """The prior tool axis (3,) of the next estimate: the latest valid estimate's axis.
+
+    A middle imprint cannot tell the tool's two ends apart, so the ICP takes the sign of
+    its main axis from a prior direction of the tool's z axis in the grasp frame (see
+    icp.initial_pose); `axis` None, before any valid estimate, is straight down. An
+    estimate of an empty imprint says nothing of the axis and leaves the prior as it is.
+    """
+
+    def __init__(self, axis=None):
+        self.axis = axis
+
+    def update(self, estimate, index=0):
+        """Take row `index` of a `PoseEstimate` as the prior where it is valid; return it."""
+        if bool(estimate.valid[index]):
+            self.axis = estimate.transform[index, :3, 2].cpu()
+        return self.axis
+
+    def estimate(self, estimator, points, mask, wrench, grasp_pose):
+        """Return the `PoseEstimator`'s estimate of one imprint with this prior; update it.
+
+        points (1, M, 3), mask (1, M), wrench (1, 6), grasp_pose (1, 4, 4), as
+        `PoseEstimator.estimate`.
+        """
+        estimate = estimator.estimate(points, mask, wrench, grasp_pose, prior_axis=self.axis)
+        self.update(estimate)
+        return estimate

@@ -24,7 +24,7 @@ from bubble_msgs_py.stamp import make_header, time_to_ns
 from bubble_msgs_py.subscription import subscribe_decoded
 from bubble_perception.icp import IcpParams
 from bubble_perception.imprint import ImprintParams
-from bubble_perception.pose_estimation import PoseEstimator, PoseEstimatorParams
+from bubble_perception.pose_estimation import AxisPrior, PoseEstimator, PoseEstimatorParams
 from geometry_msgs.msg import Point
 import numpy as np
 from rclpy.node import Node
@@ -53,7 +53,7 @@ class PoseEstimatorNode(Node):
         for name, (default, _) in PARAMETERS.items():
             self.declare_parameter(name, default)
         self.health = InputHealth()
-        self.estimator, self.prior_axis = None, None
+        self.estimator, self.prior = None, AxisPrior()
         self.buffers = {'wrench': deque(maxlen=BUFFER), 'grasp': deque(maxlen=BUFFER)}
         self.timings, self.estimates, self.last_rmse = {}, 0, math.nan
         for topic, callback in ((contract.TOOL_MODEL, self._on_model),
@@ -106,7 +106,7 @@ class PoseEstimatorNode(Node):
         self.estimator = PoseEstimator(model, params, device=self._value('device'),
                                        seed=self._value('seed'))
         self.model = model
-        self.prior_axis = None
+        self.prior = AxisPrior()
         self.get_logger().info(f'tool model of {len(model)} points ready in '
                                f'{time.perf_counter() - start:.2f} s ({params.mode} ICP)')
 
@@ -136,7 +136,6 @@ class PoseEstimatorNode(Node):
         estimate = self._estimate(points, *inputs)
         self.timings['estimate_ms'] = (time.perf_counter() - start) * 1e3
         transform = estimate.transform[0].cpu().numpy().astype(np.float64)
-        self.prior_axis = torch.as_tensor(transform[:3, 2], dtype=torch.float32)
         self.last_rmse = float(estimate.rmse[0])
         self.estimates += 1
         self.pub[contract.TOOL_POSE.name].publish(
@@ -149,9 +148,8 @@ class PoseEstimatorNode(Node):
             points = points[np.linspace(0, len(points) - 1, MAX_POINTS).astype(int)]
         tensor = torch.as_tensor(points, dtype=torch.float32)[None]
         mask = torch.ones(tensor.shape[:2], dtype=torch.bool)
-        return self.estimator.estimate(
-            tensor, mask, torch.as_tensor(wrench)[None], torch.as_tensor(grasp_pose)[None],
-            prior_axis=self.prior_axis)
+        return self.prior.estimate(self.estimator, tensor, mask, torch.as_tensor(wrench)[None],
+                                   torch.as_tensor(grasp_pose)[None])
 
     def _markers(self, transform, imprint, header):
         posed = self.model @ transform[:3, :3].T + transform[:3, 3]
