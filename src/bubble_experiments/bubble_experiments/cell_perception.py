@@ -2,8 +2,9 @@
 
 What the `deformation` and `pose_estimator` nodes do on the cell, done in process on a
 `bubble_sim.cell.SimulatedCell`: the reference from ten empty-membrane frames, then per
-observation the membrane signature and the ICP pose estimate, its prior axis the previous
-estimate's; and the MPPI controller of a shipped checkpoint on that perception.
+observation the membrane signature and the ICP pose estimate, its prior axis the latest
+valid estimate's (pose_estimation.AxisPrior); and the MPPI controller of a shipped
+checkpoint on that perception.
 """
 
 import dataclasses
@@ -11,7 +12,7 @@ import dataclasses
 from bubble_dynamics.checkpoint import load_checkpoint, shipped_checkpoint
 from bubble_mppi.controller import MembraneController
 from bubble_msgs_py.contract import SIDES
-from bubble_perception.pose_estimation import PoseEstimator
+from bubble_perception.pose_estimation import AxisPrior, PoseEstimator
 from bubble_perception.signature import MembraneSignature
 import numpy as np
 import torch
@@ -30,7 +31,7 @@ class CellPerception:
         self.model_points = cell.tool.model_points(2048)
         self.seed = seed
         self.estimator = PoseEstimator(self.model_points, seed=seed)
-        self.prior = None
+        self.prior = AxisPrior()
 
     def controller(self, method, goal, params):
         """Return a `MembraneController` with the shipped `<task>_<method>.pt` checkpoint.
@@ -47,10 +48,8 @@ class CellPerception:
         frames = cell.render_depth()
         frame = self.signature.process({s: frames[s][0] for s in SIDES}, cell.state.width)
         observation = cell.observe()
-        estimate = self.estimator.estimate(
-            frame.imprint.points, frame.imprint.mask,
+        estimate = self.prior.estimate(
+            self.estimator, frame.imprint.points, frame.imprint.mask,
             torch.as_tensor(observation.wrench, dtype=torch.float32)[None],
-            torch.as_tensor(observation.grasp_pose, dtype=torch.float32)[None],
-            prior_axis=self.prior)
-        self.prior = estimate.transform[0, :3, 2]
+            torch.as_tensor(observation.grasp_pose, dtype=torch.float32)[None])
         return frame, observation, estimate.transform[0].numpy()
