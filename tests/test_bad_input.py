@@ -1,4 +1,4 @@
-"""Bad messages of every kind DESIGN.md names, into the running closed loop.
+"""Bad messages of every kind docs/design.md names, into the running closed loop.
 
 For 12 s a vandal publishes, on every input of deformation, pose_estimator and controller,
 messages with the wrong encoding or size, NaN, zeros, empty, undecodable bytes, stamps an

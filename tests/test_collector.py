@@ -1,6 +1,6 @@
 """The collector against the simulated cell over DDS, the dataset and a small training.
 
-The small version of issue 5's evidence: a few hundred transitions, a few epochs.
+The small version of `make dynamics`: a few hundred transitions, a few epochs.
 """
 
 import json

@@ -8,7 +8,7 @@ true tool angle after it, and scores the same actions with the controller's one-
 rollout (membrane dynamics -> predicted maps -> ICP -> cost). Prints how well the
 predicted angles follow the true ones, and the true angles reached by the ten actions each
 cost ranks best: the controller's orientation-only goal, and the goal that also keeps the
-tool's position in hand (the cost this project used before).
+tool's position in hand as well.
 """
 
 import argparse

@@ -11,7 +11,6 @@ the current state goes through the same path in the same batch (its observed 25x
 upsampled, imprinted, ICP), and the rotation that takes its pose to the live estimate
 corrects every predicted pose: the cost sees the predicted change from the live estimate
 rather than the path's offset.
-(Its effect on the pivoting experiment was within the scores' noise; README, Control.)
 
 The grasp pose follows the robot action model inside every model. Stage timings are kept
 as the paper's table 4 reports them: dynamics queries, pose estimation, cost, total.
@@ -41,8 +40,8 @@ class ControllerParams:
 
     `lambda_`: the paper's 0.01 is for its cost's units; ours are m^2 (equation 1) and the
     costs of one step's samples differ by about 1e-4, so at 0.01 every sample weighs the
-    same and the update is the mean of the noise. 1e-4 scored best of 1e-3, 1e-4 and 1e-5
-    on a small pivoting experiment (README, Control).
+    same and the update is the mean of the noise. 1e-4 weighs them apart; of 1e-3, 1e-4
+    and 1e-5 it pivots best (bubble_experiments.pivoting; docs/design.md).
 
     `width_band` (m, m), our choice: the grasp widths sampled are the episode's first
     measured width plus this band (the band the collector explored around each sequence's
@@ -133,8 +132,8 @@ class MembraneController:
         """Start a new episode toward `goal`: the nominal sequence and the width band restart.
 
         Cheaper than a new controller (the closest-point field, the predicted-observation
-        grids and the tool embedding stay), and it keeps the process from growing: every
-        rebuilt controller left ~15 MB of native memory behind (measured in the soak).
+        grids and the tool embedding stay), and it keeps the process from growing: a
+        rebuilt controller leaves native memory behind that the process does not get back.
         """
         self.goal = goal
         self.mppi.reset()

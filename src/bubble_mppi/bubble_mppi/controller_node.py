@@ -124,8 +124,7 @@ class ControllerNode(Node):
         self.model_points, self.reference, self.intrinsics = None, {}, {}
         # m, the episode's first measured width (width_band): the anchor a restarted
         # controller must keep, or each restart may open the grip by up to the band's
-        # upper part (a CI run of the fault test: about 16 mm on the 20 mm marker after
-        # restarts, where it started at 10, and no imprint left to estimate a pose from)
+        # upper part, and after a few restarts no imprint is left to estimate a pose from
         self.episode = self._load_episode()  # (goal angle, anchor) saved, or None
         self.start_width = self._saved_anchor(self.goal_angle)
         self.core, self.steps, self.timings = None, 0, {}

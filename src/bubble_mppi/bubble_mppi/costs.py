@@ -5,9 +5,9 @@ J(x_t) = L_obj_pose(q_t, q_g) + alpha_w MSE(w_t, w_g), with Q = I and R = 0.
 Goals, where the paper leaves the details open (each a parameter):
 - pivoting: the goal tool pose is each predicted pose turned to the goal angle about the
   grasp axis, so equation 1 measures the orientation only (the paper scores pivoting by
-  the angle alone, appendix B.3). A goal that also fixed the position in hand penalised
-  every push that pivots, since a pivoting push also moves the tool in the grasp
-  (measured: README, "pivoting cost"). The goal wrench is zero.
+  the angle alone, appendix B.3). A goal that also fixed the position in hand would
+  penalise every push that pivots, since a pivoting push also moves the tool in the grasp
+  (bubble_experiments.pivoting_cost_check compares the two). The goal wrench is zero.
 - drawing: the marker upright in the world (its working tip, the tool frame's +z end,
   straight down) with the tip `press` below the board surface under where it is; the goal
   wrench is `force` newtons from the board, pushing up.

@@ -1,8 +1,8 @@
 """The cell's interface contract: every topic, frame id, QoS profile and unit, in one place.
 
-This is DESIGN.md's topic table as code. Every node takes these names as defaults and lets
-the user remap them. Units are SI on every topic: metres, radians, newtons, seconds. The
-paper's millimetres are for humans only.
+This is the topic table of docs/design.md as code. Every node takes these names as
+defaults and lets the user remap them. Units are SI on every topic: metres, radians,
+newtons, seconds. The paper's millimetres are for humans only.
 
 Image sizes follow the ROS convention `width x height`: the PicoFlexx depth image is
 224 x 171, so its numpy array has shape (171, 224). The deformation map is 175 x 140

@@ -1,7 +1,7 @@
 """Node health: bad-input bookkeeping (log once per cause, count always) and diagnostics.
 
-DESIGN.md's policy: a node never dies on a bad message; it drops or repairs it, logs it
-once per cause (then at most every `log_period_s`), and reports the counts on
+The policy of docs/design.md: a node never dies on a bad message; it drops or repairs
+it, logs it once per cause (then at most every `log_period_s`), and reports the counts on
 /diagnostics. This module is that bookkeeping, without rclpy.
 """
 

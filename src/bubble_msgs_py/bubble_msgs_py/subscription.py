@@ -3,7 +3,7 @@
 A typed rclpy subscription whose message does not decode is dropped inside the rmw layer:
 the node survives, but nothing counts it and the log fills with rcutils error-state
 warnings. Taking the bytes and deserializing here makes an undecodable message one more
-counted, throttled cause on /diagnostics (DESIGN.md, Bad input), like any other.
+counted, throttled cause on /diagnostics (docs/design.md, bad input), like any other.
 """
 
 from bubble_msgs_py.msg_types import message_class

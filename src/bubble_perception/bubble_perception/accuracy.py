@@ -5,7 +5,7 @@
 Replays bags recorded from the simulated cell (they carry /sim/tool_pose) through the
 perception pipeline and prints, per tool, the median and 90th percentile of the tool-angle
 error (degrees: the in-hand angle, the paper's pivoting metric) and of the position error
-(mm: distance between estimated and true tool origins), against the issue's aims.
+(mm: distance between estimated and true tool origins), against the aims in `AIMS`.
 """
 
 import argparse

@@ -72,8 +72,8 @@ CAMERA_INFO_SIDES = {contract.CAMERA_INFO[side].name: side for side in ('left', 
 class _Latest:
     """The latest message of each state stream, decoded only when a depth pair needs it.
 
-    Most state messages are superseded before the next depth pair: deserializing and
-    converting them all was a fifth of the replay's perception time.
+    Most state messages are superseded before the next depth pair, so deserializing and
+    converting each one would be wasted work.
     """
 
     def __init__(self, reader):
@@ -208,7 +208,7 @@ def _first_wrong_sign(axes, priors, estimate, start):
     """
     current = AxisPrior(priors[start])
     for k in range(start, len(axes)):
-        if not torch.equal(signed_axis(axes[k:k + 1], current),
+        if not torch.equal(signed_axis(axes[k:k + 1], current.axis),
                            signed_axis(axes[k:k + 1], priors[k])):
             priors[k:] = current.axis
             return k, current.axis

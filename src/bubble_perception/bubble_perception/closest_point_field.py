@@ -11,15 +11,15 @@ cloud on `/tool/model` works. The nearest model point itself is kept as the othe
 ICP's first iterations use it, since it also pulls along the surface.
 
 `exact` mode finds the nearest model point by brute force. The closest-point field
-(`fast` mode, DESIGN.md's performance budget) keeps, per voxel of a grid around the model,
-the index of the model point nearest the voxel centre, and per model point the point and
-its tangent plane, each one 16-byte row: a query reads its voxel's index, then that row.
-The plane lookup moves the query along the normal only, so it is off the surface by the
-curvature within half a voxel (0.05 mm on a 7.5 mm radius), not by the voxel size; the
-point lookup is off by up to half a voxel's diagonal. The field is built once per tool
-geometry, by brute force, and cached on disk under a hash of the geometry and the grid,
-so a tool's second use costs a file read, and a process's second (`ClosestPointField.
-shared`) nothing.
+(`fast` mode, for the controller's time budget; docs/design.md) keeps, per voxel of a grid
+around the model, the index of the model point nearest the voxel centre, and per model
+point the point and its tangent plane, each one 16-byte row: a query reads its voxel's
+index, then that row. The plane lookup moves the query along the normal only, so it is
+off the surface by the curvature within half a voxel (0.05 mm on a 7.5 mm radius), not
+by the voxel size; the point lookup is off by up to half a voxel's diagonal. The field is
+built once per tool geometry, by brute force, and cached on disk under a hash of the
+geometry and the grid, so a tool's second use costs a file read, and a process's second
+(`ClosestPointField.shared`) nothing.
 """
 
 from collections import OrderedDict
@@ -138,9 +138,9 @@ class ClosestPointField:
         # (4, P) each: per model point c, [c_x, c_y, c_z, 0] and its tangent plane as
         # [n_x, n_y, n_z, n . c]. A lookup reads its voxel's point index, then that
         # point's column: two gathers, the second from a table that stays in cache, cost
-        # less than one from (4, V) tables (and the field holds 3 MB, not 27), and the
-        # four rows make a lookup's coordinates come out contiguous (element-wise work on
-        # strided ones costs 3-5 times as much on the CPU)
+        # less than one from (4, V) tables (and the field holds a ninth of the memory),
+        # and the four rows make a lookup's coordinates come out contiguous (element-wise
+        # work on strided ones costs several times as much on the CPU)
         model, normals = self.model.T, self.normals.T
         self._nearest = torch.cat([model, torch.zeros(1, model.shape[1])])
         self._planes = torch.cat([normals, (normals * model).sum(0, keepdim=True)])
@@ -157,8 +157,8 @@ class ClosestPointField:
         """Return the field of `model` (P, 3) on `device`, built once per process.
 
         For the latest `SHARED_FIELDS` geometries: the replay's perception and its
-        controller, and an experiment's controllers, fit the same tool, and each field
-        costs about 20 ms to load (its index file and the model's normals). The field is
+        controller, and an experiment's controllers, fit the same tool, and loading a
+        field (its index file and the model's normals) is not free. The field is
         read-only to ICP.
         """
         points = np.asarray(model, dtype=np.float32)

@@ -6,8 +6,8 @@ membrane dimensions are allowed everywhere. Units: metres.
 
 Deformation = reference depth - current depth: positive toward the camera, where the tool
 pushes the membrane in. Invalid pixels (0 or NaN) are repaired as undeformed: their
-deformation is 0 and the reference depth stands in for their depth (documented repair,
-DESIGN.md); the mask of repaired pixels is returned for diagnostics.
+deformation is 0 and the reference depth stands in for their depth (a documented repair,
+docs/design.md); the mask of repaired pixels is returned for diagnostics.
 """
 
 from dataclasses import dataclass

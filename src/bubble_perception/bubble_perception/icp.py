@@ -20,8 +20,8 @@ Choices where the paper is silent, each a parameter:
 - correspondences: the nearest model point for the first iterations, which pulls the
   fit in from afar; for the last `surface_iterations`, the closest point on the model's
   surface, taken as the tangent plane of the nearest model point (closest_point_field),
-  which removes the model's sampling from the fit (1-2 degrees of bias on a 2048-point
-  model). `exact` finds the nearest by brute force, `fast` in the cached field.
+  which removes the model's sampling (the spacing of its points) from the fit. `exact`
+  finds the nearest by brute force, `fast` in the cached field.
 """
 
 from dataclasses import dataclass
@@ -153,7 +153,7 @@ def masked_median(values, valid):
     """Return the lower median (B,) of each row's valid values (B, S); NaN where none is.
 
     As torch.nanmedian of the values with the invalid ones NaN; on the CPU through
-    numpy's row sort, which at the ICP's (201, 64) costs a fifth of torch's selection.
+    numpy's row sort, which at the ICP's sizes is cheaper than torch's selection.
     """
     if values.device.type != 'cpu':
         return torch.nanmedian(torch.where(valid, values, torch.nan), dim=1).values
@@ -206,7 +206,7 @@ def icp(points, mask, model, params=IcpParams(), field=None, initial=None, gener
         *partner, squared = fit.pairs(surface)
         if iteration == params.iterations:
             break  # the last lookup only scores the fit
-        # (a broadcast difference then an in-place test: a broadcast <= costs 3 times more)
+        # (a broadcast difference then an in-place test: cheaper than a broadcast <=)
         weights = (squared - _median_limit(squared, mask, params)[:, None]).le_(0).mul_(real)
         fit.update(*partner, weights)
     inliers = weights.sum(1).clamp(min=1)
@@ -267,8 +267,8 @@ class _PlanarFit:
     the estimate maps a tool point p to e^(i angle) p + shift, and the Procrustes solve
     restricted to the plane is a few complex sums. The per-point work keeps real,
     contiguous coordinate planes (B, M): on the CPU, element-wise work on strided
-    (B, 3, M) views or complex (B, M) tensors costs 3-10 times as much, and at the
-    controller's 201 imprints of 128 points the per-point work is most of the ICP.
+    (B, 3, M) views or complex (B, M) tensors costs several times as much, and at the
+    controller's batch sizes the per-point work is most of the ICP.
     """
 
     def __init__(self, transform, points, params, field, model, normals):
@@ -292,7 +292,7 @@ class _PlanarFit:
         unit = torch.polar(torch.ones_like(self.angle), -self.angle)
         offset = -(unit * self.shift)
         c, s = unit.real[:, None], unit.imag[:, None]
-        # (a broadcast addcmul costs 5 times a broadcast product and sum on the CPU)
+        # (on the CPU a broadcast addcmul costs more than a broadcast product and sum)
         y = (c * self._y).sub_(s * self._z).add_(offset.real[:, None])
         z = (c * self._z).add_(s * self._y).add_(offset.imag[:, None])
         if self._field is not None:
