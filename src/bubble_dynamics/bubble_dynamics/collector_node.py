@@ -37,8 +37,9 @@ from bubble_msgs_py.contract import ContractError
 from bubble_msgs_py.health import diagnostic_array, diagnostic_status, InputHealth, OK
 from bubble_msgs_py.image import depth_image_to_metres
 from bubble_msgs_py.msg_types import message_class
-from bubble_msgs_py.node_runner import (contract_publishers, parse_node_args, spin_node,
-                                        StartupError)
+from bubble_msgs_py.node_runner import (contract_publishers, declare_parameters,
+                                        parse_node_args, spin_node, StartupError)
+from bubble_msgs_py.parameters import ParameterSpec, SEED_RANGE
 from bubble_msgs_py.point_cloud import point_cloud_to_xyz
 from bubble_msgs_py.pose import pose_stamped_to_matrix, wrench_stamped_to_vector
 from bubble_msgs_py.qos import to_rclpy
@@ -51,27 +52,37 @@ from std_msgs.msg import String
 from std_srvs.srv import Trigger
 
 MARKER = contract.COLLECTOR_MARKER
-PARAMETERS = {
-    'task': ('pivoting', "'pivoting' or 'drawing'"),
-    'bag': ('transitions', 'output bag folder (must not exist)'),
-    'transitions': (100, 'kept transitions to record (whole sequences: up to '
-                    'sequence_length - 1 more)'),
-    'sequence_length': (5, 'actions per pivoting sequence / drawing episode'),
-    'epsilon': (0.15, 'drawing: probability of a random action'),
-    'random_line_fraction': (1.0 / 3.0, 'drawing: share of random-line episodes'),
-    'seed': (0, 'seeds the policies'),
-    'reference_frames': (10, 'empty-membrane depth pairs recorded first (0: none)'),
-    'reset_service': (contract.SIM_CELL_RESET,
-                      "std_srvs/Trigger called between sequences ('': none)"),
-    'tool_pose_topic': (contract.SIM_TOOL_POSE.name,
-                        'tool pose for the Jacobian controller and the bag (/tool/pose on '
-                        'the real cell)'),
-    'in_grasp_topic': (contract.SIM_TOOL_IN_GRASP.name,
-                       'std_msgs/Bool, false when the tool is lost (empty: not watched)'),
-    'settle_timeout': (10.0, 'seconds (stamp time) an action may take to settle'),
-    'feed_timeout': (30.0, 'wall seconds to wait for the tool after a reset'),
-    'flush_period': (1.0, 'wall seconds between bag chunk flushes'),
-}
+# Those read as the collection goes (the sequence settings and the timeouts) may change
+# at run time; the rest set the bag and the policy up once.
+PARAMETERS = [
+    ParameterSpec('task', 'pivoting', "'pivoting' or 'drawing'"),
+    ParameterSpec('bag', 'transitions', 'output bag folder (must not exist)'),
+    ParameterSpec('transitions', 100, 'kept transitions to record (whole sequences: up to '
+                  'sequence_length - 1 more)', (1, 10_000_000)),
+    ParameterSpec('sequence_length', 5, 'actions per pivoting sequence / drawing episode',
+                  (1, 10_000), read_only=False),
+    ParameterSpec('epsilon', 0.15, 'drawing: probability of a random action', (0.0, 1.0)),
+    ParameterSpec('random_line_fraction', 1.0 / 3.0, 'drawing: share of random-line episodes',
+                  (0.0, 1.0), read_only=False),
+    ParameterSpec('seed', 0, 'seeds the policies', SEED_RANGE),
+    ParameterSpec('reference_frames', 10,
+                  'empty-membrane depth pairs recorded first (0: none)', (0, 1000),
+                  read_only=False),
+    ParameterSpec('reset_service', contract.SIM_CELL_RESET,
+                  "std_srvs/Trigger called between sequences ('': none)"),
+    ParameterSpec('tool_pose_topic', contract.SIM_TOOL_POSE.name,
+                  'tool pose for the Jacobian controller and the bag (/tool/pose on the real '
+                  'cell)'),
+    ParameterSpec('in_grasp_topic', contract.SIM_TOOL_IN_GRASP.name,
+                  'std_msgs/Bool, false when the tool is lost (empty: not watched)'),
+    ParameterSpec('settle_timeout', 10.0,
+                  'seconds (stamp time) an action may take to settle', (0.0, 3600.0),
+                  read_only=False),
+    ParameterSpec('feed_timeout', 30.0, 'wall seconds to wait for the tool after a reset',
+                  (0.0, 3600.0), read_only=False),
+    ParameterSpec('flush_period', 1.0, 'wall seconds between bag chunk flushes',
+                  (0.0, 3600.0)),
+]
 MAX_FAILED_RESETS = 5
 FED_DEFORMATION_M = 0.003  # the tool is in the membranes when some pixel deforms this much
 
@@ -85,9 +96,7 @@ class Collector(Node):
 
     def __init__(self):
         super().__init__('collector')
-        for name, (default, description) in PARAMETERS.items():
-            self.declare_parameter(name, default)
-        param = lambda name: self.get_parameter(name).value  # noqa: E731
+        param = declare_parameters(self, PARAMETERS)
         self.task = param('task')
         try:
             self.space = action_space(self.task)

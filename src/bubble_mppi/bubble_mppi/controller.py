@@ -16,16 +16,18 @@ The grasp pose follows the robot action model inside every model. Stage timings 
 as the paper's table 4 reports them: dynamics queries, pose estimation, cost, total.
 """
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 import time
 
 from bubble_dynamics.models import State
 from bubble_mppi.mppi import MPPI
+from bubble_msgs_py.action_space import GRASP_WIDTH_BAND, width_band_limits
+from bubble_msgs_py.parameters import parameter, SEED_RANGE
 from bubble_perception.icp import IcpParams
 from bubble_perception.pose_estimation import PoseEstimator, PoseEstimatorParams
 from bubble_perception.predicted import PredictedObservation
-import numpy as np
 from bubble_perception.se3_torch import matrix_to_pose6, pose6_to_matrix
+import numpy as np
 import torch
 
 # the cost of a predicted state whose membranes show no imprint: its pose is unknown, so
@@ -49,14 +51,21 @@ class ControllerParams:
     the width's noise. Anchoring at the start, not at each measured width, keeps the grip
     from drifting open by half a millimetre per action; the paper's 5-40 mm range,
     centred at 22.5 mm, would open the gripper off most of our tools. None: the paper's.
+
+    The fields but `width_band` are the controller node's ROS parameters of the same
+    names (`lambda_`: `lambda`), with these defaults.
     """
 
-    num_samples: int = 100
-    horizon: int = 2
-    lambda_: float = 1e-4
-    sigma_fraction: float = 0.3
-    icp_mode: str = 'fast'
-    seed: int = 0
+    num_samples: int = field(default=100, metadata=parameter('MPPI samples N', (1, 100_000)))
+    horizon: int = field(default=2, metadata=parameter('MPPI horizon T', (1, 1000)))
+    lambda_: float = field(default=1e-4, metadata=parameter(
+        'MPPI temperature (the paper: 0.01, for other cost units)', (1e-12, 1e6),
+        name='lambda'))
+    sigma_fraction: float = field(default=0.3, metadata=parameter(
+        'sampling noise sigma as a fraction of each action range', (0.0, 1.0)))
+    icp_mode: str = field(default='fast', metadata=parameter(
+        "'fast' or 'exact' correspondences for predicted states"))
+    seed: int = field(default=0, metadata=parameter('seeds the MPPI sampling', SEED_RANGE))
     width_band: tuple = GRASP_WIDTH_BAND
 
 

@@ -19,6 +19,7 @@ is never sent. With `episode_file` set, a restarted controller goes on with the 
 (goal and width band) instead of starting a new one.
 """
 
+from dataclasses import dataclass, field
 import json
 import math
 import os
@@ -31,14 +32,17 @@ from bubble_mppi.costs import make_goal
 from bubble_mppi.pseudo_random import PseudoRandomPolicy
 from bubble_msgs_py import contract
 from bubble_msgs_py.action import action_to_commands
-from bubble_msgs_py.action_space import action_space
+from bubble_msgs_py.action_space import (action_space, DEFAULT_ALPHA_IMPEDANCE_M,
+                                         DEFAULT_D_ENV_M)
 from bubble_msgs_py.calibration import load_calibration
 from bubble_msgs_py.camera_info import camera_info_to_intrinsics
 from bubble_msgs_py.contract import ContractError
 from bubble_msgs_py.health import diagnostic_array, diagnostic_status, InputHealth, OK, WARN
 from bubble_msgs_py.image import depth_image_to_metres, image_to_numpy
-from bubble_msgs_py.node_runner import (contract_publishers, parse_node_args, spin_node,
-                                        StartupError)
+from bubble_msgs_py.node_runner import (contract_publishers, declare_parameters,
+                                        parse_node_args, spin_node, StartupError)
+from bubble_msgs_py.parameters import (dataclass_from_parameters, dataclass_parameters,
+                                       parameter)
 from bubble_msgs_py.point_cloud import check_tool_model, point_cloud_to_xyz
 from bubble_msgs_py.pose import (pose_stamped_to_matrix, tool_angle,
                                  wrench_stamped_to_vector)
@@ -52,29 +56,45 @@ from rclpy.node import Node
 from std_msgs.msg import String
 
 MODELS = ('membrane', 'linear', 'object_pose', 'fixed', 'jacobian', 'pseudo_random')
-PARAMETERS = {
-    'task': ('pivoting', "'pivoting' or 'drawing'"),
-    'model': ('membrane', f'one of {MODELS}'),
-    'checkpoint': ('', 'model checkpoint (.pt); empty: the shipped <task>_<model>.pt'),
-    'd_env': (0.015, 'pivoting action space: the most one action moves toward the table (m)'),
-    'alpha_impedance': (0.005, 'drawing action space: the most one action lifts (m)'),
-    'goal_angle_deg': (0.0, 'pivoting: goal tool angle in hand (deg) until /controller/goal'),
-    'num_samples': (100, 'MPPI samples N'),
-    'horizon': (2, 'MPPI horizon T'),
-    'lambda': (1e-4, 'MPPI temperature (the paper: 0.01, for other cost units)'),
-    'sigma_fraction': (0.3, 'sampling noise sigma as a fraction of each action range'),
-    'icp_mode': ('fast', "'fast' or 'exact' correspondences for predicted states"),
-    'device': ('cpu', "torch device: 'cpu' or 'cuda'"),
-    'mode': ('blocking', "'blocking' (one action per settled observation) or 'periodic'"),
-    'rate': (10.0, 'periodic mode: actions per second'),
-    'max_input_age': (1.0, 'seconds; no motion while an input is older'),
-    'max_steps': (0, 'stop commanding after this many actions (0: never)'),
-    'seed': (0, 'seeds the MPPI sampling'),
-    'calibration_file': ('', 'camera extrinsics YAML; empty: the nominal one'),
-    'episode_file': ('', "where to keep the episode's goal and width-band anchor, so that a "
-                     'restarted controller goes on with it (.json); empty: a restart '
-                     'starts a new episode'),
-}
+
+
+@dataclass(frozen=True)
+class ControllerNodeSettings:
+    """The controller node's ROS parameters that the core (`ControllerParams`) does not take.
+
+    Read once at start-up, but `max_steps`, which is checked before every action.
+    """
+
+    task: str = field(default='pivoting', metadata=parameter("'pivoting' or 'drawing'"))
+    model: str = field(default='membrane', metadata=parameter(f'one of {MODELS}'))
+    checkpoint: str = field(default='', metadata=parameter(
+        'model checkpoint (.pt); empty: the shipped <task>_<model>.pt'))
+    d_env: float = field(default=DEFAULT_D_ENV_M, metadata=parameter(
+        'pivoting action space: the most one action moves toward the table (m)', (0.0, 0.1)))
+    alpha_impedance: float = field(default=DEFAULT_ALPHA_IMPEDANCE_M, metadata=parameter(
+        'drawing action space: the most one action lifts (m)', (0.0, 0.1)))
+    goal_angle_deg: float = field(default=0.0, metadata=parameter(
+        'pivoting: goal tool angle in hand (deg) until /controller/goal', (-180.0, 180.0)))
+    device: str = field(default='cpu', metadata=parameter("torch device: 'cpu' or 'cuda'"))
+    mode: str = field(default='blocking', metadata=parameter(
+        "'blocking' (one action per settled observation) or 'periodic'"))
+    rate: float = field(default=10.0, metadata=parameter(
+        'periodic mode: actions per second', (0.01, 1000.0)))
+    max_input_age: float = field(default=1.0, metadata=parameter(
+        'seconds; no motion while an input is older', (0.0, 3600.0)))
+    max_steps: int = field(default=0, metadata=parameter(
+        'stop commanding after this many actions (0: never)', (0, 2 ** 63 - 1),
+        read_only=False))
+    calibration_file: str = field(default='', metadata=parameter(
+        'camera extrinsics YAML; empty: the nominal one'))
+    episode_file: str = field(default='', metadata=parameter(
+        "where to keep the episode's goal and width-band anchor, so that a restarted "
+        'controller goes on with it (.json); empty: a restart starts a new episode'))
+
+
+# every parameter of the node, declared in this order; config/controller.yaml lists them
+PARAMETERS = (dataclass_parameters(ControllerNodeSettings)
+              + dataclass_parameters(ControllerParams))
 INPUTS = {'tactile': contract.TACTILE, 'wrench': contract.WRENCH,
           'grasp_pose': contract.GRASP_POSE, 'width': contract.GRIPPER_WIDTH,
           'tool_pose': contract.TOOL_POSE}
@@ -85,9 +105,7 @@ class ControllerNode(Node):
 
     def __init__(self):
         super().__init__('controller')
-        for name, (default, description) in PARAMETERS.items():
-            self.declare_parameter(name, default)
-        self.param = lambda name: self.get_parameter(name).value  # noqa: E731
+        self.param = declare_parameters(self, PARAMETERS)
         self.task, self.kind = self.param('task'), self.param('model')
         if self.kind not in MODELS:
             raise StartupError(f'unknown model {self.kind!r}; models: {MODELS}')
@@ -109,9 +127,7 @@ class ControllerNode(Node):
         calibration = self.param('calibration_file') or config_file('bubble_msgs_py',
                                                                     'calibration.yaml')
         self.calibration = load_calibration(calibration)
-        self.params = ControllerParams(self.param('num_samples'), self.param('horizon'),
-                                       self.param('lambda'), self.param('sigma_fraction'),
-                                       self.param('icp_mode'), self.param('seed'))
+        self.params = dataclass_from_parameters(ControllerParams, self.param)
         self.goal_angle = math.radians(self.param('goal_angle_deg'))
         self.episode_file = self.param('episode_file')
         self.random = PseudoRandomPolicy(self.space, self.task, self.param('seed'))

@@ -6,14 +6,19 @@ controller:
     task: pivoting            # or drawing
     model: membrane           # membrane, linear, object_pose, fixed, jacobian, pseudo_random
     checkpoint: ''            # empty: the shipped <task>_<model>.pt of bubble_dynamics
+    d_env: 0.015              # pivoting: the most one action moves toward the table, m
+    alpha_impedance: 0.005    # drawing: the most one action lifts, m
     goal_angle_deg: 0.0       # pivoting goal until /controller/goal says otherwise
-    num_samples: 100          # N
-    horizon: 2                # T
-    lambda: 0.0001            # the paper's 0.01 weighs our m^2 costs all the same
-    sigma_fraction: 0.3       # noise sigma, fraction of each action's range
-    icp_mode: fast
     device: cpu
     mode: blocking            # one action per settled observation; or periodic
     rate: 10.0                # periodic mode, Hz
     max_input_age: 1.0        # s
+    max_steps: 0              # stop after this many actions; 0: never
+    calibration_file: ''      # camera extrinsics; empty: the nominal calibration.yaml
     episode_file: ''          # e.g. /var/tmp/controller_episode.json: a restart goes on with the episode
+    num_samples: 100          # N
+    horizon: 2                # T
+    lambda: 0.0001            # the paper's 0.01 weighs our m^2 costs all the same
+    sigma_fraction: 0.3       # noise sigma, fraction of each action's range
+    icp_mode: fast            # or exact
+    seed: 0                   # seeds the MPPI sampling

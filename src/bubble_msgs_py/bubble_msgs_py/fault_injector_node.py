@@ -18,24 +18,32 @@ from bubble_msgs_py.contract import ContractError, DEFAULT_QOS, LATCHED_QOS
 from bubble_msgs_py.faults import FaultInjector, FaultPlan
 from bubble_msgs_py.health import diagnostic_array, diagnostic_status, OK
 from bubble_msgs_py.msg_types import message_class
-from bubble_msgs_py.node_runner import (contract_publishers, parse_node_args, spin_node,
-                                        StartupError)
+from bubble_msgs_py.node_runner import (contract_publishers, declare_parameters,
+                                        parse_node_args, spin_node, StartupError)
+from bubble_msgs_py.parameters import ParameterSpec, SEED_RANGE
 from bubble_msgs_py.qos import to_rclpy
 from rclpy.node import Node
 from std_msgs.msg import String
 
-PARAMETERS = {
-    'topic': ('', 'the topic to read'),
-    'output': ('', "where to republish it; empty: '/faulty' + topic"),
-    'type': ('', 'message type, e.g. geometry_msgs/msg/PoseStamped (contract topics: known)'),
-    'drop': (0.0, 'probability that a message is dropped'),
-    'duplicate': (0.0, 'probability that a message is sent twice'),
-    'reorder': (0.0, 'probability that a message is held back to follow the next one'),
-    'delay': (0.0, 'added latency of every message (s)'),
-    'blackout_start': (0.0, 'seconds after the first message when nothing gets through'),
-    'blackout_duration': (0.0, 'how long the blackout lasts (s); 0: none'),
-    'seed': (0, 'seeds the faults'),
-}
+PROBABILITY = (0.0, 1.0)
+SECONDS = (0.0, 3600.0)
+PARAMETERS = [
+    ParameterSpec('topic', '', 'the topic to read'),
+    ParameterSpec('output', '', "where to republish it; empty: '/faulty' + topic"),
+    ParameterSpec('type', '', 'message type, e.g. geometry_msgs/msg/PoseStamped (contract '
+                  'topics: known)'),
+    ParameterSpec('drop', 0.0, 'probability that a message is dropped', PROBABILITY),
+    ParameterSpec('duplicate', 0.0, 'probability that a message is sent twice', PROBABILITY),
+    ParameterSpec('reorder', 0.0,
+                  'probability that a message is held back to follow the next one',
+                  PROBABILITY),
+    ParameterSpec('delay', 0.0, 'added latency of every message (s)', SECONDS),
+    ParameterSpec('blackout_start', 0.0,
+                  'seconds after the first message when nothing gets through', SECONDS),
+    ParameterSpec('blackout_duration', 0.0, 'how long the blackout lasts (s); 0: none',
+                  SECONDS),
+    ParameterSpec('seed', 0, 'seeds the faults', SEED_RANGE),
+]
 
 
 class FaultInjectorNode(Node):
@@ -43,9 +51,7 @@ class FaultInjectorNode(Node):
 
     def __init__(self):
         super().__init__('fault_injector')
-        for name, (default, _) in PARAMETERS.items():
-            self.declare_parameter(name, default)
-        value = lambda name: self.get_parameter(name).value  # noqa: E731
+        value = declare_parameters(self, PARAMETERS)
         topic = value('topic')
         if not topic:
             raise StartupError('set the topic to read: -p topic:=/name')

@@ -4,6 +4,7 @@ import argparse
 import re
 import sys
 
+from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
 import rclpy
 from rclpy.exceptions import InvalidParameterTypeException, ParameterException
 from rclpy.executors import ExternalShutdownException
@@ -18,15 +19,49 @@ def cli_args(argv=None):
 def parse_node_args(prog, description, parameters, argv=None):
     """Parse a node's command line: only `--help` of its own, ROS arguments pass through.
 
-    `parameters` maps each ROS parameter name to (default, description), listed in the help
-    with how to set them (`--ros-args -p name:=value`).
+    `parameters`, the node's `ParameterSpec`s, are listed in the help with how to set them
+    (`--ros-args -p name:=value`).
     """
-    lines = [f'  {name} (default {default!r}): {text}'
-             for name, (default, text) in parameters.items()]
+    lines = [f'  {spec.name} (default {spec.default!r}{_range_text(spec)}): '
+             f'{spec.description}' for spec in parameters]
     parser = argparse.ArgumentParser(
         prog=prog, description=description, formatter_class=argparse.RawDescriptionHelpFormatter,
         epilog='ROS parameters (set with --ros-args -p NAME:=VALUE):\n' + '\n'.join(lines))
     return parser.parse_args(cli_args(argv))
+
+
+def _range_text(spec):
+    return '' if spec.bounds is None else f', from {spec.bounds[0]!r} to {spec.bounds[1]!r}'
+
+
+def parameter_descriptor(spec):
+    """Return the rcl_interfaces ParameterDescriptor of a `ParameterSpec`.
+
+    Bounds become an integer range for an integer default, a floating-point one for a
+    float default; rclpy then refuses a value outside them when the node declares it.
+    """
+    descriptor = ParameterDescriptor(description=spec.description, read_only=spec.read_only)
+    if spec.bounds is not None:
+        low, high = spec.bounds
+        if isinstance(spec.default, bool) or not isinstance(spec.default, (int, float)):
+            raise TypeError(f'parameter {spec.name}: bounds need a number default')
+        if isinstance(spec.default, int):
+            descriptor.integer_range = [IntegerRange(from_value=low, to_value=high, step=1)]
+        else:
+            descriptor.floating_point_range = [
+                FloatingPointRange(from_value=float(low), to_value=float(high))]
+    return descriptor
+
+
+def declare_parameters(node, parameters):
+    """Declare a node's `ParameterSpec`s with their descriptors; return name -> value.
+
+    A value set on the command line of the wrong type or outside the range raises
+    rclpy's ParameterException here, which `spin_node` turns into one line.
+    """
+    for spec in parameters:
+        node.declare_parameter(spec.name, spec.default, parameter_descriptor(spec))
+    return lambda name: node.get_parameter(name).value
 
 
 def spin_node(make_node, args=None, run=rclpy.spin, errors=()):

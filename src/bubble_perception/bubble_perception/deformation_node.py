@@ -23,8 +23,9 @@ from bubble_msgs_py.camera_info import camera_info_to_intrinsics
 from bubble_msgs_py.contract import ContractError
 from bubble_msgs_py.health import diagnostic_array, diagnostic_status, InputHealth, OK, WARN
 from bubble_msgs_py.image import depth_image_to_metres, metres_to_depth_image, numpy_to_image
-from bubble_msgs_py.node_runner import (contract_publishers, parse_node_args, spin_node,
-                                        StartupError)
+from bubble_msgs_py.node_runner import (contract_publishers, declare_parameters,
+                                        parse_node_args, spin_node, StartupError)
+from bubble_msgs_py.parameters import ParameterSpec
 from bubble_msgs_py.point_cloud import xyz_to_point_cloud
 from bubble_msgs_py.resources import config_file
 from bubble_msgs_py.stamp import time_to_ns
@@ -38,18 +39,29 @@ from rclpy.node import Node
 from std_srvs.srv import Trigger
 import torch
 
-PARAMETERS = {
-    'reference_frames': (10, 'depth pairs averaged into the reference'),
-    'reference_file': ('', 'where to save the reference and start from it (.npz); empty: '
-                       'capture at every start'),
-    'sync_slop': (0.02, 'largest stamp difference of a left/right pair (s)'),
-    'calibration_file': ('', 'camera extrinsics YAML; empty: bubble_msgs_py nominal'),
-    'crop_top': (Crop().top, 'first row of the 140-row crop'),
-    'crop_left': (Crop().left, 'first column of the 175-column crop'),
-    'min_deformation': (ImprintParams().min_deformation, 'imprint threshold (m)'),
-    'top_fraction': (ImprintParams().top_fraction, 'imprint: fraction of most deformed'),
-    'cluster_radius': (ImprintParams().cluster_radius, 'imprint cluster radius (m)'),
-}
+# The crop must lie in the depth image.
+CROP_ROWS = (0, contract.DEPTH_SIZE[1] - contract.DEFORMATION_SIZE[1])
+CROP_COLUMNS = (0, contract.DEPTH_SIZE[0] - contract.DEFORMATION_SIZE[0])
+# reference_frames is read for every captured pair, so it may change at run time.
+PARAMETERS = [
+    ParameterSpec('reference_frames', 10, 'depth pairs averaged into the reference',
+                  (1, 1000), read_only=False),
+    ParameterSpec('reference_file', '', 'where to save the reference and start from it '
+                  '(.npz); empty: capture at every start'),
+    ParameterSpec('sync_slop', 0.02, 'largest stamp difference of a left/right pair (s)',
+                  (0.0, 1.0)),
+    ParameterSpec('calibration_file', '',
+                  'camera extrinsics YAML; empty: bubble_msgs_py nominal'),
+    ParameterSpec('crop_top', Crop().top, 'first row of the 140-row crop', CROP_ROWS),
+    ParameterSpec('crop_left', Crop().left, 'first column of the 175-column crop',
+                  CROP_COLUMNS),
+    ParameterSpec('min_deformation', ImprintParams().min_deformation,
+                  'imprint threshold (m)', (0.0, 0.05)),
+    ParameterSpec('top_fraction', ImprintParams().top_fraction,
+                  'imprint: fraction of most deformed', (0.0, 1.0)),
+    ParameterSpec('cluster_radius', ImprintParams().cluster_radius,
+                  'imprint cluster radius (m)', (0.0, 0.1)),
+]
 
 
 class DeformationNode(Node):
@@ -57,9 +69,7 @@ class DeformationNode(Node):
 
     def __init__(self):
         super().__init__('deformation')
-        for name, (default, description) in PARAMETERS.items():
-            self.declare_parameter(name, default)
-        value = lambda name: self.get_parameter(name).value  # noqa: E731
+        value = self._value = declare_parameters(self, PARAMETERS)
         path = value('calibration_file') or config_file('bubble_msgs_py', 'calibration.yaml')
         try:
             self.calibration = load_calibration(path)
@@ -147,7 +157,7 @@ class DeformationNode(Node):
             self.signature.reference = None
         response.success = True
         response.message = f'capturing the reference from the next ' \
-                           f'{self.get_parameter("reference_frames").value} depth pairs'
+                           f'{self._value("reference_frames")} depth pairs'
         return response
 
     def _on_pair(self, pair):
@@ -194,7 +204,7 @@ class DeformationNode(Node):
     def _collect_reference(self, header, left, right):
         self.reference_frames['left'].append(np.array(left))
         self.reference_frames['right'].append(np.array(right))
-        if len(self.reference_frames['left']) >= self.get_parameter('reference_frames').value:
+        if len(self.reference_frames['left']) >= self._value('reference_frames'):
             self._set_reference(header)
 
     def _publish(self, header, frame):

@@ -16,7 +16,9 @@ import time
 from bubble_msgs_py import contract
 from bubble_msgs_py.contract import ContractError
 from bubble_msgs_py.health import diagnostic_array, diagnostic_status, InputHealth, OK, WARN
-from bubble_msgs_py.node_runner import contract_publishers, parse_node_args, spin_node
+from bubble_msgs_py.node_runner import (contract_publishers, declare_parameters,
+                                        parse_node_args, spin_node)
+from bubble_msgs_py.parameters import ParameterSpec, SEED_RANGE
 from bubble_msgs_py.point_cloud import check_tool_model, point_cloud_to_xyz
 from bubble_msgs_py.pose import (matrix_to_pose_stamped, pose_stamped_to_matrix,
                                  wrench_stamped_to_vector)
@@ -32,15 +34,22 @@ from std_msgs.msg import Bool, ColorRGBA
 import torch
 from visualization_msgs.msg import Marker, MarkerArray
 
-PARAMETERS = {
-    'mode': ('fast', "ICP correspondences: 'fast' (closest-point field) or 'exact'"),
-    'iterations': (20, 'ICP iterations'),
-    'contact_threshold': (1.5, 'force along the surface normal that means contact (N)'),
-    'surface_height': (0.0, 'height of the table or board surface in the base frame (m)'),
-    'max_input_age': (0.2, 'largest stamp gap between the imprint and wrench/grasp pose (s)'),
-    'device': ('cpu', "torch device: 'cpu' or 'cuda'"),
-    'seed': (0, 'seeds the random ICP initialisation'),
-}
+# The estimator is built from them when a tool model arrives, except max_input_age,
+# which is read for every imprint.
+PARAMETERS = [
+    ParameterSpec('mode', 'fast', "ICP correspondences: 'fast' (closest-point field) or "
+                  "'exact'"),
+    ParameterSpec('iterations', 20, 'ICP iterations', (1, 1000)),
+    ParameterSpec('contact_threshold', 1.5,
+                  'force along the surface normal that means contact (N)', (0.0, 1000.0)),
+    ParameterSpec('surface_height', 0.0,
+                  'height of the table or board surface in the base frame (m)'),
+    ParameterSpec('max_input_age', 0.2,
+                  'largest stamp gap between the imprint and wrench/grasp pose (s)',
+                  (0.0, 60.0), read_only=False),
+    ParameterSpec('device', 'cpu', "torch device: 'cpu' or 'cuda'"),
+    ParameterSpec('seed', 0, 'seeds the random ICP initialisation', SEED_RANGE),
+]
 MAX_POINTS = ImprintParams().max_points  # a longer cloud is thinned to the imprint's size
 BUFFER = 200  # wrench and grasp-pose messages kept, to match imprints by stamp
 
@@ -50,8 +59,7 @@ class PoseEstimatorNode(Node):
 
     def __init__(self):
         super().__init__('pose_estimator')
-        for name, (default, _) in PARAMETERS.items():
-            self.declare_parameter(name, default)
+        self._value = declare_parameters(self, PARAMETERS)
         self.health = InputHealth()
         self.estimator, self.prior = None, AxisPrior()
         self.buffers = {'wrench': deque(maxlen=BUFFER), 'grasp': deque(maxlen=BUFFER)}
@@ -65,9 +73,6 @@ class PoseEstimatorNode(Node):
         self.pub = contract_publishers(self, topics)
         self.markers = self.create_publisher(MarkerArray, '~/markers', 1)
         self.create_timer(1.0, self._publish_diagnostics)
-
-    def _value(self, name):
-        return self.get_parameter(name).value
 
     def _drop(self, cause, detail=''):
         self.health.drop(self.get_logger(), cause, detail)

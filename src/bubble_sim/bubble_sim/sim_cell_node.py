@@ -20,44 +20,44 @@ from bubble_msgs_py import contract
 from bubble_msgs_py.action import delta_to_motion, width_to_grasp_width
 from bubble_msgs_py.contract import ContractError
 from bubble_msgs_py.health import diagnostic_array, diagnostic_status, ERROR, InputHealth, OK
-from bubble_msgs_py.node_runner import (contract_publishers, parse_node_args, spin_node,
-                                        StartupError)
+from bubble_msgs_py.node_runner import (contract_publishers, declare_parameters,
+                                        parse_node_args, spin_node, StartupError)
+from bubble_msgs_py.parameters import ParameterSpec, SEED_RANGE
 from bubble_msgs_py.stamp import ns_to_time
 from bubble_msgs_py.subscription import subscribe_decoded
 from bubble_sim import cell_messages
 from bubble_sim.cell import CellConfig, SimulatedCell
 from bubble_sim.tools import TOOLS
 import numpy as np
-from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 from std_srvs.srv import Trigger
 
 
-# name: (default, description, (low, high) for numbers)
-PARAMETERS = {
-    'task': ('pivoting', "'pivoting' (table) or 'drawing' (board)", None),
-    'tool': ('marker_20', f'tool id, one of {sorted(TOOLS)}', None),
-    'seed': (0, 'seeds the sensor noise and the random start', None),
-    'initial_angle_deg': (math.nan, 'tool angle in hand at the start; NaN: the task default',
-                          None),
-    'initial_grasp_angle_deg': (0.0, 'the grasp turned about its axis at the start: the tool '
-                                'meets the table at this plus its angle in hand', None),
-    'tool_fed_after': (0.0, 'simulated seconds of empty membranes before the tool is fed '
-                       '(time for perception to capture its reference)', (0.0, 60.0)),
-    'depth_rate': (30.0, 'depth and camera_info frames per simulated second', (1.0, 30.0)),
-    'state_rate': (100.0, 'wrench, grasp pose, width and ground truth (Hz)', (1.0, 200.0)),
-    'ir_rate': (5.0, 'infrared dot images (Hz; 0 is off)', (0.0, 30.0)),
-    'board_rate': (1.0, 'board camera images (Hz; 0 is off)', (0.0, 10.0)),
-    'real_time_factor': (1.0, 'simulated seconds per wall-clock second', (0.1, 20.0)),
-}
-
-
-def _descriptor(description, bounds):
-    if bounds is None:
-        return ParameterDescriptor(description=description)
-    return ParameterDescriptor(description=description, floating_point_range=[
-        FloatingPointRange(from_value=bounds[0], to_value=bounds[1])])
+# The stream rates are read on every tick, so they may change at run time.
+PARAMETERS = [
+    ParameterSpec('task', 'pivoting', "'pivoting' (table) or 'drawing' (board)"),
+    ParameterSpec('tool', 'marker_20', f'tool id, one of {sorted(TOOLS)}'),
+    ParameterSpec('seed', 0, 'seeds the sensor noise and the random start', SEED_RANGE),
+    ParameterSpec('initial_angle_deg', math.nan,
+                  'tool angle in hand at the start; NaN: the task default'),
+    ParameterSpec('initial_grasp_angle_deg', 0.0,
+                  'the grasp turned about its axis at the start: the tool meets the table at '
+                  'this plus its angle in hand', (-180.0, 180.0)),
+    ParameterSpec('tool_fed_after', 0.0,
+                  'simulated seconds of empty membranes before the tool is fed (time for '
+                  'perception to capture its reference)', (0.0, 60.0)),
+    ParameterSpec('depth_rate', 30.0, 'depth and camera_info frames per simulated second',
+                  (1.0, 30.0), read_only=False),
+    ParameterSpec('state_rate', 100.0, 'wrench, grasp pose, width and ground truth (Hz)',
+                  (1.0, 200.0), read_only=False),
+    ParameterSpec('ir_rate', 5.0, 'infrared dot images (Hz; 0 is off)', (0.0, 30.0),
+                  read_only=False),
+    ParameterSpec('board_rate', 1.0, 'board camera images (Hz; 0 is off)', (0.0, 10.0),
+                  read_only=False),
+    ParameterSpec('real_time_factor', 1.0, 'simulated seconds per wall-clock second',
+                  (0.1, 20.0)),
+]
 
 
 class SimCellNode(Node):
@@ -65,23 +65,18 @@ class SimCellNode(Node):
 
     def __init__(self):
         super().__init__('sim_cell')
-        for name, (default, description, bounds) in PARAMETERS.items():
-            self.declare_parameter(name, default, _descriptor(description, bounds))
-        task = self.get_parameter('task').value
-        tool = self.get_parameter('tool').value
-        angle = self.get_parameter('initial_angle_deg').value
+        value = self._value = declare_parameters(self, PARAMETERS)
+        task, tool, angle = value('task'), value('tool'), value('initial_angle_deg')
         try:
             self.cell = SimulatedCell(CellConfig(
                 task=task, tool_id=tool,
                 initial_angle=None if math.isnan(angle) else math.radians(angle),
-                initial_grasp_angle=math.radians(
-                    self.get_parameter('initial_grasp_angle_deg').value),
-                tool_fed_at=self.get_parameter('tool_fed_after').value),
-                seed=self.get_parameter('seed').value)
+                initial_grasp_angle=math.radians(value('initial_grasp_angle_deg')),
+                tool_fed_at=value('tool_fed_after')), seed=value('seed'))
         except (KeyError, ValueError) as err:
             raise StartupError(str(err).strip('"')) from None
         self._epoch_ns = time.time_ns()
-        self._seed, self._resets = self.get_parameter('seed').value, 0
+        self._seed, self._resets = value('seed'), 0
         self._health = InputHealth()
         self._timings = {'step_ms': 0.0, 'render_ms': 0.0}
         self._published = {'state': 0, 'depth': 0}  # message sets, for loss figures
@@ -90,7 +85,7 @@ class SimCellNode(Node):
         subscribe_decoded(self, contract.GRIPPER_WIDTH_CMD, self._on_width, self._health)
         subscribe_decoded(self, contract.CARTESIAN_DELTA_CMD, self._on_delta, self._health)
         self.create_service(Trigger, '~/reset', self._on_reset)
-        rtf = self.get_parameter('real_time_factor').value
+        rtf = value('real_time_factor')
         self.create_timer(self.cell.config.physics_dt / rtf, self._tick)
         self.create_timer(1.0, self._publish_diagnostics)
         self._publish_latched()
@@ -114,8 +109,7 @@ class SimCellNode(Node):
         return self._epoch_ns + self.cell.time_ns
 
     def _due(self, stream):
-        return self._schedule.due(stream, self.get_parameter(f'{stream}_rate').value,
-                                  self.cell.time_ns)
+        return self._schedule.due(stream, self._value(f'{stream}_rate'), self.cell.time_ns)
 
     def _tick(self):
         start = time.perf_counter()
@@ -201,8 +195,7 @@ class SimCellNode(Node):
 
 
 def main(argv=None):
-    parse_node_args('sim_cell', __doc__.split('\n')[0],
-                    {name: spec[:2] for name, spec in PARAMETERS.items()}, argv)
+    parse_node_args('sim_cell', __doc__.split('\n')[0], PARAMETERS, argv)
     return spin_node(SimCellNode, argv)
 
 

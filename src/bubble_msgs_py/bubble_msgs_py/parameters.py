@@ -1,0 +1,67 @@
+"""A node's ROS parameters as plain data: name, default, description, bounds, read-only.
+
+Each node lists its parameters as `ParameterSpec`s, or as fields of a settings dataclass
+marked with `parameter(...)`, so that the defaults live once, next to the code that uses
+them; node_runner declares them with rclpy descriptors and lists them in `--help`. This
+module needs no rclpy.
+"""
+
+from dataclasses import dataclass, fields, MISSING
+
+_KEY = 'ros_parameter'
+# A seed of numpy's and torch's generators: any non-negative ROS integer.
+SEED_RANGE = (0, 2 ** 63 - 1)
+
+
+@dataclass(frozen=True)
+class ParameterSpec:
+    """One ROS parameter of a node.
+
+    `bounds` (low, high), both inclusive, for an integer or floating-point parameter where
+    a range is meaningful (None: any value of the type). `read_only`: the node reads the
+    value once, at start-up, so changing it at run time is refused rather than ignored.
+    """
+
+    name: str
+    default: object
+    description: str
+    bounds: tuple = None
+    read_only: bool = True
+
+
+def parameter(description, bounds=None, read_only=True, name=None):
+    """Return the metadata that makes a dataclass field a ROS parameter.
+
+    `name`: the parameter's name where it differs from the field's (`lambda_` is
+    `lambda`); the rest as `ParameterSpec`.
+    """
+    return {_KEY: {'description': description, 'bounds': bounds, 'read_only': read_only,
+                   'name': name}}
+
+
+def dataclass_parameters(settings):
+    """Return the `ParameterSpec`s of a settings dataclass's `parameter` fields, in order."""
+    specs = []
+    for item in fields(settings):
+        info = item.metadata.get(_KEY)
+        if info is None:
+            continue
+        if item.default is MISSING:
+            raise TypeError(f'ROS parameter field {item.name} needs a default')
+        specs.append(ParameterSpec(info['name'] or item.name, item.default,
+                                   info['description'], info['bounds'], info['read_only']))
+    return specs
+
+
+def dataclass_from_parameters(settings, value):
+    """Return a `settings` dataclass with its `parameter` fields set by `value(name)`.
+
+    `value` maps a parameter name to its value (a node's parameter lookup); the fields
+    that are no parameters keep their defaults.
+    """
+    values = {}
+    for item in fields(settings):
+        info = item.metadata.get(_KEY)
+        if info is not None:
+            values[item.name] = value(info['name'] or item.name)
+    return settings(**values)

@@ -1,0 +1,62 @@
+"""Node parameters: one source of each default, declared with descriptors."""
+
+from pathlib import Path
+
+from bubble_mppi.controller import ControllerParams
+from bubble_mppi.controller_node import PARAMETERS as CONTROLLER_PARAMETERS
+from bubble_msgs_py.node_runner import declare_parameters, parameter_descriptor
+from bubble_msgs_py.parameters import ParameterSpec
+import pytest
+from rcl_interfaces.msg import ParameterType
+from rclpy.exceptions import ParameterException
+from rclpy.node import Node
+import yaml
+
+CONFIG = Path(__file__).resolve().parents[1] / 'src/bubble_mppi/config/controller.yaml'
+
+
+def test_the_controller_yaml_holds_exactly_the_declared_parameters_and_defaults():
+    listed = yaml.safe_load(CONFIG.read_text())['controller']['ros__parameters']
+    declared = {spec.name: spec.default for spec in CONTROLLER_PARAMETERS}
+    assert list(listed) == list(declared)
+    for name, default in declared.items():
+        # the same value and type: a YAML 1 where the node declares 1.0 is refused by ROS
+        assert type(listed[name]) is type(default) and listed[name] == default, name
+
+
+def test_the_controller_core_defaults_are_the_node_defaults():
+    declared = {spec.name: spec.default for spec in CONTROLLER_PARAMETERS}
+    core = ControllerParams()
+    assert declared['num_samples'] == core.num_samples and declared['lambda'] == core.lambda_
+    assert declared['seed'] == core.seed and declared['icp_mode'] == core.icp_mode
+
+
+def test_a_descriptor_carries_description_range_and_read_only():
+    integer = parameter_descriptor(ParameterSpec('n', 3, 'count', (1, 9)))
+    assert integer.description == 'count' and integer.read_only
+    assert (integer.integer_range[0].from_value, integer.integer_range[0].to_value) == (1, 9)
+    real = parameter_descriptor(ParameterSpec('x', 0.5, 'fraction', (0.0, 1.0), False))
+    assert not real.read_only and real.floating_point_range[0].to_value == 1.0
+    with pytest.raises(TypeError):
+        parameter_descriptor(ParameterSpec('s', 'text', 'a string', (0, 1)))
+
+
+def test_declared_parameters_refuse_out_of_range_and_read_only_changes(rclpy_context):
+    from rclpy.parameter import Parameter
+    node = Node('parameter_probe', context=rclpy_context)
+    try:
+        value = declare_parameters(node, [
+            ParameterSpec('n', 3, 'count', (1, 9)),
+            ParameterSpec('rate', 2.0, 'Hz', (0.5, 4.0), read_only=False)])
+        assert value('n') == 3 and value('rate') == 2.0
+        descriptor = node.describe_parameter('n')
+        assert descriptor.type == ParameterType.PARAMETER_INTEGER and descriptor.read_only
+        assert not node.set_parameters([Parameter('n', value=4)])[0].successful
+        assert not node.set_parameters([Parameter('rate', value=9.0)])[0].successful
+        assert node.set_parameters([Parameter('rate', value=3.0)])[0].successful
+        assert value('rate') == 3.0
+        with pytest.raises(ParameterException):
+            node.declare_parameter('m', 5, parameter_descriptor(
+                ParameterSpec('m', 5, 'count', (6, 9))))
+    finally:
+        node.destroy_node()
