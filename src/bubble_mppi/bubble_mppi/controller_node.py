@@ -35,17 +35,13 @@ from bubble_msgs_py.action import action_to_commands
 from bubble_msgs_py.action_space import (action_space, DEFAULT_ALPHA_IMPEDANCE_M,
                                          DEFAULT_D_ENV_M)
 from bubble_msgs_py.calibration import load_calibration
-from bubble_msgs_py.camera_info import camera_info_to_intrinsics
 from bubble_msgs_py.contract import ContractError
 from bubble_msgs_py.health import diagnostic_array, diagnostic_status, InputHealth, OK, WARN
-from bubble_msgs_py.image import depth_image_to_metres, image_to_numpy
 from bubble_msgs_py.node_runner import (contract_publishers, declare_parameters,
                                         parse_node_args, spin_node, StartupError)
 from bubble_msgs_py.parameters import (dataclass_from_parameters, dataclass_parameters,
                                        parameter)
-from bubble_msgs_py.point_cloud import check_tool_model, point_cloud_to_xyz
-from bubble_msgs_py.pose import (pose_stamped_to_matrix, tool_angle,
-                                 wrench_stamped_to_vector)
+from bubble_msgs_py.pose import tool_angle
 from bubble_msgs_py.qos import to_rclpy
 from bubble_msgs_py.resources import config_file
 from bubble_msgs_py.stamp import StampGuard, time_to_ns
@@ -147,14 +143,15 @@ class ControllerNode(Node):
         self.settle = SettleDetector()
         self.last_command_stamp, self._settled_at = None, None
         for key, topic in INPUTS.items():
-            self._subscribe(topic, lambda msg, k=key: self._on_input(k, msg))
-        self._subscribe(contract.TOOL_MODEL, self._on_model)
-        self._subscribe(contract.CONTROLLER_GOAL, self._on_goal)
+            self._subscribe(topic, f'bad {key}',
+                            lambda msg, value, k=key: self._on_input(k, msg, value))
+        self._subscribe(contract.TOOL_MODEL, 'bad tool model', self._on_model)
+        self._subscribe(contract.CONTROLLER_GOAL, 'bad goal', self._on_goal)
         for side in contract.SIDES:
-            self._subscribe(contract.REFERENCE_DEPTH[side],
-                            lambda msg, s=side: self._on_reference(s, msg))
-            self._subscribe(contract.CAMERA_INFO[side],
-                            lambda msg, s=side: self._on_camera_info(s, msg))
+            self._subscribe(contract.REFERENCE_DEPTH[side], f'bad {side} reference',
+                            lambda msg, depth, s=side: self._on_reference(s, depth))
+            self._subscribe(contract.CAMERA_INFO[side], f'bad {side} camera_info',
+                            lambda msg, intrinsics, s=side: self._on_camera_info(s, intrinsics))
         self.pub = contract_publishers(self, [contract.GRIPPER_WIDTH_CMD,
                                               contract.CARTESIAN_DELTA_CMD,
                                               contract.DIAGNOSTICS])
@@ -170,16 +167,13 @@ class ControllerNode(Node):
         except FileNotFoundError as err:
             raise StartupError(f'no shipped checkpoint: {err}') from None
 
-    def _subscribe(self, topic, callback):
-        subscribe_decoded(self, topic, callback, self.health)
+    def _subscribe(self, topic, cause, callback):
+        """Subscribe to a contract topic; `callback(msg, value)`, a bad one dropped as `cause`."""
+        subscribe_decoded(self, topic, callback, self.health, cause=cause)
 
     # inputs
 
-    def _on_input(self, key, msg):
-        try:
-            value = self._decode(key, msg)
-        except (ContractError, ValueError) as err:
-            return self.health.drop(self.get_logger(), f'bad {key}', err)
+    def _on_input(self, key, msg, value):
         guard = self.stamp_guards.get(key)
         order = guard.check(time_to_ns(msg.header.stamp)) if guard is not None else 'new'
         if order == 'old':
@@ -192,41 +186,12 @@ class ControllerNode(Node):
             stamp = self.get_clock().now().nanoseconds
             self.settle.add(stamp, self.latest['grasp_pose'], self.latest['width'], value)
 
-    @staticmethod
-    def _decode(key, msg):
-        if key == 'tactile':
-            if msg.header.frame_id != contract.GRASP_FRAME:
-                raise ContractError(f'tactile signature in frame {msg.header.frame_id!r}, '
-                                    f'expected {contract.GRASP_FRAME!r}')
-            tactile = image_to_numpy(msg)
-            if tactile.shape != (20, 25, 2) or not np.all(np.isfinite(tactile)):
-                raise ContractError(f'tactile signature must be finite 25x20 32FC2, got '
-                                    f'{tactile.shape}')
-            return np.moveaxis(tactile, -1, 0).astype(np.float32)
-        if key == 'wrench':
-            return wrench_stamped_to_vector(msg, contract.GRASP_FRAME)
-        if key == 'grasp_pose':
-            return pose_stamped_to_matrix(msg, contract.BASE_FRAME)
-        if key == 'tool_pose':
-            return pose_stamped_to_matrix(msg, contract.GRASP_FRAME)
-        if not math.isfinite(msg.data) or msg.data < 0:
-            raise ContractError(f'width {msg.data}')
-        return float(msg.data)
-
-    def _on_model(self, msg):
-        try:
-            points = point_cloud_to_xyz(msg)
-            check_tool_model(points)
-        except ContractError as err:
-            return self.health.drop(self.get_logger(), 'bad tool model', err)
+    def _on_model(self, msg, points):
         if self.model_points is None or not np.array_equal(points, self.model_points):
             self.model_points, self.core = points, None  # rebuilt for the new tool
 
-    def _on_goal(self, msg):
-        try:
-            goal_angle = float(tool_angle(pose_stamped_to_matrix(msg)))
-        except ContractError as err:
-            return self.health.drop(self.get_logger(), 'bad goal', err)
+    def _on_goal(self, msg, goal):
+        goal_angle = float(tool_angle(goal))
         if goal_angle == self.goal_angle and self.start_width is not None:
             return  # the latched goal again (after a restart): the same episode
         self.goal_angle = goal_angle
@@ -238,20 +203,12 @@ class ControllerNode(Node):
         self.random.reset()
         self.get_logger().info(f'goal angle {math.degrees(self.goal_angle):.1f} deg')
 
-    def _on_reference(self, side, msg):
-        try:
-            depth = depth_image_to_metres(msg, expect_size=contract.DEPTH_SIZE)
-        except ContractError as err:
-            return self.health.drop(self.get_logger(), f'bad {side} reference', err)
+    def _on_reference(self, side, depth):
         if side not in self.reference or not np.array_equal(depth, self.reference[side],
                                                             equal_nan=True):
             self.reference[side], self.core = depth, None
 
-    def _on_camera_info(self, side, msg):
-        try:
-            intrinsics = camera_info_to_intrinsics(msg)
-        except ContractError as err:
-            return self.health.drop(self.get_logger(), f'bad {side} camera_info', err)
+    def _on_camera_info(self, side, intrinsics):
         if self.intrinsics.get(side) != intrinsics:
             self.intrinsics[side] = intrinsics
             self.core = None

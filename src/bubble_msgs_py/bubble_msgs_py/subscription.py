@@ -6,24 +6,35 @@ warnings. Taking the bytes and deserializing here makes an undecodable message o
 counted, throttled cause on /diagnostics (docs/design.md, bad input), like any other.
 """
 
+from bubble_msgs_py.decoders import DECODERS
 from bubble_msgs_py.msg_types import message_class
 from bubble_msgs_py.qos import to_rclpy
 from rclpy.serialization import deserialize_message
 
 
-def subscribe_decoded(node, topic, callback, health, qos=None):
+def subscribe_decoded(node, topic, callback, health, qos=None, cause=None):
     """Subscribe `node` to a contract `Topic`; `callback(msg)` gets each decoded message.
 
     `health` (an InputHealth) counts and logs messages that do not decode; `qos` (a
-    QosSpec) overrides the topic's. Returns the rclpy subscription.
+    QosSpec) overrides the topic's. With `cause`, each message also goes through the
+    topic's contract decoder (bubble_msgs_py.decoders) and `callback(msg, value)` gets
+    both; one that breaks the contract is dropped, counted and logged as `cause`.
+    Returns the rclpy subscription.
     """
     msg_class = message_class(topic.msg_type)
+    decoder = None if cause is None else DECODERS[topic.name]
 
     def on_raw(data):
         try:
             msg = deserialize_message(data, msg_class)
         except Exception as err:  # noqa: B902 - any undecodable message is dropped
             return health.drop(node.get_logger(), f'undecodable {topic.name}', err)
-        callback(msg)
+        if decoder is None:
+            return callback(msg)
+        try:
+            value = decoder(msg)
+        except ValueError as err:  # ContractError, or a value numpy cannot take
+            return health.drop(node.get_logger(), cause, err)
+        callback(msg, value)
     return node.create_subscription(msg_class, topic.name, on_raw,
                                     to_rclpy(qos or topic.qos), raw=True)

@@ -19,10 +19,8 @@ import time
 
 from bubble_msgs_py import contract
 from bubble_msgs_py.calibration import CalibrationError, describe, load_calibration
-from bubble_msgs_py.camera_info import camera_info_to_intrinsics
-from bubble_msgs_py.contract import ContractError
 from bubble_msgs_py.health import diagnostic_array, diagnostic_status, InputHealth, OK, WARN
-from bubble_msgs_py.image import depth_image_to_metres, metres_to_depth_image, numpy_to_image
+from bubble_msgs_py.image import metres_to_depth_image, numpy_to_image
 from bubble_msgs_py.node_runner import (contract_publishers, declare_parameters,
                                         parse_node_args, spin_node, StartupError)
 from bubble_msgs_py.parameters import ParameterSpec
@@ -89,10 +87,11 @@ class DeformationNode(Node):
         self.sync = ApproximateTimeSynchronizer(2, 5, int(value('sync_slop') * 1e9))
         for index, side in enumerate(contract.SIDES):
             subscribe_decoded(self, contract.DEPTH_IMAGE[side], self._depth_callback(index),
-                              self.health)
+                              self.health, cause=f'bad {side} depth image')
             subscribe_decoded(self, contract.CAMERA_INFO[side], self._info_callback(side),
-                              self.health)
-        subscribe_decoded(self, contract.GRIPPER_WIDTH, self._on_width, self.health)
+                              self.health, cause=f'bad {side} camera_info')
+        subscribe_decoded(self, contract.GRIPPER_WIDTH, self._on_width, self.health,
+                          cause='bad gripper width')
         topics = [*contract.DEFORMATION.values(), *contract.REFERENCE_DEPTH.values(),
                   contract.TACTILE, contract.IMPRINT, contract.DIAGNOSTICS]
         self.pub = contract_publishers(self, topics)
@@ -103,28 +102,17 @@ class DeformationNode(Node):
         self.health.drop(self.get_logger(), cause, detail)
 
     def _info_callback(self, side):
-        def callback(msg):
-            try:
-                intrinsics = camera_info_to_intrinsics(msg)
-            except ContractError as err:
-                return self._drop(f'bad {side} camera_info', err)
+        def callback(msg, intrinsics):
             if self.intrinsics.get(side) != intrinsics:
                 self.intrinsics[side] = intrinsics
                 self.signature = None  # rays change: rebuild on the next pair
         return callback
 
-    def _on_width(self, msg):
-        if np.isfinite(msg.data) and msg.data >= 0:
-            self.width = float(msg.data)
-        else:
-            self._drop('bad gripper width', msg.data)
+    def _on_width(self, msg, width):
+        self.width = width
 
     def _depth_callback(self, index):
-        def callback(msg):
-            try:
-                depth = depth_image_to_metres(msg, expect_size=contract.DEPTH_SIZE)
-            except ContractError as err:
-                return self._drop(f'bad {contract.SIDES[index]} depth image', err)
+        def callback(msg, depth):
             pair = self.sync.add(index, time_to_ns(msg.header.stamp), (msg.header, depth))
             if pair is not None:
                 self._on_pair(pair)

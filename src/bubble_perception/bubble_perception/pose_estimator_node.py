@@ -13,15 +13,13 @@ from collections import deque
 import math
 import time
 
-from bubble_msgs_py import contract
+from bubble_msgs_py import contract, decoders
 from bubble_msgs_py.contract import ContractError
 from bubble_msgs_py.health import diagnostic_array, diagnostic_status, InputHealth, OK, WARN
 from bubble_msgs_py.node_runner import (contract_publishers, declare_parameters,
                                         parse_node_args, spin_node)
 from bubble_msgs_py.parameters import ParameterSpec, SEED_RANGE
-from bubble_msgs_py.point_cloud import check_tool_model, point_cloud_to_xyz
-from bubble_msgs_py.pose import (matrix_to_pose_stamped, pose_stamped_to_matrix,
-                                 wrench_stamped_to_vector)
+from bubble_msgs_py.pose import matrix_to_pose_stamped
 from bubble_msgs_py.stamp import make_header, time_to_ns
 from bubble_msgs_py.subscription import subscribe_decoded
 from bubble_perception.icp import IcpParams
@@ -64,11 +62,13 @@ class PoseEstimatorNode(Node):
         self.estimator, self.prior = None, AxisPrior()
         self.buffers = {'wrench': deque(maxlen=BUFFER), 'grasp': deque(maxlen=BUFFER)}
         self.timings, self.estimates, self.last_rmse = {}, 0, math.nan
-        for topic, callback in ((contract.TOOL_MODEL, self._on_model),
-                                (contract.WRENCH, self._keep('wrench')),
-                                (contract.GRASP_POSE, self._keep('grasp')),
-                                (contract.IMPRINT, self._on_imprint)):
-            subscribe_decoded(self, topic, callback, self.health)
+        for topic, cause, callback in (
+                (contract.TOOL_MODEL, 'bad tool model', self._on_model),
+                (contract.WRENCH, 'bad wrench', self._keep('wrench')),
+                (contract.GRASP_POSE, 'bad grasp', self._keep('grasp'))):
+            subscribe_decoded(self, topic, callback, self.health, cause=cause)
+        # decoded after the tool-model check: without a model, an imprint is not looked at
+        subscribe_decoded(self, contract.IMPRINT, self._on_imprint, self.health)
         topics = [contract.TOOL_POSE, contract.TOOL_IN_CONTACT, contract.DIAGNOSTICS]
         self.pub = contract_publishers(self, topics)
         self.markers = self.create_publisher(MarkerArray, '~/markers', 1)
@@ -78,12 +78,7 @@ class PoseEstimatorNode(Node):
         self.health.drop(self.get_logger(), cause, detail)
 
     def _keep(self, key):
-        def callback(msg):
-            try:
-                value = (wrench_stamped_to_vector(msg, contract.GRASP_FRAME) if key == 'wrench'
-                         else pose_stamped_to_matrix(msg, contract.BASE_FRAME))
-            except ContractError as err:
-                return self._drop(f'bad {key}', err)
+        def callback(msg, value):
             self.buffers[key].append((time_to_ns(msg.header.stamp), value))
         return callback
 
@@ -98,11 +93,7 @@ class PoseEstimatorNode(Node):
                    key=lambda j: abs(stamps[j] - stamp))
         return abs(stamps[best] - stamp) / 1e9, buffer[best][1]
 
-    def _on_model(self, msg):
-        try:
-            model = check_tool_model(point_cloud_to_xyz(msg))
-        except ContractError as err:
-            return self._drop('bad tool model', err)
+    def _on_model(self, msg, model):
         start = time.perf_counter()
         params = PoseEstimatorParams(
             mode=self._value('mode'), icp=IcpParams(iterations=self._value('iterations')),
@@ -119,10 +110,7 @@ class PoseEstimatorNode(Node):
         if self.estimator is None:
             return self._drop('no tool model yet')
         try:
-            if msg.header.frame_id != contract.GRASP_FRAME:
-                raise ContractError(f'imprint in frame {msg.header.frame_id!r}, expected '
-                                    f'{contract.GRASP_FRAME!r}')
-            points = point_cloud_to_xyz(msg)
+            points = decoders.imprint(msg)
         except ContractError as err:
             return self._drop('bad imprint', err)
         stamp = time_to_ns(msg.header.stamp)
