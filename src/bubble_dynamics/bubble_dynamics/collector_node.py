@@ -23,25 +23,21 @@ It records the observations it takes, not the streams between them. Chunks are f
 every `flush_period` seconds, so a SIGKILL loses at most the last one.
 """
 
-import math
 from pathlib import Path
 import time
 
 from bubble_dynamics.collection import (DrawingPolicy, marker, PivotingPolicy,
                                         SettleDetector)
-from bubble_msgs_py import contract
+from bubble_msgs_py import contract, decoders
 from bubble_msgs_py.action import action_to_commands
 from bubble_msgs_py.action_space import action_space
 from bubble_msgs_py.bag import BagWriter
 from bubble_msgs_py.contract import ContractError
 from bubble_msgs_py.health import diagnostic_array, diagnostic_status, InputHealth, OK
-from bubble_msgs_py.image import depth_image_to_metres
 from bubble_msgs_py.msg_types import message_class
 from bubble_msgs_py.node_runner import (contract_publishers, declare_parameters,
                                         parse_node_args, spin_node, StartupError)
 from bubble_msgs_py.parameters import ParameterSpec, SEED_RANGE
-from bubble_msgs_py.point_cloud import point_cloud_to_xyz
-from bubble_msgs_py.pose import pose_stamped_to_matrix, wrench_stamped_to_vector
 from bubble_msgs_py.qos import to_rclpy
 from bubble_msgs_py.stamp import time_to_ns
 import numpy as np
@@ -169,20 +165,12 @@ class Collector(Node):
                             self.latest[contract.GRIPPER_WIDTH.name][1], value)
 
     def _decode(self, topic, msg):
+        """Return (value, stamp ns or None) of a recorded topic's message (decoders)."""
         name = topic.name
-        if name in (contract.DEPTH_IMAGE['left'].name, contract.DEPTH_IMAGE['right'].name):
-            return depth_image_to_metres(msg), time_to_ns(msg.header.stamp)
-        if name == contract.WRENCH.name:
-            return wrench_stamped_to_vector(msg), time_to_ns(msg.header.stamp)
-        if name in (contract.GRASP_POSE.name, self.tool_pose_topic):
-            return pose_stamped_to_matrix(msg), time_to_ns(msg.header.stamp)
-        if name == contract.GRIPPER_WIDTH.name:
-            if not math.isfinite(msg.data):
-                raise ContractError(f'width {msg.data}')
-            return float(msg.data), None
-        if name == contract.TOOL_MODEL.name:
-            return point_cloud_to_xyz(msg), None
-        return msg, time_to_ns(msg.header.stamp)
+        decoder = (decoders.grasp_frame_pose if name == self.tool_pose_topic
+                   else decoders.DECODERS[name])
+        stamped = name not in (contract.GRIPPER_WIDTH.name, contract.TOOL_MODEL.name)
+        return decoder(msg), time_to_ns(msg.header.stamp) if stamped else None
 
     def _stamp(self, name):
         return self.latest[name][0] if name in self.latest else None
