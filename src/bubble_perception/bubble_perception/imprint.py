@@ -18,9 +18,8 @@ import torch
 class ImprintParams:
     """The paper's thresholds (m, fractions) and our padding and sampling sizes.
 
-    `max_points`: the imprint's random subsample. 256 fits as well as 512 (median angle
-    error 1.1 against 0.9 degrees in benchmarks/perception.py, and within each other's
-    spread in `perception_accuracy`) at 0.7 of the ICP time.
+    `max_points`: the imprint's random subsample. 256 points fit about as well as 512
+    (benchmarks/perception.py and `perception_accuracy` compare them) in less ICP time.
     """
 
     top_fraction: float = 0.10
