@@ -4,15 +4,15 @@ import math
 
 from bubble_dynamics.checkpoint import (CheckpointError, load_checkpoint, read_checkpoint,
                                         save_checkpoint)
-from bubble_dynamics.collection import (DrawingGoal, jacobian_drawing_action, marker,
+from bubble_dynamics.collection import (DrawingLine, jacobian_drawing_action, marker,
                                         parse_marker, PivotingPolicy, SettleDetector)
 from bubble_dynamics.models import (LinearDynamics, make_model, MembraneDynamics,
                                     MODEL_KINDS, Normalization, PointNet, TactileAutoencoder)
-from bubble_dynamics.poses import (matrix_to_pose6, pose6_to_matrix, pose_error,
-                                   robot_action)
+from bubble_dynamics.poses import pose_error, robot_action
 from bubble_dynamics.training import DynamicsModule, TrainConfig
 from bubble_msgs_py.action import action_to_delta_matrix
 from bubble_msgs_py.action_space import pivoting_space
+from bubble_perception.se3_torch import matrix_to_pose6, pose6_to_matrix
 import numpy as np
 import pytest
 import torch
@@ -176,8 +176,8 @@ def test_jacobian_drawing_action_makes_a_rigid_marker_upright_on_the_line():
     tool[1:3, 1:3] = [[math.cos(tilt), -math.sin(tilt)], [math.sin(tilt), math.cos(tilt)]]
     grasp = np.eye(4)
     grasp[:3, 3] = [0.0, -0.1, 0.12]
-    goal = DrawingGoal(board_height=0.0, press=0.002, step=0.015)
-    action = jacobian_drawing_action(grasp, tool, model, 0.015, goal)
+    line = DrawingLine(board_height=0.0, press=0.002, step=0.015)
+    action = jacobian_drawing_action(grasp, tool, model, 0.015, line)
     moved = grasp @ action_to_delta_matrix(action) @ tool
     points = model @ moved[:3, :3].T + moved[:3, 3]
     tip = points[np.argmin(points[:, 2])]

@@ -6,9 +6,9 @@ does not need ROS:
 
 - `PivotingPolicy`: sequences of random actions from the tool at +-45 degrees against the
   table. Our choice where the paper is silent: the grasp width is drawn from a band around
-  the width the sequence starts with (`width_band`), since a width drawn from the whole
-  5-40 mm range drops the tool in most sequences; dy, dz and dphi span the action space.
-  Drawing's random actions do the same.
+  the width the sequence starts with (action_space.GRASP_WIDTH_BAND), since a width drawn
+  from the whole 5-40 mm range drops the tool in most sequences; dy, dz and dphi span the
+  action space. Drawing's random actions do the same.
 - `DrawingPolicy`: epsilon-greedy around a Jacobian controller (random action with p =
   0.15) that assumes the marker rigidly attached to the grasp and steps along the line
   with the marker upright, its tip pressed `press` into the board; episodes of the kind
@@ -25,6 +25,7 @@ import json
 import math
 
 from bubble_msgs_py.action import action_to_delta_matrix
+from bubble_msgs_py.action_space import GRASP_WIDTH_BAND, width_band_limits
 import numpy as np
 
 MARKER_EVENTS = ('reference', 'sequence', 'observation', 'action', 'discard', 'done')
@@ -48,21 +49,17 @@ def parse_marker(text):
     return data
 
 
-WIDTH_BAND = (-0.002, 0.003)
-
-
-def random_action(space, rng, start_width, width_band=WIDTH_BAND):
+def random_action(space, rng, start_width, width_band=GRASP_WIDTH_BAND):
     """Return a uniform random action (4,) of the space, its width near `start_width`."""
     low, high = space.low.copy(), space.high.copy()
-    low[0] = min(max(low[0], start_width + width_band[0]), high[0])
-    high[0] = max(min(high[0], start_width + width_band[1]), low[0])
+    low[0], high[0] = width_band_limits(space, start_width, width_band)
     return rng.uniform(low, high)
 
 
 class PivotingPolicy:
     """Random pivoting actions (m, m, m, rad) within the action space (appendix B.1)."""
 
-    def __init__(self, space, rng, width_band=WIDTH_BAND):
+    def __init__(self, space, rng, width_band=GRASP_WIDTH_BAND):
         self.space, self.rng, self.width_band = space, rng, width_band
         self.start_width = None
 
@@ -76,8 +73,12 @@ class PivotingPolicy:
 
 
 @dataclass(frozen=True)
-class DrawingGoal:
-    """The drawing goal: the marker upright, its tip `press` into the board (m)."""
+class DrawingLine:
+    """The line to draw: the marker upright, its tip `press` (m) into the board.
+
+    The board's surface is at `board_height` (m); each action moves the tip `step` (m)
+    further along +y.
+    """
 
     board_height: float = 0.0
     press: float = 0.002
@@ -87,8 +88,8 @@ class DrawingGoal:
 class DrawingPolicy:
     """Epsilon-greedy around the rigid-marker Jacobian controller (appendix B.1)."""
 
-    def __init__(self, space, rng, epsilon=0.15, goal=DrawingGoal()):
-        self.space, self.rng, self.epsilon, self.goal = space, rng, epsilon, goal
+    def __init__(self, space, rng, epsilon=0.15, line=DrawingLine()):
+        self.space, self.rng, self.epsilon, self.line = space, rng, epsilon, line
         self.random_line = False
 
     def start_sequence(self, width, random_line=False):
@@ -105,7 +106,7 @@ class DrawingPolicy:
         if self.random_line or self.rng.random() < self.epsilon:
             return random_action(self.space, self.rng, self.width), 'random'
         return self.space.clamp(jacobian_drawing_action(
-            grasp_pose, tool_pose, model, self.width, self.goal)), 'jacobian'
+            grasp_pose, tool_pose, model, self.width, self.line)), 'jacobian'
 
 
 def _angle_from_down(vector):
@@ -113,12 +114,13 @@ def _angle_from_down(vector):
     return math.atan2(vector[1], -vector[2])
 
 
-def jacobian_drawing_action(grasp_pose, tool_pose, model, width, goal):
+def jacobian_drawing_action(grasp_pose, tool_pose, model, width, line):
     """Return the action making a marker, rigid in the grasp, upright on the line.
 
     The tip is the model point lowest in the world; the action turns the grasp so that the
-    tool axis points straight down, and moves it so that the tip lands `goal.step` further
-    along +y at `goal.press` below the board surface. Returns (4,) unclamped.
+    tool axis points straight down, and moves it so that the tip lands `line.step` further
+    along +y at `line.press` below the board surface (a `DrawingLine`). Returns (4,)
+    unclamped.
     """
     tool_in_base = grasp_pose @ tool_pose
     axis = tool_in_base[:3, 2]
@@ -131,8 +133,8 @@ def jacobian_drawing_action(grasp_pose, tool_pose, model, width, goal):
     dphi = -_angle_from_down(axis) * turn
     rotation = action_to_delta_matrix([width, 0.0, 0.0, dphi])[:3, :3]
     tip_in_grasp = tool_pose[:3, :3] @ model[tip_index] + tool_pose[:3, 3]
-    target = points[tip_index] + np.array([0.0, goal.step, 0.0])
-    target[2] = goal.board_height - goal.press
+    target = points[tip_index] + np.array([0.0, line.step, 0.0])
+    target[2] = line.board_height - line.press
     move = grasp_pose[:3, :3].T @ (target - grasp_pose[:3, 3]) - rotation @ tip_in_grasp
     return np.array([width, move[1], move[2], dphi])
 

@@ -22,8 +22,8 @@ rollouts would take as the next grasp.
 
 from dataclasses import dataclass, replace
 
-from bubble_dynamics.poses import (action_delta, matrix_to_pose6, pose6_to_matrix,
-                                   pose_error, robot_action)
+from bubble_dynamics.poses import action_delta, pose_error, robot_action
+from bubble_perception.se3_torch import matrix_to_pose6, pose6_to_matrix
 import torch
 from torch import nn
 
@@ -102,9 +102,8 @@ class Deconvolution(nn.ConvTranspose2d):
     """A stride-1 unpadded transposed convolution, computed as the convolution it equals.
 
     The full convolution with the flipped, transposed kernel gives the same maps, and on
-    the CPU torch runs it faster than conv_transpose2d (the decoder's two layers for the
-    201 states of a control step: 12.4 -> 8.3 ms in torch's profiler). The parameters, so
-    the checkpoints, are the layer's own.
+    the CPU torch runs it faster than conv_transpose2d for the batches of a control step.
+    The parameters, so the checkpoints, are the layer's own.
     """
 
     def __init__(self, channels_in, channels_out, kernel_size):

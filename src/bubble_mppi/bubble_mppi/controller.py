@@ -11,7 +11,6 @@ the current state goes through the same path in the same batch (its observed 25x
 upsampled, imprinted, ICP), and the rotation that takes its pose to the live estimate
 corrects every predicted pose: the cost sees the predicted change from the live estimate
 rather than the path's offset.
-(Its effect on the pivoting experiment was within the scores' noise; README, Control.)
 
 The grasp pose follows the robot action model inside every model (plus the learned
 correction of a model whose correction was trained, bubble_dynamics.models). Stage timings
@@ -19,15 +18,17 @@ are kept as the paper's table 4 reports them: dynamics queries, pose estimation,
 total.
 """
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 import time
 
 from bubble_dynamics.models import State
-from bubble_dynamics.poses import matrix_to_pose6, pose6_to_matrix
 from bubble_mppi.mppi import MPPI
+from bubble_msgs_py.action_space import GRASP_WIDTH_BAND, width_band_limits
+from bubble_msgs_py.parameters import parameter, SEED_RANGE
 from bubble_perception.icp import IcpParams
 from bubble_perception.pose_estimation import PoseEstimator, PoseEstimatorParams
 from bubble_perception.predicted import PredictedObservation
+from bubble_perception.se3_torch import matrix_to_pose6, pose6_to_matrix
 import numpy as np
 import torch
 
@@ -43,8 +44,8 @@ class ControllerParams:
 
     `lambda_`: the paper's 0.01 is for its cost's units; ours are m^2 (equation 1) and the
     costs of one step's samples differ by about 1e-4, so at 0.01 every sample weighs the
-    same and the update is the mean of the noise. 1e-4 scored best of 1e-3, 1e-4 and 1e-5
-    on a small pivoting experiment (README, Control).
+    same and the update is the mean of the noise. 1e-4 weighs them apart; of 1e-3, 1e-4
+    and 1e-5 it pivots best (bubble_experiments.pivoting; docs/design.md).
 
     `width_band` (m, m), our choice: the grasp widths sampled are the episode's first
     measured width plus this band (the band the collector explored around each sequence's
@@ -52,15 +53,22 @@ class ControllerParams:
     the width's noise. Anchoring at the start, not at each measured width, keeps the grip
     from drifting open by half a millimetre per action; the paper's 5-40 mm range,
     centred at 22.5 mm, would open the gripper off most of our tools. None: the paper's.
+
+    The fields but `width_band` are the controller node's ROS parameters of the same
+    names (`lambda_`: `lambda`), with these defaults.
     """
 
-    num_samples: int = 100
-    horizon: int = 2
-    lambda_: float = 1e-4
-    sigma_fraction: float = 0.3
-    icp_mode: str = 'fast'
-    seed: int = 0
-    width_band: tuple = (-0.002, 0.003)
+    num_samples: int = field(default=100, metadata=parameter('MPPI samples N', (1, 100_000)))
+    horizon: int = field(default=2, metadata=parameter('MPPI horizon T', (1, 1000)))
+    lambda_: float = field(default=1e-4, metadata=parameter(
+        'MPPI temperature (the paper: 0.01, for other cost units)', (1e-12, 1e6),
+        name='lambda'))
+    sigma_fraction: float = field(default=0.3, metadata=parameter(
+        'sampling noise sigma as a fraction of each action range', (0.0, 1.0)))
+    icp_mode: str = field(default='fast', metadata=parameter(
+        "'fast' or 'exact' correspondences for predicted states"))
+    seed: int = field(default=0, metadata=parameter('seeds the MPPI sampling', SEED_RANGE))
+    width_band: tuple = GRASP_WIDTH_BAND
 
 
 def repeat_state(state, count):
@@ -135,8 +143,8 @@ class MembraneController:
         """Start a new episode toward `goal`: the nominal sequence and the width band restart.
 
         Cheaper than a new controller (the closest-point field, the predicted-observation
-        grids and the tool embedding stay), and it keeps the process from growing: every
-        rebuilt controller left ~15 MB of native memory behind (measured in the soak).
+        grids and the tool embedding stay), and it keeps the process from growing: a
+        rebuilt controller leaves native memory behind that the process does not get back.
         """
         self.goal = goal
         self.mppi.reset()
@@ -152,8 +160,7 @@ class MembraneController:
         band = self.params.width_band
         if band is None or width is None:
             return
-        low = max(self.space.low[0], min(width + band[0], self.space.high[0]))
-        high = min(self.space.high[0], max(width + band[1], self.space.low[0]))
+        low, high = width_band_limits(self.space, width, band)
         mppi = self.mppi
         mppi.low[0], mppi.high[0] = low, high
         mppi.u_init[0] = (low + high) / 2

@@ -19,29 +19,29 @@ is never sent. With `episode_file` set, a restarted controller goes on with the 
 (goal and width band) instead of starting a new one.
 """
 
+from dataclasses import dataclass, field
 import json
 import math
 import os
 import time
 
-from bubble_dynamics.checkpoint import CheckpointError, load_checkpoint
+from bubble_dynamics.checkpoint import CheckpointError, load_checkpoint, shipped_checkpoint
 from bubble_dynamics.collection import SettleDetector
 from bubble_mppi.controller import ControllerParams, MembraneController
-from bubble_mppi.costs import DrawingGoal, PivotingGoal
+from bubble_mppi.costs import make_goal
 from bubble_mppi.pseudo_random import PseudoRandomPolicy
 from bubble_msgs_py import contract
 from bubble_msgs_py.action import action_to_commands
-from bubble_msgs_py.action_space import action_space
+from bubble_msgs_py.action_space import (action_space, DEFAULT_ALPHA_IMPEDANCE_M,
+                                         DEFAULT_D_ENV_M)
 from bubble_msgs_py.calibration import load_calibration
-from bubble_msgs_py.camera_info import camera_info_to_intrinsics
 from bubble_msgs_py.contract import ContractError
 from bubble_msgs_py.health import diagnostic_array, diagnostic_status, InputHealth, OK, WARN
-from bubble_msgs_py.image import depth_image_to_metres, image_to_numpy
-from bubble_msgs_py.node_runner import (contract_publishers, parse_node_args, spin_node,
-                                        StartupError)
-from bubble_msgs_py.point_cloud import check_tool_model, point_cloud_to_xyz
-from bubble_msgs_py.pose import (pose_stamped_to_matrix, tool_angle,
-                                 wrench_stamped_to_vector)
+from bubble_msgs_py.node_runner import (contract_publishers, declare_parameters,
+                                        parse_node_args, spin_node, StartupError)
+from bubble_msgs_py.parameters import (dataclass_from_parameters, dataclass_parameters,
+                                       parameter)
+from bubble_msgs_py.pose import tool_angle
 from bubble_msgs_py.qos import to_rclpy
 from bubble_msgs_py.resources import config_file
 from bubble_msgs_py.stamp import StampGuard, time_to_ns
@@ -52,31 +52,45 @@ from rclpy.node import Node
 from std_msgs.msg import String
 
 MODELS = ('membrane', 'linear', 'object_pose', 'fixed', 'jacobian', 'pseudo_random')
-STEP = contract.Topic('/controller/step', 'std_msgs/msg/String', contract.DEFAULT_QOS, '-',
-                      'one JSON object per action sent: action, estimate, timings')
-PARAMETERS = {
-    'task': ('pivoting', "'pivoting' or 'drawing'"),
-    'model': ('membrane', f'one of {MODELS}'),
-    'checkpoint': ('', 'model checkpoint (.pt); empty: the shipped <task>_<model>.pt'),
-    'd_env': (0.015, 'pivoting action space: the most one action moves toward the table (m)'),
-    'alpha_impedance': (0.005, 'drawing action space: the most one action lifts (m)'),
-    'goal_angle_deg': (0.0, 'pivoting: goal tool angle in hand (deg) until /controller/goal'),
-    'num_samples': (100, 'MPPI samples N'),
-    'horizon': (2, 'MPPI horizon T'),
-    'lambda': (1e-4, 'MPPI temperature (the paper: 0.01, for other cost units)'),
-    'sigma_fraction': (0.3, 'sampling noise sigma as a fraction of each action range'),
-    'icp_mode': ('fast', "'fast' or 'exact' correspondences for predicted states"),
-    'device': ('cpu', "torch device: 'cpu' or 'cuda'"),
-    'mode': ('blocking', "'blocking' (one action per settled observation) or 'periodic'"),
-    'rate': (10.0, 'periodic mode: actions per second'),
-    'max_input_age': (1.0, 'seconds; no motion while an input is older'),
-    'max_steps': (0, 'stop commanding after this many actions (0: never)'),
-    'seed': (0, 'seeds the MPPI sampling'),
-    'calibration_file': ('', 'camera extrinsics YAML; empty: the nominal one'),
-    'episode_file': ('', "where to keep the episode's goal and width-band anchor, so that a "
-                     'restarted controller goes on with it (.json); empty: a restart '
-                     'starts a new episode'),
-}
+
+
+@dataclass(frozen=True)
+class ControllerNodeSettings:
+    """The controller node's ROS parameters that the core (`ControllerParams`) does not take.
+
+    Read once at start-up, but `max_steps`, which is checked before every action.
+    """
+
+    task: str = field(default='pivoting', metadata=parameter("'pivoting' or 'drawing'"))
+    model: str = field(default='membrane', metadata=parameter(f'one of {MODELS}'))
+    checkpoint: str = field(default='', metadata=parameter(
+        'model checkpoint (.pt); empty: the shipped <task>_<model>.pt'))
+    d_env: float = field(default=DEFAULT_D_ENV_M, metadata=parameter(
+        'pivoting action space: the most one action moves toward the table (m)', (0.0, 0.1)))
+    alpha_impedance: float = field(default=DEFAULT_ALPHA_IMPEDANCE_M, metadata=parameter(
+        'drawing action space: the most one action lifts (m)', (0.0, 0.1)))
+    goal_angle_deg: float = field(default=0.0, metadata=parameter(
+        'pivoting: goal tool angle in hand (deg) until /controller/goal', (-180.0, 180.0)))
+    device: str = field(default='cpu', metadata=parameter("torch device: 'cpu' or 'cuda'"))
+    mode: str = field(default='blocking', metadata=parameter(
+        "'blocking' (one action per settled observation) or 'periodic'"))
+    rate: float = field(default=10.0, metadata=parameter(
+        'periodic mode: actions per second', (0.01, 1000.0)))
+    max_input_age: float = field(default=1.0, metadata=parameter(
+        'seconds; no motion while an input is older', (0.0, 3600.0)))
+    max_steps: int = field(default=0, metadata=parameter(
+        'stop commanding after this many actions (0: never)', (0, 2 ** 63 - 1),
+        read_only=False))
+    calibration_file: str = field(default='', metadata=parameter(
+        'camera extrinsics YAML; empty: the nominal one'))
+    episode_file: str = field(default='', metadata=parameter(
+        "where to keep the episode's goal and width-band anchor, so that a restarted "
+        'controller goes on with it (.json); empty: a restart starts a new episode'))
+
+
+# every parameter of the node, declared in this order; config/controller.yaml lists them
+PARAMETERS = (dataclass_parameters(ControllerNodeSettings)
+              + dataclass_parameters(ControllerParams))
 INPUTS = {'tactile': contract.TACTILE, 'wrench': contract.WRENCH,
           'grasp_pose': contract.GRASP_POSE, 'width': contract.GRIPPER_WIDTH,
           'tool_pose': contract.TOOL_POSE}
@@ -87,9 +101,7 @@ class ControllerNode(Node):
 
     def __init__(self):
         super().__init__('controller')
-        for name, (default, description) in PARAMETERS.items():
-            self.declare_parameter(name, default)
-        self.param = lambda name: self.get_parameter(name).value  # noqa: E731
+        self.param = declare_parameters(self, PARAMETERS)
         self.task, self.kind = self.param('task'), self.param('model')
         if self.kind not in MODELS:
             raise StartupError(f'unknown model {self.kind!r}; models: {MODELS}')
@@ -111,9 +123,7 @@ class ControllerNode(Node):
         calibration = self.param('calibration_file') or config_file('bubble_msgs_py',
                                                                     'calibration.yaml')
         self.calibration = load_calibration(calibration)
-        self.params = ControllerParams(self.param('num_samples'), self.param('horizon'),
-                                       self.param('lambda'), self.param('sigma_fraction'),
-                                       self.param('icp_mode'), self.param('seed'))
+        self.params = dataclass_from_parameters(ControllerParams, self.param)
         self.goal_angle = math.radians(self.param('goal_angle_deg'))
         self.episode_file = self.param('episode_file')
         self.random = PseudoRandomPolicy(self.space, self.task, self.param('seed'))
@@ -126,46 +136,44 @@ class ControllerNode(Node):
         self.model_points, self.reference, self.intrinsics = None, {}, {}
         # m, the episode's first measured width (width_band): the anchor a restarted
         # controller must keep, or each restart may open the grip by up to the band's
-        # upper part (a CI run of the fault test: about 16 mm on the 20 mm marker after
-        # restarts, where it started at 10, and no imprint left to estimate a pose from)
+        # upper part, and after a few restarts no imprint is left to estimate a pose from
         self.episode = self._load_episode()  # (goal angle, anchor) saved, or None
         self.start_width = self._saved_anchor(self.goal_angle)
         self.core, self.steps, self.timings = None, 0, {}
         self.settle = SettleDetector()
         self.last_command_stamp, self._settled_at = None, None
         for key, topic in INPUTS.items():
-            self._subscribe(topic, lambda msg, k=key: self._on_input(k, msg))
-        self._subscribe(contract.TOOL_MODEL, self._on_model)
-        self._subscribe(contract.CONTROLLER_GOAL, self._on_goal)
+            self._subscribe(topic, f'bad {key}',
+                            lambda msg, value, k=key: self._on_input(k, msg, value))
+        self._subscribe(contract.TOOL_MODEL, 'bad tool model', self._on_model)
+        self._subscribe(contract.CONTROLLER_GOAL, 'bad goal', self._on_goal)
         for side in contract.SIDES:
-            self._subscribe(contract.REFERENCE_DEPTH[side],
-                            lambda msg, s=side: self._on_reference(s, msg))
-            self._subscribe(contract.CAMERA_INFO[side],
-                            lambda msg, s=side: self._on_camera_info(s, msg))
+            self._subscribe(contract.REFERENCE_DEPTH[side], f'bad {side} reference',
+                            lambda msg, depth, s=side: self._on_reference(s, depth))
+            self._subscribe(contract.CAMERA_INFO[side], f'bad {side} camera_info',
+                            lambda msg, intrinsics, s=side: self._on_camera_info(s, intrinsics))
         self.pub = contract_publishers(self, [contract.GRIPPER_WIDTH_CMD,
                                               contract.CARTESIAN_DELTA_CMD,
                                               contract.DIAGNOSTICS])
-        self.step_pub = self.create_publisher(String, STEP.name, to_rclpy(STEP.qos))
+        self.step_pub = self.create_publisher(String, contract.CONTROLLER_STEP.name,
+                                              to_rclpy(contract.CONTROLLER_STEP.qos))
         period = 1.0 / self.param('rate') if self.param('mode') == 'periodic' else 0.05
         self.create_timer(period, self._tick)
         self.create_timer(1.0, self._publish_diagnostics)
 
     def _shipped_checkpoint(self):
         try:
-            return config_file('bubble_dynamics', f'checkpoints/{self.task}_{self.kind}.pt')
+            return shipped_checkpoint(self.task, self.kind)
         except FileNotFoundError as err:
             raise StartupError(f'no shipped checkpoint: {err}') from None
 
-    def _subscribe(self, topic, callback):
-        subscribe_decoded(self, topic, callback, self.health)
+    def _subscribe(self, topic, cause, callback):
+        """Subscribe to a contract topic; `callback(msg, value)`, a bad one dropped as `cause`."""
+        subscribe_decoded(self, topic, callback, self.health, cause=cause)
 
     # inputs
 
-    def _on_input(self, key, msg):
-        try:
-            value = self._decode(key, msg)
-        except (ContractError, ValueError) as err:
-            return self.health.drop(self.get_logger(), f'bad {key}', err)
+    def _on_input(self, key, msg, value):
         guard = self.stamp_guards.get(key)
         order = guard.check(time_to_ns(msg.header.stamp)) if guard is not None else 'new'
         if order == 'old':
@@ -178,41 +186,12 @@ class ControllerNode(Node):
             stamp = self.get_clock().now().nanoseconds
             self.settle.add(stamp, self.latest['grasp_pose'], self.latest['width'], value)
 
-    @staticmethod
-    def _decode(key, msg):
-        if key == 'tactile':
-            if msg.header.frame_id != contract.GRASP_FRAME:
-                raise ContractError(f'tactile signature in frame {msg.header.frame_id!r}, '
-                                    f'expected {contract.GRASP_FRAME!r}')
-            tactile = image_to_numpy(msg)
-            if tactile.shape != (20, 25, 2) or not np.all(np.isfinite(tactile)):
-                raise ContractError(f'tactile signature must be finite 25x20 32FC2, got '
-                                    f'{tactile.shape}')
-            return np.moveaxis(tactile, -1, 0).astype(np.float32)
-        if key == 'wrench':
-            return wrench_stamped_to_vector(msg, contract.GRASP_FRAME)
-        if key == 'grasp_pose':
-            return pose_stamped_to_matrix(msg, contract.BASE_FRAME)
-        if key == 'tool_pose':
-            return pose_stamped_to_matrix(msg, contract.GRASP_FRAME)
-        if not math.isfinite(msg.data) or msg.data < 0:
-            raise ContractError(f'width {msg.data}')
-        return float(msg.data)
-
-    def _on_model(self, msg):
-        try:
-            points = point_cloud_to_xyz(msg)
-            check_tool_model(points)
-        except ContractError as err:
-            return self.health.drop(self.get_logger(), 'bad tool model', err)
+    def _on_model(self, msg, points):
         if self.model_points is None or not np.array_equal(points, self.model_points):
             self.model_points, self.core = points, None  # rebuilt for the new tool
 
-    def _on_goal(self, msg):
-        try:
-            goal_angle = float(tool_angle(pose_stamped_to_matrix(msg)))
-        except ContractError as err:
-            return self.health.drop(self.get_logger(), 'bad goal', err)
+    def _on_goal(self, msg, goal):
+        goal_angle = float(tool_angle(goal))
         if goal_angle == self.goal_angle and self.start_width is not None:
             return  # the latched goal again (after a restart): the same episode
         self.goal_angle = goal_angle
@@ -224,20 +203,12 @@ class ControllerNode(Node):
         self.random.reset()
         self.get_logger().info(f'goal angle {math.degrees(self.goal_angle):.1f} deg')
 
-    def _on_reference(self, side, msg):
-        try:
-            depth = depth_image_to_metres(msg, expect_size=contract.DEPTH_SIZE)
-        except ContractError as err:
-            return self.health.drop(self.get_logger(), f'bad {side} reference', err)
+    def _on_reference(self, side, depth):
         if side not in self.reference or not np.array_equal(depth, self.reference[side],
                                                             equal_nan=True):
             self.reference[side], self.core = depth, None
 
-    def _on_camera_info(self, side, msg):
-        try:
-            intrinsics = camera_info_to_intrinsics(msg)
-        except ContractError as err:
-            return self.health.drop(self.get_logger(), f'bad {side} camera_info', err)
+    def _on_camera_info(self, side, intrinsics):
         if self.intrinsics.get(side) != intrinsics:
             self.intrinsics[side] = intrinsics
             self.core = None
@@ -288,9 +259,7 @@ class ControllerNode(Node):
     # control
 
     def _goal(self):
-        if self.task == 'pivoting':
-            return PivotingGoal(self.goal_angle)
-        return DrawingGoal()
+        return make_goal(self.task, self.goal_angle)
 
     def _build_core(self):
         """Return the controller core, or the reason it cannot be built yet."""

@@ -5,9 +5,9 @@ J(x_t) = L_obj_pose(q_t, q_g) + alpha_w MSE(w_t, w_g), with Q = I and R = 0.
 Goals, where the paper leaves the details open (each a parameter):
 - pivoting: the goal tool pose is each predicted pose turned to the goal angle about the
   grasp axis, so equation 1 measures the orientation only (the paper scores pivoting by
-  the angle alone, appendix B.3). A goal that also fixed the position in hand penalised
-  every push that pivots, since a pivoting push also moves the tool in the grasp
-  (measured: README, "pivoting cost"). The goal wrench is zero.
+  the angle alone, appendix B.3). A goal that also fixed the position in hand would
+  penalise every push that pivots, since a pivoting push also moves the tool in the grasp
+  (bubble_experiments.pivoting_cost_check compares the two). The goal wrench is zero.
 - drawing: the marker upright in the world (its working tip, the tool frame's +z end,
   straight down) with the tip `press` below the board surface under where it is; the goal
   wrench is `force` newtons from the board, pushing up.
@@ -18,7 +18,7 @@ from dataclasses import dataclass
 import math
 
 from bubble_dynamics.poses import transform_error
-from bubble_perception.icp import rotation_x
+from bubble_perception.se3_torch import rotation_x
 import torch
 
 WRENCH_WEIGHT = 1e-4
@@ -67,3 +67,16 @@ class DrawingGoal:
         wrench_goal = torch.cat([goal_force, torch.zeros_like(goal_force)], -1)
         return (transform_error(in_base, goal, points)
                 + self.wrench_weight * ((wrench - wrench_goal) ** 2).mean(-1))
+
+
+def make_goal(task, goal_angle=0.0):
+    """Return the goal of a task: 'pivoting' toward `goal_angle` (rad), or 'drawing'.
+
+    Raises:
+        ValueError: an unknown task.
+    """
+    if task == 'pivoting':
+        return PivotingGoal(goal_angle)
+    if task == 'drawing':
+        return DrawingGoal()
+    raise ValueError(f"unknown task {task!r}; tasks: 'drawing', 'pivoting'")

@@ -19,12 +19,11 @@ import time
 
 from bubble_msgs_py import contract
 from bubble_msgs_py.calibration import CalibrationError, describe, load_calibration
-from bubble_msgs_py.camera_info import camera_info_to_intrinsics
-from bubble_msgs_py.contract import ContractError
 from bubble_msgs_py.health import diagnostic_array, diagnostic_status, InputHealth, OK, WARN
-from bubble_msgs_py.image import depth_image_to_metres, metres_to_depth_image, numpy_to_image
-from bubble_msgs_py.node_runner import (contract_publishers, parse_node_args, spin_node,
-                                        StartupError)
+from bubble_msgs_py.image import metres_to_depth_image, numpy_to_image
+from bubble_msgs_py.node_runner import (contract_publishers, declare_parameters,
+                                        parse_node_args, spin_node, StartupError)
+from bubble_msgs_py.parameters import ParameterSpec
 from bubble_msgs_py.point_cloud import xyz_to_point_cloud
 from bubble_msgs_py.resources import config_file
 from bubble_msgs_py.stamp import time_to_ns
@@ -38,18 +37,29 @@ from rclpy.node import Node
 from std_srvs.srv import Trigger
 import torch
 
-PARAMETERS = {
-    'reference_frames': (10, 'depth pairs averaged into the reference'),
-    'reference_file': ('', 'where to save the reference and start from it (.npz); empty: '
-                       'capture at every start'),
-    'sync_slop': (0.02, 'largest stamp difference of a left/right pair (s)'),
-    'calibration_file': ('', 'camera extrinsics YAML; empty: bubble_msgs_py nominal'),
-    'crop_top': (Crop().top, 'first row of the 140-row crop'),
-    'crop_left': (Crop().left, 'first column of the 175-column crop'),
-    'min_deformation': (ImprintParams().min_deformation, 'imprint threshold (m)'),
-    'top_fraction': (ImprintParams().top_fraction, 'imprint: fraction of most deformed'),
-    'cluster_radius': (ImprintParams().cluster_radius, 'imprint cluster radius (m)'),
-}
+# The crop must lie in the depth image.
+CROP_ROWS = (0, contract.DEPTH_SIZE[1] - contract.DEFORMATION_SIZE[1])
+CROP_COLUMNS = (0, contract.DEPTH_SIZE[0] - contract.DEFORMATION_SIZE[0])
+# reference_frames is read for every captured pair, so it may change at run time.
+PARAMETERS = [
+    ParameterSpec('reference_frames', 10, 'depth pairs averaged into the reference',
+                  (1, 1000), read_only=False),
+    ParameterSpec('reference_file', '', 'where to save the reference and start from it '
+                  '(.npz); empty: capture at every start'),
+    ParameterSpec('sync_slop', 0.02, 'largest stamp difference of a left/right pair (s)',
+                  (0.0, 1.0)),
+    ParameterSpec('calibration_file', '',
+                  'camera extrinsics YAML; empty: bubble_msgs_py nominal'),
+    ParameterSpec('crop_top', Crop().top, 'first row of the 140-row crop', CROP_ROWS),
+    ParameterSpec('crop_left', Crop().left, 'first column of the 175-column crop',
+                  CROP_COLUMNS),
+    ParameterSpec('min_deformation', ImprintParams().min_deformation,
+                  'imprint threshold (m)', (0.0, 0.05)),
+    ParameterSpec('top_fraction', ImprintParams().top_fraction,
+                  'imprint: fraction of most deformed', (0.0, 1.0)),
+    ParameterSpec('cluster_radius', ImprintParams().cluster_radius,
+                  'imprint cluster radius (m)', (0.0, 0.1)),
+]
 
 
 class DeformationNode(Node):
@@ -57,9 +67,7 @@ class DeformationNode(Node):
 
     def __init__(self):
         super().__init__('deformation')
-        for name, (default, description) in PARAMETERS.items():
-            self.declare_parameter(name, default)
-        value = lambda name: self.get_parameter(name).value  # noqa: E731
+        value = self._value = declare_parameters(self, PARAMETERS)
         path = value('calibration_file') or config_file('bubble_msgs_py', 'calibration.yaml')
         try:
             self.calibration = load_calibration(path)
@@ -79,10 +87,11 @@ class DeformationNode(Node):
         self.sync = ApproximateTimeSynchronizer(2, 5, int(value('sync_slop') * 1e9))
         for index, side in enumerate(contract.SIDES):
             subscribe_decoded(self, contract.DEPTH_IMAGE[side], self._depth_callback(index),
-                              self.health)
+                              self.health, cause=f'bad {side} depth image')
             subscribe_decoded(self, contract.CAMERA_INFO[side], self._info_callback(side),
-                              self.health)
-        subscribe_decoded(self, contract.GRIPPER_WIDTH, self._on_width, self.health)
+                              self.health, cause=f'bad {side} camera_info')
+        subscribe_decoded(self, contract.GRIPPER_WIDTH, self._on_width, self.health,
+                          cause='bad gripper width')
         topics = [*contract.DEFORMATION.values(), *contract.REFERENCE_DEPTH.values(),
                   contract.TACTILE, contract.IMPRINT, contract.DIAGNOSTICS]
         self.pub = contract_publishers(self, topics)
@@ -93,28 +102,17 @@ class DeformationNode(Node):
         self.health.drop(self.get_logger(), cause, detail)
 
     def _info_callback(self, side):
-        def callback(msg):
-            try:
-                intrinsics = camera_info_to_intrinsics(msg)
-            except ContractError as err:
-                return self._drop(f'bad {side} camera_info', err)
+        def callback(msg, intrinsics):
             if self.intrinsics.get(side) != intrinsics:
                 self.intrinsics[side] = intrinsics
                 self.signature = None  # rays change: rebuild on the next pair
         return callback
 
-    def _on_width(self, msg):
-        if np.isfinite(msg.data) and msg.data >= 0:
-            self.width = float(msg.data)
-        else:
-            self._drop('bad gripper width', msg.data)
+    def _on_width(self, msg, width):
+        self.width = width
 
     def _depth_callback(self, index):
-        def callback(msg):
-            try:
-                depth = depth_image_to_metres(msg, expect_size=contract.DEPTH_SIZE)
-            except ContractError as err:
-                return self._drop(f'bad {contract.SIDES[index]} depth image', err)
+        def callback(msg, depth):
             pair = self.sync.add(index, time_to_ns(msg.header.stamp), (msg.header, depth))
             if pair is not None:
                 self._on_pair(pair)
@@ -147,7 +145,7 @@ class DeformationNode(Node):
             self.signature.reference = None
         response.success = True
         response.message = f'capturing the reference from the next ' \
-                           f'{self.get_parameter("reference_frames").value} depth pairs'
+                           f'{self._value("reference_frames")} depth pairs'
         return response
 
     def _on_pair(self, pair):
@@ -194,7 +192,7 @@ class DeformationNode(Node):
     def _collect_reference(self, header, left, right):
         self.reference_frames['left'].append(np.array(left))
         self.reference_frames['right'].append(np.array(right))
-        if len(self.reference_frames['left']) >= self.get_parameter('reference_frames').value:
+        if len(self.reference_frames['left']) >= self._value('reference_frames'):
             self._set_reference(header)
 
     def _publish(self, header, frame):

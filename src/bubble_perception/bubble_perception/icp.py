@@ -20,14 +20,15 @@ Choices where the paper is silent, each a parameter:
 - correspondences: the nearest model point for the first iterations, which pulls the
   fit in from afar; for the last `surface_iterations`, the closest point on the model's
   surface, taken as the tangent plane of the nearest model point (closest_point_field),
-  which removes the model's sampling from the fit (1-2 degrees of bias on a 2048-point
-  model). `exact` finds the nearest by brute force, `fast` in the cached field.
+  which removes the model's sampling (the spacing of its points) from the fit. `exact`
+  finds the nearest by brute force, `fast` in the cached field.
 """
 
 from dataclasses import dataclass
 import math
 
 from bubble_perception.closest_point_field import exact_closest_columns, model_normals
+from bubble_perception.se3_torch import axis_angle_to_rotation, rotation_x
 import numpy as np
 import torch
 
@@ -72,26 +73,6 @@ class IcpResult:
     inlier_fraction: torch.Tensor
 
 
-def rotation_x(angle):
-    """Return rotations (B, 3, 3) about x by angles (B,) (rad)."""
-    c, s = torch.cos(angle), torch.sin(angle)
-    one, zero = torch.ones_like(angle), torch.zeros_like(angle)
-    return torch.stack([torch.stack([one, zero, zero], -1), torch.stack([zero, c, -s], -1),
-                        torch.stack([zero, s, c], -1)], -2)
-
-
-def _axis_angle_rotation(vectors):
-    angle = vectors.norm(dim=-1, keepdim=True).clamp(min=1e-12)
-    axis = vectors / angle
-    x, y, z = axis.unbind(-1)
-    zero = torch.zeros_like(x)
-    k = torch.stack([torch.stack([zero, -z, y], -1), torch.stack([z, zero, -x], -1),
-                     torch.stack([-y, x, zero], -1)], -2)
-    eye = torch.eye(3, dtype=vectors.dtype).expand_as(k)
-    s, c = torch.sin(angle)[..., None], torch.cos(angle)[..., None]
-    return eye + s * k + (1 - c) * (k @ k)
-
-
 def main_axis(points, mask):
     """Return imprints' (B, M, 3) main axes in the grasp plane (B, 2) (y, z) and means (B, 3).
 
@@ -133,7 +114,7 @@ def initial_pose(points, mask, params, generator, prior_axis=None):
     else:
         direction = torch.randn(batch, 3, generator=generator)
         direction = direction / direction.norm(dim=1, keepdim=True)
-        perturb = _axis_angle_rotation(direction * noise.abs()[:, None])
+        perturb = axis_angle_to_rotation(direction * noise.abs()[:, None])
         transform[:, :3, :3] = perturb @ rotation_x(angle + math.pi)
         transform[:, :3, 3] = mean
     return transform
@@ -172,7 +153,7 @@ def masked_median(values, valid):
     """Return the lower median (B,) of each row's valid values (B, S); NaN where none is.
 
     As torch.nanmedian of the values with the invalid ones NaN; on the CPU through
-    numpy's row sort, which at the ICP's (201, 64) costs a fifth of torch's selection.
+    numpy's row sort, which at the ICP's sizes is cheaper than torch's selection.
     """
     if values.device.type != 'cpu':
         return torch.nanmedian(torch.where(valid, values, torch.nan), dim=1).values
@@ -225,7 +206,7 @@ def icp(points, mask, model, params=IcpParams(), field=None, initial=None, gener
         *partner, squared = fit.pairs(surface)
         if iteration == params.iterations:
             break  # the last lookup only scores the fit
-        # (a broadcast difference then an in-place test: a broadcast <= costs 3 times more)
+        # (a broadcast difference then an in-place test: cheaper than a broadcast <=)
         weights = (squared - _median_limit(squared, mask, params)[:, None]).le_(0).mul_(real)
         fit.update(*partner, weights)
     inliers = weights.sum(1).clamp(min=1)
@@ -286,8 +267,8 @@ class _PlanarFit:
     the estimate maps a tool point p to e^(i angle) p + shift, and the Procrustes solve
     restricted to the plane is a few complex sums. The per-point work keeps real,
     contiguous coordinate planes (B, M): on the CPU, element-wise work on strided
-    (B, 3, M) views or complex (B, M) tensors costs 3-10 times as much, and at the
-    controller's 201 imprints of 128 points the per-point work is most of the ICP.
+    (B, 3, M) views or complex (B, M) tensors costs several times as much, and at the
+    controller's batch sizes the per-point work is most of the ICP.
     """
 
     def __init__(self, transform, points, params, field, model, normals):
@@ -311,7 +292,7 @@ class _PlanarFit:
         unit = torch.polar(torch.ones_like(self.angle), -self.angle)
         offset = -(unit * self.shift)
         c, s = unit.real[:, None], unit.imag[:, None]
-        # (a broadcast addcmul costs 5 times a broadcast product and sum on the CPU)
+        # (on the CPU a broadcast addcmul costs more than a broadcast product and sum)
         y = (c * self._y).sub_(s * self._z).add_(offset.real[:, None])
         z = (c * self._z).add_(s * self._y).add_(offset.imag[:, None])
         if self._field is not None:

@@ -13,18 +13,18 @@ from collections import deque
 import math
 import time
 
-from bubble_msgs_py import contract
+from bubble_msgs_py import contract, decoders
 from bubble_msgs_py.contract import ContractError
 from bubble_msgs_py.health import diagnostic_array, diagnostic_status, InputHealth, OK, WARN
-from bubble_msgs_py.node_runner import contract_publishers, parse_node_args, spin_node
-from bubble_msgs_py.point_cloud import check_tool_model, point_cloud_to_xyz
-from bubble_msgs_py.pose import (matrix_to_pose_stamped, pose_stamped_to_matrix,
-                                 wrench_stamped_to_vector)
+from bubble_msgs_py.node_runner import (contract_publishers, declare_parameters,
+                                        parse_node_args, spin_node)
+from bubble_msgs_py.parameters import ParameterSpec, SEED_RANGE
+from bubble_msgs_py.pose import matrix_to_pose_stamped
 from bubble_msgs_py.stamp import make_header, time_to_ns
 from bubble_msgs_py.subscription import subscribe_decoded
 from bubble_perception.icp import IcpParams
 from bubble_perception.imprint import ImprintParams
-from bubble_perception.pose_estimation import PoseEstimator, PoseEstimatorParams
+from bubble_perception.pose_estimation import AxisPrior, PoseEstimator, PoseEstimatorParams
 from geometry_msgs.msg import Point
 import numpy as np
 from rclpy.node import Node
@@ -32,15 +32,22 @@ from std_msgs.msg import Bool, ColorRGBA
 import torch
 from visualization_msgs.msg import Marker, MarkerArray
 
-PARAMETERS = {
-    'mode': ('fast', "ICP correspondences: 'fast' (closest-point field) or 'exact'"),
-    'iterations': (20, 'ICP iterations'),
-    'contact_threshold': (1.5, 'force along the surface normal that means contact (N)'),
-    'surface_height': (0.0, 'height of the table or board surface in the base frame (m)'),
-    'max_input_age': (0.2, 'largest stamp gap between the imprint and wrench/grasp pose (s)'),
-    'device': ('cpu', "torch device: 'cpu' or 'cuda'"),
-    'seed': (0, 'seeds the random ICP initialisation'),
-}
+# The estimator is built from them when a tool model arrives, except max_input_age,
+# which is read for every imprint.
+PARAMETERS = [
+    ParameterSpec('mode', 'fast', "ICP correspondences: 'fast' (closest-point field) or "
+                  "'exact'"),
+    ParameterSpec('iterations', 20, 'ICP iterations', (1, 1000)),
+    ParameterSpec('contact_threshold', 1.5,
+                  'force along the surface normal that means contact (N)', (0.0, 1000.0)),
+    ParameterSpec('surface_height', 0.0,
+                  'height of the table or board surface in the base frame (m)'),
+    ParameterSpec('max_input_age', 0.2,
+                  'largest stamp gap between the imprint and wrench/grasp pose (s)',
+                  (0.0, 60.0), read_only=False),
+    ParameterSpec('device', 'cpu', "torch device: 'cpu' or 'cuda'"),
+    ParameterSpec('seed', 0, 'seeds the random ICP initialisation', SEED_RANGE),
+]
 MAX_POINTS = ImprintParams().max_points  # a longer cloud is thinned to the imprint's size
 BUFFER = 200  # wrench and grasp-pose messages kept, to match imprints by stamp
 
@@ -50,35 +57,28 @@ class PoseEstimatorNode(Node):
 
     def __init__(self):
         super().__init__('pose_estimator')
-        for name, (default, _) in PARAMETERS.items():
-            self.declare_parameter(name, default)
+        self._value = declare_parameters(self, PARAMETERS)
         self.health = InputHealth()
-        self.estimator, self.prior_axis = None, None
+        self.estimator, self.prior = None, AxisPrior()
         self.buffers = {'wrench': deque(maxlen=BUFFER), 'grasp': deque(maxlen=BUFFER)}
         self.timings, self.estimates, self.last_rmse = {}, 0, math.nan
-        for topic, callback in ((contract.TOOL_MODEL, self._on_model),
-                                (contract.WRENCH, self._keep('wrench')),
-                                (contract.GRASP_POSE, self._keep('grasp')),
-                                (contract.IMPRINT, self._on_imprint)):
-            subscribe_decoded(self, topic, callback, self.health)
+        for topic, cause, callback in (
+                (contract.TOOL_MODEL, 'bad tool model', self._on_model),
+                (contract.WRENCH, 'bad wrench', self._keep('wrench')),
+                (contract.GRASP_POSE, 'bad grasp', self._keep('grasp'))):
+            subscribe_decoded(self, topic, callback, self.health, cause=cause)
+        # decoded after the tool-model check: without a model, an imprint is not looked at
+        subscribe_decoded(self, contract.IMPRINT, self._on_imprint, self.health)
         topics = [contract.TOOL_POSE, contract.TOOL_IN_CONTACT, contract.DIAGNOSTICS]
         self.pub = contract_publishers(self, topics)
         self.markers = self.create_publisher(MarkerArray, '~/markers', 1)
         self.create_timer(1.0, self._publish_diagnostics)
 
-    def _value(self, name):
-        return self.get_parameter(name).value
-
     def _drop(self, cause, detail=''):
         self.health.drop(self.get_logger(), cause, detail)
 
     def _keep(self, key):
-        def callback(msg):
-            try:
-                value = (wrench_stamped_to_vector(msg, contract.GRASP_FRAME) if key == 'wrench'
-                         else pose_stamped_to_matrix(msg, contract.BASE_FRAME))
-            except ContractError as err:
-                return self._drop(f'bad {key}', err)
+        def callback(msg, value):
             self.buffers[key].append((time_to_ns(msg.header.stamp), value))
         return callback
 
@@ -93,11 +93,7 @@ class PoseEstimatorNode(Node):
                    key=lambda j: abs(stamps[j] - stamp))
         return abs(stamps[best] - stamp) / 1e9, buffer[best][1]
 
-    def _on_model(self, msg):
-        try:
-            model = check_tool_model(point_cloud_to_xyz(msg))
-        except ContractError as err:
-            return self._drop('bad tool model', err)
+    def _on_model(self, msg, model):
         start = time.perf_counter()
         params = PoseEstimatorParams(
             mode=self._value('mode'), icp=IcpParams(iterations=self._value('iterations')),
@@ -106,7 +102,7 @@ class PoseEstimatorNode(Node):
         self.estimator = PoseEstimator(model, params, device=self._value('device'),
                                        seed=self._value('seed'))
         self.model = model
-        self.prior_axis = None
+        self.prior = AxisPrior()
         self.get_logger().info(f'tool model of {len(model)} points ready in '
                                f'{time.perf_counter() - start:.2f} s ({params.mode} ICP)')
 
@@ -114,10 +110,7 @@ class PoseEstimatorNode(Node):
         if self.estimator is None:
             return self._drop('no tool model yet')
         try:
-            if msg.header.frame_id != contract.GRASP_FRAME:
-                raise ContractError(f'imprint in frame {msg.header.frame_id!r}, expected '
-                                    f'{contract.GRASP_FRAME!r}')
-            points = point_cloud_to_xyz(msg)
+            points = decoders.imprint(msg)
         except ContractError as err:
             return self._drop('bad imprint', err)
         stamp = time_to_ns(msg.header.stamp)
@@ -136,7 +129,6 @@ class PoseEstimatorNode(Node):
         estimate = self._estimate(points, *inputs)
         self.timings['estimate_ms'] = (time.perf_counter() - start) * 1e3
         transform = estimate.transform[0].cpu().numpy().astype(np.float64)
-        self.prior_axis = torch.as_tensor(transform[:3, 2], dtype=torch.float32)
         self.last_rmse = float(estimate.rmse[0])
         self.estimates += 1
         self.pub[contract.TOOL_POSE.name].publish(
@@ -149,9 +141,8 @@ class PoseEstimatorNode(Node):
             points = points[np.linspace(0, len(points) - 1, MAX_POINTS).astype(int)]
         tensor = torch.as_tensor(points, dtype=torch.float32)[None]
         mask = torch.ones(tensor.shape[:2], dtype=torch.bool)
-        return self.estimator.estimate(
-            tensor, mask, torch.as_tensor(wrench)[None], torch.as_tensor(grasp_pose)[None],
-            prior_axis=self.prior_axis)
+        return self.prior.estimate(self.estimator, tensor, mask, torch.as_tensor(wrench)[None],
+                                   torch.as_tensor(grasp_pose)[None])
 
     def _markers(self, transform, imprint, header):
         posed = self.model @ transform[:3, :3].T + transform[:3, 3]
