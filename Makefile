@@ -33,16 +33,21 @@ test: $(INSTALLED)
 lint: $(INSTALLED)
 	$(PY) -m pytest tests/test_lint.py
 
+# Open3D (requirements-bench.txt) only adds perception's comparison rows: without it (no
+# wheel for this platform, no libusb-1.0-0) the benchmarks run and say it is missing.
+BENCH_EXTRAS := $(PY) -m pip install --disable-pip-version-check -q -r requirements-bench.txt \
+	|| echo 'bench: Open3D could not be installed; its comparison rows are skipped'
+
 bench: $(INSTALLED)
-	$(PY) -m pip install --disable-pip-version-check -q -r requirements-bench.txt
+	$(BENCH_EXTRAS)
 	$(PY) benchmarks/conversions.py
 	$(PY) benchmarks/sim_step.py
 	$(PY) benchmarks/perception.py
 	$(PY) benchmarks/control_step.py
 
-# Every benchmark, one table (issue 7).
+# Every benchmark, one table; fails when any benchmark fails.
 bench-all: $(INSTALLED)
-	$(PY) -m pip install --disable-pip-version-check -q -r requirements-bench.txt
+	$(BENCH_EXTRAS)
 	$(PY) benchmarks/all.py
 
 # Pose-estimation accuracy: the sample bags plus one fresh episode per tool.

@@ -3,9 +3,10 @@
 The membrane dynamics model (the shipped pivoting checkpoint, or an untrained one with
 `--untrained`), a settled simulated state of marker_20, N x T predicted states through the
 observation model in one batch. Rows: N = 100 (the paper's), 300 and 1000 with `fast` ICP,
-and N = 100 with `exact` ICP, so that the fast path's gain shows.
+and N = 100 with `exact` ICP, so that the fast path's gain shows. `--smoke`: N = 10 fast
+and exact, two repeats (a check that it runs; its numbers are not the benchmark's).
 
-    .venv/bin/python benchmarks/control_step.py [--device cuda] [--untrained]
+    .venv/bin/python benchmarks/control_step.py [--device cuda] [--untrained] [--smoke]
 """
 
 import argparse
@@ -22,6 +23,7 @@ from bubble_msgs_py.resources import config_file
 from bubble_perception.signature import MembraneSignature
 from bubble_sim.cell import CellConfig, SimulatedCell
 import numpy as np
+from timing import check_device
 import torch
 
 PAPER_S = {'dynamics_s': 4e-5, 'pose_estimation_s': 0.6, 'cost_s': 0.4, 'total_s': 3.0}
@@ -46,7 +48,9 @@ def main():
     parser = argparse.ArgumentParser(description=__doc__.split('\n')[0])
     parser.add_argument('--device', default='cpu')
     parser.add_argument('--untrained', action='store_true')
+    parser.add_argument('--smoke', action='store_true', help='N = 10, two repeats')
     args = parser.parse_args()
+    check_device(args.device)
     torch.set_grad_enabled(False)
     if args.untrained:
         model, source = make_model('membrane', TactileAutoencoder()).eval(), 'untrained'
@@ -61,8 +65,12 @@ def main():
     space = action_space('pivoting')
     goal = PivotingGoal(math.radians(20.0))
     rows = [(100, 'fast'), (300, 'fast'), (1000, 'fast'), (100, 'exact')]
+    repeats = {'fast': REPEATS, 'exact': 3}
+    if args.smoke:
+        rows, repeats = [(10, 'fast'), (10, 'exact')], {'fast': 2, 'exact': 2}
     print(f'control step on {args.device}, membrane dynamics ({source}), pivoting marker_20, '
-          f'T=2, median of {REPEATS} (exact: 3)')
+          f'T=2, median of {repeats["fast"]} (exact: {repeats["exact"]})'
+          + (' (smoke)' if args.smoke else ''))
     print(f'{"N":>5s} {"ICP":6s} {"dynamics ms":>12s} {"pose est ms":>12s} {"cost ms":>9s} '
           f'{"total ms":>9s} {"vs paper 3.0 s":>15s}')
     for samples, mode in rows:
@@ -71,7 +79,7 @@ def main():
             ControllerParams(num_samples=samples, icp_mode=mode), args.device)
         controller.command(tactile, obs.wrench, obs.grasp_pose, obs.tool_pose, obs.width)
         runs = []
-        for _ in range(REPEATS if mode == 'fast' else 3):
+        for _ in range(repeats[mode]):
             controller.command(tactile, obs.wrench, obs.grasp_pose, obs.tool_pose, obs.width)
             if args.device != 'cpu':
                 torch.cuda.synchronize()

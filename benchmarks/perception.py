@@ -9,7 +9,10 @@
   libusb-1.0-0); aim >= 5x faster than Open3D at equal or lower error. Also at twice
   the imprint's size (512 points), the speed/accuracy trade of ImprintParams.max_points.
 
-    .venv/bin/python benchmarks/perception.py [--device cuda]
+`--smoke`: the same measurements on 8 imprints with few rounds (a check that it runs; its
+numbers are not the benchmark's).
+
+    .venv/bin/python benchmarks/perception.py [--device cuda] [--smoke]
 """
 
 import argparse
@@ -27,20 +30,26 @@ from bubble_perception.pose_estimation import PoseEstimator
 from bubble_perception.signature import MembraneSignature
 from bubble_sim.cell import CellConfig, SimulatedCell
 import numpy as np
-from timing import median_ms
+from timing import check_device, median_ms
 import torch
 
 BATCH = 200
+SMOKE_BATCH = 8
 CONTROLLER_POINTS = 128  # the controller's subsample (IcpParams.max_points)
 
 
 def simulated_imprints(count, seed=0):
-    """Return (signature, [(depth frames, width, truth)]) from the simulated cell."""
+    """Return (signature, cell, reference frames, [(depth frames, width, truth)]).
+
+    The reference frames {side: [10 empty-membrane depth images (m)]} set the signature's
+    reference.
+    """
     cell = SimulatedCell(CellConfig(task='pivoting', tool_id='marker_20'), seed=seed)
     signature = MembraneSignature({s: cell.intrinsics for s in SIDES}, cell.calibration)
     empty = np.zeros((cell.intrinsics.height, cell.intrinsics.width))
-    signature.set_reference({s: [cell.cameras[s].depth_image(empty, cell.rng)
-                                 for _ in range(10)] for s in SIDES})
+    reference = {s: [cell.cameras[s].depth_image(empty, cell.rng) for _ in range(10)]
+                 for s in SIDES}
+    signature.set_reference(reference)
     rng = np.random.default_rng(seed)
     samples = []
     for _ in range(count):
@@ -49,13 +58,22 @@ def simulated_imprints(count, seed=0):
         cell.run_until_settled()
         frames = cell.render_depth()
         samples.append(({s: frames[s][0] for s in SIDES}, cell.state.width, cell.tool_pose))
-    return signature, cell, samples
+    return signature, cell, reference, samples
 
 
 def angle_errors(transforms, truths):
     errors = [abs((math.degrees(tool_angle(t) - tool_angle(g)) + 180) % 360 - 180)
               for t, g in zip(transforms, truths)]
     return float(np.median(errors))
+
+
+def open3d_missing():
+    """Return why Open3D cannot be imported ('' when it can)."""
+    try:
+        import open3d  # noqa: F401
+    except ImportError as err:  # also a missing shared library, e.g. libusb-1.0-0
+        return f'Open3D is not importable ({err})'
+    return ''
 
 
 def open3d_icp(points, masks, model, starts, params):
@@ -80,17 +98,21 @@ def open3d_icp(points, masks, model, starts, params):
 def main():
     parser = argparse.ArgumentParser(description=__doc__.split('\n')[0])
     parser.add_argument('--device', default='cpu')
+    parser.add_argument('--smoke', action='store_true', help='a few imprints and rounds')
     args = parser.parse_args()
+    check_device(args.device)
     torch.set_grad_enabled(False)
-    signature, cell, samples = simulated_imprints(BATCH)
+    batch = SMOKE_BATCH if args.smoke else BATCH
+    rounds = (lambda n: min(n, 2)) if args.smoke else (lambda n: n)
+    signature, cell, reference, samples = simulated_imprints(batch)
     depth, width, _ = samples[0]
-    signature_ms = median_ms(lambda: signature.process(depth, width), 50)
+    signature_ms = median_ms(lambda: signature.process(depth, width), rounds(50))
     frames = [signature.process(d, w) for d, w, _ in samples]
     points = torch.cat([f.imprint.points for f in frames])
     masks = torch.cat([f.imprint.mask for f in frames])
     wide = MembraneSignature({s: cell.intrinsics for s in SIDES}, cell.calibration,
                              imprint_params=ImprintParams(max_points=2 * points.shape[1]))
-    wide.reference = signature.reference
+    wide.set_reference(reference)  # the same frames: the same reference
     wide_frames = [wide.process(d, w).imprint for d, w, _ in samples]
     wide_points = torch.cat([f.points for f in wide_frames])
     wide_masks = torch.cat([f.mask for f in wide_frames])
@@ -103,7 +125,8 @@ def main():
     build_s = time.perf_counter() - build_start
     estimator = PoseEstimator(model, cache_dir=cache, device=args.device)
     wrench, grasp = torch.zeros(1, 6), torch.eye(4)[None]
-    live_ms = median_ms(lambda: estimator.estimate(points[:1], masks[:1], wrench, grasp), 30)
+    live_ms = median_ms(lambda: estimator.estimate(points[:1], masks[:1], wrench, grasp),
+                        rounds(30))
 
     axes = torch.as_tensor(np.stack([t[:3, 2] for t in truths]), dtype=torch.float32)
     start = initial_pose(points, masks, params, torch.Generator().manual_seed(0), axes)
@@ -120,36 +143,39 @@ def main():
         if args.device != 'cpu':
             torch.cuda.synchronize()
         return result
-    fast_ms = median_ms(lambda: batched(field), 10)
+    fast_ms = median_ms(lambda: batched(field), rounds(10))
     subsampled = dataclasses.replace(params, max_points=CONTROLLER_POINTS)
-    sub_ms = median_ms(lambda: batched(field, subsampled), 10)
+    sub_ms = median_ms(lambda: batched(field, subsampled), rounds(10))
     sub_error = angle_errors(batched(field, subsampled).transform.cpu().numpy(), truths)
-    wide_ms = median_ms(lambda: batched(field, prefix='wide_'), 10)
+    wide_ms = median_ms(lambda: batched(field, prefix='wide_'), rounds(10))
     wide_error = angle_errors(batched(field, prefix='wide_').transform.cpu().numpy(), truths)
-    exact_ms = median_ms(lambda: batched(None), 3)
+    exact_ms = median_ms(lambda: batched(None), rounds(3))
     fast_error = angle_errors(batched(field).transform.cpu().numpy(), truths)
     exact_error = angle_errors(batched(None).transform.cpu().numpy(), truths)
 
-    print(f'perception on {args.device}, tool marker_20, simulated imprints')
+    print(f'perception on {args.device}, tool marker_20, simulated imprints'
+          + (' (smoke: few imprints and rounds)' if args.smoke else ''))
     print(f'{"stage":50s} {"ms":>9s} {"x fast":>7s} {"angle err":>10s}')
     print(f'{"membrane signature, one depth pair":50s} {signature_ms:9.2f}   (aim <= 3 ms)')
     print(f'{"one live pose estimate (fast ICP + contact)":50s} {live_ms:9.2f}   (aim <= 15 ms)')
-    print(f'{f"ICP, 200 imprints in one batch, fast, {points.shape[1]} points":50s} '
+    print(f'{f"ICP, {batch} imprints in one batch, fast, {points.shape[1]} points":50s} '
           f'{fast_ms:9.2f} {1.0:7.1f} {fast_error:8.2f} deg  (aim <= 30 ms)')
-    print(f'{f"ICP, 200 imprints, fast, {wide_points.shape[1]} points each":50s} '
+    print(f'{f"ICP, {batch} imprints, fast, {wide_points.shape[1]} points each":50s} '
           f'{wide_ms:9.2f} {wide_ms / fast_ms:7.1f} {wide_error:8.2f} deg')
-    print(f'{f"ICP, 200 imprints, fast, {CONTROLLER_POINTS} points each":50s} {sub_ms:9.2f} '
-          f'{sub_ms / fast_ms:7.1f} {sub_error:8.2f} deg')
-    print(f'{"ICP, 200 imprints in one batch, exact":50s} {exact_ms:9.2f} '
+    print(f'{f"ICP, {batch} imprints, fast, {CONTROLLER_POINTS} points each":50s} '
+          f'{sub_ms:9.2f} {sub_ms / fast_ms:7.1f} {sub_error:8.2f} deg')
+    print(f'{f"ICP, {batch} imprints in one batch, exact":50s} {exact_ms:9.2f} '
           f'{exact_ms / fast_ms:7.1f} {exact_error:8.2f} deg')
-    try:
+    missing = open3d_missing()
+    if missing:
+        print(f'ICP, Open3D comparison skipped: {missing} '
+              '(pip install -r requirements-bench.txt)')
+    else:
         o3d_s, o3d_transforms = open3d_icp(points, masks, model, start, params)
         o3d_ms = o3d_s * 1e3
-        print(f'{"ICP, 200 imprints one by one, Open3D":50s} {o3d_ms:9.2f} '
+        print(f'{f"ICP, {batch} imprints one by one, Open3D":50s} {o3d_ms:9.2f} '
               f'{o3d_ms / fast_ms:7.1f} {angle_errors(o3d_transforms, truths):8.2f} deg'
               '  (aim: fast >= 5x faster)')
-    except ImportError:
-        print('Open3D is not installed (pip install -r requirements-bench.txt): no comparison')
     print(f'closest-point field built in {build_s:.2f} s (cached afterwards)')
 
 
