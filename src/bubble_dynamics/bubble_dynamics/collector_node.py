@@ -353,10 +353,14 @@ class Collector(Node):
         self._write(contract.CARTESIAN_DELTA_CMD.name, serialize_message(delta))
 
     def _progress(self):
+        # one line per sequence: a steady cadence of `sequence_length` transitions
         elapsed = time.monotonic() - self._started
         kept = self.counts['kept']
-        print(f'collector: {kept}/{self.target} transitions, {kept / max(elapsed, 1e-9):.2f}/s, '
-              f'{self.counts["discarded_sequences"]} sequences discarded', flush=True)
+        rate = kept / max(elapsed, 1e-9)
+        left = f'{max(self.target - kept, 0) / rate:.0f} s' if rate > 0 else 'unknown'
+        print(f'collector: {kept}/{self.target} transitions, {rate:.2f}/s, '
+              f'{self.counts["discarded_sequences"]} sequences discarded, '
+              f'{elapsed:.0f} s elapsed, about {left} left', flush=True)
 
     def _publish_diagnostics(self):
         values = {**self.counts, 'target': self.target, **self.health.values()}

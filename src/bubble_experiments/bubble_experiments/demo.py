@@ -7,7 +7,9 @@ run as separate processes over DDS; the controller pivots the tool toward the go
 angle, one action per settled observation. Each step prints the action, the estimated
 and the true tool angle and the step's timings; the end prints the final error.
 
-    bubble_demo [--feed 20] [--goal 70] [--steps 10] [--model membrane]
+    bubble_demo [--feed 20] [--goal 70] [--steps 10] [--model membrane] [--smoke]
+
+`--smoke`: 2 actions (unless --steps), a check that the loop runs end to end.
 """
 
 import argparse
@@ -34,6 +36,9 @@ def main(argv=None):
     parser.add_argument('--steps', type=int, default=10)
     parser.add_argument('--model', default='membrane')
     parser.add_argument('--tool', default='marker_20')
+    parser.add_argument('--smoke', action='store_true', help='2 actions (unless --steps)')
+    if parser.parse_known_args(argv)[0].smoke:
+        parser.set_defaults(steps=2)
     args = parser.parse_args(argv)
     print(f'demo: pivoting {args.tool} from {args.feed:.0f} deg to {args.goal:.0f} deg with '
           f'the {args.model} model, {args.steps} actions', flush=True)

@@ -1,6 +1,6 @@
 """The paper's drawing experiment (appendix B.2) against the simulated cell, in process.
 
-    drawing_experiment [--runs 5] [--tools ...] [--methods ...]
+    drawing_experiment [--runs 5] [--tools ...] [--methods ...] [--smoke]
 
 For every method, tool and run: the simulated cell (seeded) holds the marker-like tool
 touching the board; the controller (the shipped drawing checkpoint of each method, or the
@@ -11,13 +11,20 @@ threshold, |D_meas AND D_goal| / |D_meas|) against the evaluation line, and the 
 coverage is reported beside it. Our choices where the paper is silent: the evaluation line
 runs along +y from the tip's start for `--line` metres (15 actions at the action space's
 mean of 10 mm); each run starts from its seed's sensor noise. Writes results.json and a
-figure like C.1 into --out. Same seed, same numbers.
+figure like C.1 into --out. Same seed, same numbers. A progress bar on stderr counts the
+drawings done of those planned, with the elapsed and remaining time.
+
+`--smoke` is the same code path at its smallest: 1 run of 1 training and 1 unseen tool,
+2 methods, 2 actions of 10 MPPI samples, into a fresh temporary folder (unless given
+--out); its numbers check that it runs, not how well the methods draw.
 """
 
 import argparse
 import dataclasses
 import json
 from pathlib import Path
+import sys
+import tempfile
 import time
 
 from bubble_experiments.cell_perception import CellPerception
@@ -30,8 +37,11 @@ from bubble_msgs_py.pose import tool_angle
 from bubble_sim.cell import CellConfig, SimulatedCell
 from bubble_sim.tools import TOOLS
 import torch
+from tqdm import tqdm
 
 METHODS = ('membrane', 'linear', 'object_pose', 'fixed', 'jacobian', 'pseudo_random')
+SMOKE = {'runs': 1, 'tools': ['marker_15', 'spatula'], 'methods': ['membrane', 'jacobian'],
+         'samples': 10, 'actions': 2}
 
 
 def run_trial(method, tool_id, seed, params, actions, line):
@@ -77,17 +87,28 @@ def main(argv=None):
     parser.add_argument('--samples', type=int, default=100, help='MPPI samples')
     parser.add_argument('--seed', type=int, default=0)
     parser.add_argument('--out', type=Path, default=Path('data/drawing'))
+    parser.add_argument('--smoke', action='store_true',
+                        help='the smallest run (options given explicitly still apply)')
+    if parser.parse_known_args(argv)[0].smoke:
+        parser.set_defaults(**SMOKE, out=None)
     args = parser.parse_args(argv)
+    if args.out is None:
+        args.out = Path(tempfile.mkdtemp(prefix='drawing_smoke_'))
     torch.set_grad_enabled(False)
     params = ControllerParams(num_samples=args.samples)
     start = time.monotonic()
     results = []
+    bar = tqdm(total=len(args.methods) * len(args.tools) * args.runs, unit='run',
+               desc='drawing', file=sys.stderr, dynamic_ncols=True)
     for method in args.methods:
         for tool_id in args.tools:
+            bar.set_postfix_str(f'{method}, {tool_id}')
             for run in range(args.runs):
                 results.append(run_trial(method, tool_id, args.seed + run, params,
                                          args.actions, args.line))
-        print(f'{method}: done ({time.monotonic() - start:.0f} s)', flush=True)
+                bar.update()
+        bar.write(f'{method}: done ({time.monotonic() - start:.0f} s)', file=sys.stdout)
+    bar.close()
     args.out.mkdir(parents=True, exist_ok=True)
     scores, coverage = summary(results, 'score'), summary(results, 'coverage')
     (args.out / 'results.json').write_text(json.dumps(
@@ -98,7 +119,7 @@ def main(argv=None):
     print_table(scores, f'drawing score, mean +- std over {args.runs} runs per tool',
                 '{:6.2f} +- {:5.2f}')
     print_table(coverage, 'coverage of the evaluation line', '{:6.2f} +- {:5.2f}')
-    print(f'({time.monotonic() - start:.0f} s)')
+    print(f'({time.monotonic() - start:.0f} s; results.json and drawing.png in {args.out})')
 
 
 if __name__ == '__main__':

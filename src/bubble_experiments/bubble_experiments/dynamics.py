@@ -1,46 +1,92 @@
 """The dynamics models' evidence: collect transitions from the simulated cell, train, report.
 
-    dynamics_experiment [--transitions 4000] [--out data]
+    dynamics_experiment [--transitions 4000] [--out data] [--smoke]
 
 Per task, the collector node drives a simulated cell (separate processes over DDS, like on
 the cell) for each training tool in turn, `transitions` in all, plus `unseen` transitions
 per unseen tool for the generalisation check; then `train` fits the tactile autoencoder on
 both tasks and every model of each task, and prints their validation errors. Bags that
-already exist are kept (delete them to collect again), so a stopped run resumes.
+already exist are kept (delete them to collect again), so a stopped run resumes. A
+progress bar on stderr counts the transitions collected of those planned, with the elapsed
+and remaining time; the training prints a line per model done of those planned.
+
+`--smoke` is the same code path at its smallest: 20 transitions of one training tool per
+task, no unseen tools, one epoch of each training, into a fresh temporary folder (unless
+given --out); the models it trains are not fit to ship.
 """
 
 import argparse
+import os
 from pathlib import Path
+import re
 import shutil
 import subprocess
 import sys
+import tempfile
 import time
 
+from bubble_dynamics.models import MODEL_KINDS
 from bubble_experiments.sim_collection import collector_command, sim_cell_command
 from bubble_msgs_py.process_group import ProcessGroup
 from bubble_sim.tools import TRAINING_TOOLS, UNSEEN_TOOLS
+from tqdm import tqdm
+
+SMOKE = {'transitions': 20, 'unseen': 0, 'tools': list(TRAINING_TOOLS[:1]), 'epochs': 1}
+PROGRESS = re.compile(r'collector: (\d+)/\d+ transitions')
 
 
-def collect(bag, task, tool, transitions, seed):
-    """Run sim_cell and the collector until `transitions` are in `bag`; return seconds."""
+def collect(bag, task, tool, transitions, seed, bar):
+    """Run sim_cell and the collector until `transitions` are in `bag`; return seconds.
+
+    Moves the progress bar `bar` on by the transitions collected (all of them at once for
+    a bag kept from an earlier run).
+    """
     if bag.exists():
-        print(f'{bag}: kept from an earlier run', flush=True)
+        bar.write(f'{bag}: kept from an earlier run', file=sys.stdout)
+        bar.update(transitions)
         return 0.0
     partial = bag.with_name(bag.name + '.partial')  # renamed once complete
     shutil.rmtree(partial, ignore_errors=True)
     bag.parent.mkdir(parents=True, exist_ok=True)
     start = time.monotonic()
+    bar.set_postfix_str(f'{task}, {tool}')
+    counted = 0
     with ProcessGroup() as group:
         group.start('sim_cell', sim_cell_command(task, tool, seed))
         collector = group.start('collector', collector_command(task, partial, transitions,
                                                                seed))
-        status = collector.wait(timeout=4 * 3600)
+        deadline = start + 4 * 3600
+        status = None
+        while status is None and time.monotonic() < deadline:
+            status = collector.wait(timeout=2.0)
+            kept = [int(m.group(1)) for m in map(PROGRESS.search, collector.lines[-20:]) if m]
+            if kept and min(kept[-1], transitions) > counted:
+                bar.update(min(kept[-1], transitions) - counted)
+                counted = min(kept[-1], transitions)
         if status != 0:
             raise SystemExit(f'collector failed for {bag}:\n' + collector.output[-2000:])
+    bar.update(transitions - counted)
     partial.rename(bag)
     elapsed = time.monotonic() - start
-    print(f'{bag}: {transitions} transitions in {elapsed:.0f} s', flush=True)
+    bar.write(f'{bag}: {transitions} transitions in {elapsed:.0f} s', file=sys.stdout)
     return elapsed
+
+
+def train(command, models):
+    """Run `train`, echoing its output and a progress line per model; return its status."""
+    start = time.monotonic()
+    done = 0
+    process = subprocess.Popen(command, stdout=subprocess.PIPE, text=True, bufsize=1,
+                               env={**os.environ, 'PYTHONUNBUFFERED': '1'})
+    for line in process.stdout:
+        print(line, end='', flush=True)
+        if re.match(r'^\w+ \w+: \{', line):  # '<task> <kind>: {errors}', one per model
+            done += 1
+            elapsed = time.monotonic() - start
+            print(f'dynamics: trained {done}/{models} models, {elapsed:.0f} s elapsed, '
+                  f'about {elapsed / done * (models - done):.0f} s left', file=sys.stderr,
+                  flush=True)
+    return process.wait()
 
 
 def main(argv=None):
@@ -49,24 +95,43 @@ def main(argv=None):
     parser.add_argument('--unseen', type=int, default=150, help='per unseen tool and task')
     parser.add_argument('--out', type=Path, default=Path('data'))
     parser.add_argument('--tasks', nargs='+', default=['pivoting', 'drawing'])
+    parser.add_argument('--tools', nargs='+', default=list(TRAINING_TOOLS),
+                        choices=TRAINING_TOOLS, help='training tools to collect')
+    parser.add_argument('--epochs', type=int,
+                        help="epochs of the autoencoder and of each model (train's defaults)")
     parser.add_argument('--collect-only', action='store_true')
+    parser.add_argument('--smoke', action='store_true',
+                        help='the smallest run (options given explicitly still apply)')
+    if parser.parse_known_args(argv)[0].smoke:
+        parser.set_defaults(**SMOKE, out=None)
     args = parser.parse_args(argv)
+    if args.out is None:
+        args.out = Path(tempfile.mkdtemp(prefix='dynamics_smoke_'))
+    unseen_tools = UNSEEN_TOOLS if args.unseen > 0 else ()
+    per_tool = -(-args.transitions // len(args.tools))
+    planned = len(args.tasks) * (per_tool * len(args.tools) + args.unseen * len(unseen_tools))
+    bar = tqdm(total=planned, unit='transition', desc='collection', file=sys.stderr,
+               dynamic_ncols=True)
     seconds = 0.0
     for task in args.tasks:
-        per_tool = -(-args.transitions // len(TRAINING_TOOLS))
-        for i, tool in enumerate(TRAINING_TOOLS):
+        for tool in args.tools:
+            i = TRAINING_TOOLS.index(tool)  # a tool's seed does not depend on the others
             seconds += collect(args.out / 'train' / f'{task}_{tool}', task, tool, per_tool,
-                               seed=10 * i + 1)
-        for i, tool in enumerate(UNSEEN_TOOLS):
+                               10 * i + 1, bar)
+        for i, tool in enumerate(unseen_tools):
             seconds += collect(args.out / 'unseen' / f'{task}_{tool}', task, tool,
-                               args.unseen, seed=10 * i + 5)
+                               args.unseen, 10 * i + 5, bar)
+    bar.close()
     print(f'collection: {seconds / 60:.1f} min', flush=True)
     if args.collect_only:
         return 0
     command = [sys.executable, '-m', 'bubble_dynamics.train', '--bags',
-               str(args.out / 'train'), '--unseen', str(args.out / 'unseen'),
-               '--out', str(args.out / 'models')]
-    return subprocess.call(command)
+               str(args.out / 'train'), '--out', str(args.out / 'models')]
+    if unseen_tools:
+        command += ['--unseen', str(args.out / 'unseen')]
+    if args.epochs is not None:
+        command += ['--autoencoder-epochs', str(args.epochs), '--epochs', str(args.epochs)]
+    return train(command, len(args.tasks) * len(MODEL_KINDS))
 
 
 if __name__ == '__main__':

@@ -1,6 +1,6 @@
 """The paper's pivoting experiment (appendix B.3) against the simulated cell, in process.
 
-    pivoting_experiment [--runs 10] [--tools ...] [--methods ...]
+    pivoting_experiment [--runs 10] [--tools ...] [--methods ...] [--smoke]
 
 For every method, tool and run: the simulated cell (seeded) holds the tool at its feed
 angle, the grasp turned so the tool meets the table at +-45 degrees toward a goal drawn in
@@ -10,7 +10,12 @@ checkpoint of each method, or the pseudo-random policy) acts on the live percept
 degrees), slip or overshoot. The score is |goal - achieved| with the true final angle
 (ground truth; the last stable one if the tool was lost). Prints the mean and std per
 method on training and unseen tools and writes results.json and a figure in the style of
-the paper's figure C.1 into --out. Same seed, same numbers.
+the paper's figure C.1 into --out. Same seed, same numbers. A progress bar on stderr
+counts the executions done of those planned, with the elapsed and remaining time.
+
+`--smoke` is the same code path at its smallest: 1 run of 1 training and 1 unseen tool,
+2 methods, at most 2 actions of 10 MPPI samples, into a fresh temporary folder (unless
+given --out); its numbers check that it runs, not how well the methods pivot.
 """
 
 import argparse
@@ -18,6 +23,8 @@ import dataclasses
 import json
 import math
 from pathlib import Path
+import sys
+import tempfile
 import time
 
 from bubble_experiments.cell_perception import CellPerception
@@ -31,12 +38,15 @@ from bubble_msgs_py.pose import tool_angle
 from bubble_sim.cell import CellConfig, SimulatedCell
 from bubble_sim.tools import TOOLS
 import torch
+from tqdm import tqdm
 
 METHODS = ('membrane', 'linear', 'object_pose', 'fixed', 'jacobian', 'pseudo_random')
+SMOKE = {'runs': 1, 'tools': ['marker_20', 'spatula'], 'methods': ['membrane', 'jacobian'],
+         'samples': 10, 'max_actions': 2}
 
 
-def run_trial(method, tool_id, trial, seed, params):
-    """Return the result dict of one execution."""
+def run_trial(method, tool_id, trial, seed, params, max_actions=MAX_ACTIONS):
+    """Return the result dict of one execution (at most `max_actions` actions)."""
     cell = SimulatedCell(CellConfig(task='pivoting', tool_id=tool_id,
                                     initial_angle=math.radians(trial.start_deg),
                                     initial_grasp_angle=math.radians(trial.grasp_deg)),
@@ -51,7 +61,7 @@ def run_trial(method, tool_id, trial, seed, params):
     stable, actions = math.degrees(cell.tool_angle), 0
     trace = []  # per action: the action, the estimated angle before it, the true one after
     outcome = pivoting_outcome(trial.start_deg, trial.goal_deg, stable, True)
-    while outcome is None and actions < MAX_ACTIONS:
+    while outcome is None and actions < max_actions:
         frame, observation, pose = perception.observe()
         if method == 'pseudo_random':
             action = policy.act(observation.width, tool_angle(pose))
@@ -81,29 +91,43 @@ def main(argv=None):
     parser.add_argument('--lambda', dest='lambda_', type=float,
                         default=ControllerParams.lambda_, help='MPPI temperature')
     parser.add_argument('--horizon', type=int, default=ControllerParams.horizon)
+    parser.add_argument('--max-actions', type=int, default=MAX_ACTIONS,
+                        help='actions per execution at most')
     parser.add_argument('--seed', type=int, default=0)
     parser.add_argument('--out', type=Path, default=Path('data/pivoting'))
+    parser.add_argument('--smoke', action='store_true',
+                        help='the smallest run (options given explicitly still apply)')
+    if parser.parse_known_args(argv)[0].smoke:
+        parser.set_defaults(**SMOKE, out=None)
     args = parser.parse_args(argv)
+    if args.out is None:
+        args.out = Path(tempfile.mkdtemp(prefix='pivoting_smoke_'))
     torch.set_grad_enabled(False)
     start = time.monotonic()
     params = ControllerParams(num_samples=args.samples, horizon=args.horizon,
                               lambda_=args.lambda_)
     results = []
+    bar = tqdm(total=len(args.methods) * len(args.tools) * args.runs, unit='run',
+               desc='pivoting', file=sys.stderr, dynamic_ncols=True)
     for method in args.methods:
         for tool_id in args.tools:
+            bar.set_postfix_str(f'{method}, {tool_id}')
             trials = pivoting_trials(args.runs, args.seed + sorted(TOOLS).index(tool_id))
             for run, trial in enumerate(trials):
-                results.append(run_trial(method, tool_id, trial, args.seed + run, params))
-        print(f'{method}: done ({time.monotonic() - start:.0f} s)', flush=True)
+                results.append(run_trial(method, tool_id, trial, args.seed + run, params,
+                                         args.max_actions))
+                bar.update()
+        bar.write(f'{method}: done ({time.monotonic() - start:.0f} s)', file=sys.stdout)
+    bar.close()
     args.out.mkdir(parents=True, exist_ok=True)
     table = summary(results)
     (args.out / 'results.json').write_text(json.dumps(
         {'runs': args.runs, 'tools': args.tools, 'seed': args.seed,
-         'params': dataclasses.asdict(params), 'summary': table, 'results': results},
-        indent=2))
+         'params': dataclasses.asdict(params), 'max_actions': args.max_actions,
+         'smoke': args.smoke, 'summary': table, 'results': results}, indent=2))
     figure(args.out / 'pivoting.png', results, ylabel='pivoting score |goal - achieved| (deg)')
     print_table(table, f'pivoting score (deg), mean +- std over {args.runs} runs per tool')
-    print(f'({time.monotonic() - start:.0f} s)')
+    print(f'({time.monotonic() - start:.0f} s; results.json and pivoting.png in {args.out})')
 
 
 if __name__ == '__main__':

@@ -1,6 +1,6 @@
 """Check that the controller's rollout ranks pivoting actions as the simulated cell does.
 
-    pivoting_cost_check [--goal 70] [--actions 300]
+    pivoting_cost_check [--goal 70] [--actions 300] [--smoke]
 
 From the settled start (marker_20 at 45 degrees in hand, straight grasp), draws random
 actions (widths in the controller's band), simulates each from a copy of the cell for the
@@ -8,7 +8,8 @@ true tool angle after it, and scores the same actions with the controller's one-
 rollout (membrane dynamics -> predicted maps -> ICP -> cost). Prints how well the
 predicted angles follow the true ones, and the true angles reached by the ten actions each
 cost ranks best: the controller's orientation-only goal, and the goal that also keeps the
-tool's position in hand (the cost this project used before).
+tool's position in hand (the cost this project used before). `--smoke`: 12 actions (a
+check that it runs; too few for the correlation to mean anything).
 """
 
 import argparse
@@ -46,6 +47,9 @@ def main(argv=None):
     parser.add_argument('--goal', type=float, default=70.0, help='goal tool angle (deg)')
     parser.add_argument('--actions', type=int, default=300)
     parser.add_argument('--seed', type=int, default=0)
+    parser.add_argument('--smoke', action='store_true', help='12 actions (unless --actions)')
+    if parser.parse_known_args(argv)[0].smoke:
+        parser.set_defaults(actions=12)
     args = parser.parse_args(argv)
     torch.set_grad_enabled(False)
     cell = SimulatedCell(CellConfig(task='pivoting', tool_id='marker_20',

@@ -1,6 +1,6 @@
 """Soak: the closed loop against the simulated cell for a long time, with the recorder on.
 
-    soak [--minutes 30] [--window 60] [--out data/soak]
+    soak [--minutes 30] [--window 60] [--out data/soak] [--smoke]
 
 Runs sim_cell, deformation, pose_estimator and the membrane-dynamics controller as
 separate processes, and bag_record on the state, tactile, estimate, command and
@@ -10,7 +10,11 @@ goal. Every `--window` seconds it prints and keeps: each process's memory (RSS),
 controller's step latency percentiles, the actions and episodes, and message loss (the
 ground-truth stream /sim/tool_pose received here, and the tactile signatures recorded,
 against what the cell reports it published). At the end: whether any memory grew over the run, the
-recorded bag re-read in full, and a JSON report in --out.
+recorded bag re-read in full, and a JSON report in --out. A progress bar on stderr
+counts the windows done of those planned, with the elapsed and remaining time.
+
+`--smoke`: the same run for 20 s in 5 s windows, 3 actions per episode, into a fresh
+temporary folder (unless given --out): a check that it runs, too short to see growth.
 """
 
 import argparse
@@ -19,6 +23,8 @@ import math
 from pathlib import Path
 import shutil
 import signal
+import sys
+import tempfile
 import time
 
 from bubble_experiments.closed_loop import ClosedLoop
@@ -29,11 +35,13 @@ from bubble_msgs_py.process_group import module_command
 from bubble_msgs_py.qos import to_rclpy
 from geometry_msgs.msg import PoseStamped
 import numpy as np
+from tqdm import tqdm
 
 RECORDED = [contract.WRENCH, contract.GRASP_POSE, contract.GRIPPER_WIDTH, contract.TACTILE,
             contract.IMPRINT, contract.TOOL_POSE, contract.GRIPPER_WIDTH_CMD,
             contract.CARTESIAN_DELTA_CMD, contract.DIAGNOSTICS, contract.SIM_TOOL_POSE]
 GROWTH_LIMIT = 1.2  # RSS at the end over RSS a quarter of the way in: more is growth
+SMOKE = {'minutes': 20 / 60, 'window': 5.0, 'actions': 3}
 
 
 def rss_mb(pid):
@@ -86,6 +94,8 @@ class Soak:
             self._new_episode(reset=False)
             start = time.monotonic()
             end = start + 60.0 * self.args.minutes
+            self.bar = tqdm(total=math.ceil(60.0 * self.args.minutes / self.args.window),
+                            unit='window', desc='soak', file=sys.stderr, dynamic_ncols=True)
             while time.monotonic() < end:
                 window_end = min(time.monotonic() + self.args.window, end)
                 steps_before = len(watcher.steps)
@@ -97,6 +107,8 @@ class Soak:
                         self._new_episode()
                 self._close_window(start, watcher.steps[steps_before:], truth_before,
                                    published_before)
+                self.bar.update()
+            self.bar.close()
             loop.processes['bag_record'].stop(signum=signal.SIGINT)
         return self._report()
 
@@ -129,10 +141,11 @@ class Soak:
         self.windows.append(window)
         rss = ' '.join(f'{n} {v:.0f}' for n, v in window['rss_mb'].items())
         lat = window['latency_ms']
-        print(f'soak {window["t_min"]:5.1f} min | RSS MB: {rss} | {len(steps)} actions, step '
-              f'p50 {lat["p50"]:.0f} p95 {lat["p95"]:.0f} p99 {lat["p99"]:.0f} ms | '
-              f'/sim/tool_pose loss {100 * window["truth_loss"]:.1f} % | '
-              f'{self.episodes} episodes', flush=True)
+        self.bar.write(f'soak {window["t_min"]:5.1f} min | RSS MB: {rss} | {len(steps)} '
+                       f'actions, step p50 {lat["p50"]:.0f} p95 {lat["p95"]:.0f} p99 '
+                       f'{lat["p99"]:.0f} ms | /sim/tool_pose loss '
+                       f'{100 * window["truth_loss"]:.1f} % | {self.episodes} episodes',
+                       file=sys.stdout)
 
     def _report(self):
         # growth: the end against a quarter of the way in (after start-up and warm-up)
@@ -167,7 +180,14 @@ def main(argv=None):
     parser.add_argument('--model', default='membrane')
     parser.add_argument('--seed', type=int, default=0)
     parser.add_argument('--out', type=Path, default=Path('data/soak'))
-    return Soak(parser.parse_args(argv)).run()
+    parser.add_argument('--smoke', action='store_true',
+                        help='20 s (options given explicitly still apply)')
+    if parser.parse_known_args(argv)[0].smoke:
+        parser.set_defaults(**SMOKE, out=None)
+    args = parser.parse_args(argv)
+    if args.out is None:
+        args.out = Path(tempfile.mkdtemp(prefix='soak_smoke_'))
+    return Soak(args).run()
 
 
 if __name__ == '__main__':
