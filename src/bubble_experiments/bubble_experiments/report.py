@@ -3,9 +3,12 @@
 Each result is a dict with at least 'method', 'split' ('train' or 'unseen') and the score.
 """
 
+import textwrap
+
 import numpy as np
 
 SPLITS = ('train', 'unseen')
+SPLIT_LABELS = {'train': 'training tools', 'unseen': 'unseen tools'}
 
 
 def summary(results, key='score_deg'):
@@ -34,8 +37,10 @@ def figure(path, results, key='score_deg', ylabel='score', title=''):
     import matplotlib
     matplotlib.use('Agg')
     import matplotlib.pyplot as plt
+    from matplotlib.lines import Line2D
     methods = list(dict.fromkeys(r['method'] for r in results))
-    fig, ax = plt.subplots(figsize=(1.6 * len(methods) + 2, 4))
+    width_in = 1.6 * len(methods) + 2
+    fig, ax = plt.subplots(figsize=(width_in, 4))
     jitter = np.random.default_rng(0)
     for i, method in enumerate(methods):
         for k, split in enumerate(SPLITS):
@@ -50,7 +55,13 @@ def figure(path, results, key='score_deg', ylabel='score', title=''):
                       linewidth=[1, 2, 1])
     ax.set_xticks([2 * i + 0.5 for i in range(len(methods))], methods)
     ax.set_ylabel(ylabel)
-    ax.set_title(title or f'{ylabel}: training tools (blue), unseen tools (orange)')
+    splits = [s for s in SPLITS if any(r['split'] == s for r in results)]
+    ax.legend(handles=[Line2D([], [], marker='o', linestyle='', color=f'C{SPLITS.index(s)}',
+                              label=SPLIT_LABELS[s]) for s in splits]
+              + [Line2D([], [], color='k', label='mean +- std')], fontsize=8)
+    # wrapped to the figure's width (about 9 characters an inch at this size)
+    ax.set_title(textwrap.fill(title or f'{ylabel} per method', int(9 * width_in)),
+                 fontsize=10)
     fig.tight_layout()
     fig.savefig(path, dpi=90)
     plt.close(fig)
