@@ -73,6 +73,15 @@ pivoting: $(INSTALLED)
 drawing: $(INSTALLED)
 	$(PY) -m bubble_experiments.drawing --runs 5 --out data/drawing
 
+# docs/results.md: every benchmark and both experiments at the sizes above (about an hour).
+# Existing runs are used instead of rerunning them with, e.g.,
+#   make results RESULTS_ARGS='--pivoting data/pivoting --drawing data/drawing'
+# and `benchmarks/results.py --smoke` checks the whole chain in minutes.
+.PHONY: results
+results: $(INSTALLED)
+	$(BENCH_EXTRAS)
+	$(PY) benchmarks/results.py $(RESULTS_ARGS)
+
 # Issue 8's soak: 30 minutes of closed loop with the recorder on (not part of CI).
 soak: $(INSTALLED)
 	$(PY) -m bubble_experiments.soak --minutes 30 --out data/soak

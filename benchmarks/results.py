@@ -1,0 +1,214 @@
+"""`make results`: the benchmarks and the paper's two experiments, written to docs/results.md.
+
+    .venv/bin/python benchmarks/results.py [--smoke] [--device cuda]
+        [--pivoting DIR] [--drawing DIR] [--benchmarks JSON] [--out data] [--docs docs]
+
+Runs benchmarks/all.py (`--json`), the pivoting experiment at `--pivoting-runs` (10, as
+`make pivoting`) and the drawing experiment at `--drawing-runs` (5, as `make drawing`),
+every method and tool, into --out; `--smoke` runs each at its smallest instead (a check
+that the chain works: its numbers mean nothing) into a temporary folder. An experiment's
+existing output folder (`--pivoting data/pivoting`, `--drawing data/drawing`: its
+results.json and figure) or a benchmark JSON of all.py is used as it is instead of a rerun;
+the full experiments take 10 to 25 minutes each.
+
+docs/results.md holds: the commit (`+dirty` when the tree had changes), the date, the CPU
+model and core count, the torch version; every benchmark's output (absolute times on that
+CPU, and ratios against each baseline measured in the same run); per experiment the
+method x training/unseen table (mean +- std of the score, successes) and its figure,
+copied into docs/.
+"""
+
+import argparse
+import datetime
+import json
+import os
+from pathlib import Path
+import shutil
+import subprocess
+import sys
+import tempfile
+
+from bubble_experiments.report import SPLITS, summary
+
+HERE = Path(__file__).resolve().parent
+REPO = HERE.parent
+SPLIT_NAMES = {'train': 'training tools', 'unseen': 'unseen tools'}
+
+
+def run(command):
+    """Run `command` (its output shown as it comes); exit with its status if it fails."""
+    print('results: ' + ' '.join(str(c) for c in command), flush=True)
+    status = subprocess.call([str(c) for c in command])
+    if status != 0:
+        sys.exit(f'results: failed with exit status {status}: {" ".join(map(str, command))}')
+
+
+def git(*args):
+    return subprocess.run(['git', '-C', str(REPO), *args], capture_output=True,
+                          text=True).stdout.strip()
+
+
+def stamp():
+    """Return {commit, date, cpu, cores, torch} of this machine and checkout."""
+    commit = git('rev-parse', '--short', 'HEAD') or 'unknown'
+    if git('status', '--porcelain', '--untracked-files=no'):
+        commit += '+dirty'
+    cpu = 'unknown'
+    try:
+        for line in Path('/proc/cpuinfo').read_text().splitlines():
+            if line.startswith('model name'):
+                cpu = line.split(':', 1)[1].strip()
+                break
+    except OSError:
+        pass
+    import torch
+    return {'commit': commit,
+            'date': datetime.datetime.now(datetime.timezone.utc).strftime('%Y-%m-%d %H:%M UTC'),
+            'cpu': cpu, 'cores': os.cpu_count(), 'torch': torch.__version__}
+
+
+def cell(row, split, fmt):
+    if split not in row:
+        return '-'
+    mean, std, n = row[split]
+    return f'{fmt.format(mean)} +- {fmt.format(std)} (n = {n})'
+
+
+def count_cells(results, method, key):
+    """Return one cell per split: 'k / n' results of `method` for which key(result)."""
+    cells = []
+    for split in SPLITS:
+        rows = [r for r in results if r['method'] == method and r['split'] == split]
+        cells.append(f'{sum(map(key, rows))} / {len(rows)}' if rows else '-')
+    return cells
+
+
+def pivoting_section(folder, docs):
+    data = json.loads((folder / 'results.json').read_text())
+    results = data['results']
+    table = summary(results)
+    size = (f'{data["runs"]} run(s) per tool and method, tools {", ".join(data["tools"])}, '
+            f'MPPI N = {data["params"]["num_samples"]}, at most '
+            f'{data.get("max_actions", 10)} actions' + (' (smoke size)'
+                                                        if data.get('smoke') else ''))
+    lines = ['## Pivoting (appendix B.3)', '', f'From `{folder}`: {size}. Score: |goal - '
+             'achieved| of the true final tool angle (deg, lower is better); success: within '
+             '4 degrees of the goal.', '',
+             '| method | score, training tools | score, unseen tools | successes, training '
+             '| successes, unseen |', '|---|---|---|---|---|']
+    for method, row in table.items():
+        wins = count_cells(results, method, lambda r: r['outcome'] == 'success')
+        lines.append(f'| {method} | {cell(row, "train", "{:.1f}")} | '
+                     f'{cell(row, "unseen", "{:.1f}")} | {wins[0]} | {wins[1]} |')
+    lines += figure_lines(folder / 'pivoting.png', docs, 'results_pivoting.png',
+                          'pivoting score per method')
+    return lines
+
+
+def drawing_section(folder, docs):
+    data = json.loads((folder / 'results.json').read_text())
+    results, args = data['results'], data['args']
+    scores, coverage = summary(results, 'score'), summary(results, 'coverage')
+    tools = ', '.join(dict.fromkeys(r['tool'] for r in results))
+    size = (f'{args["runs"]} run(s) per tool and method, tools {tools}, '
+            f'{args["actions"]} actions, MPPI N = {data["params"]["num_samples"]}'
+            + (' (smoke size)' if args.get('smoke') == 'True' else ''))
+    lines = ['## Drawing (appendix B.2)', '', f'From `{folder}`: {size}. Score: the share of '
+             'the drawn pixels on the evaluation line, |D_meas AND D_goal| / |D_meas| (higher '
+             'is better); coverage: the share of the line drawn. B.2 defines no success; the '
+             'count is of drawings whose tool was still in the grasp at the end.', '',
+             '| method | score, training tools | score, unseen tools | coverage, training | '
+             'coverage, unseen | in grasp, training | in grasp, unseen |',
+             '|---|---|---|---|---|---|---|']
+    for method, row in scores.items():
+        held = count_cells(results, method, lambda r: r['in_grasp'])
+        lines.append(f'| {method} | {cell(row, "train", "{:.2f}")} | '
+                     f'{cell(row, "unseen", "{:.2f}")} | '
+                     f'{cell(coverage[method], "train", "{:.2f}")} | '
+                     f'{cell(coverage[method], "unseen", "{:.2f}")} | {held[0]} | {held[1]} |')
+    lines += figure_lines(folder / 'drawing.png', docs, 'results_drawing.png',
+                          'drawing score per method')
+    return lines
+
+
+def figure_lines(source, docs, name, alt):
+    if not source.exists():
+        return ['', f'(no figure: {source} is missing)', '']
+    shutil.copyfile(source, docs / name)
+    return ['', f'![{alt}]({name})', '']
+
+
+def benchmark_section(path, info):
+    data = json.loads(path.read_text())
+    lines = ['## Benchmarks', '',
+             f'From `benchmarks/all.py` on {data["device"]}'
+             + (' at smoke size (the numbers mean nothing)' if data['smoke'] else '')
+             + f'; absolute times on {info["cpu"]} ({info["cores"]} cores). Ratios (`x ours`, '
+             '`x fast`, `vs paper`) are against the baseline measured in the same run.', '']
+    for bench in data['benchmarks']:
+        lines += [f'### {bench["name"]}', '', '```']
+        lines += bench.get('output') or bench['rows']
+        if bench['status'] != 0:
+            lines += [f'FAILED (exit status {bench["status"]})', *bench['errors']]
+        lines += ['```', '']
+    return lines
+
+
+def main(argv=None):
+    parser = argparse.ArgumentParser(description=__doc__.split('\n')[0])
+    parser.add_argument('--smoke', action='store_true',
+                        help='every benchmark and experiment at its smallest')
+    parser.add_argument('--device', default='cpu', help='torch device of the benchmarks')
+    parser.add_argument('--pivoting-runs', type=int, default=10, help='runs per tool')
+    parser.add_argument('--drawing-runs', type=int, default=5, help='runs per tool')
+    parser.add_argument('--pivoting', type=Path, help='existing pivoting output folder')
+    parser.add_argument('--drawing', type=Path, help='existing drawing output folder')
+    parser.add_argument('--benchmarks', type=Path, help='existing JSON of benchmarks/all.py')
+    parser.add_argument('--out', type=Path,
+                        help='folder of the runs (default: data, or a temporary one with '
+                        '--smoke)')
+    parser.add_argument('--docs', type=Path, default=REPO / 'docs',
+                        help='where results.md and its figures go')
+    args = parser.parse_args(argv)
+    info = stamp()  # before anything is written: the tree as it was run
+    out = args.out or (Path(tempfile.mkdtemp(prefix='results_smoke_')) if args.smoke
+                       else REPO / 'data')
+    out.mkdir(parents=True, exist_ok=True)
+    size = ['--smoke'] if args.smoke else []
+    bench = args.benchmarks
+    if bench is None:
+        bench = out / 'benchmarks.json'
+        # a failing benchmark fails `results` after its table is written below
+        status = subprocess.call([sys.executable, str(HERE / 'all.py'), *size, '--device',
+                                  args.device, '--json', str(bench)])
+        if not bench.exists():
+            sys.exit(f'results: benchmarks/all.py failed (exit status {status})')
+    pivoting, drawing = args.pivoting, args.drawing
+    if pivoting is None:
+        pivoting = out / 'pivoting'
+        run([sys.executable, '-m', 'bubble_experiments.pivoting', *size, *(
+            [] if args.smoke else ['--runs', args.pivoting_runs]), '--out', pivoting])
+    if drawing is None:
+        drawing = out / 'drawing'
+        run([sys.executable, '-m', 'bubble_experiments.drawing', *size, *(
+            [] if args.smoke else ['--runs', args.drawing_runs]), '--out', drawing])
+    args.docs.mkdir(parents=True, exist_ok=True)
+    lines = ['# Results', '',
+             f'Commit {info["commit"]}, {info["date"]}, {info["cpu"]} ({info["cores"]} '
+             f'cores), torch {info["torch"]}. Written by `make results` '
+             '(benchmarks/results.py); same seed, same experiment numbers.', '']
+    lines += pivoting_section(pivoting, args.docs)
+    lines += drawing_section(drawing, args.docs)
+    lines += benchmark_section(bench, info)
+    (args.docs / 'results.md').write_text('\n'.join(lines).rstrip() + '\n')
+    print(f'results: wrote {args.docs / "results.md"}')
+    failed = [b['name'] for b in json.loads(bench.read_text())['benchmarks']
+              if b['status'] != 0]
+    if failed:
+        print(f'results: benchmarks failed: {", ".join(failed)}', file=sys.stderr)
+        return 1
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())
