@@ -7,7 +7,8 @@
 Runs each benchmark script (and `replay` on a sample bag, for its speed against real
 time) as a subprocess, one after the other so that they do not share the CPU, and prints
 their headline rows under one header; each row's ratios were measured within its own run.
-`--smoke` is passed to every script (a check that each runs, not a measurement),
+`--smoke` is passed to every script (a check that each runs, not a measurement; the
+replay's controller then draws 10 samples),
 `--device` to those that run torch models. Exits 1 when any of them fails, after the
 table; `--json` also writes every benchmark's rows and exit status to a file.
 """
@@ -60,7 +61,8 @@ def main(argv=None):
                      errors))
     with tempfile.TemporaryDirectory() as out:
         status, lines, errors = run([sys.executable, '-m', 'bubble_mppi.replay', str(BAG),
-                                     '--out', out, '--no-figures'])
+                                     '--out', out, '--no-figures']
+                                    + ['--samples', '10'] * args.smoke)
         rows.append(('replay (sample bag)', status,
                      [line.strip() for line in lines
                       if 'real time' in line or 'step median' in line], lines, errors))

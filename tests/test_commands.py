@@ -1,0 +1,173 @@
+"""Every command at its `--smoke` size, as a subprocess: it exits 0 and writes what it should.
+
+The benchmarks (through benchmarks/all.py, which runs each script), the experiment drivers
+of bubble_experiments and benchmarks/results.py. Each smoke run is the real code path at
+its smallest size; the checks are on what it wrote and printed, never on its timings.
+"""
+
+import json
+from pathlib import Path
+import re
+import subprocess
+import sys
+
+import pytest
+import torch
+
+REPO = Path(__file__).resolve().parents[1]
+TIMEOUT_S = 480  # generous: a smoke run takes seconds to a minute or two on a loaded machine
+
+
+def run(*args, timeout=TIMEOUT_S):
+    """Run `python args...` in the repository; return the finished process (exit status 0)."""
+    done = subprocess.run([sys.executable, *map(str, args)], cwd=REPO, capture_output=True,
+                          text=True, timeout=timeout)
+    assert done.returncode == 0, (f'exit status {done.returncode}\nstdout:\n'
+                                  f'{done.stdout[-3000:]}\nstderr:\n{done.stderr[-3000:]}')
+    return done
+
+
+@pytest.fixture(scope='module')
+def benchmarks(tmp_path_factory):
+    path = tmp_path_factory.mktemp('benchmarks') / 'benchmarks.json'
+    return path, run('benchmarks/all.py', '--smoke', '--json', path)
+
+
+@pytest.fixture(scope='module')
+def pivoting(tmp_path_factory):
+    out = tmp_path_factory.mktemp('pivoting')
+    return out, run('-m', 'bubble_experiments.pivoting', '--smoke', '--out', out)
+
+
+@pytest.fixture(scope='module')
+def drawing(tmp_path_factory):
+    out = tmp_path_factory.mktemp('drawing')
+    return out, run('-m', 'bubble_experiments.drawing', '--smoke', '--out', out)
+
+
+@pytest.mark.slow
+def test_every_benchmark_runs_at_smoke_size(benchmarks):
+    path, done = benchmarks
+    report = json.loads(path.read_text())
+    assert report['smoke'] and report['device'] == 'cpu'
+    names = [b['name'] for b in report['benchmarks']]
+    assert names == ['conversions', 'simulator', 'perception', 'control step (table 4)',
+                     'replay (sample bag)']
+    for bench in report['benchmarks']:
+        assert bench['status'] == 0 and bench['rows'], bench
+        assert f'[{bench["name"]}]' in done.stdout
+    perception = '\n'.join(report['benchmarks'][2]['output'])
+    assert 'membrane signature' in perception and 'exact' in perception
+    # Open3D is optional: its row, or one line saying why it is missing
+    assert 'Open3D' in perception
+    control = '\n'.join(report['benchmarks'][3]['rows'])
+    assert ' fast ' in control and ' exact ' in control
+    assert 'x real time' in '\n'.join(report['benchmarks'][4]['rows'])
+
+
+@pytest.mark.skipif(torch.cuda.is_available(), reason='this machine has CUDA')
+def test_a_device_without_cuda_is_one_line_and_a_failure():
+    for script in ('benchmarks/all.py', 'benchmarks/perception.py',
+                   'benchmarks/control_step.py'):
+        done = subprocess.run([sys.executable, script, '--device', 'cuda'], cwd=REPO,
+                              capture_output=True, text=True, timeout=TIMEOUT_S)
+        assert done.returncode != 0, script
+        error = done.stderr.strip()
+        assert 'CUDA is not available' in error and '\n' not in error, (script, error)
+
+
+@pytest.mark.slow
+def test_pivoting_runs_at_smoke_size(pivoting):
+    out, done = pivoting
+    data = json.loads((out / 'results.json').read_text())
+    assert data['smoke'] and data['runs'] == 1 and data['max_actions'] == 2
+    results = data['results']
+    assert len(results) == 4  # 2 methods x (1 training + 1 unseen tool) x 1 run
+    assert {(r['method'], r['split']) for r in results} == {
+        (m, s) for m in ('membrane', 'jacobian') for s in ('train', 'unseen')}
+    for result in results:
+        assert 0.0 <= result['score_deg'] <= 180.0 and result['actions'] <= 2
+    assert set(data['summary']) == {'membrane', 'jacobian'}
+    assert (out / 'pivoting.png').stat().st_size > 10_000
+    assert 'pivoting score (deg)' in done.stdout
+    assert '4/4' in done.stderr  # the progress bar: runs done of runs planned
+
+
+@pytest.mark.slow
+def test_drawing_runs_at_smoke_size(drawing):
+    out, done = drawing
+    data = json.loads((out / 'results.json').read_text())
+    assert data['args']['smoke'] == 'True' and data['args']['actions'] == '2'
+    results = data['results']
+    assert len(results) == 4
+    assert {(r['method'], r['split']) for r in results} == {
+        (m, s) for m in ('membrane', 'jacobian') for s in ('train', 'unseen')}
+    for result in results:
+        assert 0.0 <= result['score'] <= 1.0 and 0.0 <= result['coverage'] <= 1.0
+    assert set(data['score']) == {'membrane', 'jacobian'}
+    assert (out / 'drawing.png').stat().st_size > 10_000
+    assert 'coverage of the evaluation line' in done.stdout and '4/4' in done.stderr
+
+
+@pytest.mark.slow
+def test_pivoting_cost_check_runs_at_smoke_size():
+    done = run('-m', 'bubble_experiments.pivoting_cost_check', '--smoke')
+    assert '12 random actions' in done.stdout and 'correlation' in done.stdout
+    assert done.stdout.count('the ten best-ranked actions reach') == 2
+
+
+@pytest.mark.slow
+@pytest.mark.ros
+def test_dynamics_collects_and_trains_at_smoke_size(tmp_path):
+    done = run('-m', 'bubble_experiments.dynamics', '--smoke', '--out', tmp_path)
+    for task in ('pivoting', 'drawing'):
+        assert (tmp_path / 'train' / f'{task}_marker_15' / 'metadata.yaml').exists()
+    assert not (tmp_path / 'unseen').exists()
+    report = json.loads((tmp_path / 'models' / 'report.json').read_text())
+    assert report['config']['dynamics_epochs'] == 1
+    assert report['config']['autoencoder_epochs'] == 1
+    for task in ('pivoting', 'drawing'):
+        assert set(report['tasks'][task]) == {'membrane', 'linear', 'object_pose', 'fixed',
+                                              'jacobian'}
+        assert (tmp_path / 'models' / f'{task}_membrane.pt').exists()
+    assert '40/40' in done.stderr  # collection: transitions done of planned
+    assert 'trained 10/10 models' in done.stderr
+
+
+@pytest.mark.slow
+@pytest.mark.ros
+def test_soak_runs_at_smoke_size(tmp_path):
+    done = run('-m', 'bubble_experiments.soak', '--smoke', '--out', tmp_path)
+    report = json.loads((tmp_path / 'soak.json').read_text())
+    assert len(report['windows']) == 4  # 20 s in 5 s windows
+    assert all(report['windows'][-1]['alive'].values())
+    assert report['bag']['messages'] > 0 and not report['bag']['recovered']
+    assert 'memory: no process grew' in done.stdout and '4/4' in done.stderr
+
+
+@pytest.mark.slow
+@pytest.mark.ros
+def test_demo_runs_at_smoke_size():
+    done = run('-m', 'bubble_experiments.demo', '--smoke')
+    assert '2 actions' in done.stdout and re.search(r'demo: step +\d+: action', done.stdout)
+    assert 'final error' in done.stdout
+
+
+@pytest.mark.slow
+def test_results_are_written_from_existing_runs(tmp_path, benchmarks, pivoting, drawing):
+    docs = tmp_path / 'docs'
+    run('benchmarks/results.py', '--benchmarks', benchmarks[0], '--pivoting', pivoting[0],
+        '--drawing', drawing[0], '--docs', docs)
+    text = (docs / 'results.md').read_text()
+    cpu = next(line.split(':', 1)[1].strip() for line in
+               Path('/proc/cpuinfo').read_text().splitlines()
+               if line.startswith('model name'))
+    assert cpu in text and f'torch {torch.__version__}' in text
+    commit = subprocess.run(['git', 'rev-parse', '--short', 'HEAD'], cwd=REPO,
+                            capture_output=True, text=True).stdout.strip()
+    assert f'Commit {commit}' in text
+    for heading in ('## Pivoting', '## Drawing', '## Benchmarks', '### perception'):
+        assert heading in text
+    assert text.count('| membrane |') == 2 and text.count('| jacobian |') == 2
+    for figure in ('results_pivoting.png', 'results_drawing.png'):
+        assert f']({figure})' in text and (docs / figure).stat().st_size > 10_000
