@@ -51,7 +51,10 @@ def main(argv=None):
     args = parser.parse_args(argv)
     check_device(args.device)
     rows = []  # (name, exit status, kept lines, all its output, stderr tail)
-    for name, (script, takes_device, patterns) in BENCHMARKS.items():
+    for i, (name, (script, takes_device, patterns)) in enumerate(BENCHMARKS.items()):
+        # a full run takes minutes: say what runs, on stderr, so the table stays clean
+        print(f'benchmarks: {i + 1}/{len(BENCHMARKS) + 1} {name}', file=sys.stderr,
+              flush=True)
         command = [sys.executable, str(HERE / script)] + ['--smoke'] * args.smoke
         if takes_device:
             command += ['--device', args.device]
@@ -59,6 +62,8 @@ def main(argv=None):
         kept = [line for line in lines if any(re.search(p, line) for p in patterns)]
         rows.append((name, status, (kept or lines[-3:]) if status == 0 else [], lines,
                      errors))
+    print(f'benchmarks: {len(BENCHMARKS) + 1}/{len(BENCHMARKS) + 1} replay (sample bag)',
+          file=sys.stderr, flush=True)
     with tempfile.TemporaryDirectory() as out:
         status, lines, errors = run([sys.executable, '-m', 'bubble_mppi.replay', str(BAG),
                                      '--out', out, '--no-figures']
