@@ -168,8 +168,8 @@ def main():
           f'{exact_ms / fast_ms:7.1f} {exact_error:8.2f} deg')
     missing = open3d_missing()
     if missing:
-        print(f'ICP, Open3D comparison skipped: {missing} '
-              '(pip install -r requirements-bench.txt)')
+        print(f'ICP, Open3D comparison skipped: {missing} (pip install -r '
+              "requirements-bench.txt; Open3D needs Debian's libusb-1.0-0 too)")
     else:
         o3d_s, o3d_transforms = open3d_icp(points, masks, model, start, params)
         o3d_ms = o3d_s * 1e3

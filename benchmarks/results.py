@@ -83,6 +83,12 @@ def count_cells(results, method, key):
     return cells
 
 
+def shown(path):
+    """Return `path` relative to the repository when it lies inside it."""
+    path = Path(path).resolve()
+    return path.relative_to(REPO) if path.is_relative_to(REPO) else path
+
+
 def pivoting_section(folder, docs):
     data = json.loads((folder / 'results.json').read_text())
     results = data['results']
@@ -91,7 +97,7 @@ def pivoting_section(folder, docs):
             f'MPPI N = {data["params"]["num_samples"]}, at most '
             f'{data.get("max_actions", 10)} actions' + (' (smoke size)'
                                                         if data.get('smoke') else ''))
-    lines = ['## Pivoting (appendix B.3)', '', f'From `{folder}`: {size}. Score: |goal - '
+    lines = ['## Pivoting (appendix B.3)', '', f'From `{shown(folder)}`: {size}. Score: |goal - '
              'achieved| of the true final tool angle (deg, lower is better); success: within '
              '4 degrees of the goal.', '',
              '| method | score, training tools | score, unseen tools | successes, training '
@@ -113,10 +119,11 @@ def drawing_section(folder, docs):
     size = (f'{args["runs"]} run(s) per tool and method, tools {tools}, '
             f'{args["actions"]} actions, MPPI N = {data["params"]["num_samples"]}'
             + (' (smoke size)' if args.get('smoke') == 'True' else ''))
-    lines = ['## Drawing (appendix B.2)', '', f'From `{folder}`: {size}. Score: the share of '
-             'the drawn pixels on the evaluation line, |D_meas AND D_goal| / |D_meas| (higher '
-             'is better); coverage: the share of the line drawn. B.2 defines no success; the '
-             'count is of drawings whose tool was still in the grasp at the end.', '',
+    lines = ['## Drawing (appendix B.2)', '', f'From `{shown(folder)}`: {size}. Score: the '
+             'share of the drawn pixels on the evaluation line, |D_meas AND D_goal| / |D_meas| '
+             '(higher is better); coverage: the share of the line drawn. B.2 defines no '
+             'success; the count is of drawings whose tool was still in the grasp at the end.',
+             '',
              '| method | score, training tools | score, unseen tools | coverage, training | '
              'coverage, unseen | in grasp, training | in grasp, unseen |',
              '|---|---|---|---|---|---|---|']
