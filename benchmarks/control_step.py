@@ -13,13 +13,12 @@ import argparse
 import math
 import sys
 
-from bubble_dynamics.checkpoint import load_checkpoint
+from bubble_dynamics.checkpoint import load_checkpoint, shipped_checkpoint
 from bubble_dynamics.models import make_model, TactileAutoencoder
 from bubble_mppi.controller import ControllerParams, MembraneController
-from bubble_mppi.costs import PivotingGoal
+from bubble_mppi.costs import make_goal
 from bubble_msgs_py.action_space import action_space
 from bubble_msgs_py.contract import SIDES
-from bubble_msgs_py.resources import config_file
 from bubble_perception.signature import MembraneSignature
 from bubble_sim.cell import CellConfig, SimulatedCell
 import numpy as np
@@ -56,14 +55,14 @@ def main():
         model, source = make_model('membrane', TactileAutoencoder()).eval(), 'untrained'
     else:
         try:
-            path = config_file('bubble_dynamics', 'checkpoints/pivoting_membrane.pt')
+            path = shipped_checkpoint('pivoting', 'membrane')
         except FileNotFoundError:
             sys.exit('no shipped checkpoint; run with --untrained')
         model, _ = load_checkpoint(path, device=args.device)
         source = 'shipped checkpoint'
     cell, signature, tactile, obs = settled_state()
     space = action_space('pivoting')
-    goal = PivotingGoal(math.radians(20.0))
+    goal = make_goal('pivoting', math.radians(20.0))
     rows = [(100, 'fast'), (300, 'fast'), (1000, 'fast'), (100, 'exact')]
     repeats = {'fast': REPEATS, 'exact': 3}
     if args.smoke:
