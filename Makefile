@@ -56,8 +56,8 @@ accuracy: $(INSTALLED)
 	$(VENV)/bin/make_sample_bags --every-tool /tmp/bubble_accuracy
 	$(VENV)/bin/perception_accuracy bags/*/ /tmp/bubble_accuracy/*/
 
-# Issue 5's evidence: collect 4000 transitions per task from the simulated cell, train every
-# model, print their errors; `cp data/models/*.pt src/bubble_dynamics/config/checkpoints/`
+# The dynamics models' evidence: collect 4000 transitions per task from the simulated cell,
+# train every model, print their errors; `cp data/models/*.pt src/bubble_dynamics/config/checkpoints/`
 # ships them.
 dynamics: $(INSTALLED)
 	$(PY) -m bubble_experiments.dynamics --out data
@@ -82,7 +82,7 @@ results: $(INSTALLED)
 	$(BENCH_EXTRAS)
 	$(PY) benchmarks/results.py $(RESULTS_ARGS)
 
-# Issue 8's soak: 30 minutes of closed loop with the recorder on (not part of CI).
+# The soak: 30 minutes of closed loop with the recorder on (not part of CI).
 soak: $(INSTALLED)
 	$(PY) -m bubble_experiments.soak --minutes 30 --out data/soak
 

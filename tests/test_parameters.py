@@ -6,6 +6,7 @@ from bubble_mppi.controller import ControllerParams
 from bubble_mppi.controller_node import PARAMETERS as CONTROLLER_PARAMETERS
 from bubble_msgs_py.node_runner import declare_parameters, parameter_descriptor
 from bubble_msgs_py.parameters import ParameterSpec
+from bubble_msgs_py.process_group import module_command, NodeProcess
 import pytest
 from rcl_interfaces.msg import ParameterType
 from rclpy.exceptions import ParameterException
@@ -60,3 +61,17 @@ def test_declared_parameters_refuse_out_of_range_and_read_only_changes(rclpy_con
                 ParameterSpec('m', 5, 'count', (6, 9))))
     finally:
         node.destroy_node()
+
+
+@pytest.mark.ros
+@pytest.mark.parametrize('setting', ['mode:=Blocking', 'icp_mode:=nearest', 'task:=juggling'])
+def test_a_string_parameter_outside_its_choices_ends_the_controller_in_one_line(setting):
+    # an unknown mode would otherwise fall through to a branch: 'Blocking' commanded every
+    # 50 ms without waiting for the cell to settle
+    name = setting.split(':=')[0]
+    process = NodeProcess('controller', module_command(
+        'bubble_mppi.controller_node', '--ros-args', '-p', setting))
+    assert process.wait(60) == 1
+    errors = [line for line in process.lines if line.startswith('error:')]
+    assert len(errors) == 1 and f'bad parameter: {name} is' in errors[0], process.output
+    assert 'not one of' in errors[0] and 'Traceback' not in process.output

@@ -30,7 +30,7 @@ from bubble_dynamics.collection import (DrawingPolicy, marker, PivotingPolicy,
                                         SettleDetector)
 from bubble_msgs_py import contract, decoders
 from bubble_msgs_py.action import action_to_commands
-from bubble_msgs_py.action_space import action_space
+from bubble_msgs_py.action_space import action_space, TASKS
 from bubble_msgs_py.bag import BagWriter
 from bubble_msgs_py.contract import ContractError
 from bubble_msgs_py.health import diagnostic_array, diagnostic_status, InputHealth, OK
@@ -51,7 +51,7 @@ MARKER = contract.COLLECTOR_MARKER
 # Those read as the collection goes (the sequence settings and the timeouts) may change
 # at run time; the rest set the bag and the policy up once.
 PARAMETERS = [
-    ParameterSpec('task', 'pivoting', "'pivoting' or 'drawing'"),
+    ParameterSpec('task', 'pivoting', "'pivoting' or 'drawing'", choices=TASKS),
     ParameterSpec('bag', 'transitions', 'output bag folder (must not exist)'),
     ParameterSpec('transitions', 100, 'kept transitions to record (whole sequences: up to '
                   'sequence_length - 1 more)', (1, 10_000_000)),

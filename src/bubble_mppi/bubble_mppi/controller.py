@@ -26,7 +26,8 @@ from bubble_mppi.mppi import MPPI
 from bubble_msgs_py.action_space import GRASP_WIDTH_BAND, width_band_limits
 from bubble_msgs_py.parameters import parameter, SEED_RANGE
 from bubble_perception.icp import IcpParams
-from bubble_perception.pose_estimation import PoseEstimator, PoseEstimatorParams
+from bubble_perception.pose_estimation import (MODES as ICP_MODES, PoseEstimator,
+                                               PoseEstimatorParams)
 from bubble_perception.predicted import PredictedObservation
 from bubble_perception.se3_torch import matrix_to_pose6, pose6_to_matrix
 import numpy as np
@@ -66,7 +67,7 @@ class ControllerParams:
     sigma_fraction: float = field(default=0.3, metadata=parameter(
         'sampling noise sigma as a fraction of each action range', (0.0, 1.0)))
     icp_mode: str = field(default='fast', metadata=parameter(
-        "'fast' or 'exact' correspondences for predicted states"))
+        "'fast' or 'exact' correspondences for predicted states", choices=ICP_MODES))
     seed: int = field(default=0, metadata=parameter('seeds the MPPI sampling', SEED_RANGE))
     width_band: tuple = GRASP_WIDTH_BAND
 

@@ -33,7 +33,7 @@ from bubble_mppi.pseudo_random import PseudoRandomPolicy
 from bubble_msgs_py import contract
 from bubble_msgs_py.action import action_to_commands
 from bubble_msgs_py.action_space import (action_space, DEFAULT_ALPHA_IMPEDANCE_M,
-                                         DEFAULT_D_ENV_M)
+                                         DEFAULT_D_ENV_M, TASKS)
 from bubble_msgs_py.calibration import load_calibration
 from bubble_msgs_py.contract import ContractError
 from bubble_msgs_py.health import diagnostic_array, diagnostic_status, InputHealth, OK, WARN
@@ -61,8 +61,10 @@ class ControllerNodeSettings:
     Read once at start-up, but `max_steps`, which is checked before every action.
     """
 
-    task: str = field(default='pivoting', metadata=parameter("'pivoting' or 'drawing'"))
-    model: str = field(default='membrane', metadata=parameter(f'one of {MODELS}'))
+    task: str = field(default='pivoting', metadata=parameter("'pivoting' or 'drawing'",
+                                                             choices=TASKS))
+    model: str = field(default='membrane', metadata=parameter(f'one of {MODELS}',
+                                                              choices=MODELS))
     checkpoint: str = field(default='', metadata=parameter(
         'model checkpoint (.pt); empty: the shipped <task>_<model>.pt'))
     d_env: float = field(default=DEFAULT_D_ENV_M, metadata=parameter(
@@ -73,7 +75,8 @@ class ControllerNodeSettings:
         'pivoting: goal tool angle in hand (deg) until /controller/goal', (-180.0, 180.0)))
     device: str = field(default='cpu', metadata=parameter("torch device: 'cpu' or 'cuda'"))
     mode: str = field(default='blocking', metadata=parameter(
-        "'blocking' (one action per settled observation) or 'periodic'"))
+        "'blocking' (one action per settled observation) or 'periodic'",
+        choices=('blocking', 'periodic')))
     rate: float = field(default=10.0, metadata=parameter(
         'periodic mode: actions per second', (0.01, 1000.0)))
     max_input_age: float = field(default=1.0, metadata=parameter(

@@ -72,8 +72,11 @@ def drawing_space(alpha_impedance=DEFAULT_ALPHA_IMPEDANCE_M):
                        np.array([0.040, 0.020, alpha_impedance, np.pi / 36]))
 
 
+TASKS = ('pivoting', 'drawing')
+
+
 def action_space(task, **kwargs):
-    """Return the action space of a task, 'pivoting' or 'drawing'."""
+    """Return the action space of a task of TASKS."""
     spaces = {'pivoting': pivoting_space, 'drawing': drawing_space}
     if task not in spaces:
         raise ContractError(f'unknown task {task!r}; tasks: {sorted(spaces)}')

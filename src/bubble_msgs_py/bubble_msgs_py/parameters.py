@@ -18,7 +18,9 @@ class ParameterSpec:
     """One ROS parameter of a node.
 
     `bounds` (low, high), both inclusive, for an integer or floating-point parameter where
-    a range is meaningful (None: any value of the type). `read_only`: the node reads the
+    a range is meaningful (None: any value of the type). `choices`: the values a string
+    parameter may take (None: any); a node refuses another at start-up, since a mode it does
+    not know would otherwise fall through to some branch. `read_only`: the node reads the
     value once, at start-up, so changing it at run time is refused rather than ignored.
     """
 
@@ -27,16 +29,17 @@ class ParameterSpec:
     description: str
     bounds: tuple = None
     read_only: bool = True
+    choices: tuple = None
 
 
-def parameter(description, bounds=None, read_only=True, name=None):
+def parameter(description, bounds=None, read_only=True, name=None, choices=None):
     """Return the metadata that makes a dataclass field a ROS parameter.
 
     `name`: the parameter's name where it differs from the field's (`lambda_` is
     `lambda`); the rest as `ParameterSpec`.
     """
     return {_KEY: {'description': description, 'bounds': bounds, 'read_only': read_only,
-                   'name': name}}
+                   'name': name, 'choices': choices}}
 
 
 def dataclass_parameters(settings):
@@ -49,7 +52,8 @@ def dataclass_parameters(settings):
         if item.default is MISSING:
             raise TypeError(f'ROS parameter field {item.name} needs a default')
         specs.append(ParameterSpec(info['name'] or item.name, item.default,
-                                   info['description'], info['bounds'], info['read_only']))
+                                   info['description'], info['bounds'], info['read_only'],
+                                   info['choices']))
     return specs
 
 

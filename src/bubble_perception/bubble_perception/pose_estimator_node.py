@@ -24,7 +24,8 @@ from bubble_msgs_py.stamp import make_header, time_to_ns
 from bubble_msgs_py.subscription import subscribe_decoded
 from bubble_perception.icp import IcpParams
 from bubble_perception.imprint import ImprintParams
-from bubble_perception.pose_estimation import AxisPrior, PoseEstimator, PoseEstimatorParams
+from bubble_perception.pose_estimation import (AxisPrior, MODES, PoseEstimator,
+                                               PoseEstimatorParams)
 from geometry_msgs.msg import Point
 import numpy as np
 from rclpy.node import Node
@@ -36,7 +37,7 @@ from visualization_msgs.msg import Marker, MarkerArray
 # which is read for every imprint.
 PARAMETERS = [
     ParameterSpec('mode', 'fast', "ICP correspondences: 'fast' (closest-point field) or "
-                  "'exact'"),
+                  "'exact'", choices=MODES),
     ParameterSpec('iterations', 20, 'ICP iterations', (1, 1000)),
     ParameterSpec('contact_threshold', 1.5,
                   'force along the surface normal that means contact (N)', (0.0, 1000.0)),

@@ -11,7 +11,7 @@ lying on it) is the plane z = 0.
 from dataclasses import dataclass
 
 from bubble_msgs_py.action_space import (action_space, PIVOTING_CONTACT_ANGLE_DEG,
-                                         PIVOTING_FEED_RANGE_DEG)
+                                         PIVOTING_FEED_RANGE_DEG, TASKS)
 from bubble_msgs_py.calibration import load_calibration
 from bubble_msgs_py.camera_info import PICOFLEXX_NOMINAL
 from bubble_msgs_py.contract import SIDES
@@ -24,8 +24,6 @@ from bubble_sim.ir import MembraneIR
 from bubble_sim.membrane import MembraneCamera
 from bubble_sim.tools import get_tool
 import numpy as np
-
-TASKS = ('pivoting', 'drawing')
 
 
 @dataclass(frozen=True)

@@ -18,6 +18,7 @@ import time
 
 from bubble_msgs_py import contract
 from bubble_msgs_py.action import delta_to_motion, width_to_grasp_width
+from bubble_msgs_py.action_space import TASKS
 from bubble_msgs_py.contract import ContractError
 from bubble_msgs_py.health import diagnostic_array, diagnostic_status, ERROR, InputHealth, OK
 from bubble_msgs_py.node_runner import (contract_publishers, declare_parameters,
@@ -36,7 +37,8 @@ from std_srvs.srv import Trigger
 
 # The stream rates are read on every tick, so they may change at run time.
 PARAMETERS = [
-    ParameterSpec('task', 'pivoting', "'pivoting' (table) or 'drawing' (board)"),
+    ParameterSpec('task', 'pivoting', "'pivoting' (table) or 'drawing' (board)",
+                  choices=TASKS),
     ParameterSpec('tool', 'marker_20', f'tool id, one of {sorted(TOOLS)}'),
     ParameterSpec('seed', 0, 'seeds the sensor noise and the random start', SEED_RANGE),
     ParameterSpec('initial_angle_deg', math.nan,
