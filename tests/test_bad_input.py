@@ -22,8 +22,11 @@ from bubble_msgs_py.qos import to_rclpy
 from bubble_msgs_py.stamp import make_header
 from geometry_msgs.msg import PoseStamped, WrenchStamped
 import numpy as np
+import pytest
 from sensor_msgs.msg import Image
 from std_msgs.msg import Float64
+
+pytestmark = pytest.mark.ros
 
 HOUR_NS = 3600 * 10**9
 SIM = {'task': 'pivoting', 'tool': 'marker_20', 'seed': 3, 'initial_angle_deg': 20.0,

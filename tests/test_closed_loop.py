@@ -10,6 +10,9 @@ goal of 70 degrees: at least halfway there in 6 actions.
 from bubble_experiments.closed_loop import run_closed_loop
 from bubble_msgs_py.action_space import pivoting_space
 import numpy as np
+import pytest
+
+pytestmark = pytest.mark.ros
 
 FEED_DEG, GOAL_DEG = 20.0, 70.0
 

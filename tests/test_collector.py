@@ -45,6 +45,7 @@ def markers(bag):
         return [json.loads(m.data.data) for m in reader.messages(['/collector/marker'])]
 
 
+@pytest.mark.ros
 def test_collector_records_kept_transitions_and_the_dataset_pairs_them(pivoting_bag, tmp_path):
     events = markers(pivoting_bag)
     assert sum(e['event'] == 'reference' for e in events) == 10
@@ -67,6 +68,8 @@ def test_collector_records_kept_transitions_and_the_dataset_pairs_them(pivoting_
     assert torch.equal(cached.tactile, again.tactile)
 
 
+@pytest.mark.ros
+@pytest.mark.slow
 def test_training_lowers_the_loss_and_a_reloaded_checkpoint_is_identical(pivoting_bag, tmp_path):
     data = transitions_from_bag(pivoting_bag)
     train, validation = data.split(0.2, seed=0)
@@ -96,6 +99,7 @@ def test_training_lowers_the_loss_and_a_reloaded_checkpoint_is_identical(pivotin
     assert content['metrics'] == report['tasks']['pivoting']['membrane']
 
 
+@pytest.mark.ros
 def test_collector_drives_the_drawing_task(tmp_path):
     output = collect(tmp_path / 'drawing', 'drawing', 12, tool='marker_15')
     events = markers(tmp_path / 'drawing')
@@ -104,6 +108,7 @@ def test_collector_drives_the_drawing_task(tmp_path):
     assert 12 <= kept < 12 + 5 and len(transitions_from_bag(tmp_path / 'drawing')) == kept
 
 
+@pytest.mark.ros
 @pytest.mark.parametrize('signum', [signal.SIGKILL, signal.SIGTERM])
 def test_a_killed_collector_keeps_every_flushed_transition(tmp_path, signum):
     bag = tmp_path / 'killed'

@@ -67,6 +67,7 @@ def test_the_fault_plan_drops_duplicates_reorders_delays_and_blacks_out():
         FaultPlan(drop=1.5)
 
 
+@pytest.mark.ros
 def test_every_node_killed_and_restarted_the_loop_resumes(tmp_path):
     reference = {'reference_file': str(tmp_path / 'reference.npz')}
     episode = dict(CONTROLLER, episode_file=str(tmp_path / 'episode.json'))
@@ -94,6 +95,7 @@ def test_every_node_killed_and_restarted_the_loop_resumes(tmp_path):
     assert restarts == 8 and loop.refeeds <= 4
 
 
+@pytest.mark.ros
 def test_a_lossy_link_and_a_blackout_stop_the_controller_and_it_recovers():
     injector = module_command('bubble_msgs_py.fault_injector_node', *ros_args({
         'topic': '/tool/pose', 'output': '/faulty/tool/pose', 'drop': 0.2,

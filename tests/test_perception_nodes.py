@@ -17,8 +17,11 @@ from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PoseStamped
 from helpers import Collector, spin_until
 import numpy as np
+import pytest
 from sensor_msgs.msg import Image
 from std_msgs.msg import Bool
+
+pytestmark = pytest.mark.ros
 
 BAG = Path(__file__).resolve().parents[1] / 'bags' / 'pivoting_marker_20'
 

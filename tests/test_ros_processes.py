@@ -28,6 +28,7 @@ def pattern():
     assert process.stop() == 0, process.output
 
 
+@pytest.mark.ros
 def test_depth_image_arrives_intact_in_another_process(rclpy_context, pattern):
     images = Collector(rclpy_context, Image, DEPTH, SENSOR_QOS)
     infos = Collector(rclpy_context, CameraInfo, INFO, SENSOR_QOS, name='info_collector')
@@ -45,6 +46,7 @@ def record(output, *args):
         'bubble_msgs_py.bag_record_node', '-o', output, '--flush-interval', '0.2', *args))
 
 
+@pytest.mark.ros
 def test_bag_record_then_bag_play_into_a_live_subscriber(rclpy_context, pattern, tmp_path):
     bag = tmp_path / 'recorded'
     recorder = record(bag, DEPTH, INFO)
@@ -88,6 +90,7 @@ def reader_count(bag, topic):
         return reader.topics[topic].count
 
 
+@pytest.mark.ros
 def test_record_all_skips_ros_bookkeeping_and_survives_sigkill(pattern, tmp_path):
     bag = tmp_path / 'all'
     recorder = record(bag, '--all')

@@ -18,6 +18,8 @@ from sensor_msgs.msg import CameraInfo, Image, PointCloud2
 from std_msgs.msg import Float64
 from std_srvs.srv import Trigger
 
+pytestmark = pytest.mark.ros
+
 
 class CellProbe(Node):
     """Subscribes to the cell's outputs and publishes commands."""
