@@ -13,7 +13,7 @@ SOURCES := $(foreach p,$(PACKAGES),src/$(p)/setup.py src/$(p)/setup.cfg src/$(p)
 # Off the cell the demo and tests talk over loopback only.
 export ROS_AUTOMATIC_DISCOVERY_RANGE ?= LOCALHOST
 
-.PHONY: demo test lint bench bench-all bags accuracy dynamics pivoting drawing soak clean
+.PHONY: demo test check lint bench bench-all bags accuracy dynamics pivoting drawing soak clean
 
 $(INSTALLED): requirements.txt $(SOURCES)
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)
@@ -29,6 +29,10 @@ test: $(INSTALLED)
 	@# Fast DDS processes killed earlier leave segments in /dev/shm; clear the dead ones.
 	-@$(VENV)/bin/fastdds shm clean >/dev/null 2>&1
 	$(PY) -m pytest
+
+# The fast subset, for every change: no DDS processes and nothing slow (-m in pytest.ini).
+check: $(INSTALLED)
+	$(PY) -m pytest -m "not ros and not slow"
 
 lint: $(INSTALLED)
 	$(PY) -m pytest tests/test_lint.py

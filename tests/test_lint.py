@@ -3,10 +3,12 @@
 from pathlib import Path
 
 from ament_flake8.main import main_with_errors
+import pytest
 
 REPO = Path(__file__).resolve().parents[1]
 
 
+@pytest.mark.slow  # `make lint` runs it alone
 def test_flake8():
     paths = [str(REPO / d) for d in ('src', 'tests', 'benchmarks')]
     rc, errors = main_with_errors(argv=paths)

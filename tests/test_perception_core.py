@@ -154,7 +154,8 @@ def posed(model, angle, shift):
 
 
 @pytest.mark.parametrize('tool_id', sorted(TOOLS))
-@pytest.mark.parametrize('mode', ['exact', 'fast'])
+# fast mode builds each tool's closest-point field first: seconds per tool
+@pytest.mark.parametrize('mode', ['exact', pytest.param('fast', marks=pytest.mark.slow)])
 def test_icp_recovers_random_rigid_transforms_of_every_tool(tool_id, mode, tmp_path):
     model = torch.as_tensor(TOOLS[tool_id].model_points(1024, seed=2))
     field = ClosestPointField(model, cache_dir=tmp_path) if mode == 'fast' else None
