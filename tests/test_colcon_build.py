@@ -50,12 +50,12 @@ def test_executables_resolve_like_ros2_run_and_answer_help(install_base):
     env['PYTHONPATH'] = os.pathsep.join(str(install_base / p / site) for p in PACKAGES)
     found = []
     for package in PACKAGES:
+        # ros2 run: the package prefix from the ament index, then lib/<package>/<exe>.
+        lookup = subprocess.run(
+            [sys.executable, '-c', 'import sys; from ament_index_python.packages import '
+             'get_package_prefix; print(get_package_prefix(sys.argv[1]))', package],
+            env=env, capture_output=True, text=True, check=True)
         for executable in console_scripts(package):
-            # ros2 run: the package prefix from the ament index, then lib/<package>/<exe>.
-            lookup = subprocess.run(
-                [sys.executable, '-c', 'import sys; from ament_index_python.packages import '
-                 'get_package_prefix; print(get_package_prefix(sys.argv[1]))', package],
-                env=env, capture_output=True, text=True, check=True)
             path = Path(lookup.stdout.strip()) / 'lib' / package / executable
             assert path.is_file() and os.access(path, os.X_OK), path
             result = subprocess.run([str(path), '--help'], env=env, capture_output=True,
