@@ -13,8 +13,8 @@ class Collector(Node):
     def __init__(self, context, msg_class, topic, qos_spec, name='test_collector', raw=False):
         super().__init__(name, context=context)
         self.messages = []
-        self.create_subscription(msg_class, topic, self.messages.append, to_rclpy(qos_spec),
-                                 raw=raw)
+        self.subscription = self.create_subscription(
+            msg_class, topic, self.messages.append, to_rclpy(qos_spec), raw=raw)
 
 
 def spin_until(nodes, predicate, timeout):
