@@ -15,7 +15,7 @@ from bubble_dynamics.train import main as train_main
 from bubble_dynamics.training import (DynamicsModule, evaluate, fit, fit_normalization,
                                       TrainConfig)
 from bubble_experiments.sim_collection import collector_command, sim_cell_command
-from bubble_msgs_py.bag import BagReader
+from bubble_msgs_py.bag import BagError, BagReader
 from bubble_msgs_py.process_group import ProcessGroup
 import pytest
 import torch
@@ -38,6 +38,31 @@ def pivoting_bag(tmp_path_factory):
     output = collect(bag, 'pivoting', TRANSITIONS)
     assert f'done, {TRANSITIONS} transitions' in output, output
     return bag
+
+
+def transitions_on_disk(bag):
+    """Return the transitions whose markers a live collector's bag holds on disk so far.
+
+    Observation, action, next observation, in sequences not discarded; read from the
+    markers alone (decoding the observations would cost seconds per look); 0 before the
+    first chunk is on disk.
+    """
+    try:
+        events = markers(bag)
+    except BagError:
+        return 0
+    discarded = {e['sequence'] for e in events if e['event'] == 'discard'}
+    observed = {(e['sequence'], e['step']) for e in events if e['event'] == 'observation'}
+    return sum(e['event'] == 'action' and e['sequence'] not in discarded
+               and (e['sequence'], e['step'] + 1) in observed for e in events)
+
+
+def wait_for(predicate, timeout, period=0.5):
+    """Poll `predicate` until it holds or `timeout` seconds pass; return predicate()."""
+    deadline = time.monotonic() + timeout
+    while not predicate() and time.monotonic() < deadline:
+        time.sleep(period)
+    return predicate()
 
 
 def markers(bag):
@@ -118,7 +143,9 @@ def test_a_killed_collector_keeps_every_flushed_transition(tmp_path, signum):
         line = collector.wait_for_line(r'collector: 1[05]/1000 transitions', 180)
         assert line is not None, collector.output
         reported = int(re.search(r'(\d+)/1000', line).group(1))
-        time.sleep(2.5)  # longer than the flush period: what was reported is on disk
+        # what was reported reaches the disk within a flush period: see it there (chunks go
+        # out in order, so once as many transitions are there, the reported ones are)
+        assert wait_for(lambda: transitions_on_disk(bag) >= reported, 60), collector.output
         collector.send_signal(signum)
         assert collector.wait(10) is not None
     data = transitions_from_bag(bag)
