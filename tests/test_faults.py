@@ -10,10 +10,13 @@ import time
 
 from bubble_experiments.closed_loop import ClosedLoop, NODES
 from bubble_msgs_py.action_space import pivoting_space
-from bubble_msgs_py.contract import LATCHED_QOS
+from bubble_msgs_py.contract import CARTESIAN_DELTA_CMD, DIAGNOSTICS, LATCHED_QOS
 from bubble_msgs_py.faults import FaultInjector, FaultPlan
 from bubble_msgs_py.process_group import module_command, ros_args
 from bubble_msgs_py.qos import to_rclpy
+from bubble_msgs_py.stamp import time_to_ns
+from diagnostic_msgs.msg import DiagnosticArray
+from geometry_msgs.msg import TransformStamped
 import numpy as np
 import pytest
 from std_msgs.msg import String
@@ -103,17 +106,38 @@ def test_a_lossy_link_and_a_blackout_stop_the_controller_and_it_recovers():
         'blackout_duration': 8.0, 'seed': 1}))
     with ClosedLoop(SIM, CONTROLLER, controller_remaps={'/tool/pose': '/faulty/tool/pose'},
                     extra={'fault_injector': injector}) as loop:
-        changes = []
+        changes, reports, sent = [], [], []
+
+        def on_diagnostics(msg):
+            reports.extend((time.monotonic(), time_to_ns(msg.header.stamp), status.message)
+                           for status in msg.status if status.name == 'controller')
+
+        def on_delta(msg):
+            sent.append((time.monotonic(), time_to_ns(msg.header.stamp)))
         loop.watcher.create_subscription(
             String, '/fault_injector/state',
             lambda msg: changes.append((time.monotonic(), msg.data)), to_rclpy(LATCHED_QOS))
+        loop.watcher.create_subscription(DiagnosticArray, DIAGNOSTICS.name, on_diagnostics,
+                                         to_rclpy(DIAGNOSTICS.qos))
+        loop.watcher.create_subscription(TransformStamped, CARTESIAN_DELTA_CMD.name, on_delta,
+                                         to_rclpy(CARTESIAN_DELTA_CMD.qos))
         assert loop.start_with_empty_membranes(), loop.watcher.reporting
         ended = lambda: [t for t, state in changes if state == 'flowing'][1:]  # noqa: E731
         assert loop.spin_until(lambda: ended() and steps_since(loop, ended()[0]), 180), (
             changes, loop.processes['controller'].output[-3000:])
         began = [t for t, state in changes if state == 'blackout'][0]
-        during = [t for t, _ in loop.watcher.commands
-                  if began + CONTROLLER['max_input_age'] + 2.0 < t < ended()[0]]
+        # From the controller's first report of stale input in the blackout (it reports every
+        # second, stale until the flow resumes) to the flow's end it must send nothing.
+        # Its stamps on the report and on the commands are its own clock: they order what it
+        # sent against when it saw its input stale, whatever the delivery's delays.
+        streak = []
+        for t, stamp, message in reports:
+            if t >= ended()[0]:
+                break
+            streak = streak + [(t, stamp)] if message.startswith('stale input') else []
+        stale = [stamp for t, stamp in streak if t > began]
+        assert stale, (began, reports)
+        during = [stamp for t, stamp in sent if stamp > stale[0] and t < ended()[0]]
         assert steps_since(loop, 0.0)[0]['arrival_s'] < began  # it acted before
         assert during == [], 'commands sent on stale input'
         assert_every_command_valid(loop.watcher.commands)
