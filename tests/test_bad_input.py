@@ -1,9 +1,10 @@
 """Bad messages of every kind DESIGN.md names, into the running closed loop.
 
-For 12 s a vandal publishes, on every input of deformation, pose_estimator and controller,
-messages with the wrong encoding or size, NaN, zeros, empty, undecodable bytes, stamps an
-hour stale or in the future, and the wrong frame. Every node must live on, count what it
-dropped on /diagnostics, send only valid commands, and keep the loop going afterwards.
+For 20 rounds, half a second apart, a vandal publishes, on every input of deformation,
+pose_estimator and controller, messages with the wrong encoding or size, NaN, zeros, empty,
+undecodable bytes, stamps an hour stale or in the future, and the wrong frame. Every node
+must live on, count what it dropped on /diagnostics, send only valid commands, and keep the
+loop going afterwards.
 """
 
 import math
@@ -29,6 +30,7 @@ from std_msgs.msg import Float64
 pytestmark = pytest.mark.ros
 
 HOUR_NS = 3600 * 10**9
+ROUNDS = 20  # of every bad message, half a second apart
 SIM = {'task': 'pivoting', 'tool': 'marker_20', 'seed': 3, 'initial_angle_deg': 20.0,
        'initial_grasp_angle_deg': 25.0}
 CONTROLLER = {'task': 'pivoting', 'model': 'jacobian', 'goal_angle_deg': 20.0, 'seed': 0}
@@ -103,6 +105,28 @@ def bad_messages(now_ns):
     ]
 
 
+# the causes each node must have counted
+EXPECTED = {
+    'deformation': ['bad left depth image', 'bad right depth image',
+                    'bad left camera_info', 'undecodable /bubbles/left/depth/image_raw',
+                    'undecodable /bubbles/left/depth/camera_info',
+                    'bad gripper width'],
+    'pose_estimator': ['bad wrench', 'bad grasp', 'bad imprint', 'bad tool model',
+                       'undecodable /arm/wrench'],
+    'controller': ['bad tactile', 'bad wrench', 'bad grasp_pose', 'bad tool_pose',
+                   'bad width', 'bad tool model', 'bad goal', 'bad left reference',
+                   'out-of-order tool_pose', 'out-of-order grasp_pose'],
+}
+
+
+def missing_causes(diagnostics):
+    """Return {node: [expected causes it has not counted yet]} for the nodes missing some."""
+    missing = {name: [c for c in causes
+                      if int(diagnostics.get(name, {}).get(f'count {c}', 0)) == 0]
+               for name, causes in EXPECTED.items()}
+    return {name: causes for name, causes in missing.items() if causes}
+
+
 def test_bad_messages_of_every_kind_are_dropped_counted_and_survived():
     with ClosedLoop(SIM, CONTROLLER) as loop:
         watcher = loop.watcher
@@ -114,8 +138,8 @@ def test_bad_messages_of_every_kind_are_dropped_counted_and_survived():
         assert loop.start_with_empty_membranes(), watcher.reporting
         assert loop.spin_until(lambda: len(watcher.steps) >= 2, 120), \
             loop.processes['controller'].output[-3000:]
-        sent, deadline = 0, time.monotonic() + 12.0
-        while time.monotonic() < deadline:
+        sent = 0
+        for _ in range(ROUNDS):
             for topic, msg in bad_messages(watcher.get_clock().now().nanoseconds):
                 publishers[topic.name].publish(msg)
                 sent += 1
@@ -123,25 +147,16 @@ def test_bad_messages_of_every_kind_are_dropped_counted_and_survived():
         after = time.monotonic()
         assert loop.spin_until(lambda: [s for s in watcher.steps if s['arrival_s'] > after],
                                90), loop.processes['controller'].output[-3000:]
-        loop.spin(2.0)  # the next diagnostics
+        # every node's diagnostics, once they count every cause (each node reports every second)
+        loop.spin_until(lambda: not missing_causes(watcher.diagnostics) and int(
+            watcher.diagnostics['deformation'].get('sync clock_jumps', 0)) >= 1, 60)
         assert all(loop.alive().values()), loop.alive()
         space = pivoting_space()
         for _, action in watcher.commands:
             assert np.all(np.isfinite(action)) and space.contains(action, tol=1e-6), action
         counts = {name: {k: int(v) for k, v in watcher.diagnostics[name].items()
                          if k.startswith('count ')} for name in NODES}
-        expected = {
-            'deformation': ['bad left depth image', 'bad right depth image',
-                            'bad left camera_info', 'undecodable /bubbles/left/depth/image_raw',
-                            'undecodable /bubbles/left/depth/camera_info',
-                            'bad gripper width'],
-            'pose_estimator': ['bad wrench', 'bad grasp', 'bad imprint', 'bad tool model',
-                               'undecodable /arm/wrench'],
-            'controller': ['bad tactile', 'bad wrench', 'bad grasp_pose', 'bad tool_pose',
-                           'bad width', 'bad tool model', 'bad goal', 'bad left reference',
-                           'out-of-order tool_pose', 'out-of-order grasp_pose'],
-        }
-        for name, causes in expected.items():
+        for name, causes in EXPECTED.items():
             missing = [c for c in causes if counts[name].get(f'count {c}', 0) == 0]
             assert not missing, (name, missing, counts[name])
         assert int(watcher.diagnostics['deformation']['sync clock_jumps']) >= 1
