@@ -40,3 +40,9 @@ def rclpy_context(ros_domain):
     rclpy.init(context=context)
     yield context
     rclpy.try_shutdown(context=context)
+
+
+@pytest.fixture(scope='session')
+def field_cache(tmp_path_factory):
+    """Return a closest-point field cache shared by the tests: each geometry built once."""
+    return tmp_path_factory.mktemp('fields')

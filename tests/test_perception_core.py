@@ -19,6 +19,7 @@ import pytest
 import torch
 
 RNG = np.random.default_rng(5)
+BAG = Path(__file__).resolve().parents[1] / 'bags' / 'pivoting_marker_20'
 
 
 def test_crop_pool_and_upsample_have_the_papers_sizes():
@@ -180,18 +181,23 @@ def test_icp_recovers_random_rigid_transforms_of_every_tool(tool_id, mode, tmp_p
         assert torch.linalg.norm(estimate[:3, 3] - truth[:3, 3]) < 0.001, tool_id
 
 
-def test_fast_agrees_with_exact_on_simulated_imprints(tmp_path):
+@pytest.fixture(scope='module')
+def replayed(field_cache):
+    """Return the sample bag's steps through perception, batched as `replay` batches."""
     from bubble_perception.bag_replay import replay
+    return list(replay(BAG, cache_dir=field_cache))
+
+
+def test_fast_agrees_with_exact_on_simulated_imprints(replayed, field_cache):
     from bubble_perception.icp import initial_pose
-    bag = Path(__file__).resolve().parents[1] / 'bags/pivoting_marker_20'
-    steps = list(replay(bag, cache_dir=tmp_path))
+    steps = replayed
     points = torch.cat([s.signature.imprint.points for s in steps])
     mask = torch.cat([s.signature.imprint.mask for s in steps])
     truth = torch.as_tensor(np.stack([s.truth for s in steps]), dtype=torch.float32)
     model = torch.as_tensor(TOOLS['marker_20'].model_points(2048))
     params = IcpParams()
     start = initial_pose(points, mask, params, torch.Generator().manual_seed(0), truth[:, :3, 2])
-    field = ClosestPointField(model, cache_dir=tmp_path)
+    field = ClosestPointField(model, cache_dir=field_cache)
     fast = icp(points, mask, model, params, field, initial=start.clone()).transform
     exact = icp(points, mask, model, params, None, initial=start.clone()).transform
     angle = torch.rad2deg(torch.atan2(fast[:, 2, 1], fast[:, 1, 1]) -
@@ -286,15 +292,15 @@ def test_contact_projection_with_a_pivot_turns_a_wrong_angle_toward_the_contact(
     assert abs(angle(slid[0]) - angle(estimate)) < 1e-4  # no pivot: a slide only
 
 
-def test_a_batch_of_depth_pairs_takes_each_pairs_prior_from_the_estimate_before_it(tmp_path):
+def test_a_batch_of_depth_pairs_takes_each_pairs_prior_from_the_estimate_before_it(
+        replayed, field_cache):
     # one imprint of the sample bag turned about the grasp axis by 0, 40, ... 200 degrees,
     # as a tool pivoting fast within one batch: with the batch's prior alone, the turns
     # past 90 degrees would pick the imprint's axis the other way round (180 degrees off)
     from types import SimpleNamespace
-    from bubble_perception.bag_replay import _estimate, replay
+    from bubble_perception.bag_replay import _estimate
     from bubble_perception.pose_estimation import PoseEstimator
-    bag = Path(__file__).resolve().parents[1] / 'bags/pivoting_marker_20'
-    step = list(replay(bag, cache_dir=tmp_path))[-1]
+    step = replayed[-1]
     imprint = step.signature.imprint
     centre = imprint.points[0][imprint.mask[0]].mean(0)
     above = np.eye(4)
@@ -306,7 +312,7 @@ def test_a_batch_of_depth_pairs_takes_each_pairs_prior_from_the_estimate_before_
             mask=imprint.mask)),
         wrench=np.zeros(6), grasp_pose=above) for turn in turns]
     model = TOOLS['marker_20'].model_points(2048)
-    estimator = PoseEstimator(model, cache_dir=tmp_path)
+    estimator = PoseEstimator(model, cache_dir=field_cache)
     _estimate(estimator, steps, step.estimate.transform[0, :3, 2])
     angles = [math.atan2(s.estimate.transform[0, 2, 1], s.estimate.transform[0, 1, 1])
               for s in steps]
@@ -315,11 +321,10 @@ def test_a_batch_of_depth_pairs_takes_each_pairs_prior_from_the_estimate_before_
         assert abs((error + 180) % 360 - 180) < 10.0
 
 
-def test_the_bag_replays_estimates_do_not_depend_on_its_batch_size(tmp_path):
+def test_the_bag_replays_estimates_do_not_depend_on_its_batch_size(replayed, field_cache):
     from bubble_perception.bag_replay import replay
-    bag = Path(__file__).resolve().parents[1] / 'bags/pivoting_marker_20'
-    single = list(replay(bag, cache_dir=tmp_path, batch=1))
-    batched = list(replay(bag, cache_dir=tmp_path))
+    single = list(replay(BAG, cache_dir=field_cache, batch=1))
+    batched = replayed
     assert len(single) == len(batched) > 30
     for one, many in zip(single, batched):
         torch.testing.assert_close(one.estimate.transform, many.estimate.transform,

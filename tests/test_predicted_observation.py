@@ -46,10 +46,10 @@ def test_strided_deformation_is_the_full_upsampling_and_points_are_its_back_proj
     assert imprint.mask.sum() > 50 and distance.max() < 1e-5
 
 
-def test_pose_from_a_predicted_map_matches_the_truth_like_the_live_estimate():
+def test_pose_from_a_predicted_map_matches_the_truth_like_the_live_estimate(field_cache):
     cell, signature, frame = observed(seed=3)
     model = cell.tool.model_points(2048)
-    estimator = PoseEstimator(model, cache_dir=False, seed=0)
+    estimator = PoseEstimator(model, cache_dir=field_cache, seed=0)
     observation = PredictedObservation(signature)
     count = 16  # random ICP starts, as the controller's samples get
     width = torch.tensor([cell.state.width] * count, dtype=torch.float32)
