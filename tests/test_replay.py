@@ -8,10 +8,12 @@ from bubble_msgs_py.action_space import pivoting_space
 from bubble_msgs_py.bag import BagMessage, BagReader
 from bubble_perception.bag_replay import replay as perceive
 import numpy as np
+import pytest
 
 BAGS = Path(__file__).resolve().parents[1] / 'bags'
 
 
+@pytest.mark.slow  # the whole bag through perception, dynamics and the controller
 def test_replay_reports_pose_prediction_and_decision_errors_with_figures(tmp_path, capsys):
     status = replay_main([str(BAGS / 'pivoting_marker_20'), '--out', str(tmp_path),
                           '--samples', '30'])
