@@ -40,6 +40,18 @@ def pivoting_bag(tmp_path_factory):
     return bag
 
 
+@pytest.fixture(scope='module')
+def pivoting_data(pivoting_bag):
+    """Return the pivoting bag's transitions, decoded once for the tests that read them."""
+    return transitions_from_bag(pivoting_bag)
+
+
+@pytest.fixture(scope='module')
+def transitions_cache(tmp_path_factory):
+    """Return the transitions cache of this module's tests (training reads it too)."""
+    return tmp_path_factory.mktemp('transitions')
+
+
 def transitions_on_disk(bag):
     """Return the transitions whose markers a live collector's bag holds on disk so far.
 
@@ -71,14 +83,15 @@ def markers(bag):
 
 
 @pytest.mark.ros
-def test_collector_records_kept_transitions_and_the_dataset_pairs_them(pivoting_bag, tmp_path):
+def test_collector_records_kept_transitions_and_the_dataset_pairs_them(
+        pivoting_bag, pivoting_data, transitions_cache):
     events = markers(pivoting_bag)
     assert sum(e['event'] == 'reference' for e in events) == 10
     assert events[-1]['event'] == 'done' and events[-1]['kept'] == TRANSITIONS
     discarded = {e['sequence'] for e in events if e['event'] == 'discard'}
     kept_actions = [e for e in events if e['event'] == 'action'
                     and e['sequence'] not in discarded]
-    data = transitions_from_bag(pivoting_bag)
+    data = pivoting_data
     assert len(data) == len(kept_actions) == TRANSITIONS
     assert data.tactile.shape == (TRANSITIONS, 2, 20, 25) and data.models.shape == (1, 512, 3)
     assert data.tactile.amax(dim=(1, 2, 3)).min() > 0.002  # the tool is in every state
@@ -87,16 +100,17 @@ def test_collector_records_kept_transitions_and_the_dataset_pairs_them(pivoting_
     assert torch.equal(data.next_wrench[0], data.wrench[1])
     with BagReader(pivoting_bag) as reader:
         assert reader.custom_data['task'] == 'pivoting'
-    cached = load_transitions([pivoting_bag], cache_dir=tmp_path)
-    again = load_transitions([pivoting_bag], cache_dir=tmp_path)
-    assert len(list(tmp_path.glob('transitions_*.pt'))) == 1
+    cached = load_transitions([pivoting_bag], cache_dir=transitions_cache)
+    again = load_transitions([pivoting_bag], cache_dir=transitions_cache)
+    assert len(list(transitions_cache.glob('transitions_*.pt'))) == 1
     assert torch.equal(cached.tactile, again.tactile)
 
 
 @pytest.mark.ros
 @pytest.mark.slow
-def test_training_lowers_the_loss_and_a_reloaded_checkpoint_is_identical(pivoting_bag, tmp_path):
-    data = transitions_from_bag(pivoting_bag)
+def test_training_lowers_the_loss_and_a_reloaded_checkpoint_is_identical(
+        pivoting_bag, pivoting_data, transitions_cache, tmp_path, monkeypatch):
+    data = pivoting_data
     train, validation = data.split(0.2, seed=0)
     config = TrainConfig(autoencoder_epochs=3, dynamics_epochs=25, batch_size=32)
     normalization = fit_normalization(train)
@@ -107,6 +121,7 @@ def test_training_lowers_the_loss_and_a_reloaded_checkpoint_is_identical(pivotin
     after = evaluate(module.model, train.models, validation)['loss']
     assert after < 0.8 * before, (before, after)
 
+    monkeypatch.setenv('BUBBLE_CELL_CACHE', str(transitions_cache))  # the bag decoded once
     status = train_main(['--bags', str(pivoting_bag), '--out', str(tmp_path / 'models'),
                          '--autoencoder-epochs', '2', '--epochs', '2', '--batch-size', '64',
                          '--no-progress', '--devices', '1'])
