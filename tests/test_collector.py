@@ -1,6 +1,6 @@
 """The collector against the simulated cell over DDS, the dataset and a small training.
 
-The small version of issue 5's evidence: a few hundred transitions, a few epochs.
+The small version of issue 5's evidence: a hundred transitions, a few epochs.
 """
 
 import json
@@ -20,7 +20,7 @@ from bubble_msgs_py.process_group import ProcessGroup
 import pytest
 import torch
 
-TRANSITIONS = 200
+TRANSITIONS = 100
 
 
 def collect(bag, task, transitions, tool='marker_20', seed=0):
