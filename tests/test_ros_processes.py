@@ -95,13 +95,14 @@ def test_record_all_skips_ros_bookkeeping_and_survives_sigkill(pattern, tmp_path
     bag = tmp_path / 'all'
     recorder = record(bag, '--all')
     assert recorder.wait_for_line(f'subscribed to {DEPTH}', 30), recorder.output
-    assert recorder.wait_for_line(r'\d+ messages on \d+ topics so far', 30), recorder.output
+    # 100 or more messages on the pattern's four topics, however slowly they come
+    assert recorder.wait_for_line(r'\d{3,} messages on \d+ topics so far', 60), recorder.output
     recorder.stop(signum=signal.SIGKILL)
     with BagReader(bag) as reader:
         assert reader.recovered
         assert '/rosout' not in reader.topics and '/parameter_events' not in reader.topics
         frames = list(reader.messages([DEPTH]))
-    assert len(frames) >= 10  # 5 s of 10 Hz frames, less at most the last 0.2 s chunk
+    assert len(frames) >= 10  # about 25, less at most the last 0.2 s chunk
     for message in frames:
         np.testing.assert_array_equal(image_to_numpy(message.data), dome_depth())
 
