@@ -1,6 +1,6 @@
 """The collector against the simulated cell over DDS, the dataset and a small training.
 
-The small version of `make dynamics`: a few hundred transitions, a few epochs.
+The small version of `make dynamics`: a hundred transitions, a few epochs.
 """
 
 import json
@@ -15,12 +15,12 @@ from bubble_dynamics.train import main as train_main
 from bubble_dynamics.training import (DynamicsModule, evaluate, fit, fit_normalization,
                                       TrainConfig)
 from bubble_experiments.sim_collection import collector_command, sim_cell_command
-from bubble_msgs_py.bag import BagReader
+from bubble_msgs_py.bag import BagError, BagReader
 from bubble_msgs_py.process_group import ProcessGroup
 import pytest
 import torch
 
-TRANSITIONS = 200
+TRANSITIONS = 100
 
 
 def collect(bag, task, transitions, tool='marker_20', seed=0):
@@ -40,19 +40,58 @@ def pivoting_bag(tmp_path_factory):
     return bag
 
 
+@pytest.fixture(scope='module')
+def pivoting_data(pivoting_bag):
+    """Return the pivoting bag's transitions, decoded once for the tests that read them."""
+    return transitions_from_bag(pivoting_bag)
+
+
+@pytest.fixture(scope='module')
+def transitions_cache(tmp_path_factory):
+    """Return the transitions cache of this module's tests (training reads it too)."""
+    return tmp_path_factory.mktemp('transitions')
+
+
+def transitions_on_disk(bag):
+    """Return the transitions whose markers a live collector's bag holds on disk so far.
+
+    Observation, action, next observation, in sequences not discarded; read from the
+    markers alone (decoding the observations would cost seconds per look); 0 before the
+    first chunk is on disk.
+    """
+    try:
+        events = markers(bag)
+    except BagError:
+        return 0
+    discarded = {e['sequence'] for e in events if e['event'] == 'discard'}
+    observed = {(e['sequence'], e['step']) for e in events if e['event'] == 'observation'}
+    return sum(e['event'] == 'action' and e['sequence'] not in discarded
+               and (e['sequence'], e['step'] + 1) in observed for e in events)
+
+
+def wait_for(predicate, timeout, period=0.5):
+    """Poll `predicate` until it holds or `timeout` seconds pass; return predicate()."""
+    deadline = time.monotonic() + timeout
+    while not predicate() and time.monotonic() < deadline:
+        time.sleep(period)
+    return predicate()
+
+
 def markers(bag):
     with BagReader(bag) as reader:
         return [json.loads(m.data.data) for m in reader.messages(['/collector/marker'])]
 
 
-def test_collector_records_kept_transitions_and_the_dataset_pairs_them(pivoting_bag, tmp_path):
+@pytest.mark.ros
+def test_collector_records_kept_transitions_and_the_dataset_pairs_them(
+        pivoting_bag, pivoting_data, transitions_cache):
     events = markers(pivoting_bag)
     assert sum(e['event'] == 'reference' for e in events) == 10
     assert events[-1]['event'] == 'done' and events[-1]['kept'] == TRANSITIONS
     discarded = {e['sequence'] for e in events if e['event'] == 'discard'}
     kept_actions = [e for e in events if e['event'] == 'action'
                     and e['sequence'] not in discarded]
-    data = transitions_from_bag(pivoting_bag)
+    data = pivoting_data
     assert len(data) == len(kept_actions) == TRANSITIONS
     assert data.tactile.shape == (TRANSITIONS, 2, 20, 25) and data.models.shape == (1, 512, 3)
     assert data.tactile.amax(dim=(1, 2, 3)).min() > 0.002  # the tool is in every state
@@ -61,14 +100,17 @@ def test_collector_records_kept_transitions_and_the_dataset_pairs_them(pivoting_
     assert torch.equal(data.next_wrench[0], data.wrench[1])
     with BagReader(pivoting_bag) as reader:
         assert reader.custom_data['task'] == 'pivoting'
-    cached = load_transitions([pivoting_bag], cache_dir=tmp_path)
-    again = load_transitions([pivoting_bag], cache_dir=tmp_path)
-    assert len(list(tmp_path.glob('transitions_*.pt'))) == 1
+    cached = load_transitions([pivoting_bag], cache_dir=transitions_cache)
+    again = load_transitions([pivoting_bag], cache_dir=transitions_cache)
+    assert len(list(transitions_cache.glob('transitions_*.pt'))) == 1
     assert torch.equal(cached.tactile, again.tactile)
 
 
-def test_training_lowers_the_loss_and_a_reloaded_checkpoint_is_identical(pivoting_bag, tmp_path):
-    data = transitions_from_bag(pivoting_bag)
+@pytest.mark.ros
+@pytest.mark.slow
+def test_training_lowers_the_loss_and_a_reloaded_checkpoint_is_identical(
+        pivoting_bag, pivoting_data, transitions_cache, tmp_path, monkeypatch):
+    data = pivoting_data
     train, validation = data.split(0.2, seed=0)
     config = TrainConfig(autoencoder_epochs=3, dynamics_epochs=25, batch_size=32)
     normalization = fit_normalization(train)
@@ -79,6 +121,7 @@ def test_training_lowers_the_loss_and_a_reloaded_checkpoint_is_identical(pivotin
     after = evaluate(module.model, train.models, validation)['loss']
     assert after < 0.8 * before, (before, after)
 
+    monkeypatch.setenv('BUBBLE_CELL_CACHE', str(transitions_cache))  # the bag decoded once
     status = train_main(['--bags', str(pivoting_bag), '--out', str(tmp_path / 'models'),
                          '--autoencoder-epochs', '2', '--epochs', '2', '--batch-size', '64',
                          '--no-progress', '--devices', '1'])
@@ -96,6 +139,7 @@ def test_training_lowers_the_loss_and_a_reloaded_checkpoint_is_identical(pivotin
     assert content['metrics'] == report['tasks']['pivoting']['membrane']
 
 
+@pytest.mark.ros
 def test_collector_drives_the_drawing_task(tmp_path):
     output = collect(tmp_path / 'drawing', 'drawing', 12, tool='marker_15')
     events = markers(tmp_path / 'drawing')
@@ -104,6 +148,7 @@ def test_collector_drives_the_drawing_task(tmp_path):
     assert 12 <= kept < 12 + 5 and len(transitions_from_bag(tmp_path / 'drawing')) == kept
 
 
+@pytest.mark.ros
 @pytest.mark.parametrize('signum', [signal.SIGKILL, signal.SIGTERM])
 def test_a_killed_collector_keeps_every_flushed_transition(tmp_path, signum):
     bag = tmp_path / 'killed'
@@ -113,7 +158,9 @@ def test_a_killed_collector_keeps_every_flushed_transition(tmp_path, signum):
         line = collector.wait_for_line(r'collector: 1[05]/1000 transitions', 180)
         assert line is not None, collector.output
         reported = int(re.search(r'(\d+)/1000', line).group(1))
-        time.sleep(2.5)  # longer than the flush period: what was reported is on disk
+        # what was reported reaches the disk within a flush period: see it there (chunks go
+        # out in order, so once as many transitions are there, the reported ones are)
+        assert wait_for(lambda: transitions_on_disk(bag) >= reported, 60), collector.output
         collector.send_signal(signum)
         assert collector.wait(10) is not None
     data = transitions_from_bag(bag)

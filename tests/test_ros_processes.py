@@ -28,6 +28,7 @@ def pattern():
     assert process.stop() == 0, process.output
 
 
+@pytest.mark.ros
 def test_depth_image_arrives_intact_in_another_process(rclpy_context, pattern):
     images = Collector(rclpy_context, Image, DEPTH, SENSOR_QOS)
     infos = Collector(rclpy_context, CameraInfo, INFO, SENSOR_QOS, name='info_collector')
@@ -45,6 +46,7 @@ def record(output, *args):
         'bubble_msgs_py.bag_record_node', '-o', output, '--flush-interval', '0.2', *args))
 
 
+@pytest.mark.ros
 def test_bag_record_then_bag_play_into_a_live_subscriber(rclpy_context, pattern, tmp_path):
     bag = tmp_path / 'recorded'
     recorder = record(bag, DEPTH, INFO)
@@ -88,17 +90,19 @@ def reader_count(bag, topic):
         return reader.topics[topic].count
 
 
+@pytest.mark.ros
 def test_record_all_skips_ros_bookkeeping_and_survives_sigkill(pattern, tmp_path):
     bag = tmp_path / 'all'
     recorder = record(bag, '--all')
     assert recorder.wait_for_line(f'subscribed to {DEPTH}', 30), recorder.output
-    assert recorder.wait_for_line(r'\d+ messages on \d+ topics so far', 30), recorder.output
+    # 100 or more messages on the pattern's four topics, however slowly they come
+    assert recorder.wait_for_line(r'\d{3,} messages on \d+ topics so far', 60), recorder.output
     recorder.stop(signum=signal.SIGKILL)
     with BagReader(bag) as reader:
         assert reader.recovered
         assert '/rosout' not in reader.topics and '/parameter_events' not in reader.topics
         frames = list(reader.messages([DEPTH]))
-    assert len(frames) >= 10  # 5 s of 10 Hz frames, less at most the last 0.2 s chunk
+    assert len(frames) >= 10  # about 25, less at most the last 0.2 s chunk
     for message in frames:
         np.testing.assert_array_equal(image_to_numpy(message.data), dome_depth())
 
