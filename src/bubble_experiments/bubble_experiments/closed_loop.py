@@ -174,10 +174,17 @@ class ClosedLoop:
         Processes come up at their own pace (DDS discovery takes seconds), so the
         simulated cell's first empty seconds may pass before the deformation node
         listens: reset the cell (empty membranes for `tool_fed_after` again) and ask for
-        a fresh reference. Returns True if every node reported.
+        a fresh reference. The watcher waits for the controller's step and command
+        publishers as well as its reports: the controller may act as soon as the tool is
+        back in hand, and a step published before the watcher's subscription matched it
+        would be lost. Returns True if every node reported.
         """
         deadline = time.monotonic() + timeout
-        reported = self.spin_until(lambda: set(NODES) <= self.watcher.reporting, timeout)
+        watched = (contract.CONTROLLER_STEP.name, contract.GRIPPER_WIDTH_CMD.name,
+                   contract.CARTESIAN_DELTA_CMD.name)
+        reported = self.spin_until(
+            lambda: set(NODES) <= self.watcher.reporting
+            and all(self.watcher.count_publishers(topic) > 0 for topic in watched), timeout)
         for client in (self.watcher.reset, self.watcher.capture):
             if client.wait_for_service(timeout_sec=10.0):
                 future = client.call_async(Trigger.Request())
