@@ -22,10 +22,10 @@ import re
 import shutil
 import subprocess
 import sys
-import tempfile
 import time
 
 from bubble_dynamics.models import MODEL_KINDS
+from bubble_experiments.cli import parse_args
 from bubble_experiments.sim_collection import collector_command, sim_cell_command
 from bubble_msgs_py.process_group import ProcessGroup
 from bubble_sim.tools import TRAINING_TOOLS, UNSEEN_TOOLS
@@ -100,13 +100,7 @@ def main(argv=None):
     parser.add_argument('--epochs', type=int,
                         help="epochs of the autoencoder and of each model (train's defaults)")
     parser.add_argument('--collect-only', action='store_true')
-    parser.add_argument('--smoke', action='store_true',
-                        help='the smallest run (options given explicitly still apply)')
-    if parser.parse_known_args(argv)[0].smoke:
-        parser.set_defaults(**SMOKE, out=None)
-    args = parser.parse_args(argv)
-    if args.out is None:
-        args.out = Path(tempfile.mkdtemp(prefix='dynamics_smoke_'))
+    args = parse_args(parser, argv, SMOKE, 'dynamics')
     unseen_tools = UNSEEN_TOOLS if args.unseen > 0 else ()
     per_tool = -(-args.transitions // len(args.tools))
     planned = len(args.tasks) * (per_tool * len(args.tools) + args.unseen * len(unseen_tools))

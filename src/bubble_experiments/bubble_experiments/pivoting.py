@@ -24,10 +24,10 @@ import json
 import math
 from pathlib import Path
 import sys
-import tempfile
 import time
 
 from bubble_experiments.cell_perception import CellPerception
+from bubble_experiments.cli import parse_args
 from bubble_experiments.report import figure, print_table, summary
 from bubble_mppi.controller import ControllerParams
 from bubble_mppi.costs import make_goal
@@ -95,13 +95,7 @@ def main(argv=None):
                         help='actions per execution at most')
     parser.add_argument('--seed', type=int, default=0)
     parser.add_argument('--out', type=Path, default=Path('data/pivoting'))
-    parser.add_argument('--smoke', action='store_true',
-                        help='the smallest run (options given explicitly still apply)')
-    if parser.parse_known_args(argv)[0].smoke:
-        parser.set_defaults(**SMOKE, out=None)
-    args = parser.parse_args(argv)
-    if args.out is None:
-        args.out = Path(tempfile.mkdtemp(prefix='pivoting_smoke_'))
+    args = parse_args(parser, argv, SMOKE, 'pivoting')
     torch.set_grad_enabled(False)
     start = time.monotonic()
     params = ControllerParams(num_samples=args.samples, horizon=args.horizon,

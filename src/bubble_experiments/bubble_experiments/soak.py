@@ -24,9 +24,9 @@ from pathlib import Path
 import shutil
 import signal
 import sys
-import tempfile
 import time
 
+from bubble_experiments.cli import parse_args
 from bubble_experiments.closed_loop import ClosedLoop
 from bubble_msgs_py import contract
 from bubble_msgs_py.bag import BagReader
@@ -180,13 +180,8 @@ def main(argv=None):
     parser.add_argument('--model', default='membrane')
     parser.add_argument('--seed', type=int, default=0)
     parser.add_argument('--out', type=Path, default=Path('data/soak'))
-    parser.add_argument('--smoke', action='store_true',
-                        help='20 s (options given explicitly still apply)')
-    if parser.parse_known_args(argv)[0].smoke:
-        parser.set_defaults(**SMOKE, out=None)
-    args = parser.parse_args(argv)
-    if args.out is None:
-        args.out = Path(tempfile.mkdtemp(prefix='soak_smoke_'))
+    args = parse_args(parser, argv, SMOKE, 'soak',
+                      '20 s (options given explicitly still apply)')
     return Soak(args).run()
 
 
