@@ -171,3 +171,16 @@ def test_results_are_written_from_existing_runs(tmp_path, benchmarks, pivoting, 
     assert text.count('| membrane |') == 2 and text.count('| jacobian |') == 2
     for figure in ('results_pivoting.png', 'results_drawing.png'):
         assert f']({figure})' in text and (docs / figure).stat().st_size > 10_000
+
+
+def test_every_command_has_a_smoke_run_here():
+    # a new benchmark script or experiment driver is smoke-tested or this fails: a crash in
+    # one that nothing runs would go unnoticed
+    scripts = {p.name for p in (REPO / 'benchmarks').glob('*.py')} - {'timing.py'}
+    run_by_all = set(re.findall(r"\('(\w+\.py)', (?:True|False)",
+                                (REPO / 'benchmarks/all.py').read_text()))
+    assert scripts == run_by_all | {'all.py', 'results.py'}
+    package = REPO / 'src/bubble_experiments/bubble_experiments'
+    drivers = {p.stem for p in package.glob('*.py') if 'def main(' in p.read_text()}
+    tested = set(re.findall(r"'bubble_experiments\.(\w+)'", Path(__file__).read_text()))
+    assert drivers == tested
