@@ -23,11 +23,10 @@ import argparse
 import dataclasses
 import json
 from pathlib import Path
-import sys
 import time
 
 from bubble_experiments.cell_perception import CellPerception
-from bubble_experiments.cli import parse_args
+from bubble_experiments.cli import each_run, parse_args
 from bubble_experiments.report import figure, print_table, summary
 from bubble_mppi.controller import ControllerParams
 from bubble_mppi.costs import make_goal
@@ -37,7 +36,6 @@ from bubble_msgs_py.pose import tool_angle
 from bubble_sim.cell import CellConfig, SimulatedCell
 from bubble_sim.tools import TOOLS
 import torch
-from tqdm import tqdm
 
 METHODS = ('membrane', 'linear', 'object_pose', 'fixed', 'jacobian', 'pseudo_random')
 SMOKE = {'runs': 1, 'tools': ['marker_15', 'spatula'], 'methods': ['membrane', 'jacobian'],
@@ -91,18 +89,9 @@ def main(argv=None):
     torch.set_grad_enabled(False)
     params = ControllerParams(num_samples=args.samples)
     start = time.monotonic()
-    results = []
-    bar = tqdm(total=len(args.methods) * len(args.tools) * args.runs, unit='run',
-               desc='drawing', file=sys.stderr, dynamic_ncols=True)
-    for method in args.methods:
-        for tool_id in args.tools:
-            bar.set_postfix_str(f'{method}, {tool_id}')
-            for run in range(args.runs):
-                results.append(run_trial(method, tool_id, args.seed + run, params,
-                                         args.actions, args.line))
-                bar.update()
-        bar.write(f'{method}: done ({time.monotonic() - start:.0f} s)', file=sys.stdout)
-    bar.close()
+    results = [run_trial(method, tool_id, args.seed + run, params, args.actions, args.line)
+               for method, tool_id, run in each_run('drawing', args.methods, args.tools,
+                                                    args.runs)]
     args.out.mkdir(parents=True, exist_ok=True)
     scores, coverage = summary(results, 'score'), summary(results, 'coverage')
     (args.out / 'results.json').write_text(json.dumps(

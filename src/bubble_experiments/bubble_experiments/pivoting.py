@@ -23,11 +23,10 @@ import dataclasses
 import json
 import math
 from pathlib import Path
-import sys
 import time
 
 from bubble_experiments.cell_perception import CellPerception
-from bubble_experiments.cli import parse_args
+from bubble_experiments.cli import each_run, parse_args
 from bubble_experiments.report import figure, print_table, summary
 from bubble_mppi.controller import ControllerParams
 from bubble_mppi.costs import make_goal
@@ -38,7 +37,6 @@ from bubble_msgs_py.pose import tool_angle
 from bubble_sim.cell import CellConfig, SimulatedCell
 from bubble_sim.tools import TOOLS
 import torch
-from tqdm import tqdm
 
 METHODS = ('membrane', 'linear', 'object_pose', 'fixed', 'jacobian', 'pseudo_random')
 SMOKE = {'runs': 1, 'tools': ['marker_20', 'spatula'], 'methods': ['membrane', 'jacobian'],
@@ -100,19 +98,12 @@ def main(argv=None):
     start = time.monotonic()
     params = ControllerParams(num_samples=args.samples, horizon=args.horizon,
                               lambda_=args.lambda_)
-    results = []
-    bar = tqdm(total=len(args.methods) * len(args.tools) * args.runs, unit='run',
-               desc='pivoting', file=sys.stderr, dynamic_ncols=True)
-    for method in args.methods:
-        for tool_id in args.tools:
-            bar.set_postfix_str(f'{method}, {tool_id}')
-            trials = pivoting_trials(args.runs, args.seed + sorted(TOOLS).index(tool_id))
-            for run, trial in enumerate(trials):
-                results.append(run_trial(method, tool_id, trial, args.seed + run, params,
-                                         args.max_actions))
-                bar.update()
-        bar.write(f'{method}: done ({time.monotonic() - start:.0f} s)', file=sys.stdout)
-    bar.close()
+    trials = {tool_id: pivoting_trials(args.runs, args.seed + sorted(TOOLS).index(tool_id))
+              for tool_id in args.tools}  # the same trials for every method
+    results = [run_trial(method, tool_id, trials[tool_id][run], args.seed + run, params,
+                         args.max_actions)
+               for method, tool_id, run in each_run('pivoting', args.methods, args.tools,
+                                                    args.runs)]
     args.out.mkdir(parents=True, exist_ok=True)
     table = summary(results)
     (args.out / 'results.json').write_text(json.dumps(
