@@ -7,7 +7,7 @@ PYTHON ?= python3
 VENV ?= .venv
 PY := $(VENV)/bin/python
 INSTALLED := $(VENV)/.installed
-PACKAGES := bubble_msgs_py bubble_perception bubble_dynamics bubble_mppi bubble_sim bubble_experiments
+PACKAGES := bubble_msgs_py bubble_perception bubble_dynamics bubble_mppi bubble_bringup bubble_sim bubble_experiments
 SOURCES := $(foreach p,$(PACKAGES),src/$(p)/setup.py src/$(p)/setup.cfg src/$(p)/package.xml)
 
 # Off the cell the demo and tests talk over loopback only.

@@ -34,8 +34,8 @@ def install_base(tmp_path_factory):
 
 
 def test_every_package_is_built_and_indexed(install_base):
-    assert PACKAGES == ['bubble_dynamics', 'bubble_experiments', 'bubble_mppi',
-                        'bubble_msgs_py', 'bubble_perception', 'bubble_sim']
+    assert PACKAGES == ['bubble_bringup', 'bubble_dynamics', 'bubble_experiments',
+                        'bubble_mppi', 'bubble_msgs_py', 'bubble_perception', 'bubble_sim']
     for package in PACKAGES:
         prefix = install_base / package
         assert (prefix / 'share/ament_index/resource_index/packages' / package).exists()

@@ -10,7 +10,8 @@ from pathlib import Path
 import pytest
 
 SRC = Path(__file__).resolve().parents[1] / 'src'
-PRODUCT = ('bubble_msgs_py', 'bubble_perception', 'bubble_dynamics', 'bubble_mppi')
+PRODUCT = ('bubble_msgs_py', 'bubble_perception', 'bubble_dynamics', 'bubble_mppi',
+           'bubble_bringup')
 HARNESS = ('bubble_sim', 'bubble_experiments')
 
 

@@ -1,4 +1,4 @@
-"""Camera-to-grasp extrinsics of the two bubbles, from a calibration YAML.
+"""The cell's fixed transforms, from a calibration YAML: bubble cameras, gripper mounting.
 
 There is no tf2 off the cell, so the extrinsics are read once from a YAML file, validated
 and logged. Each bubble is described in its *apex frame*: origin at the apex of its
@@ -15,6 +15,9 @@ File format (lengths in metres, quaternions x, y, z, w):
         camera_frame: bubble_left_camera_optical_frame
         apex_to_camera: {translation: [x, y, z], rotation: [qx, qy, qz, qw]}
       right: ...
+    arm:                       # the gripper's mounting, for the arm bridge
+      flange_to_grasp: {translation: [...], rotation: [...]}   # T_flange_grasp
+      sensor_to_grasp: {translation: [...], rotation: [...]}   # T_sensor_grasp
 """
 
 from dataclasses import dataclass
@@ -68,9 +71,8 @@ def load_calibration(path):
         CalibrationError: unreadable file, bad YAML, or a missing or invalid entry; one
             line that names the file.
     """
-    path = Path(path)
+    document = _read(path)
     try:
-        document = yaml.safe_load(path.read_text())
         bubbles = document['bubbles']
         calibration = {}
         for side in SIDES:
@@ -80,15 +82,46 @@ def load_calibration(path):
                 raise ValueError(f'bubbles.{side}.camera_frame must be a frame id')
             calibration[side] = BubbleCalibration(
                 side, frame, _transform(entry['apex_to_camera'], f'bubbles.{side}.apex_to_camera'))
-    except OSError as err:
-        raise CalibrationError(f'{path}: cannot read calibration: {err.strerror}') from None
-    except yaml.YAMLError as err:
-        raise CalibrationError(f'{path}: not valid YAML: {str(err).splitlines()[0]}') from None
     except (KeyError, TypeError) as err:
         raise CalibrationError(f'{path}: missing or malformed entry {err}') from None
     except ValueError as err:
         raise CalibrationError(f'{path}: {err}') from None
     return calibration
+
+
+@dataclass(frozen=True)
+class ArmMounting:
+    """The gripper's fixed mounting: T_flange_grasp and T_sensor_grasp, (4, 4) each, metres."""
+
+    flange_to_grasp: np.ndarray
+    sensor_to_grasp: np.ndarray
+
+
+def load_arm_mounting(path):
+    """Return the `ArmMounting` of a calibration YAML's `arm` section.
+
+    Raises:
+        CalibrationError: as `load_calibration`, and when the file has no `arm` section.
+    """
+    document = _read(path)
+    try:
+        arm = document['arm']
+        return ArmMounting(*(_transform(arm[key], f'arm.{key}')
+                             for key in ('flange_to_grasp', 'sensor_to_grasp')))
+    except (KeyError, TypeError) as err:
+        raise CalibrationError(f'{path}: missing or malformed entry {err}') from None
+    except ValueError as err:
+        raise CalibrationError(f'{path}: {err}') from None
+
+
+def _read(path):
+    path = Path(path)
+    try:
+        return yaml.safe_load(path.read_text())
+    except OSError as err:
+        raise CalibrationError(f'{path}: cannot read calibration: {err.strerror}') from None
+    except yaml.YAMLError as err:
+        raise CalibrationError(f'{path}: not valid YAML: {str(err).splitlines()[0]}') from None
 
 
 def describe(calibration):

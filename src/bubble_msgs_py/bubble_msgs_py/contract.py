@@ -13,6 +13,20 @@ grasp axis, pointing from the left bubble to the right one; y and z span the gra
 z pointing up, away from the table and board. The paper's planar actions (dy, dz, dphi)
 are a translation in that plane and a rotation phi about x.
 
+A Cartesian delta (`/arm/cartesian_delta_cmd`) moves the arm's *commanded* equilibrium,
+never its measured pose: under impedance control the measured pose sits off the equilibrium
+by the contact force over the stiffness, so a delta composed with the measured pose would
+add that offset again at every step and walk the grasp into the table. The equilibrium
+starts at the measured pose when the arm bridge is activated and is reset to it after
+every hold; a delta D (T_grasp_grasp', in the grasp frame) takes the grasp equilibrium E
+(T_base_grasp) to E @ D.
+
+Real drivers speak of the flange (or end-effector link) in the base frame and of a wrench
+in the force sensor's frame; the arm bridge (`bubble_bringup`) turns those into the
+contract's grasp pose and grasp-frame wrench through the fixed flange -> grasp and
+sensor -> grasp transforms of the calibration YAML. The frame ids below are the defaults of
+every node's frame parameters.
+
 QoS is described here as plain data (`QosSpec`) so that this module needs no rclpy;
 `bubble_msgs_py.qos` turns it into rclpy and rosbag2 profiles.
 """
@@ -63,6 +77,9 @@ class Topic:
 # Frame ids.
 GRASP_FRAME = 'grasp_frame'
 BASE_FRAME = 'base_link'
+# ROS-Industrial's name for the arm's flange; the arm drivers' end-effector link
+FLANGE_FRAME = 'tool0'
+FORCE_SENSOR_FRAME = 'ft_sensor'
 TOOL_FRAME = 'tool'
 CAMERA_FRAMES = {
     'left': 'bubble_left_camera_optical_frame',
@@ -157,6 +174,29 @@ SIM_TOOL_IN_GRASP = Topic(
 SIM_BOARD_IMAGE = Topic(
     '/sim/board/image_raw', 'sensor_msgs/msg/Image', LARGE_IMAGE_QOS, '1',
     'simulated cell only: top-down camera view of the drawing board')
+
+# The drivers' side of the arm and gripper bridges (`bubble_bringup`): remapped on the cell
+# to what each driver takes and publishes.
+FLANGE_POSE = Topic(
+    '/arm/flange_pose', 'geometry_msgs/msg/PoseStamped', SENSOR_QOS, 'm',
+    'driver: measured pose of the flange in the base frame')
+SENSOR_WRENCH = Topic(
+    '/arm/sensor_wrench', 'geometry_msgs/msg/WrenchStamped', SENSOR_QOS, 'N, N m',
+    "driver: measured external wrench in the force sensor's frame, about its origin")
+TARGET_POSE = Topic(
+    '/arm/target_pose', 'geometry_msgs/msg/PoseStamped', COMMAND_QOS, 'm',
+    'arm bridge, pose backend: target (equilibrium) pose of the flange in the base frame')
+TARGET_TWIST = Topic(
+    '/arm/target_twist', 'geometry_msgs/msg/TwistStamped', COMMAND_QOS, 'm/s, rad/s',
+    'arm bridge, twist backend: flange velocity in the base frame')
+GRIPPER_JOINT_STATES = Topic(
+    '/gripper/joint_states', 'sensor_msgs/msg/JointState', SENSOR_QOS, 'm or mm',
+    "driver: the fingers' joint positions")
+GRIPPER_TRAJECTORY = Topic(
+    '/gripper/joint_trajectory', 'trajectory_msgs/msg/JointTrajectory', COMMAND_QOS,
+    'm or mm', 'gripper bridge, joint_trajectory backend: finger positions for a position '
+    'controller')
+
 CLOCK = Topic(
     '/clock', 'rosgraph_msgs/msg/Clock', QosSpec('best_effort', 'volatile', 1), 's',
     'simulated cell only: simulated time, for nodes run with use_sim_time')
@@ -176,7 +216,8 @@ def all_topics():
         TACTILE, IMPRINT, WRENCH, GRASP_POSE, GRIPPER_WIDTH, TOOL_POSE, TOOL_MODEL,
         TOOL_IN_CONTACT, GRIPPER_WIDTH_CMD, CARTESIAN_DELTA_CMD, CONTROLLER_GOAL,
         CONTROLLER_STEP, COLLECTOR_MARKER, DIAGNOSTICS, SIM_TOOL_POSE, SIM_TOOL_IN_GRASP,
-        SIM_BOARD_IMAGE, CLOCK,
+        SIM_BOARD_IMAGE, FLANGE_POSE, SENSOR_WRENCH, TARGET_POSE, TARGET_TWIST,
+        GRIPPER_JOINT_STATES, GRIPPER_TRAJECTORY, CLOCK,
     ])
     return topics
 

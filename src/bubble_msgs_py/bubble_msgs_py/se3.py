@@ -116,3 +116,32 @@ def is_rotation(matrix, tol=1e-6):
     identity = np.broadcast_to(np.eye(3), m.shape)
     orthogonal = np.all(np.abs(m @ np.swapaxes(m, -1, -2) - identity) < tol, axis=(-2, -1))
     return orthogonal & (np.linalg.det(m) > 0)
+
+
+def transform_wrench(wrench, target_to_source):
+    """Re-express a wrench in another frame, about that frame's origin.
+
+    Args:
+        wrench: (..., 6) force (N) then torque (N m) in the source frame, about its origin.
+        target_to_source: T_target_source (4, 4): the source frame in the target frame.
+
+    Returns:
+        (..., 6): f_t = R f_s, and tau_t = R tau_s + p x f_t, where R and p are the
+        rotation and origin of the source frame in the target frame.
+    """
+    wrench = np.asarray(wrench, dtype=np.float64)
+    rotation, origin = target_to_source[:3, :3], target_to_source[:3, 3]
+    force = wrench[..., :3] @ rotation.T
+    torque = wrench[..., 3:] @ rotation.T + np.cross(origin, force)
+    return np.concatenate([force, torque], axis=-1)
+
+
+def invert_transform(transform):
+    """Return the inverse of rigid transforms (..., 4, 4)."""
+    transform = np.asarray(transform, dtype=np.float64)
+    inverse = np.zeros_like(transform)
+    rotation_t = np.swapaxes(transform[..., :3, :3], -1, -2)
+    inverse[..., :3, :3] = rotation_t
+    inverse[..., :3, 3] = -(rotation_t @ transform[..., :3, 3:4])[..., 0]
+    inverse[..., 3, 3] = 1.0
+    return inverse

@@ -1,0 +1,1 @@
+"""Bring-up of the real cell: bridges to the arm's and gripper's drivers, their safety gate."""

@@ -1,0 +1,82 @@
+"""Managed (lifecycle) nodes: nothing commands the cell until a person activates it.
+
+`ManagedNode` is an rclpy `LifecycleNode` (`/<node>/change_state`, `/<node>/get_state`)
+whose transitions call `configure_node`, `activate_node`, `deactivate_node` and
+`cleanup_node`. A `StartupError` raised while configuring fails the transition with its one
+line on the log, and the node stays unconfigured. Commands go out on lifecycle publishers
+(`create_lifecycle_publisher`), which publish only while the node is active.
+
+A node starts unconfigured, waiting for `ros2 lifecycle set /<node> configure` and
+`... activate`, unless its `autostart` parameter is true: the demo, the tests and the
+simulated-cell setups set it, and a node that cannot configure then exits with the line.
+"""
+
+from bubble_msgs_py.node_runner import StartupError
+from bubble_msgs_py.parameters import ParameterSpec
+from rclpy.lifecycle import LifecycleNode, TransitionCallbackReturn
+
+AUTOSTART = ParameterSpec(
+    'autostart', False, 'configure and activate at start-up; false: wait for '
+    '`ros2 lifecycle set /<node> configure` and `activate`')
+
+SUCCESS, FAILURE = TransitionCallbackReturn.SUCCESS, TransitionCallbackReturn.FAILURE
+
+
+class ManagedNode(LifecycleNode):
+    """A lifecycle node whose transitions are plain methods; see the module docstring."""
+
+    def configure_node(self):
+        """Load files and models, make publishers; raise StartupError with one line."""
+
+    def activate_node(self):
+        """Start commanding; raise StartupError to refuse."""
+
+    def deactivate_node(self):
+        """Hold: stop commanding (lifecycle publishers stop on their own)."""
+
+    def cleanup_node(self):
+        """Forget what `configure_node` loaded."""
+
+    def on_configure(self, state):
+        return self._transition('configure', self.configure_node)
+
+    def on_activate(self, state):
+        result = self._transition('activate', self.activate_node)
+        return super().on_activate(state) if result == SUCCESS else result
+
+    def on_deactivate(self, state):
+        result = self._transition('deactivate', self.deactivate_node)
+        return super().on_deactivate(state) if result == SUCCESS else result
+
+    def on_cleanup(self, state):
+        return self._transition('cleanup', self.cleanup_node)
+
+    def _transition(self, name, method):
+        try:
+            method()
+        except StartupError as err:
+            self.transition_error = f'{name} failed: {err}'
+            self.get_logger().error(self.transition_error)
+            return FAILURE
+        self.transition_error = None
+        return SUCCESS
+
+    def is_active(self):
+        """Return whether the node is in the active state."""
+        return self._state_machine.current_state[1] == 'active'
+
+
+def start_managed(node, autostart):
+    """Configure and activate `node` now if `autostart`; else log how to.
+
+    Raises:
+        StartupError: autostart and a transition failed; its one line.
+    """
+    if not autostart:
+        name = node.get_fully_qualified_name()
+        node.get_logger().info(f'unconfigured: `ros2 lifecycle set {name} configure`, '
+                               'then `activate`')
+        return
+    for trigger in (node.trigger_configure, node.trigger_activate):
+        if trigger() != SUCCESS:
+            raise StartupError(node.transition_error or 'lifecycle transition failed')
