@@ -25,10 +25,11 @@ SIM = {'task': 'pivoting', 'tool': 'marker_20', 'seed': 2, 'initial_angle_deg': 
        'initial_grasp_angle_deg': 25.0}
 CONTROLLER = {'task': 'pivoting', 'model': 'jacobian', 'goal_angle_deg': 20.0, 'seed': 0,
               'max_input_age': 1.0}
-# Fast DDS 2.14's shared-memory transport can stop delivering some writers' samples to a
-# reader whose process was SIGKILLed and restarted (eProsima/Fast-DDS#5469, open): a CI run
-# saw the restarted controller get the tactile maps but no wrench, pose or width for 120 s.
-# The kill test is about our nodes' restarts, so its processes talk over UDP on loopback.
+# Fast DDS 2.14 can stop delivering some writers' samples to a reader whose process was
+# SIGKILLed and restarted at once (eProsima/Fast-DDS#5469, open): the restarted controller
+# got no wrench, pose or width for 120 s. The kill test is about our nodes' restarts, so
+# `ClosedLoop.restart` respawns a killed node once the graph has forgotten it, and the
+# processes talk over UDP on loopback (the shared-memory segments of a killed process stay).
 UDP_ONLY = {'FASTDDS_BUILTIN_TRANSPORTS': 'UDPv4'}
 
 

@@ -199,10 +199,20 @@ class ClosedLoop:
         future = self.watcher.reset.call_async(Trigger.Request())
         return self.spin_until(future.done, timeout)
 
-    def restart(self, name, signum=signal.SIGTERM, timeout=10.0):
-        """Stop process `name` with `signum` (SIGKILL: at once) and start it again."""
+    def restart(self, name, signum=signal.SIGTERM, timeout=10.0, forget_timeout=40.0):
+        """Stop process `name` with `signum` (SIGKILL: at once) and start it again.
+
+        A process killed outright leaves its DDS participant in the others' view until its
+        lease runs out (Fast DDS: 20 s). A successor that comes up meanwhile takes the dead
+        one's ports, and Fast DDS 2.14 can then leave it matched but fed by some writers
+        only (eProsima/Fast-DDS#5469, over UDP as over shared memory). So, as a supervisor
+        with a respawn delay would, the successor starts once the watcher's graph has
+        forgotten the dead node, or after `forget_timeout` s.
+        """
         process = self.processes[name]
         process.stop(timeout=timeout, signum=signum)
+        if signum == signal.SIGKILL:
+            self.spin_until(lambda: name not in self.watcher.get_node_names(), forget_timeout)
         self.processes[name] = self.group.start(name, (self.commands | self.extra)[name])
         return self.processes[name]
 
