@@ -1,0 +1,28 @@
+# The arm bridge's parameters (ros2 run bubble_bringup arm_bridge --ros-args --params-file ...).
+# Keyed /** so that one file serves the node under any name or namespace; see
+# `arm_bridge --help` for what each one means.
+/**:
+  ros__parameters:
+    backend: pose                   # pose: /arm/target_pose; twist: /arm/target_twist
+    rate: 100.0                     # Hz, the command stream
+    base_frame: base_link
+    flange_frame: tool0
+    grasp_frame: grasp_frame
+    sensor_frame: ft_sensor
+    calibration_file: ''            # with the arm section; '': the shipped one
+    autostart: false                # true: configure at start, activate once measured
+    max_force: 40.0                 # N at the grasp: beyond it, hold until a new activate
+    max_torque: 4.0                 # N m at the grasp
+    state_timeout: 0.25             # s without a measured pose or wrench: the deadman holds
+    command_timeout: 1.0            # s: an older delta is dropped
+    workspace_x: 0.15               # m, box half-sizes about the grasp at activation, base frame
+    workspace_y: 0.15
+    workspace_z: 0.1
+    max_step: 0.05                  # m per delta
+    max_step_rotation: 0.6          # rad per delta
+    max_linear_speed: 0.1           # m/s of the commanded flange
+    max_angular_speed: 1.0          # rad/s
+    twist_gain: 2.0                 # 1/s, twist backend
+    settle_tolerance: 0.002         # m; settled: still and at the equilibrium
+    settle_rotation_tolerance: 0.02
+    settle_speed: 0.005
