@@ -1,15 +1,31 @@
-"""The gripper bridge: the finger conventions' arithmetic."""
+"""The gripper bridge: the finger conventions' arithmetic, and the lifecycle node over DDS."""
 
+import importlib.util
 import math
+from pathlib import Path
+import subprocess
 
 from bubble_bringup.gripper import (clamp_grasp_width, FingerConvention,
                                     grasp_width_to_joint_positions, gripper_command_goal,
                                     joint_positions_to_grasp_width)
+from bubble_msgs_py import contract
 from bubble_msgs_py.contract import ContractError
+from bubble_msgs_py.process_group import module_command, NodeProcess
+from bubble_msgs_py.qos import to_rclpy
+from diagnostic_msgs.msg import DiagnosticArray
+from helpers import spin_until
 from hypothesis import given, strategies as st
+from lifecycle_msgs.msg import Transition
+from lifecycle_msgs.srv import ChangeState, GetState
 import pytest
+from rclpy.node import Node
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64
+from trajectory_msgs.msg import JointTrajectory
 
 FINGERS = ('left_finger_joint', 'right_finger_joint')
+NODE = 'bubble_bringup.gripper_bridge_node'
+CONFIG = Path(__file__).resolve().parents[1] / 'src/bubble_bringup/config/gripper_bridge.yaml'
 
 widths = st.floats(0.0, 0.2, allow_nan=False, allow_infinity=False)
 offsets = st.floats(-0.05, 0.05, allow_nan=False, allow_infinity=False)
@@ -108,3 +124,138 @@ def test_clamping_refuses_nan_rather_than_clamping_it():
 def test_an_impossible_convention_is_refused(kwargs, match):
     with pytest.raises(ValueError, match=match):
         FingerConvention(**kwargs)
+
+
+class BridgeProbe(Node):
+    """Plays the controller and the finger driver around the bridge."""
+
+    def __init__(self, context):
+        super().__init__('gripper_probe', context=context)
+        self.trajectories, self.widths, self.diagnostics = [], [], None
+        self.create_subscription(JointTrajectory, contract.GRIPPER_TRAJECTORY.name,
+                                 self.trajectories.append,
+                                 to_rclpy(contract.GRIPPER_TRAJECTORY.qos))
+        self.create_subscription(Float64, contract.GRIPPER_WIDTH.name, self.widths.append,
+                                 to_rclpy(contract.GRIPPER_WIDTH.qos))
+        self.create_subscription(DiagnosticArray, contract.DIAGNOSTICS.name, self._on_diag,
+                                 to_rclpy(contract.DIAGNOSTICS.qos))
+        self.width_pub = self.create_publisher(
+            Float64, contract.GRIPPER_WIDTH_CMD.name, to_rclpy(contract.GRIPPER_WIDTH_CMD.qos))
+        self.joint_pub = self.create_publisher(
+            JointState, contract.GRIPPER_JOINT_STATES.name,
+            to_rclpy(contract.GRIPPER_JOINT_STATES.qos))
+        self.change_state = self.create_client(ChangeState, '/gripper_bridge/change_state')
+        self.get_state = self.create_client(GetState, '/gripper_bridge/get_state')
+
+    def _on_diag(self, msg):
+        for status in msg.status:
+            if status.name == 'gripper_bridge':
+                self.diagnostics = {kv.key: kv.value for kv in status.values}
+
+    def diagnostic(self, key):
+        return None if self.diagnostics is None else self.diagnostics.get(key)
+
+    def call(self, client, request):
+        assert client.wait_for_service(30)
+        future = client.call_async(request)
+        assert spin_until(self, future.done, 30)
+        return future.result()
+
+    def state(self):
+        return self.call(self.get_state, GetState.Request()).current_state.label
+
+    def transition(self, transition_id):
+        request = ChangeState.Request(transition=Transition(id=transition_id))
+        return self.call(self.change_state, request).success
+
+
+@pytest.fixture
+def bridge():
+    # millimetres and an offset, so that a position is neither the width nor half of it
+    # the shipped defaults, so that a file ROS cannot load fails here
+    process = NodeProcess('gripper_bridge', module_command(
+        NODE, '--ros-args', '--params-file', CONFIG, '-p', 'unit:=mm', '-p', 'offset:=0.001',
+        '-p', 'trajectory_time:=0.25', '-p', 'autostart:=false'))
+    yield process
+    assert process.stop() == 0, process.output
+
+
+@pytest.mark.ros
+def test_the_bridge_commands_only_while_active_and_always_measures(rclpy_context, bridge):
+    probe = BridgeProbe(rclpy_context)
+    try:
+        assert probe.state() == 'unconfigured', bridge.output
+        assert spin_until(probe, lambda: probe.width_pub.get_subscription_count() > 0, 30)
+
+        # unconfigured: a command is received, dropped and counted; nothing goes out
+        probe.width_pub.publish(Float64(data=0.02))
+        assert spin_until(probe, lambda: probe.diagnostic('count inactive') == '1', 30), (
+            bridge.output)
+        assert probe.trajectories == [] and probe.diagnostic('state') == 'unconfigured'
+
+        # measurement runs in every state: fingers at 11 mm read 1 mm at closed fingers
+        joints = JointState(name=['wrist_joint', *FINGERS], position=[0.5, 11.0, 11.0])
+        assert spin_until(probe, lambda: probe.joint_pub.publish(joints) or probe.widths,
+                          30), bridge.output
+        assert probe.widths[-1].data == pytest.approx(0.02)
+
+        assert probe.transition(Transition.TRANSITION_CONFIGURE), bridge.output
+        assert probe.state() == 'inactive'
+        assert spin_until(probe, lambda: probe.count_publishers(
+            contract.GRIPPER_TRAJECTORY.name) > 0, 30)
+        probe.width_pub.publish(Float64(data=0.02))
+        assert spin_until(probe, lambda: probe.diagnostic('count inactive') == '2', 30)
+        assert probe.trajectories == []
+
+        assert probe.transition(Transition.TRANSITION_ACTIVATE), bridge.output
+        assert probe.state() == 'active'
+        probe.width_pub.publish(Float64(data=0.03))
+        assert spin_until(probe, lambda: len(probe.trajectories) == 1, 30), bridge.output
+        trajectory = probe.trajectories[0]
+        assert list(trajectory.joint_names) == list(FINGERS)
+        assert len(trajectory.points) == 1
+        assert list(trajectory.points[0].positions) == pytest.approx([16.0, 16.0])
+        assert (trajectory.points[0].time_from_start.sec,
+                trajectory.points[0].time_from_start.nanosec) == (0, 250_000_000)
+        assert trajectory.header.stamp.sec > 0
+
+        # beyond max_width (0.1 m): clamped, sent, and counted
+        probe.width_pub.publish(Float64(data=0.5))
+        assert spin_until(probe, lambda: len(probe.trajectories) == 2, 30)
+        assert list(probe.trajectories[1].points[0].positions) == pytest.approx([51.0, 51.0])
+        assert spin_until(probe, lambda: probe.diagnostic('count width command clamped')
+                          == '1', 30)
+
+        # a bad joint state is dropped and counted
+        probe.joint_pub.publish(JointState(name=list(FINGERS), position=[11.0, 15.0]))
+        assert spin_until(probe, lambda: probe.diagnostic('count bad joint state') == '1',
+                          30), bridge.output
+
+        assert probe.transition(Transition.TRANSITION_DEACTIVATE), bridge.output
+        assert probe.state() == 'inactive'
+        probe.width_pub.publish(Float64(data=0.03))
+        assert spin_until(probe, lambda: probe.diagnostic('count inactive') == '3', 30)
+        assert len(probe.trajectories) == 2
+        assert probe.diagnostic('commands sent') == '2'
+        assert 'Traceback' not in bridge.output
+    finally:
+        probe.destroy_node()
+
+
+@pytest.mark.ros
+@pytest.mark.parametrize('settings, reason', [
+    (['backend:=gripper_action'], 'backend gripper_action needs control_msgs'),
+    (['per_finger:=false'], 'total gap: exactly one joint'),
+])
+def test_a_bridge_that_cannot_start_exits_with_one_line(settings, reason):
+    if 'gripper_action' in settings[0] and importlib.util.find_spec('control_msgs'):
+        pytest.skip('control_msgs is installed: the backend starts')
+    args = ['--ros-args', '-p', 'autostart:=true']
+    for setting in settings:
+        args += ['-p', setting]
+    result = subprocess.run(module_command(NODE, *args), capture_output=True, text=True,
+                            timeout=60, stdin=subprocess.DEVNULL)
+    assert result.returncode == 1, result.stdout + result.stderr
+    errors = [line for line in result.stderr.splitlines() if line.startswith('error:')]
+    assert len(errors) == 1 and reason in errors[0], result.stderr
+    assert 'Traceback' not in result.stderr

@@ -2,6 +2,7 @@
 
 from pathlib import Path
 
+from bubble_bringup.gripper_bridge_node import PARAMETERS as GRIPPER_BRIDGE_PARAMETERS
 from bubble_mppi.controller import ControllerParams
 from bubble_mppi.controller_node import PARAMETERS as CONTROLLER_PARAMETERS
 from bubble_msgs_py.node_runner import declare_parameters, parameter_descriptor
@@ -13,7 +14,9 @@ from rclpy.exceptions import ParameterException
 from rclpy.node import Node
 import yaml
 
-CONFIG = Path(__file__).resolve().parents[1] / 'src/bubble_mppi/config/controller.yaml'
+SRC = Path(__file__).resolve().parents[1] / 'src'
+CONFIG = SRC / 'bubble_mppi/config/controller.yaml'
+GRIPPER_BRIDGE_CONFIG = SRC / 'bubble_bringup/config/gripper_bridge.yaml'
 
 
 def test_the_controller_yaml_holds_exactly_the_declared_parameters_and_defaults():
@@ -22,6 +25,15 @@ def test_the_controller_yaml_holds_exactly_the_declared_parameters_and_defaults(
     assert list(listed) == list(declared)
     for name, default in declared.items():
         # the same value and type: a YAML 1 where the node declares 1.0 is refused by ROS
+        assert type(listed[name]) is type(default) and listed[name] == default, name
+
+
+def test_the_gripper_bridge_yaml_holds_exactly_the_declared_parameters_and_defaults():
+    # keyed /** so that the file serves a bridge under any node name or namespace
+    listed = yaml.safe_load(GRIPPER_BRIDGE_CONFIG.read_text())['/**']['ros__parameters']
+    declared = {spec.name: spec.default for spec in GRIPPER_BRIDGE_PARAMETERS}
+    assert list(listed) == list(declared)
+    for name, default in declared.items():
         assert type(listed[name]) is type(default) and listed[name] == default, name
 
 
