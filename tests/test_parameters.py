@@ -2,6 +2,7 @@
 
 from pathlib import Path
 
+from bubble_bringup.arm_bridge_node import PARAMETERS as ARM_BRIDGE_PARAMETERS
 from bubble_bringup.gripper_bridge_node import PARAMETERS as GRIPPER_BRIDGE_PARAMETERS
 from bubble_mppi.controller import ControllerParams
 from bubble_mppi.controller_node import PARAMETERS as CONTROLLER_PARAMETERS
@@ -15,25 +16,24 @@ from rclpy.node import Node
 import yaml
 
 SRC = Path(__file__).resolve().parents[1] / 'src'
-CONFIG = SRC / 'bubble_mppi/config/controller.yaml'
+CONTROLLER_CONFIG = SRC / 'bubble_mppi/config/controller.yaml'
+ARM_BRIDGE_CONFIG = SRC / 'bubble_bringup/config/arm_bridge.yaml'
 GRIPPER_BRIDGE_CONFIG = SRC / 'bubble_bringup/config/gripper_bridge.yaml'
 
 
-def test_the_controller_yaml_holds_exactly_the_declared_parameters_and_defaults():
-    listed = yaml.safe_load(CONFIG.read_text())['controller']['ros__parameters']
-    declared = {spec.name: spec.default for spec in CONTROLLER_PARAMETERS}
+@pytest.mark.parametrize('path, key, parameters', [
+    (CONTROLLER_CONFIG, 'controller', CONTROLLER_PARAMETERS),
+    # keyed /** so that the file serves a bridge under any node name or namespace
+    (GRIPPER_BRIDGE_CONFIG, '/**', GRIPPER_BRIDGE_PARAMETERS),
+    (ARM_BRIDGE_CONFIG, '/**', ARM_BRIDGE_PARAMETERS),
+], ids=['controller', 'gripper_bridge', 'arm_bridge'])
+def test_a_parameter_file_holds_exactly_the_declared_parameters_and_defaults(path, key,
+                                                                             parameters):
+    listed = yaml.safe_load(path.read_text())[key]['ros__parameters']
+    declared = {spec.name: spec.default for spec in parameters}
     assert list(listed) == list(declared)
     for name, default in declared.items():
         # the same value and type: a YAML 1 where the node declares 1.0 is refused by ROS
-        assert type(listed[name]) is type(default) and listed[name] == default, name
-
-
-def test_the_gripper_bridge_yaml_holds_exactly_the_declared_parameters_and_defaults():
-    # keyed /** so that the file serves a bridge under any node name or namespace
-    listed = yaml.safe_load(GRIPPER_BRIDGE_CONFIG.read_text())['/**']['ros__parameters']
-    declared = {spec.name: spec.default for spec in GRIPPER_BRIDGE_PARAMETERS}
-    assert list(listed) == list(declared)
-    for name, default in declared.items():
         assert type(listed[name]) is type(default) and listed[name] == default, name
 
 
