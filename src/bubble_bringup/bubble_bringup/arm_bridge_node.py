@@ -168,7 +168,11 @@ class ArmBridgeNode(ManagedNode):
             return self.health.drop(self.get_logger(), 'bad sensor wrench', err)
         if not self._fresh('wrench', msg, 'sensor wrench'):
             return
+        was_held = self.gate.hold_cause is not None
         at_grasp = self.gate.measure_wrench(wrench, time.monotonic())
+        if self.gate.hold_cause is not None and not was_held:
+            # on this very message, not at the next tick: hold where the arm is
+            self._publish_command(self.gate.target, [0.0] * 6)
         self._log_hold()
         self.pub[contract.WRENCH.name].publish(vector_to_wrench_stamped(
             at_grasp, time_to_ns(msg.header.stamp), self.param('grasp_frame')))
