@@ -114,7 +114,8 @@ class ClosedLoop:
     """The four processes and a watcher, as a context manager (rclpy's default context).
 
     Args:
-        sim, controller: ROS parameters of sim_cell and controller, on top of the loop's.
+        sim, controller: ROS parameters of sim_cell and controller, on top of the loop's
+            (the simulated cell's controller is activated at start-up: `autostart` true).
         deformation: ROS parameters of deformation (e.g. its reference_file).
         controller_remaps: {topic: new topic} remappings of the controller's inputs.
         extra: {name: argv} more processes (e.g. a fault injector), started first.
@@ -132,8 +133,8 @@ class ClosedLoop:
             'deformation': module_command('bubble_perception.deformation_node',
                                           *ros_args(deformation or {})),
             'pose_estimator': module_command('bubble_perception.pose_estimator_node'),
-            'controller': module_command('bubble_mppi.controller_node', *ros_args(controller),
-                                         *remaps),
+            'controller': module_command('bubble_mppi.controller_node', *ros_args(
+                {'autostart': True, **controller}), *remaps),
         }
         self.extra, self.echo, self.env = dict(extra or {}), echo, env
         self.processes = {}
@@ -168,7 +169,7 @@ class ClosedLoop:
         """Spin the watcher for `seconds`."""
         self.spin_until(lambda: False, seconds)
 
-    def start_with_empty_membranes(self, timeout=120.0):
+    def start_with_empty_membranes(self, timeout=120.0, commanding=True):
         """Once every node reports, empty the membranes and capture the reference.
 
         Processes come up at their own pace (DDS discovery takes seconds), so the
@@ -177,11 +178,13 @@ class ClosedLoop:
         a fresh reference. The watcher waits for the controller's step and command
         publishers as well as its reports: the controller may act as soon as the tool is
         back in hand, and a step published before the watcher's subscription matched it
-        would be lost. Returns True if every node reported.
+        would be lost. `commanding` false: the controller is left unconfigured, without
+        command publishers yet. Returns True if every node reported.
         """
         deadline = time.monotonic() + timeout
-        watched = (contract.CONTROLLER_STEP.name, contract.GRIPPER_WIDTH_CMD.name,
-                   contract.CARTESIAN_DELTA_CMD.name)
+        watched = (contract.CONTROLLER_STEP.name,) + (
+            (contract.GRIPPER_WIDTH_CMD.name, contract.CARTESIAN_DELTA_CMD.name)
+            if commanding else ())
         reported = self.spin_until(
             lambda: set(NODES) <= self.watcher.reporting
             and all(self.watcher.count_publishers(topic) > 0 for topic in watched), timeout)

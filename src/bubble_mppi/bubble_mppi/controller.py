@@ -151,6 +151,10 @@ class MembraneController:
         self.mppi.reset()
         self.start_width = None
 
+    def reset_plan(self):
+        """Drop the nominal sequence planned from past observations; the width band stays."""
+        self.mppi.reset()
+
     def anchor_width(self, width):
         """Anchor the width band (`ControllerParams.width_band`) at `width` (m)."""
         self.start_width = float(width)

@@ -10,6 +10,12 @@ reads its angle; the `goal_angle_deg` parameter until one arrives). Outputs
 /gripper/width_cmd and /arm/cartesian_delta_cmd, and /diagnostics with the stage timings of
 the paper's table 4.
 
+A managed node: it starts unconfigured and commands only while active. `configure` loads
+the model, the calibration and the episode (failing with one line when something is
+missing), `activate` starts commanding, `deactivate` holds, `cleanup` forgets what configure
+loaded (`ros2 lifecycle set /controller configure`, then `activate`). Inputs are received and
+/diagnostics published in every state; `autostart` configures and activates at start-up.
+
 Modes: `blocking` (default, as on the real cell): one action per settled observation, i.e.
 after each command it waits until grasp pose, width and wrench are still and a tactile
 signature and a tool pose estimate newer than that arrive; `periodic`: one action every
@@ -34,9 +40,11 @@ from bubble_msgs_py import contract
 from bubble_msgs_py.action import action_to_commands
 from bubble_msgs_py.action_space import (action_space, DEFAULT_ALPHA_IMPEDANCE_M,
                                          DEFAULT_D_ENV_M, TASKS)
-from bubble_msgs_py.calibration import load_calibration
+from bubble_msgs_py.calibration import CalibrationError, load_calibration
 from bubble_msgs_py.contract import ContractError
 from bubble_msgs_py.health import diagnostic_array, diagnostic_status, InputHealth, OK, WARN
+from bubble_msgs_py.lifecycle import AUTOSTART, ManagedNode, start_managed
+from bubble_msgs_py.msg_types import message_class
 from bubble_msgs_py.node_runner import (contract_publishers, declare_parameters,
                                         parse_node_args, spin_node, StartupError)
 from bubble_msgs_py.parameters import (dataclass_from_parameters, dataclass_parameters,
@@ -48,7 +56,7 @@ from bubble_msgs_py.stamp import StampGuard, time_to_ns
 from bubble_msgs_py.subscription import subscribe_decoded
 from bubble_perception.signature import MembraneSignature
 import numpy as np
-from rclpy.node import Node
+import rclpy
 from std_msgs.msg import String
 
 MODELS = ('membrane', 'linear', 'object_pose', 'fixed', 'jacobian', 'pseudo_random')
@@ -92,44 +100,29 @@ class ControllerNodeSettings:
 
 
 # every parameter of the node, declared in this order; config/controller.yaml lists them
-PARAMETERS = (dataclass_parameters(ControllerNodeSettings)
+PARAMETERS = ([AUTOSTART] + dataclass_parameters(ControllerNodeSettings)
               + dataclass_parameters(ControllerParams))
 INPUTS = {'tactile': contract.TACTILE, 'wrench': contract.WRENCH,
           'grasp_pose': contract.GRASP_POSE, 'width': contract.GRIPPER_WIDTH,
           'tool_pose': contract.TOOL_POSE}
 
 
-class ControllerNode(Node):
-    """Subscribes to the contract, runs `MembraneController`, publishes the commands."""
+class ControllerNode(ManagedNode):
+    """Subscribes to the contract, runs `MembraneController`, publishes the commands.
+
+    Parameters are declared and inputs subscribed at construction, so that a node waiting
+    to be configured already shows its parameters and an activated one can act at once;
+    what the parameters point to (model, calibration, episode) is loaded by `configure`.
+    """
+
+    COMMANDS = (contract.GRIPPER_WIDTH_CMD, contract.CARTESIAN_DELTA_CMD)
 
     def __init__(self):
         super().__init__('controller')
         self.param = declare_parameters(self, PARAMETERS)
         self.task, self.kind = self.param('task'), self.param('model')
-        if self.kind not in MODELS:
-            raise StartupError(f'unknown model {self.kind!r}; models: {MODELS}')
-        try:
-            bound = ({'d_env': self.param('d_env')} if self.task == 'pivoting' else
-                     {'alpha_impedance': self.param('alpha_impedance')})
-            self.space = action_space(self.task, **bound)
-        except ContractError as err:
-            raise StartupError(str(err)) from None
-        self.model = None
-        if self.kind != 'pseudo_random':
-            path = self.param('checkpoint') or self._shipped_checkpoint()
-            try:
-                self.model, _ = load_checkpoint(path, kind=self.kind, task=self.task,
-                                                device=self.param('device'))
-            except CheckpointError as err:
-                raise StartupError(str(err)) from None
-            self.get_logger().info(f'{self.kind} model for {self.task} from {path}')
-        calibration = self.param('calibration_file') or config_file('bubble_msgs_py',
-                                                                    'calibration.yaml')
-        self.calibration = load_calibration(calibration)
-        self.params = dataclass_from_parameters(ControllerParams, self.param)
         self.goal_angle = math.radians(self.param('goal_angle_deg'))
         self.episode_file = self.param('episode_file')
-        self.random = PseudoRandomPolicy(self.space, self.task, self.param('seed'))
         self.health = InputHealth()
         self.latest, self.arrival = {}, {}
         # stamped inputs: only the newest message is used (a late or reordered one is
@@ -137,12 +130,8 @@ class ControllerNode(Node):
         self.stamp_guards = {key: StampGuard(self.param('max_input_age') * 1e9)
                              for key in INPUTS if key != 'width'}
         self.model_points, self.reference, self.intrinsics = None, {}, {}
-        # m, the episode's first measured width (width_band): the anchor a restarted
-        # controller must keep, or each restart may open the grip by up to the band's
-        # upper part, and after a few restarts no imprint is left to estimate a pose from
-        self.episode = self._load_episode()  # (goal angle, anchor) saved, or None
-        self.start_width = self._saved_anchor(self.goal_angle)
-        self.core, self.steps, self.timings = None, 0, {}
+        self._forget_configuration()
+        self.steps, self.timings = 0, {}
         self.settle = SettleDetector()
         self.last_command_stamp, self._settled_at = None, None
         for key, topic in INPUTS.items():
@@ -155,14 +144,74 @@ class ControllerNode(Node):
                             lambda msg, depth, s=side: self._on_reference(s, depth))
             self._subscribe(contract.CAMERA_INFO[side], f'bad {side} camera_info',
                             lambda msg, intrinsics, s=side: self._on_camera_info(s, intrinsics))
-        self.pub = contract_publishers(self, [contract.GRIPPER_WIDTH_CMD,
-                                              contract.CARTESIAN_DELTA_CMD,
-                                              contract.DIAGNOSTICS])
+        self.pub = contract_publishers(self, [contract.DIAGNOSTICS])
         self.step_pub = self.create_publisher(String, contract.CONTROLLER_STEP.name,
                                               to_rclpy(contract.CONTROLLER_STEP.qos))
         period = 1.0 / self.param('rate') if self.param('mode') == 'periodic' else 0.05
         self.create_timer(period, self._tick)
         self.create_timer(1.0, self._publish_diagnostics)
+
+    def _forget_configuration(self):
+        """Drop what `configure_node` loaded: unconfigured again."""
+        self.space, self.model, self.calibration, self.params = None, None, None, None
+        self.random, self.core, self.episode, self.start_width = None, None, None, None
+
+    # lifecycle
+
+    def configure_node(self):
+        try:
+            bound = ({'d_env': self.param('d_env')} if self.task == 'pivoting' else
+                     {'alpha_impedance': self.param('alpha_impedance')})
+            space = action_space(self.task, **bound)
+        except ContractError as err:
+            raise StartupError(str(err)) from None
+        model = None
+        if self.kind != 'pseudo_random':
+            path = self.param('checkpoint') or self._shipped_checkpoint()
+            try:
+                model, _ = load_checkpoint(path, kind=self.kind, task=self.task,
+                                           device=self.param('device'))
+            except CheckpointError as err:
+                raise StartupError(str(err)) from None
+            self.get_logger().info(f'{self.kind} model for {self.task} from {path}')
+        calibration = self.param('calibration_file') or config_file('bubble_msgs_py',
+                                                                    'calibration.yaml')
+        try:
+            loaded = load_calibration(calibration)
+        except CalibrationError as err:  # its text names the file
+            raise StartupError(str(err)) from None
+        self.space, self.model, self.calibration = space, model, loaded
+        self.params = dataclass_from_parameters(ControllerParams, self.param)
+        self.random = PseudoRandomPolicy(self.space, self.task, self.param('seed'))
+        # m, the episode's first measured width (width_band): the anchor a restarted
+        # controller must keep, or each restart may open the grip by up to the band's
+        # upper part, and after a few restarts no imprint is left to estimate a pose from
+        self.episode = self._load_episode()  # (goal angle, anchor) saved, or None
+        self.start_width = self._saved_anchor(self.goal_angle)
+        self.core = None
+        for topic in self.COMMANDS:
+            self.pub[topic.name] = self.create_lifecycle_publisher(
+                message_class(topic.msg_type), topic.name, to_rclpy(topic.qos))
+
+    def activate_node(self):
+        # a fresh step: act on the inputs as they are now, not on a plan or a wait for
+        # settling left from before a deactivation (the cell may have been moved since)
+        self.last_command_stamp, self._settled_at = None, None
+        if self.core is not None:
+            self.core.reset_plan()
+        self.get_logger().info('active: commanding')
+
+    def deactivate_node(self):
+        self.get_logger().info('inactive: holding, no commands')
+
+    def cleanup_node(self):
+        for topic in self.COMMANDS:
+            self.destroy_lifecycle_publisher(self.pub.pop(topic.name))
+        self._forget_configuration()
+
+    def _state(self):
+        """Return the lifecycle state's label ('unconfigured', 'inactive', 'active', ...)."""
+        return self._state_machine.current_state[1]
 
     def _shipped_checkpoint(self):
         try:
@@ -198,6 +247,8 @@ class ControllerNode(Node):
         if goal_angle == self.goal_angle and self.start_width is not None:
             return  # the latched goal again (after a restart): the same episode
         self.goal_angle = goal_angle
+        if self.space is None:
+            return  # unconfigured: configure finds the episode of this goal
         self.start_width = self._saved_anchor(goal_angle)  # None: a new episode
         if self.core is not None:
             self.core.set_goal(self._goal())
@@ -297,6 +348,8 @@ class ControllerNode(Node):
         return [k for k in needed if now - self.arrival.get(k, -math.inf) > limit]
 
     def _tick(self):
+        if not self.is_active():
+            return  # only an activated controller commands
         if self.param('max_steps') and self.steps >= self.param('max_steps'):
             return
         stale = self._stale()
@@ -355,10 +408,14 @@ class ControllerNode(Node):
             f'{self.timings.get("total_ms", 0.0):.0f} ms')
 
     def _publish_diagnostics(self):
+        state = self._state()
         stale = self._stale()
-        level = WARN if stale else OK
-        message = ('stale input: ' + ', '.join(stale)) if stale else 'running'
-        values = {'steps': self.steps, 'model': self.kind, **self.timings,
+        if state != 'active':
+            level, message = OK, state  # holding as asked: not a fault
+        else:
+            level = WARN if stale else OK
+            message = ('stale input: ' + ', '.join(stale)) if stale else 'running'
+        values = {'state': state, 'steps': self.steps, 'model': self.kind, **self.timings,
                   **self.health.values()}
         self.pub[contract.DIAGNOSTICS.name].publish(diagnostic_array(
             [diagnostic_status('controller', level, message, values, 'controller')],
@@ -367,7 +424,12 @@ class ControllerNode(Node):
 
 def main(argv=None):
     parse_node_args('controller', __doc__.split('\n')[0], PARAMETERS, argv)
-    return spin_node(ControllerNode, argv)
+    return spin_node(ControllerNode, argv, run=_start_and_spin)
+
+
+def _start_and_spin(node):
+    start_managed(node, node.param('autostart'))
+    rclpy.spin(node)
 
 
 if __name__ == '__main__':

@@ -3,6 +3,7 @@
 # see `controller --help` for every parameter.
 controller:
   ros__parameters:
+    autostart: false          # true: configure and activate at start-up (unattended setups)
     task: pivoting            # or drawing
     model: membrane           # membrane, linear, object_pose, fixed, jacobian, pseudo_random
     checkpoint: ''            # empty: the shipped <task>_<model>.pt of bubble_dynamics
