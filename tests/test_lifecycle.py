@@ -8,6 +8,7 @@ The controller stamps its commands and its /diagnostics with its own clock, and 
 stamps order what it sent against the transitions whatever the delivery's delays.
 """
 
+from contextlib import contextmanager
 import time
 
 from bubble_experiments.closed_loop import ClosedLoop
@@ -142,13 +143,12 @@ def lone_controller(*parameters):
         {'model': 'jacobian', **dict(parameters)})))
 
 
-@pytest.mark.ros
-def test_a_configure_with_a_missing_checkpoint_fails_and_the_controller_stays_unconfigured(
-        rclpy_context, tmp_path):
-    missing = tmp_path / 'missing.pt'
-    process = lone_controller(('checkpoint', missing))
-    node = Node('lifecycle_probe', context=rclpy_context)
-    executor = rclpy.executors.SingleThreadedExecutor(context=rclpy_context)
+@contextmanager
+def lone_lifecycle(context, *parameters):
+    """Yield (process, Lifecycle, probe node) of a lone controller waiting unconfigured."""
+    process = lone_controller(*parameters)
+    node = Node('lifecycle_probe', context=context)
+    executor = rclpy.executors.SingleThreadedExecutor(context=context)
     executor.add_node(node)
 
     def spin_until(predicate, timeout):
@@ -159,18 +159,44 @@ def test_a_configure_with_a_missing_checkpoint_fails_and_the_controller_stays_un
     try:
         assert process.wait_for_line('unconfigured: `ros2 lifecycle set', TIMEOUT), \
             process.output
-        lifecycle = Lifecycle(node, spin_until)
+        yield process, Lifecycle(node, spin_until), node
+        assert process.process.poll() is None, process.output  # still there, waiting
+        assert 'Traceback' not in process.output
+    finally:
+        node.destroy_node()
+        process.stop()
+
+
+@pytest.mark.ros
+def test_a_configure_with_a_missing_checkpoint_fails_and_the_controller_stays_unconfigured(
+        rclpy_context, tmp_path):
+    missing = tmp_path / 'missing.pt'
+    with lone_lifecycle(rclpy_context, ('checkpoint', missing)) as (process, lifecycle, _):
         assert lifecycle.state() == State.PRIMARY_STATE_UNCONFIGURED
         assert not lifecycle.transition('configure')
         assert lifecycle.state() == State.PRIMARY_STATE_UNCONFIGURED
         line = process.wait_for_line('configure failed', 10.0)
         assert line and str(missing) in line, process.output
         assert not lifecycle.transition('activate')  # not from unconfigured
-        assert process.process.poll() is None, process.output  # still there, waiting
-        assert 'Traceback' not in process.output
-    finally:
-        node.destroy_node()
-        process.stop()
+
+
+@pytest.mark.ros
+def test_cleanup_drops_the_command_publishers_and_the_controller_configures_again(
+        rclpy_context):
+    with lone_lifecycle(rclpy_context) as (process, lifecycle, node):
+        def publishers(count):
+            return lifecycle.spin_until(lambda: all(
+                node.count_publishers(topic.name) == count
+                for topic in (GRIPPER_WIDTH_CMD, CARTESIAN_DELTA_CMD)), TIMEOUT)
+        assert lifecycle.transition('configure'), process.output
+        assert publishers(1)
+        assert lifecycle.transition('cleanup'), process.output
+        assert lifecycle.state() == State.PRIMARY_STATE_UNCONFIGURED
+        assert publishers(0)
+        for transition in ('configure', 'activate', 'deactivate', 'activate'):
+            assert lifecycle.transition(transition), (transition, process.output)
+        assert lifecycle.state() == State.PRIMARY_STATE_ACTIVE
+        assert publishers(1)
 
 
 @pytest.mark.ros
