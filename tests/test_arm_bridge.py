@@ -197,6 +197,9 @@ def test_activation_without_measurements_fails_in_one_line(rclpy_context):
     driver.measuring = False
     try:
         assert driver.get_state.wait_for_service(30), process.output
+        # activate is not a transition of the unconfigured state: refused, the node lives
+        assert not driver.transition(Transition.TRANSITION_ACTIVATE)
+        assert 'transition 3 refused: not available from unconfigured' in process.output
         assert driver.transition(Transition.TRANSITION_CONFIGURE)
         assert not driver.transition(Transition.TRANSITION_ACTIVATE)
         assert driver.state() == 'inactive'

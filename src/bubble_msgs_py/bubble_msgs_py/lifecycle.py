@@ -25,6 +25,25 @@ SUCCESS, FAILURE = TransitionCallbackReturn.SUCCESS, TransitionCallbackReturn.FA
 class ManagedNode(LifecycleNode):
     """A lifecycle node whose transitions are plain methods; see the module docstring."""
 
+    def __init__(self, *args, **kwargs):
+        super().__init__(*args, **kwargs)
+        self.transition_error = None
+        # rclpy raises inside the service (and the node dies) for a transition id that the
+        # current state does not offer; a request by label is refused cleanly
+        service = self._service_change_state
+        change_state = service.callback
+
+        def refuse_unavailable(request, response):
+            offered = {t[0] for t in self._state_machine.available_transitions}
+            if not request.transition.label and request.transition.id not in offered:
+                self.get_logger().warning(
+                    f'transition {request.transition.id} refused: not available from '
+                    f'{self._state_machine.current_state[1]}')
+                response.success = False
+                return response
+            return change_state(request, response)
+        service.callback = refuse_unavailable
+
     def configure_node(self):
         """Load files and models, make publishers; raise StartupError with one line."""
 
