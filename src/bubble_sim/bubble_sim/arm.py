@@ -2,8 +2,10 @@
 
 The arm moves its commanded grasp pose (y, z, phi) to each new goal along a minimum-jerk
 profile, at bounded speed, and then holds it; the impedance (the compliance in
-`in_hand`) lets the actual pose deviate under load. The gripper moves its width at a
-bounded speed.
+`in_hand`) lets the actual pose deviate under load. Under an absolute target (the
+equilibrium a driver is given, streamed at its own rate) the arm instead tracks the latest
+target at the same speed limits: restarting a minimum-jerk motion at every message of a
+stream would crawl. The gripper moves its width at a bounded speed.
 """
 
 from dataclasses import dataclass
@@ -61,6 +63,48 @@ class ArmMotion:
     def advance(self, dt):
         """Advance time by `dt` seconds; return the commanded pose (3,)."""
         self.elapsed = min(self.elapsed + dt, self.duration)
+        return self.pose
+
+
+class ArmTracker:
+    """Moves the commanded grasp pose (y, z, phi) straight toward the latest goal.
+
+    The interface of `ArmMotion`; each goal replaces the last without restarting anything,
+    and the pose approaches it at the limits' linear and angular speeds (the peak speeds of
+    `ArmMotion`'s profiles).
+    """
+
+    def __init__(self, pose, limits=MotionLimits()):
+        self.limits = limits
+        self._pose = np.asarray(pose, dtype=np.float64).copy()
+        self.goal = self._pose.copy()
+
+    def move_to(self, goal):
+        """Make `goal` (3,) the pose to approach from wherever the arm is now."""
+        self.goal = np.asarray(goal, dtype=np.float64).copy()
+
+    @property
+    def pose(self):
+        """The commanded grasp pose now, (3,)."""
+        return self._pose.copy()
+
+    @property
+    def done(self):
+        """True once the pose has reached the goal."""
+        return bool(np.array_equal(self._pose, self.goal))
+
+    def advance(self, dt):
+        """Advance time by `dt` seconds; return the commanded pose (3,)."""
+        delta = self.goal - self._pose
+        distance = np.linalg.norm(delta[:2])
+        reach = self.limits.linear_speed * dt
+        if distance <= reach:
+            self._pose[:2] = self.goal[:2]
+        else:
+            self._pose[:2] += delta[:2] * (reach / distance)
+        turn = self.limits.angular_speed * dt
+        self._pose[2] = self.goal[2] if abs(delta[2]) <= turn else (
+            self._pose[2] + np.sign(delta[2]) * turn)
         return self.pose
 
 

@@ -17,7 +17,7 @@ from bubble_msgs_py.camera_info import PICOFLEXX_NOMINAL
 from bubble_msgs_py.contract import SIDES
 from bubble_msgs_py.resources import config_file
 from bubble_msgs_py.se3 import rotation_x
-from bubble_sim.arm import ArmMotion, Gripper, MotionLimits
+from bubble_sim.arm import ArmMotion, ArmTracker, Gripper, MotionLimits
 from bubble_sim.board import BoardCamera, DrawingBoard
 from bubble_sim.in_hand import InHandMechanics, InHandState, MechanicsParams
 from bubble_sim.ir import MembraneIR
@@ -154,6 +154,17 @@ class SimulatedCell:
         y, z, phi = self.motion.goal
         step = rotation_x(phi)[1:, 1:] @ delta[:2]
         self.motion.move_to([y + step[0], z + step[1], phi + delta[2]])
+
+    def command_grasp_pose(self, pose):
+        """Make (y, z, phi) in world the commanded grasp: a driver's absolute target.
+
+        The target is the equilibrium of the impedance-controlled arm; the commanded grasp
+        tracks the latest one at the arm's speed limits (`ArmTracker`), with none of the
+        action space's per-step clamps: whoever sends targets bounds their steps.
+        """
+        if not isinstance(self.motion, ArmTracker):
+            self.motion = ArmTracker(self.motion.pose, self.motion.limits)
+        self.motion.move_to(pose)
 
     # time
 
