@@ -9,6 +9,8 @@ from bubble_msgs_py.camera_info import intrinsics_to_camera_info
 from bubble_msgs_py.image import metres_to_depth_image, numpy_to_image
 from bubble_msgs_py.point_cloud import xyz_to_point_cloud
 from bubble_msgs_py.pose import matrix_to_pose_stamped, vector_to_wrench_stamped
+from bubble_msgs_py.stamp import make_header
+from sensor_msgs.msg import JointState
 from std_msgs.msg import Bool, Float64
 
 MODEL_POINTS = 2048
@@ -22,6 +24,25 @@ def state_messages(observation, stamp_ns):
         (contract.GRASP_POSE, matrix_to_pose_stamped(observation.grasp_pose, stamp_ns,
                                                      contract.BASE_FRAME)),
         (contract.GRIPPER_WIDTH, Float64(data=observation.width)),
+        (contract.SIM_TOOL_POSE, matrix_to_pose_stamped(observation.tool_pose, stamp_ns,
+                                                        contract.GRASP_FRAME)),
+    ]
+
+
+def driver_state_messages(observation, stamp_ns, driver):
+    """Return the arm, gripper and ground-truth messages of an `Observation`, drivers' side.
+
+    The arm and gripper as the real drivers publish them (flange pose, sensor-frame wrench,
+    finger joint states), through a `bubble_sim.driver.DriverInterface`.
+    """
+    return [
+        (contract.SENSOR_WRENCH, vector_to_wrench_stamped(
+            driver.sensor_wrench(observation.wrench), stamp_ns, contract.FORCE_SENSOR_FRAME)),
+        (contract.FLANGE_POSE, matrix_to_pose_stamped(
+            driver.flange_pose(observation.grasp_pose), stamp_ns, contract.BASE_FRAME)),
+        (contract.GRIPPER_JOINT_STATES, JointState(
+            header=make_header(stamp_ns), name=list(driver.finger_joints),
+            position=driver.finger_positions(observation.width))),
         (contract.SIM_TOOL_POSE, matrix_to_pose_stamped(observation.tool_pose, stamp_ns,
                                                         contract.GRASP_FRAME)),
     ]
