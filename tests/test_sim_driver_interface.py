@@ -351,6 +351,14 @@ def test_the_driver_interface_integrates_twists(rclpy_context):
         flange, _ = probe.settle(start[2, 3])
         assert start[2, 3] + 0.005 < flange[2, 3] < start[2, 3] + 0.05
         np.testing.assert_allclose(flange[:2, 3], start[:2, 3], atol=1e-6)
+
+        twist.twist.linear.z = math.nan
+        probe.publishers_['twist'].publish(twist)
+        assert spin_until(probe, lambda: probe.diagnostic_value('count bad target twist') == '1',
+                          30), cell.output
+        count = probe.count['flange']
+        assert spin_until(probe, lambda: probe.count['flange'] > count + 20, 30)
+        np.testing.assert_allclose(probe.flange(), flange, atol=1e-6)
     finally:
         probe.destroy_node()
         assert cell.stop() == 0, cell.output
