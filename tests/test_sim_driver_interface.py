@@ -152,6 +152,17 @@ def test_a_target_past_the_table_is_reached_without_the_action_space_and_pushes_
     assert forces[0.005] > 3.0 and forces[0.020] > 3 * forces[0.005], forces
 
 
+def test_a_target_turn_takes_the_short_way_round():
+    cell = SimulatedCell(CellConfig(tool_id='stick_22', initial_angle=0.0))
+    lifted = cell.motion.goal + [0.0, 0.05, 0.0]
+    cell.command_grasp_pose(lifted)
+    cell.run_until_settled()
+    cell.command_grasp_pose(lifted + [0.0, 0.0, math.radians(350.0)])
+    np.testing.assert_allclose(cell.motion.goal, lifted - [0.0, 0.0, math.radians(10.0)],
+                               atol=1e-12)
+    assert cell.run_until_settled(timeout_s=1.0)
+
+
 def test_a_twist_moves_the_flange_at_its_speed():
     driver = DriverInterface(NOMINAL)
     pose = np.array([0.0, 0.2, 0.0])

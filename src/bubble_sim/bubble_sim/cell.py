@@ -9,6 +9,7 @@ lying on it) is the plane z = 0.
 """
 
 from dataclasses import dataclass
+import math
 
 from bubble_msgs_py.action_space import (action_space, PIVOTING_CONTACT_ANGLE_DEG,
                                          PIVOTING_FEED_RANGE_DEG, TASKS)
@@ -160,11 +161,16 @@ class SimulatedCell:
 
         The target is the equilibrium of the impedance-controlled arm; the commanded grasp
         tracks the latest one at the arm's speed limits (`ArmTracker`), with none of the
-        action space's per-step clamps: whoever sends targets bounds their steps.
+        action space's per-step clamps: whoever sends targets bounds their steps. phi is
+        taken the short way round from the commanded grasp now, as an impedance controller
+        closes its orientation error along the shortest rotation.
         """
         if not isinstance(self.motion, ArmTracker):
             self.motion = ArmTracker(self.motion.pose, self.motion.limits)
-        self.motion.move_to(pose)
+        goal = np.asarray(pose, dtype=np.float64).copy()
+        now = self.motion.pose[2]
+        goal[2] = now + math.remainder(goal[2] - now, 2 * math.pi)
+        self.motion.move_to(goal)
 
     # time
 
