@@ -152,6 +152,27 @@ def test_a_target_past_the_table_is_reached_without_the_action_space_and_pushes_
     assert forces[0.005] > 3.0 and forces[0.020] > 3 * forces[0.005], forces
 
 
+def test_the_force_grows_with_the_push_up_to_the_grips_friction_limit():
+    # what a wrench limit in the arm bridge can rely on: about 1.5 N per mm into the table,
+    # up to the force the membranes hold by friction; beyond it the tool slides up in hand
+    driver = DriverInterface(NOMINAL)
+    cell = SimulatedCell(CellConfig(tool_id='stick_22', initial_angle=0.0))
+    limit = cell.mechanics.grip(cell.state).max_force
+    start = driver.flange_pose(grasp_matrix(cell.motion.goal))
+    forces = []
+    for depth_mm in range(5, 45, 5):
+        target = start.copy()
+        target[2, 3] -= depth_mm / 1e3
+        cell.command_grasp_pose(driver.target_grasp(target).pose)
+        # a tool sliding at the friction limit keeps slipping by rounding: never settled
+        cell.run_until_settled(timeout_s=2.0)
+        assert cell.motion.done
+        forces.append(np.linalg.norm(cell.mechanics.wrench(cell.state, cell.result)[:3]))
+    assert all(b >= a - 1e-6 for a, b in zip(forces, forces[1:])), forces
+    assert 1.2 < forces[0] / 5 < 2.0 and cell.state.in_grasp
+    assert forces[-1] == pytest.approx(limit, rel=1e-3), forces
+
+
 def test_a_target_turn_takes_the_short_way_round():
     cell = SimulatedCell(CellConfig(tool_id='stick_22', initial_angle=0.0))
     lifted = cell.motion.goal + [0.0, 0.05, 0.0]
