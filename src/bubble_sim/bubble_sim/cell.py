@@ -9,6 +9,7 @@ lying on it) is the plane z = 0.
 """
 
 from dataclasses import dataclass
+import math
 
 from bubble_msgs_py.action_space import (action_space, PIVOTING_CONTACT_ANGLE_DEG,
                                          PIVOTING_FEED_RANGE_DEG, TASKS)
@@ -17,7 +18,7 @@ from bubble_msgs_py.camera_info import PICOFLEXX_NOMINAL
 from bubble_msgs_py.contract import SIDES
 from bubble_msgs_py.resources import config_file
 from bubble_msgs_py.se3 import rotation_x
-from bubble_sim.arm import ArmMotion, Gripper, MotionLimits
+from bubble_sim.arm import ArmMotion, ArmTracker, Gripper, MotionLimits
 from bubble_sim.board import BoardCamera, DrawingBoard
 from bubble_sim.in_hand import InHandMechanics, InHandState, MechanicsParams
 from bubble_sim.ir import MembraneIR
@@ -154,6 +155,22 @@ class SimulatedCell:
         y, z, phi = self.motion.goal
         step = rotation_x(phi)[1:, 1:] @ delta[:2]
         self.motion.move_to([y + step[0], z + step[1], phi + delta[2]])
+
+    def command_grasp_pose(self, pose):
+        """Make (y, z, phi) in world the commanded grasp: a driver's absolute target.
+
+        The target is the equilibrium of the impedance-controlled arm; the commanded grasp
+        tracks the latest one at the arm's speed limits (`ArmTracker`), with none of the
+        action space's per-step clamps: whoever sends targets bounds their steps. phi is
+        taken the short way round from the commanded grasp now, as an impedance controller
+        closes its orientation error along the shortest rotation.
+        """
+        if not isinstance(self.motion, ArmTracker):
+            self.motion = ArmTracker(self.motion.pose, self.motion.limits)
+        goal = np.asarray(pose, dtype=np.float64).copy()
+        now = self.motion.pose[2]
+        goal[2] = now + math.remainder(goal[2] - now, 2 * math.pi)
+        self.motion.move_to(goal)
 
     # time
 
