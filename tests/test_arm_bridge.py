@@ -69,8 +69,9 @@ class Driver(Node):
                 self.status = {'message': status.message,
                                **{kv.key: kv.value for kv in status.values}}
 
-    def send_delta(self, dy=0.0, dz=0.0, frame=contract.GRASP_FRAME):
-        msg = action_to_commands([0.02, dy, dz, 0.0], self.now_ns())[1]
+    def send_delta(self, dy=0.0, dz=0.0, frame=contract.GRASP_FRAME, stamp_ns=None):
+        msg = action_to_commands([0.02, dy, dz, 0.0],
+                                 self.now_ns() if stamp_ns is None else stamp_ns)[1]
         msg.header.frame_id = frame
         self.delta_pub.publish(msg)
 
@@ -129,6 +130,9 @@ def test_the_pose_backend_is_gated_by_the_lifecycle_and_the_wrench_limit(rclpy_c
         assert np.sum(np.abs(np.diff(path)) > 1e-6) >= 15  # about 20 steps, not a jump
 
         # bad input is dropped and counted; poses that stay bad are no poses: the deadman
+        driver.send_delta(dz=-0.01, stamp_ns=driver.now_ns() - 5 * 10**9)
+        assert spin_until(
+            driver, lambda: driver.status.get('count delta refused: stale command') == '1', 20)
         driver.send_delta(dz=-0.01, frame=contract.BASE_FRAME)
         driver.nan_pose = True
         assert spin_until(driver, lambda: driver.status.get('count bad cartesian delta') == '1'
@@ -215,3 +219,33 @@ def test_a_missing_calibration_fails_autostart_in_one_line(tmp_path):
     errors = [line for line in process.lines if line.startswith('error:')]
     assert len(errors) == 1 and errors[0].startswith('error: configure failed: ') and (
         'cannot read calibration' in errors[0]), process.output
+
+
+def test_pushing_the_simulated_tool_into_the_table_trips_the_wrench_limit(rclpy_context):
+    cell = NodeProcess('sim_cell', module_command('bubble_sim.sim_cell_node', *ros_args(
+        {'interface': 'driver', 'tool': 'stick_22', 'initial_angle_deg': 0.0,
+         'depth_rate': 1.0, 'ir_rate': 0.0, 'board_rate': 0.0})))
+    process = bridge(autostart=True, max_force=10.0)
+    driver = Driver(rclpy_context)
+    driver.measuring = False  # the simulated cell measures
+    try:
+        assert spin_until(driver, lambda: driver.status.get('state') == 'active', 60), (
+            process.output + cell.output)
+        # a goal 5 mm a step into the table, as a controller gone wrong would send
+        for _ in range(40):
+            driver.send_delta(dz=-0.005)
+            if spin_until(driver, lambda: driver.status.get('state') != 'active', 0.5):
+                break
+        assert driver.status.get('state') == 'held', (driver.status, process.output)
+        assert driver.status['message'].startswith('held: wrench limit: force'), driver.status
+        held = len(driver.targets)
+        driver.send_delta(dz=-0.005)
+        assert spin_until(driver, lambda: len(driver.targets) > held + 50, 20)
+        after = positions(driver.targets[held:])
+        np.testing.assert_allclose(after, after[:1].repeat(len(after), 0), atol=1e-12)
+        assert spin_until(driver, lambda: int(driver.status.get('count delta refused: held', 0))
+                          >= 1, 5)
+    finally:
+        driver.destroy_node()
+        assert process.stop() == 0, process.output
+        assert cell.stop() == 0, cell.output

@@ -1,5 +1,9 @@
 """The closed loop: sim_cell, deformation, pose_estimator and controller as processes.
 
+Through the bridges too: the simulated cell speaks the drivers' interfaces (absolute flange
+targets or twists, finger joint trajectories, a wrench in the force sensor's frame) and
+arm_bridge and gripper_bridge translate, as on the cell.
+
 The controller runs the shipped pivoting checkpoint of the membrane dynamics, one action
 per settled observation, from appendix B.3's start (the tool fed at 20 degrees, the grasp
 turned so it meets the table at 45 degrees toward the goal). It must act every time, every
@@ -17,10 +21,11 @@ pytestmark = pytest.mark.ros
 FEED_DEG, GOAL_DEG = 20.0, 70.0
 
 
-def test_the_controller_pivots_the_tool_toward_the_goal_with_valid_commands():
+@pytest.mark.parametrize('interface', ['contract', 'driver'])
+def test_the_controller_pivots_the_tool_toward_the_goal_with_valid_commands(interface):
     watched = {}
     result = run_closed_loop('pivoting', 'marker_20', goal_deg=GOAL_DEG, steps=6, seed=1,
-                             initial_angle_deg=FEED_DEG, timeout_s=400,
+                             initial_angle_deg=FEED_DEG, timeout_s=400, interface=interface,
                              setup=lambda watcher: watched.setdefault('watcher', watcher))
     assert len(result.steps) == 6, result.output[-3000:]
     assert all(r['total_ms'] > 0 and r['pose_estimation_ms'] > 0 for r in result.steps)
@@ -36,3 +41,16 @@ def test_the_controller_pivots_the_tool_toward_the_goal_with_valid_commands():
     assert result.final_error < 0.5 * abs(GOAL_DEG - FEED_DEG), (
         result.start_angle, result.final_angle, [r['true_angle_deg_before']
                                                  for r in result.steps])
+
+
+def test_the_twist_backend_through_the_bridges_pivots_the_tool_toward_the_goal():
+    watched = {}
+    result = run_closed_loop('pivoting', 'marker_20', goal_deg=GOAL_DEG, steps=4, seed=1,
+                             model='jacobian', initial_angle_deg=FEED_DEG, timeout_s=300,
+                             interface='driver', arm_backend='twist',
+                             setup=lambda watcher: watched.setdefault('watcher', watcher))
+    assert len(result.steps) == 4, result.output[-3000:]
+    assert result.final_error < abs(GOAL_DEG - FEED_DEG) - 5.0, (
+        result.start_angle, result.final_angle)
+    bridge = watched['watcher'].diagnostics['arm_bridge']
+    assert bridge['state'] == 'active' and bridge['backend'] == 'twist', bridge

@@ -12,6 +12,7 @@
   <exec_depend>bubble_perception</exec_depend>
   <exec_depend>bubble_dynamics</exec_depend>
   <exec_depend>bubble_mppi</exec_depend>
+  <exec_depend>bubble_bringup</exec_depend>
   <exec_depend>bubble_sim</exec_depend>
   <exec_depend>std_msgs</exec_depend>
   <exec_depend>std_srvs</exec_depend>

@@ -15,7 +15,8 @@ Only while `active` does it command the arm, with one `backend`:
 The gate (`bubble_bringup.arm_gate`): the equilibrium starts at the measured pose on
 `activate`; deltas move it within the step bound and the workspace box; the wrench limit and
 the deadman hold until the next `activate`; `deactivate` holds. Bad inputs (NaN, wrong
-frame, stale, out of order) are dropped and counted. `/diagnostics` says the state, the
+frame, a delta stamped more than `command_timeout` ago, anything stamped before the newest
+of its stream) are dropped and counted. `/diagnostics` says the state, the
 hold's cause, whether the arm has settled, and the counts.
 """
 
@@ -125,17 +126,12 @@ class ArmBridgeNode(ManagedNode):
 
     # inputs
 
-    def _fresh(self, name, msg, what):
-        """Return whether a measurement is new and recent; count it as dropped otherwise."""
-        if not self._in_order(name, msg, what):
-            return False
-        age = self._age(msg)
-        if age > self.gate.limits.state_timeout:
-            self.health.drop(self.get_logger(), f'stale {what}', f'{age:.2f} s old')
-            return False
-        return True
-
     def _in_order(self, name, msg, what):
+        """Return whether a message is stamped no earlier than the newest; count it if not.
+
+        Measurements age by their arrival (the deadman), not by their stamps: the driver's
+        clock need not agree with this computer's.
+        """
         if self.stamp_guards[name].check(time_to_ns(msg.header.stamp)) == 'old':
             self.health.drop(self.get_logger(), f'out-of-order {what}')
             return False
@@ -152,7 +148,7 @@ class ArmBridgeNode(ManagedNode):
             flange = pose_stamped_to_matrix(msg, expect_frame=self.param('base_frame'))
         except ContractError as err:
             return self.health.drop(self.get_logger(), 'bad flange pose', err)
-        if not self._fresh('pose', msg, 'flange pose'):
+        if not self._in_order('pose', msg, 'flange pose'):
             return
         stamp = time_to_ns(msg.header.stamp)
         grasp = self.gate.measure_pose(flange, stamp / 1e9, time.monotonic())
@@ -166,7 +162,7 @@ class ArmBridgeNode(ManagedNode):
             wrench = wrench_stamped_to_vector(msg, expect_frame=self.param('sensor_frame'))
         except ContractError as err:
             return self.health.drop(self.get_logger(), 'bad sensor wrench', err)
-        if not self._fresh('wrench', msg, 'sensor wrench'):
+        if not self._in_order('wrench', msg, 'sensor wrench'):
             return
         was_held = self.gate.hold_cause is not None
         at_grasp = self.gate.measure_wrench(wrench, time.monotonic())
@@ -184,10 +180,13 @@ class ArmBridgeNode(ManagedNode):
             delta = transform_stamped_to_matrix(msg, expect_frame=self.param('grasp_frame'))
         except ContractError as err:
             return self.health.drop(self.get_logger(), 'bad cartesian delta', err)
-        if not self._in_order('delta', msg, 'cartesian delta'):
+        age = self._age(msg)
+        # a stale delta goes on to the gate, which refuses it as stale
+        if age <= self.gate.limits.command_timeout and not self._in_order(
+                'delta', msg, 'cartesian delta'):
             return
         try:
-            bounds = self.gate.command(delta, self._age(msg))
+            bounds = self.gate.command(delta, age)
         except Refused as err:
             return self.health.drop(self.get_logger(), f'delta refused: {err}')
         for bound in bounds:

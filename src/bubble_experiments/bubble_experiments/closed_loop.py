@@ -1,7 +1,9 @@
 """The closed loop against the simulated cell, as separate processes over DDS.
 
 `ClosedLoop` starts `sim_cell`, `deformation`, `pose_estimator` and `controller` (there
-is no `launch` off the cell), captures the membranes' reference once every node reports,
+is no `launch` off the cell), and with `interface='driver'` the simulated cell speaks the
+real drivers' interfaces and `arm_bridge` and `gripper_bridge` stand between it and the
+rest, as on the cell. It captures the membranes' reference once every node reports,
 and watches the controller's steps (/controller/step), every command it sends, every
 node's /diagnostics and the simulated cell's ground truth (/sim/tool_pose). Nodes can be
 killed and restarted with the same command line (the fault tests and the soak do).
@@ -23,6 +25,8 @@ from bubble_msgs_py.process_group import module_command, ProcessGroup, ros_args
 from bubble_msgs_py.qos import to_rclpy
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PoseStamped, TransformStamped
+from lifecycle_msgs.msg import Transition
+from lifecycle_msgs.srv import ChangeState
 import rclpy
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
@@ -30,6 +34,8 @@ from std_msgs.msg import Bool, Float64, String
 from std_srvs.srv import Trigger
 
 NODES = ('sim_cell', 'deformation', 'pose_estimator', 'controller')
+BRIDGES = ('arm_bridge', 'gripper_bridge')
+INTERFACES = ('contract', 'driver')
 
 
 @dataclass
@@ -76,6 +82,7 @@ class Watcher(Node):
                                  self._on_delta, to_rclpy(contract.CARTESIAN_DELTA_CMD.qos))
         self.reset = self.create_client(Trigger, contract.SIM_CELL_RESET)
         self.capture = self.create_client(Trigger, contract.CAPTURE_REFERENCE)
+        self.arm_bridge = self.create_client(ChangeState, '/arm_bridge/change_state')
 
     def _on_diagnostics(self, msg):
         for status in msg.status:
@@ -120,12 +127,22 @@ class ClosedLoop:
         controller_remaps: {topic: new topic} remappings of the controller's inputs.
         extra: {name: argv} more processes (e.g. a fault injector), started first.
         env: extra environment variables of the processes.
+        interface: 'contract' (the simulated cell speaks the contract) or 'driver' (the
+            drivers' interfaces, through the bridges, activated at start-up).
+        arm_backend: with 'driver', the arm bridge's and the cell's `pose` or `twist`.
+        arm_bridge: with 'driver', ROS parameters of the arm bridge (e.g. its limits).
     """
 
     def __init__(self, sim, controller, deformation=None, controller_remaps=None, extra=None,
-                 echo=False, env=None):
+                 echo=False, env=None, interface='contract', arm_backend='pose',
+                 arm_bridge=None):
+        if interface not in INTERFACES:
+            raise ValueError(f'interface {interface!r} is not one of {INTERFACES}')
         remaps = [arg for topic, to in (controller_remaps or {}).items()
                   for arg in ('-r', f'{topic}:={to}')]
+        self.driver = interface == 'driver'
+        if self.driver:
+            sim = {'interface': 'driver', 'arm_input': arm_backend, **sim}
         self.commands = {
             'sim_cell': module_command(SIM_CELL_MODULE, *ros_args(
                 {'tool_fed_after': 2.5, 'depth_rate': 10.0, 'ir_rate': 0.0,
@@ -136,6 +153,13 @@ class ClosedLoop:
             'controller': module_command('bubble_mppi.controller_node', *ros_args(
                 {'autostart': True, **controller}), *remaps),
         }
+        if self.driver:
+            self.commands['arm_bridge'] = module_command(
+                'bubble_bringup.arm_bridge_node', *ros_args(
+                    {'autostart': True, 'backend': arm_backend, **(arm_bridge or {})}))
+            self.commands['gripper_bridge'] = module_command(
+                'bubble_bringup.gripper_bridge_node', *ros_args({'autostart': True}))
+        self.nodes = NODES + (BRIDGES if self.driver else ())
         self.extra, self.echo, self.env = dict(extra or {}), echo, env
         self.processes = {}
 
@@ -186,7 +210,7 @@ class ClosedLoop:
             (contract.GRIPPER_WIDTH_CMD.name, contract.CARTESIAN_DELTA_CMD.name)
             if commanding else ())
         reported = self.spin_until(
-            lambda: set(NODES) <= self.watcher.reporting
+            lambda: set(self.nodes) <= self.watcher.reporting
             and all(self.watcher.count_publishers(topic) > 0 for topic in watched), timeout)
         for client in (self.watcher.reset, self.watcher.capture):
             if client.wait_for_service(timeout_sec=10.0):
@@ -195,12 +219,35 @@ class ClosedLoop:
         return reported
 
     def refeed(self, timeout=20.0):
-        """Reset the simulated cell (the tool fed again, as the user would); True if done."""
+        """Reset the simulated cell (the tool fed again, as the user would); True if done.
+
+        The reset puts the simulated arm back at its start at once, which no real arm does:
+        through the bridges, the arm bridge is deactivated first and activated after, so
+        that its equilibrium starts again at the arm's measured pose.
+        """
         if not self.watcher.reset.wait_for_service(timeout_sec=timeout):
+            return False
+        if self.driver and not self.arm_bridge_transition('deactivate', timeout):
             return False
         self.watcher.in_grasp, self.watcher.held = None, False
         future = self.watcher.reset.call_async(Trigger.Request())
-        return self.spin_until(future.done, timeout)
+        if not self.spin_until(future.done, timeout):
+            return False
+        deadline = time.monotonic() + timeout
+        while self.driver and not self.arm_bridge_transition('activate', timeout):
+            # refused until the arm is measured again after the reset
+            if time.monotonic() > deadline:
+                return False
+            self.spin(0.1)
+        return True
+
+    def arm_bridge_transition(self, label, timeout=20.0):
+        """Drive the arm bridge's lifecycle by transition label; True if it succeeded."""
+        client = self.watcher.arm_bridge
+        if not client.wait_for_service(timeout_sec=timeout):
+            return False
+        future = client.call_async(ChangeState.Request(transition=Transition(label=label)))
+        return self.spin_until(future.done, timeout) and future.result().success
 
     def restart(self, name, signum=signal.SIGTERM, timeout=10.0, forget_timeout=40.0):
         """Stop process `name` with `signum` (SIGKILL: at once) and start it again.
@@ -226,13 +273,15 @@ class ClosedLoop:
 
 def run_closed_loop(task='pivoting', tool='marker_20', goal_deg=0.0, steps=8,
                     model='membrane', seed=0, initial_angle_deg=45.0, echo=False,
-                    on_step=None, timeout_s=300.0, controller_parameters=None, setup=None):
+                    on_step=None, timeout_s=300.0, controller_parameters=None, setup=None,
+                    interface='contract', arm_backend='pose'):
     """Run the loop for `steps` actions; return a `LoopResult`.
 
     Pivoting starts as appendix B.3 does: the tool at `initial_angle_deg` in hand, the
     grasp turned so that the tool meets the table at +-45 degrees toward the goal.
     `on_step(record, watcher)` is called as each action's step record arrives;
     `setup(watcher)` before the processes start (to add subscriptions to the watcher).
+    `interface` and `arm_backend` as `ClosedLoop`'s.
     """
     sim = {'task': task, 'tool': tool, 'seed': seed, 'initial_angle_deg': initial_angle_deg,
            'initial_grasp_angle_deg': (PivotingTrial(initial_angle_deg, goal_deg).grasp_deg
@@ -240,7 +289,8 @@ def run_closed_loop(task='pivoting', tool='marker_20', goal_deg=0.0, steps=8,
     controller = {'task': task, 'model': model, 'goal_angle_deg': goal_deg,
                   'max_steps': steps, 'seed': seed, **(controller_parameters or {})}
     result = LoopResult(goal_angle=goal_deg)
-    with ClosedLoop(sim, controller, echo=echo) as loop:
+    with ClosedLoop(sim, controller, echo=echo, interface=interface,
+                    arm_backend=arm_backend) as loop:
         watcher = loop.watcher
         if setup is not None:
             setup(watcher)
