@@ -7,7 +7,11 @@ run as separate processes over DDS; the controller pivots the tool toward the go
 angle, one action per settled observation. Each step prints the action, the estimated
 and the true tool angle and the step's timings; the end prints the final error.
 
-    bubble_demo [--feed 20] [--goal 70] [--steps 10] [--model membrane] [--smoke]
+    bubble_demo [--feed 20] [--goal 70] [--steps 10] [--model membrane]
+                [--interface contract|driver] [--arm-backend pose|twist] [--smoke]
+
+`--interface driver`: the simulated cell speaks the real drivers' interfaces and the arm
+and gripper bridges stand in between, as on the cell (`--arm-backend`: their arm command).
 
 `--smoke`: 2 actions (unless --steps), a check that the loop runs end to end.
 """
@@ -15,7 +19,8 @@ and the true tool angle and the step's timings; the end prints the final error.
 import argparse
 import sys
 
-from bubble_experiments.closed_loop import run_closed_loop
+from bubble_bringup.arm_bridge_node import BACKENDS
+from bubble_experiments.closed_loop import INTERFACES, run_closed_loop
 
 
 def print_step(record, watcher):
@@ -36,14 +41,19 @@ def main(argv=None):
     parser.add_argument('--steps', type=int, default=10)
     parser.add_argument('--model', default='membrane')
     parser.add_argument('--tool', default='marker_20')
+    parser.add_argument('--interface', default='contract', choices=INTERFACES,
+                        help='driver: through arm_bridge and gripper_bridge')
+    parser.add_argument('--arm-backend', default='pose', choices=BACKENDS)
     parser.add_argument('--smoke', action='store_true', help='2 actions (unless --steps)')
     if parser.parse_known_args(argv)[0].smoke:
         parser.set_defaults(steps=2)
     args = parser.parse_args(argv)
     print(f'demo: pivoting {args.tool} from {args.feed:.0f} deg to {args.goal:.0f} deg with '
-          f'the {args.model} model, {args.steps} actions', flush=True)
+          f'the {args.model} model, {args.steps} actions, {args.interface} interface',
+          flush=True)
     result = run_closed_loop('pivoting', args.tool, args.goal, args.steps, args.model,
-                             initial_angle_deg=args.feed, on_step=print_step)
+                             initial_angle_deg=args.feed, on_step=print_step,
+                             interface=args.interface, arm_backend=args.arm_backend)
     if not result.steps:
         print('demo: the controller sent no action; its output:\n' + result.output[-3000:])
         return 1
