@@ -2,6 +2,7 @@
 
 import math
 
+from bubble_experiments.closed_loop import SIM_STATE_TIMEOUT_S
 from bubble_msgs_py import contract
 from bubble_msgs_py.action import action_to_commands
 from bubble_msgs_py.pose import (matrix_to_pose_stamped, pose_stamped_to_matrix,
@@ -30,7 +31,7 @@ class Driver(Node):
     def __init__(self, context):
         super().__init__('fake_arm_driver', context=context)
         self.flange, self.wrench, self.measuring = FLANGE.copy(), np.zeros(6), True
-        self.nan_pose = False
+        self.nan_pose, self.late_pose = False, False
         qos = to_rclpy(contract.SENSOR_QOS)
         self.pose_pub = self.create_publisher(PoseStamped, contract.FLANGE_POSE.name, qos)
         self.wrench_pub = self.create_publisher(WrenchStamped, contract.SENSOR_WRENCH.name, qos)
@@ -57,6 +58,9 @@ class Driver(Node):
             return
         stamp = self.now_ns()
         msg = matrix_to_pose_stamped(self.flange, stamp, contract.BASE_FRAME)
+        if self.late_pose:  # one pose overtaken by the next: out of order
+            self.late_pose = False
+            msg = matrix_to_pose_stamped(self.flange, stamp - 5 * 10**8, contract.BASE_FRAME)
         if self.nan_pose:
             msg.pose.position.x = math.nan
         self.pose_pub.publish(msg)
@@ -133,6 +137,9 @@ def test_the_pose_backend_is_gated_by_the_lifecycle_and_the_wrench_limit(rclpy_c
         driver.send_delta(dz=-0.01, stamp_ns=driver.now_ns() - 5 * 10**9)
         assert spin_until(
             driver, lambda: driver.status.get('count delta refused: stale command') == '1', 20)
+        driver.late_pose = True
+        assert spin_until(
+            driver, lambda: driver.status.get('count out-of-order flange pose') == '1', 20)
         driver.send_delta(dz=-0.01, frame=contract.BASE_FRAME)
         driver.nan_pose = True
         assert spin_until(driver, lambda: driver.status.get('count bad cartesian delta') == '1'
@@ -150,7 +157,7 @@ def test_the_pose_backend_is_gated_by_the_lifecycle_and_the_wrench_limit(rclpy_c
         driver.flange = make_transform(FLANGE[:3, :3], [0.5, 0.0, 0.395])
         driver.wrench = np.array([0.0, 0.0, 60.0, 0.0, 0.0, 0.0])
         assert spin_until(driver, lambda: driver.status.get('state') == 'held', 20)
-        assert driver.status['message'].startswith('held: wrench limit: force 60.0 N > 40 N')
+        assert driver.status['message'].startswith('held: wrench limit: force 60.0 N > 25 N')
         count = len(driver.targets)
         driver.wrench = np.zeros(6)
         driver.send_delta(dz=-0.01)
@@ -225,7 +232,7 @@ def test_pushing_the_simulated_tool_into_the_table_trips_the_wrench_limit(rclpy_
     cell = NodeProcess('sim_cell', module_command('bubble_sim.sim_cell_node', *ros_args(
         {'interface': 'driver', 'tool': 'stick_22', 'initial_angle_deg': 0.0,
          'depth_rate': 1.0, 'ir_rate': 0.0, 'board_rate': 0.0})))
-    process = bridge(autostart=True, max_force=10.0)
+    process = bridge(autostart=True, max_force=10.0, state_timeout=SIM_STATE_TIMEOUT_S)
     driver = Driver(rclpy_context)
     driver.measuring = False  # the simulated cell measures
     try:

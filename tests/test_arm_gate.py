@@ -118,7 +118,7 @@ def test_the_wrench_limit_holds_within_one_message_until_a_new_activation():
     assert not np.allclose(target, gate.measured)
     gate.measure_pose(flange_at(z=0.399), 0.02, 0.02)
     gate.measure_wrench([0, 0, 45.0, 0, 0, 0], 0.02)
-    assert gate.hold_cause.startswith('wrench limit: force 45.0 N > 40 N')
+    assert gate.hold_cause.startswith('wrench limit: force 45.0 N > 25 N')
     # the very next command holds where the arm is, and stays there
     for step in range(3):
         target, twist = gate.tick(0.02 + 0.01 * step, 0.01)

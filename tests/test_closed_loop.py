@@ -50,7 +50,7 @@ def test_the_twist_backend_through_the_bridges_pivots_the_tool_toward_the_goal()
                              interface='driver', arm_backend='twist',
                              setup=lambda watcher: watched.setdefault('watcher', watcher))
     assert len(result.steps) == 4, result.output[-3000:]
-    assert result.final_error < abs(GOAL_DEG - FEED_DEG) - 5.0, (
-        result.start_angle, result.final_angle)
     bridge = watched['watcher'].diagnostics['arm_bridge']
     assert bridge['state'] == 'active' and bridge['backend'] == 'twist', bridge
+    assert result.final_error < abs(GOAL_DEG - FEED_DEG) - 5.0, (
+        result.start_angle, result.final_angle)

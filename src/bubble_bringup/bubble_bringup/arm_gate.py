@@ -35,9 +35,9 @@ import numpy as np
 class GateLimits:
     """The gate's limits and the interpolation's speeds: arm_bridge's ROS parameters."""
 
-    max_force: float = field(default=40.0, metadata=parameter(
+    max_force: float = field(default=25.0, metadata=parameter(
         'hold when the measured force at the grasp exceeds it (N)', (0.0, 1000.0)))
-    max_torque: float = field(default=4.0, metadata=parameter(
+    max_torque: float = field(default=2.5, metadata=parameter(
         'hold when the measured torque at the grasp exceeds it (N m)', (0.0, 100.0)))
     state_timeout: float = field(default=0.25, metadata=parameter(
         'deadman: hold when no measured pose or wrench arrived for this long (s)', (0.01, 5.0)))

@@ -11,8 +11,8 @@
     sensor_frame: ft_sensor
     calibration_file: ''            # with the arm section; '': the shipped one
     autostart: false                # true: configure at start, activate once measured
-    max_force: 40.0                 # N at the grasp: beyond it, hold until a new activate
-    max_torque: 4.0                 # N m at the grasp
+    max_force: 25.0                 # N at the grasp: beyond it, hold until a new activate
+    max_torque: 2.5                 # N m at the grasp
     state_timeout: 0.25             # s without a measured pose or wrench: the deadman holds
     command_timeout: 1.0            # s: an older delta is dropped
     workspace_x: 0.15               # m, box half-sizes about the grasp at activation, base frame

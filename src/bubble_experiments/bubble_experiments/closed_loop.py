@@ -36,6 +36,9 @@ from std_srvs.srv import Trigger
 NODES = ('sim_cell', 'deformation', 'pose_estimator', 'controller')
 BRIDGES = ('arm_bridge', 'gripper_bridge')
 INTERFACES = ('contract', 'driver')
+# s, the arm bridge's deadman against the simulated cell: on a loaded machine the simulated
+# cell's streams stall for longer than a real driver's may (the bridge's default)
+SIM_STATE_TIMEOUT_S = 2.0
 
 
 @dataclass
@@ -156,7 +159,8 @@ class ClosedLoop:
         if self.driver:
             self.commands['arm_bridge'] = module_command(
                 'bubble_bringup.arm_bridge_node', *ros_args(
-                    {'autostart': True, 'backend': arm_backend, **(arm_bridge or {})}))
+                    {'autostart': True, 'backend': arm_backend,
+                     'state_timeout': SIM_STATE_TIMEOUT_S, **(arm_bridge or {})}))
             self.commands['gripper_bridge'] = module_command(
                 'bubble_bringup.gripper_bridge_node', *ros_args({'autostart': True}))
         self.nodes = NODES + (BRIDGES if self.driver else ())
