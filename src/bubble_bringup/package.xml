@@ -9,6 +9,7 @@
 
   <exec_depend>rclpy</exec_depend>
   <exec_depend>bubble_msgs_py</exec_depend>
+  <exec_depend>builtin_interfaces</exec_depend>
   <exec_depend>std_msgs</exec_depend>
   <exec_depend>sensor_msgs</exec_depend>
   <exec_depend>geometry_msgs</exec_depend>
@@ -18,6 +19,7 @@
   <!-- the gripper_action backend only, imported on the cell -->
   <exec_depend>control_msgs</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
+  <!-- Nothing from PyPI only: every dependency has a rosdep key. -->
 
   <test_depend>ament_flake8</test_depend>
   <test_depend>python3-pytest</test_depend>

@@ -16,8 +16,8 @@
   <exec_depend>std_srvs</exec_depend>
   <exec_depend>diagnostic_msgs</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
-  <!-- torch and lightning come from pip (requirements.txt): no rosdep keys -->
-  <!-- From PyPI, pinned in the repository's requirements.txt (no rosdep keys): torch. -->
+  <!-- From PyPI, pinned in the repository's requirements-cell.txt (on the cell) and
+       requirements.txt (no rosdep keys): torch, lightning. -->
 
   <test_depend>ament_flake8</test_depend>
   <test_depend>python3-pytest</test_depend>

@@ -16,7 +16,10 @@
   <exec_depend>geometry_msgs</exec_depend>
   <exec_depend>diagnostic_msgs</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
-  <!-- From PyPI, pinned in the repository's requirements.txt (no rosdep keys): torch. -->
+  <exec_depend>python3-opencv</exec_depend>
+  <exec_depend>python3-matplotlib</exec_depend>
+  <!-- From PyPI, pinned in the repository's requirements-cell.txt (on the cell) and
+       requirements.txt (no rosdep keys): torch. -->
 
   <test_depend>ament_flake8</test_depend>
   <test_depend>python3-pytest</test_depend>

@@ -8,6 +8,8 @@
   <license>Apache-2.0</license>
 
   <exec_depend>rclpy</exec_depend>
+  <exec_depend>rcl_interfaces</exec_depend>
+  <exec_depend>ament_index_python</exec_depend>
   <exec_depend>builtin_interfaces</exec_depend>
   <exec_depend>std_msgs</exec_depend>
   <exec_depend>sensor_msgs</exec_depend>
@@ -17,7 +19,8 @@
   <exec_depend>visualization_msgs</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
-  <!-- From PyPI, pinned in the repository's requirements.txt (no rosdep keys): rosbags, mcap,
+  <!-- From PyPI, pinned in the repository's requirements-cell.txt (on the cell) and
+       requirements.txt (no rosdep keys): rosbags, mcap,
        ruamel.yaml.clib (the C YAML parser rosbags uses when it is there). -->
 
   <test_depend>ament_flake8</test_depend>

@@ -13,8 +13,11 @@
   <exec_depend>sensor_msgs</exec_depend>
   <exec_depend>geometry_msgs</exec_depend>
   <exec_depend>std_srvs</exec_depend>
+  <exec_depend>rosgraph_msgs</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
-  <!-- From PyPI, pinned in the repository's requirements.txt (no rosdep keys): trimesh. -->
+  <exec_depend>python3-opencv</exec_depend>
+  <!-- From PyPI, pinned in the repository's requirements-cell.txt (on the cell) and
+       requirements.txt (no rosdep keys): trimesh. -->
 
   <test_depend>ament_flake8</test_depend>
   <test_depend>python3-pytest</test_depend>
