@@ -46,7 +46,7 @@ $(CELL_INSTALLED): requirements-cell.txt requirements.txt $(SOURCES)
 # With the cell's numpy 1.26: the fast subset (the ROS message conversions and bags included),
 # then the simulated cell, the deformation node and the bag tools over DDS (about 2 minutes
 # once .venv-cell exists). Left out: regenerating the sample bags byte for byte, since
-# OpenCV 4.10 warps the drawing board's camera image a few grey levels off OpenCV 5's.
+# OpenCV 4.11 warps the drawing board's camera image a few grey levels off OpenCV 5's.
 CELL_ROS_TESTS := tests/test_sim_node.py tests/test_ros_processes.py \
 	tests/test_perception_nodes.py::test_the_deformation_node_drops_bad_depth_and_says_so
 
