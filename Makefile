@@ -44,9 +44,10 @@ $(CELL_INSTALLED): requirements-cell.txt requirements.txt $(SOURCES)
 	touch $@
 
 # With the cell's numpy 1.26: the fast subset (the ROS message conversions and bags included),
-# then the simulated cell, the deformation node and the bag tools over DDS (about 2 minutes
-# once .venv-cell exists). Left out: regenerating the sample bags byte for byte, since
-# OpenCV 4.11 warps the drawing board's camera image a few grey levels off OpenCV 5's.
+# then the simulated cell, the deformation node and the bag tools over DDS (about 3 minutes
+# once .venv-cell exists, 4 from nothing). Left out: regenerating the sample bags byte for
+# byte, since OpenCV 4.11 warps the drawing board's camera image a few grey levels off
+# OpenCV 5's (everything else in them comes out the same).
 CELL_ROS_TESTS := tests/test_sim_node.py tests/test_ros_processes.py \
 	tests/test_perception_nodes.py::test_the_deformation_node_drops_bad_depth_and_says_so
 
