@@ -15,7 +15,8 @@ setup(
         # the shipped checkpoints, so that the controller runs out of the box
         ('share/' + package_name + '/config/checkpoints', glob('config/checkpoints/*.pt')),
     ],
-    # Dependencies come from package.xml (on the cell) or requirements.txt (off it).
+    # Dependencies come from package.xml and requirements-cell.txt (on the cell) or
+    # requirements.txt (off it).
     install_requires=['setuptools'],
     zip_safe=False,
     maintainer='bubble-cell developers',

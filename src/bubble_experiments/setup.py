@@ -10,7 +10,8 @@ setup(
         ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
         ('share/' + package_name, ['package.xml']),
     ],
-    # Dependencies come from package.xml (on the cell) or requirements.txt (off it).
+    # Dependencies come from package.xml and requirements-cell.txt (on the cell) or
+    # requirements.txt (off it).
     install_requires=['setuptools'],
     zip_safe=False,
     maintainer='bubble-cell developers',

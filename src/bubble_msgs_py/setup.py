@@ -13,7 +13,8 @@ setup(
         ('share/' + package_name, ['package.xml']),
         ('share/' + package_name + '/config', glob('config/*.yaml')),
     ],
-    # Dependencies come from package.xml (on the cell) or requirements.txt (off it).
+    # Dependencies come from package.xml and requirements-cell.txt (on the cell) or
+    # requirements.txt (off it).
     install_requires=['setuptools'],
     zip_safe=False,
     maintainer='bubble-cell developers',
