@@ -15,6 +15,7 @@
   <exec_depend>std_srvs</exec_depend>
   <exec_depend>trajectory_msgs</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
+  <exec_depend>python3-opencv</exec_depend>
   <!-- From PyPI, pinned in the repository's requirements.txt (no rosdep keys): trimesh. -->
 
   <test_depend>ament_flake8</test_depend>

@@ -4,7 +4,9 @@ What the `deformation` and `pose_estimator` nodes do on the cell, done in proces
 `bubble_sim.cell.SimulatedCell`: the reference from ten empty-membrane frames, then per
 observation the membrane signature and the ICP pose estimate, its prior axis the latest
 valid estimate's (pose_estimation.AxisPrior); and the MPPI controller of a shipped
-checkpoint on that perception.
+checkpoint on that perception. A cell with a lens model renders distorted depth; it is
+undistorted by its camera_info's model, as the `deformation` node does (`undistort=False`
+feeds the distorted images on, to show what undistortion is worth).
 """
 
 import dataclasses
@@ -14,19 +16,19 @@ from bubble_mppi.controller import MembraneController
 from bubble_msgs_py.contract import SIDES
 from bubble_perception.pose_estimation import AxisPrior, PoseEstimator
 from bubble_perception.signature import MembraneSignature
-import numpy as np
+from bubble_perception.undistortion import Undistorter
 import torch
 
 
 class CellPerception:
     """Membrane signature and pose estimate of a simulated cell's observations."""
 
-    def __init__(self, cell, seed=0, reference_frames=10):
+    def __init__(self, cell, seed=0, reference_frames=10, undistort=True):
         self.cell = cell
+        self.undistorter = Undistorter() if undistort else None
         self.signature = MembraneSignature({s: cell.intrinsics for s in SIDES},
                                            cell.calibration)
-        empty = np.zeros((cell.intrinsics.height, cell.intrinsics.width))
-        self.signature.set_reference({s: [cell.cameras[s].depth_image(empty, cell.rng)
+        self.signature.set_reference({s: [self.undistorted(cell.empty_depth(s))
                                           for _ in range(reference_frames)] for s in SIDES})
         self.model_points = cell.tool.model_points(2048)
         self.seed = seed
@@ -42,11 +44,18 @@ class CellPerception:
         return MembraneController(model, self.model_points, self.cell.space, goal,
                                   self.signature, dataclasses.replace(params, seed=self.seed))
 
+    def undistorted(self, depth):
+        """Return a depth image (H, W) m undistorted by the cell's camera_info."""
+        if self.undistorter is None:
+            return depth
+        return self.undistorter.undistort(depth, self.cell.intrinsics)
+
     def observe(self):
         """Return (signature frame, cell observation, estimated T_grasp_tool (4, 4))."""
         cell = self.cell
         frames = cell.render_depth()
-        frame = self.signature.process({s: frames[s][0] for s in SIDES}, cell.state.width)
+        frame = self.signature.process({s: self.undistorted(frames[s][0]) for s in SIDES},
+                                       cell.state.width)
         observation = cell.observe()
         estimate = self.prior.estimate(
             self.estimator, frame.imprint.points, frame.imprint.mask,

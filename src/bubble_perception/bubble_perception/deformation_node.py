@@ -12,6 +12,35 @@ captured reference is saved there and a (re)started node takes it from there ins
 capturing one: a node restarted with a tool in hand must not take the pressed membranes
 for the undeformed ones.
 Bad input is dropped, logged once per cause and counted on /diagnostics.
+
+Distorted depth (the PicoFlexx drivers publish the lens's image and its coefficients in
+camera_info) is undistorted before anything else, with nearest-neighbour maps built once
+per calibration (`bubble_perception.undistortion`): `plumb_bob` and `rational_polynomial`;
+an all-zero D costs nothing; another model with a non-zero D drops the frames, counted as
+`unsupported <side> distortion`. The reference, the deformation maps and the imprint are
+all of the distortion-free camera of the camera_info's K.
+
+A depth image is checked against its side's latest camera_info: a different size, or a
+different frame id where both carry one, drops it (`<side> camera_info does not match its
+depth image`). `left_frame` and `right_frame`, when set, are the frame ids both the image
+and the camera_info of that side must carry (`<side> depth image not in '<frame>'`, and
+the same for its camera_info): they catch swapped or miswired cameras. Leave them ''
+where the driver stamps one frame for every camera (pmd-royale-ros).
+
+The topics are remapped to the drivers' as usual. code-iai's pico_flexx_driver, one per
+bubble (`pico_flexx_left`, `pico_flexx_right`):
+
+    deformation --ros-args \\
+        -r /bubbles/left/depth/image_raw:=/pico_flexx_left/image_depth \\
+        -r /bubbles/left/depth/camera_info:=/pico_flexx_left/camera_info \\
+        -r /bubbles/right/depth/image_raw:=/pico_flexx_right/image_depth \\
+        -r /bubbles/right/depth/camera_info:=/pico_flexx_right/camera_info \\
+        -p left_frame:=pico_flexx_left_optical_frame \\
+        -p right_frame:=pico_flexx_right_optical_frame
+
+pmd-royale-ros, one node per bubble (here `/pmd_left`, `/pmd_right`), which stamps one
+fixed frame for both: the same with `/pmd_left/depth_image_0`, `/pmd_left/camera_info`,
+`/pmd_right/depth_image_0`, `/pmd_right/camera_info`, and the frame parameters left ''.
 """
 
 import os
@@ -32,6 +61,7 @@ from bubble_msgs_py.sync import ApproximateTimeSynchronizer
 from bubble_perception.depth_processing import Crop, reference_from_frames
 from bubble_perception.imprint import ImprintParams
 from bubble_perception.signature import MembraneSignature
+from bubble_perception.undistortion import Undistorter, UndistortionError
 import numpy as np
 from rclpy.node import Node
 from std_srvs.srv import Trigger
@@ -53,6 +83,10 @@ PARAMETERS = [
     ParameterSpec('crop_top', Crop().top, 'first row of the 140-row crop', CROP_ROWS),
     ParameterSpec('crop_left', Crop().left, 'first column of the 175-column crop',
                   CROP_COLUMNS),
+    ParameterSpec('left_frame', '',
+                  "frame id the left depth image and camera_info must carry; '': the "
+                  "camera_info's (a driver that stamps one frame for all cameras)"),
+    ParameterSpec('right_frame', '', "frame id of the right camera, as left_frame"),
     ParameterSpec('min_deformation', ImprintParams().min_deformation,
                   'imprint threshold (m)', (0.0, 0.05)),
     ParameterSpec('top_fraction', ImprintParams().top_fraction,
@@ -80,6 +114,9 @@ class DeformationNode(Node):
                                             cluster_radius=value('cluster_radius'))
         self.health = InputHealth()
         self.intrinsics, self.width, self.signature = {}, None, None
+        self.info_frames = {}  # side -> frame id of its latest camera_info
+        self.expected_frames = {side: value(f'{side}_frame') for side in contract.SIDES}
+        self.undistorter = Undistorter()
         self.reference_frames = {side: [] for side in contract.SIDES}
         self.reference_file = value('reference_file')
         self.saved_reference = self._load_reference()
@@ -102,7 +139,14 @@ class DeformationNode(Node):
         self.health.drop(self.get_logger(), cause, detail)
 
     def _info_callback(self, side):
+        expected = self.expected_frames[side]
+
         def callback(msg, intrinsics):
+            frame = msg.header.frame_id
+            if expected and frame != expected:
+                return self._drop(f'{side} camera_info not in {expected!r}',
+                                  f'camera_info in {frame!r}')
+            self.info_frames[side] = frame
             if self.intrinsics.get(side) != intrinsics:
                 self.intrinsics[side] = intrinsics
                 self.signature = None  # rays change: rebuild on the next pair
@@ -112,7 +156,29 @@ class DeformationNode(Node):
         self.width = width
 
     def _depth_callback(self, index):
+        side = contract.SIDES[index]
+        expected = self.expected_frames[side]
+
         def callback(msg, depth):
+            frame, intrinsics = msg.header.frame_id, self.intrinsics.get(side)
+            if expected and frame != expected:
+                return self._drop(f'{side} depth image not in {expected!r}',
+                                  f'depth image in {frame!r}')
+            if intrinsics is None:
+                return self._drop('no camera_info yet')
+            info_frame = self.info_frames.get(side, '')
+            if ((msg.width, msg.height) != (intrinsics.width, intrinsics.height)
+                    or (frame and info_frame and frame != info_frame)):
+                return self._drop(
+                    f'{side} camera_info does not match its depth image',
+                    f'image {msg.width}x{msg.height} in {frame!r}, camera_info '
+                    f'{intrinsics.width}x{intrinsics.height} in {info_frame!r}')
+            start = time.perf_counter()
+            try:
+                depth = self.undistorter.undistort(depth, intrinsics)
+            except UndistortionError as err:
+                return self._drop(f'unsupported {side} distortion', err)
+            self.timings['undistort_ms'] = (time.perf_counter() - start) * 1e3
             pair = self.sync.add(index, time_to_ns(msg.header.stamp), (msg.header, depth))
             if pair is not None:
                 self._on_pair(pair)
@@ -212,6 +278,7 @@ class DeformationNode(Node):
         ready = self.signature is not None and self.signature.has_reference
         values = {'pairs processed': self.processed, 'reference': ready,
                   **self.timings, **self.health.values(),
+                  **{f'undistortion {k}': v for k, v in self.undistorter.counts.items()},
                   **{f'sync {k}': v for k, v in vars(self.sync.stats).items()}}
         status = diagnostic_status('deformation', OK if ready else WARN,
                                    'running' if ready else 'waiting for the reference', values)

@@ -22,6 +22,7 @@ from bubble_sim.arm import ArmMotion, ArmTracker, Gripper, MotionLimits
 from bubble_sim.board import BoardCamera, DrawingBoard
 from bubble_sim.in_hand import InHandMechanics, InHandState, MechanicsParams
 from bubble_sim.ir import MembraneIR
+from bubble_sim.lens import distorted_intrinsics, LensDistortion, PICOFLEXX_DISTORTION
 from bubble_sim.membrane import MembraneCamera
 from bubble_sim.tools import get_tool
 import numpy as np
@@ -42,6 +43,10 @@ class CellConfig:
     drawing_start_y: world y where the marker starts on the board (m).
     tool_fed_at: simulated time (s) at which the user feeds the tool; until then the
         membranes are empty, as when the perception captures its reference.
+    distortion_model: the membrane cameras' lens model, '' (none: ideal pinhole images),
+        'plumb_bob' or 'rational_polynomial'; `distortion` its coefficients (D, padded
+        with zeros to the model's count). The depth and IR images come out distorted, as a
+        PicoFlexx driver publishes them, and `intrinsics` carries the model and D.
     """
 
     task: str = 'pivoting'
@@ -57,6 +62,8 @@ class CellConfig:
     board_friction: float = 0.3         # marker nib on the whiteboard
     ink_force: float = 0.2              # N of contact above which the marker leaves ink
     calibration_file: str = None        # default: bubble_msgs_py's nominal calibration
+    distortion_model: str = ''
+    distortion: tuple = PICOFLEXX_DISTORTION
 
 
 @dataclass
@@ -90,7 +97,10 @@ class SimulatedCell:
         if config.task == 'drawing':
             params = MechanicsParams(environment_friction=config.board_friction)
         self.mechanics = InHandMechanics(self.tool, params)
-        self.intrinsics = PICOFLEXX_NOMINAL
+        self.intrinsics = distorted_intrinsics(PICOFLEXX_NOMINAL, config.distortion_model,
+                                               config.distortion)
+        # the renderer casts the ideal (pinhole) rays of K; the lens bends its images after
+        self.lens = LensDistortion(self.intrinsics) if config.distortion_model else None
         calibration = load_calibration(config.calibration_file
                                        or config_file('bubble_msgs_py', 'calibration.yaml'))
         self.calibration = calibration
@@ -231,7 +241,11 @@ class SimulatedCell:
             bool(self.state.in_grasp and self.tool_fed))
 
     def render_depth(self):
-        """Return {side: (depth (H, W) float32 m, deformation (H, W) m)} for both bubbles."""
+        """Return {side: (depth (H, W) float32 m, deformation (H, W) m)} for both bubbles.
+
+        Both in the camera's pixel grid: distorted by the lens when `distortion_model` is
+        set (the deformation too, so that it stays the depth's pixel for pixel).
+        """
         frames = {}
         for side in SIDES:
             camera = self.cameras[side]
@@ -241,7 +255,15 @@ class SimulatedCell:
             else:
                 flat = np.zeros((self.intrinsics.height, self.intrinsics.width))
                 frames[side] = (camera.depth_image(flat, self.rng), flat)
+            if self.lens is not None:
+                frames[side] = tuple(self.lens.apply(image) for image in frames[side])
         return frames
+
+    def empty_depth(self, side):
+        """Return one bubble's depth (H, W) float32 m with the membrane empty, as rendered."""
+        flat = np.zeros((self.intrinsics.height, self.intrinsics.width))
+        depth = self.cameras[side].depth_image(flat, self.rng)
+        return depth if self.lens is None else self.lens.apply(depth)
 
     def render_ir(self, frames):
         """Return {side: mono16 (H, W) uint16} dot-pattern images for rendered depth frames."""

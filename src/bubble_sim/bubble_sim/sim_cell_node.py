@@ -29,6 +29,10 @@ workspace is clamped and counted, and a target that is not finite or not in base
 dropped and counted. Pushing the tool into the table raises the force about 1.5 N per mm
 until the grip's friction limit, where the tool slides up in hand.
 
+Lens: with `distortion_model` set (`plumb_bob`, `rational_polynomial`), the depth and IR
+images are distorted by `distortion` and camera_info carries the model and D, as the
+PicoFlexx drivers publish them; '' (the default) renders ideal pinhole images, D all zero.
+
 Time: the cell runs on simulated time, `real_time_factor` times faster than the wall clock,
 published on /clock; stamps are simulated time from the node's start-up wall time, so at
 the default factor 1 they read as wall time.
@@ -52,6 +56,7 @@ from bubble_msgs_py.subscription import subscribe_decoded
 from bubble_sim import cell_messages
 from bubble_sim.cell import CellConfig, SimulatedCell
 from bubble_sim.driver import DriverInterface
+from bubble_sim.lens import MODELS, PICOFLEXX_DISTORTION
 from bubble_sim.tools import TOOLS
 import numpy as np
 from rclpy.node import Node
@@ -94,6 +99,13 @@ PARAMETERS = [
                   'of the flange', choices=('pose', 'twist')),
     ParameterSpec('finger_joints', ['left_finger_joint', 'right_finger_joint'],
                   "driver interface: the gripper's two joints, each at half the width (m)"),
+    ParameterSpec('distortion_model', '',
+                  "the membrane cameras' lens: '' (ideal pinhole images), or distorted "
+                  "images with this model in camera_info, as the PicoFlexx drivers publish",
+                  choices=('', *MODELS)),
+    ParameterSpec('distortion', list(PICOFLEXX_DISTORTION),
+                  'the lens coefficients D (k1, k2, p1, p2, k3[, k4, k5, k6]; padded with '
+                  'zeros) when distortion_model is set'),
     ParameterSpec('twist_timeout', 0.1,
                   'driver interface: simulated seconds after the last twist at which it '
                   'stops counting', (0.01, 10.0)),
@@ -114,8 +126,9 @@ class SimCellNode(Node):
                 task=task, tool_id=tool,
                 initial_angle=None if math.isnan(angle) else math.radians(angle),
                 initial_grasp_angle=math.radians(value('initial_grasp_angle_deg')),
-                tool_fed_at=value('tool_fed_after'), calibration_file=calibration),
-                seed=value('seed'))
+                tool_fed_at=value('tool_fed_after'), calibration_file=calibration,
+                distortion_model=value('distortion_model'),
+                distortion=tuple(value('distortion'))), seed=value('seed'))
             if value('interface') == 'driver':
                 self.driver = DriverInterface(load_arm_mounting(
                     calibration or config_file('bubble_msgs_py', 'calibration.yaml')),
