@@ -111,8 +111,8 @@ def test_undistorted_points_agree_with_the_maps():
 def test_the_simulated_cell_publishes_distorted_depth_with_its_d_in_camera_info():
     plain = SimulatedCell(CellConfig(tool_fed_at=1.0), seed=4)
     lens = SimulatedCell(CellConfig(tool_fed_at=1.0, distortion_model='plumb_bob'), seed=4)
-    messages = dict((topic.name, msg) for topic, msg in cell_messages.depth_messages(
-        lens, lens.render_depth(), 0))
+    messages = {topic.name: msg for topic, msg in cell_messages.depth_messages(
+        lens, lens.render_depth(), 0)}
     info = messages[contract.CAMERA_INFO['left'].name]
     assert info.distortion_model == 'plumb_bob'
     assert list(info.d) == pytest.approx([-0.15, 0.05, 0.0, 0.0, 0.0])
@@ -152,7 +152,7 @@ def perceive(distortion, undistort):
 
 def summary(name, maps, errors, ideal_maps):
     difference = np.mean([np.abs(m - i).mean() for m, i in zip(maps, ideal_maps)])
-    line = (f'{name}: deformation off the ideal frames\' by {difference * 1e3:.3f} mm (mean), '
+    line = (f'{name}: deformation {difference * 1e3:.3f} mm (mean) off the ideal frames, '
             f'pose error median {np.median(errors[:, 0]):.2f} deg, '
             f'{np.median(errors[:, 1]) * 1e3:.2f} mm')
     print(line)
@@ -210,7 +210,7 @@ def test_the_node_drops_depth_whose_camera_info_disagrees_and_counts_it(rclpy_co
         def connected():
             return all(p.get_subscription_count() > 0 for p in publishers.values())
         assert spin_until(feeder, lambda: values() and connected(), 60), node.output
-        mismatch = "count right camera_info does not match its depth image"
+        mismatch = 'count right camera_info does not match its depth image'
         wrong_frame = f"count left depth image not in '{frames['left']}'"
         for k in range(40):
             stamp = k * 33_000_000
@@ -224,9 +224,9 @@ def test_the_node_drops_depth_whose_camera_info_disagrees_and_counts_it(rclpy_co
             publishers['right', 'image_depth'].publish(numpy_to_image(
                 depth, '32FC1', stamp, frames['right']))
             spin_until(feeder, lambda: False, 0.05)
-        assert spin_until(feeder, lambda: int(values().get(mismatch, 0)) >= 10
-                          and int(values().get(wrong_frame, 0)) >= 10, 20), (values(),
-                                                                               node.output)
+        enough = (lambda: int(values().get(mismatch, 0)) >= 10
+                  and int(values().get(wrong_frame, 0)) >= 10)
+        assert spin_until(feeder, enough, 20), (values(), node.output)
         counts = values()
         assert counts['undistortion maps built'] == '1', counts  # once, not per frame
         assert int(counts['undistortion frames undistorted']) >= 10, counts

@@ -12,8 +12,9 @@ from sensor_msgs.msg import CameraInfo
 class PinholeIntrinsics:
     """Pinhole camera intrinsics: image size (px) and focal lengths and centre (px).
 
-    `distortion` keeps the driver's coefficients for reference; the depth pipeline
-    back-projects with the pinhole model, as the PicoFlexx driver's depth is undistorted.
+    `distortion_model` and `distortion` are the driver's lens model and coefficients (D);
+    the PicoFlexx drivers publish distorted images, which the perception undistorts onto
+    the pinhole camera of K before back-projecting (bubble_perception.undistortion).
     """
 
     width: int

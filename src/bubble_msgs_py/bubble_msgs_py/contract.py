@@ -99,6 +99,8 @@ DEPTH_ENCODINGS = ('32FC1', '16UC1')
 DEFORMATION_ENCODING = '32FC1'
 TACTILE_ENCODING = '32FC2'
 IR_ENCODING = 'mono16'
+# what IR readers accept: pico_flexx_driver's mono16, pmd-royale-ros's 8-bit grey image
+IR_ENCODINGS = ('mono16', 'mono8')
 
 
 def _per_side(pattern, msg_type, qos, unit, description):
@@ -113,13 +115,14 @@ DEPTH_IMAGE = _per_side(
     '224x171 32FC1 metres (16UC1 millimetres accepted); 0 or NaN marks an invalid pixel')
 CAMERA_INFO = _per_side(
     '/bubbles/{side}/depth/camera_info', 'sensor_msgs/msg/CameraInfo', SENSOR_QOS, 'px',
-    'pinhole intrinsics for back-projection')
+    'intrinsics for back-projection, and the lens model (D) of a distorted image')
 DEFORMATION = _per_side(
     '/bubbles/{side}/deformation', 'sensor_msgs/msg/Image', SENSOR_QOS, 'm',
     '175x140 32FC1 metres, positive toward the camera')
 IR_IMAGE = _per_side(
     '/bubbles/{side}/ir/image_raw', 'sensor_msgs/msg/Image', SENSOR_QOS, '1',
-    'mono16 infrared image of the membrane dot pattern (sensor evaluation)')
+    'mono16 (mono8 accepted) infrared image of the membrane dot pattern (sensor '
+    'evaluation)')
 
 REFERENCE_DEPTH = _per_side(
     '/bubbles/{side}/depth/reference', 'sensor_msgs/msg/Image', LATCHED_QOS, 'm',

@@ -1,8 +1,9 @@
 """The perception pipeline over a recorded bag, in process, as fast as the CPU allows.
 
 Reads a bag that follows the contract, pairs the two bubbles' depth images as the
-`deformation` node does, captures the reference from the first pairs (the gripper must be
-empty then, as in the sample bags), and yields for every later pair the membrane
+`deformation` node does, undistorts them by the bag's camera_info as it does, captures
+the reference from the first pairs (the gripper must be empty then, as in the sample
+bags), and yields for every later pair the membrane
 signature, the estimated tool pose and, where the bag has it (bags from the simulated
 cell), the ground truth.
 
@@ -32,6 +33,7 @@ from bubble_perception.icp import DOWN, main_axis, signed_axis
 from bubble_perception.pose_estimation import (AxisPrior, PoseEstimate, PoseEstimator,
                                                PoseEstimatorParams)
 from bubble_perception.signature import MembraneSignature
+from bubble_perception.undistortion import Undistorter
 import numpy as np
 import torch
 
@@ -113,6 +115,7 @@ def replay(bag, reference_frames=10, params=PoseEstimatorParams(), cache_dir=Non
         latest, intrinsics, reference = _Latest(reader), {}, {'left': [], 'right': []}
         sync = ApproximateTimeSynchronizer(2, 5, 20_000_000)
         signature = estimator = None
+        undistorter = Undistorter()
         pending, prior = [], AxisPrior()  # steps waiting for their batch's estimate
         for message in reader.messages(topics, raw=True):
             topic = message.topic
@@ -135,6 +138,8 @@ def replay(bag, reference_frames=10, params=PoseEstimatorParams(), cache_dir=Non
                 if pair is None or len(intrinsics) < 2 or GRIPPER_WIDTH not in latest:
                     continue
                 (stamp, left), (_, right) = pair
+                left = undistorter.undistort(left, intrinsics['left'])
+                right = undistorter.undistort(right, intrinsics['right'])
                 if signature is None:
                     signature = MembraneSignature(intrinsics, calibration)
                 if not signature.has_reference:

@@ -1,4 +1,4 @@
-"""`deformation`: depth pairs -> deformation maps, tactile signature and imprint cloud.
+r"""`deformation`: depth pairs -> deformation maps, tactile signature and imprint cloud.
 
 Subscribes to both bubbles' depth images and camera_info and to the gripper width;
 pairs left and right frames by stamp (approximate time), and publishes for each pair the
@@ -30,12 +30,12 @@ where the driver stamps one frame for every camera (pmd-royale-ros).
 The topics are remapped to the drivers' as usual. code-iai's pico_flexx_driver, one per
 bubble (`pico_flexx_left`, `pico_flexx_right`):
 
-    deformation --ros-args \\
-        -r /bubbles/left/depth/image_raw:=/pico_flexx_left/image_depth \\
-        -r /bubbles/left/depth/camera_info:=/pico_flexx_left/camera_info \\
-        -r /bubbles/right/depth/image_raw:=/pico_flexx_right/image_depth \\
-        -r /bubbles/right/depth/camera_info:=/pico_flexx_right/camera_info \\
-        -p left_frame:=pico_flexx_left_optical_frame \\
+    deformation --ros-args \
+        -r /bubbles/left/depth/image_raw:=/pico_flexx_left/image_depth \
+        -r /bubbles/left/depth/camera_info:=/pico_flexx_left/camera_info \
+        -r /bubbles/right/depth/image_raw:=/pico_flexx_right/image_depth \
+        -r /bubbles/right/depth/camera_info:=/pico_flexx_right/camera_info \
+        -p left_frame:=pico_flexx_left_optical_frame \
         -p right_frame:=pico_flexx_right_optical_frame
 
 pmd-royale-ros, one node per bubble (here `/pmd_left`, `/pmd_right`), which stamps one
@@ -86,7 +86,7 @@ PARAMETERS = [
     ParameterSpec('left_frame', '',
                   "frame id the left depth image and camera_info must carry; '': the "
                   "camera_info's (a driver that stamps one frame for all cameras)"),
-    ParameterSpec('right_frame', '', "frame id of the right camera, as left_frame"),
+    ParameterSpec('right_frame', '', 'frame id of the right camera, as left_frame'),
     ParameterSpec('min_deformation', ImprintParams().min_deformation,
                   'imprint threshold (m)', (0.0, 0.05)),
     ParameterSpec('top_fraction', ImprintParams().top_fraction,

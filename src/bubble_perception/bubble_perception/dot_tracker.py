@@ -5,10 +5,16 @@ contours; they are followed from a reference (undeformed) image to a deformed on
 Gunnar Farneback's dense optical flow; each dot's 3-D position comes from the depth image
 in both states, and its deformation is the distance between the two. The sensor's
 deformation figure is the mean of the 5% of dots that deform most.
+
+IR images come as the drivers publish them, `mono16` (pico_flexx_driver) or `mono8`
+(pmd-royale-ros's grey image); both are scaled to 8 bits over their valid range. Distorted
+images (a lens model in camera_info) are tracked as they are, and the dots' pixels are
+undistorted before back-projection.
 """
 
 from dataclasses import dataclass
 
+from bubble_perception.undistortion import Undistorter
 import cv2
 import numpy as np
 
@@ -77,19 +83,23 @@ def track_dots(reference_ir, deformed_ir, reference_dots):
 
 
 def _back_project(pixels, depth, intrinsics):
+    """Return points (N, 3) m and valid (N,) of pixels (N, 2) of a (distorted) image."""
     x = np.clip(np.round(pixels[:, 0]).astype(int), 0, depth.shape[1] - 1)
     y = np.clip(np.round(pixels[:, 1]).astype(int), 0, depth.shape[0] - 1)
     z = depth[y, x]
-    return np.stack([(pixels[:, 0] - intrinsics.cx) / intrinsics.fx * z,
-                     (pixels[:, 1] - intrinsics.cy) / intrinsics.fy * z, z], -1), z > 0
+    # the depth is read where the dot is seen; its ray is the lens-corrected one
+    ideal = Undistorter().undistort_points(pixels, intrinsics)
+    return np.stack([(ideal[:, 0] - intrinsics.cx) / intrinsics.fx * z,
+                     (ideal[:, 1] - intrinsics.cy) / intrinsics.fy * z, z], -1), z > 0
 
 
 def dot_deformation(reference_ir, deformed_ir, reference_depth, deformed_depth, intrinsics,
                     params=DotTrackerParams()):
     """Return the `DotDeformation` between a reference and a deformed state of a membrane.
 
-    IR images (H, W) of any integer depth; depth images (H, W) in metres (0 = invalid);
-    `intrinsics` a PinholeIntrinsics. Dots whose depth is invalid in either state are left
+    IR images (H, W) of any integer depth (mono16 or mono8); depth images (H, W) in metres
+    (0 = invalid), in the IR images' pixel grid; `intrinsics` a PinholeIntrinsics, whose
+    lens model, if any, undistorts the dots' rays. Dots whose depth is invalid in either state are left
     out.
     """
     reference_px = detect_dots(reference_ir, params)
@@ -142,7 +152,8 @@ def _bag_frames(path, side):
             elif message.topic == topics[1]:
                 depth_by_stamp[stamp] = depth_image_to_metres(message.data).copy()
             else:
-                pending.append((stamp, image_to_numpy(message.data).copy()))
+                pending.append((stamp, image_to_numpy(
+                    message.data, expect_encoding=contract.IR_ENCODINGS).copy()))
             while pending and pending[0][0] in depth_by_stamp and intrinsics is not None:
                 stamp, ir = pending.pop(0)
                 yield intrinsics, stamp, ir, depth_by_stamp[stamp]
@@ -156,7 +167,7 @@ def main(argv=None):
     from bubble_msgs_py.camera_info import PICOFLEXX_NOMINAL, PinholeIntrinsics
     parser = argparse.ArgumentParser(
         prog='dot_tracker', description=__doc__.split('\n')[0],
-        epilog='Files: IR as 16-bit PNG or .npy; depth as .npy (m) or 16-bit PNG (mm). '
+        epilog='Files: IR as 16- or 8-bit PNG or .npy; depth as .npy (m) or 16-bit PNG (mm). '
                'Bag: the first IR frame of a side (empty membranes) is the reference.')
     parser.add_argument('--bag', help='a bag with the IR, depth and camera_info topics')
     parser.add_argument('--side', choices=['left', 'right'], default='left')

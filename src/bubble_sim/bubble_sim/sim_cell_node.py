@@ -101,7 +101,7 @@ PARAMETERS = [
                   "driver interface: the gripper's two joints, each at half the width (m)"),
     ParameterSpec('distortion_model', '',
                   "the membrane cameras' lens: '' (ideal pinhole images), or distorted "
-                  "images with this model in camera_info, as the PicoFlexx drivers publish",
+                  'images with this model in camera_info, as the PicoFlexx drivers publish',
                   choices=('', *MODELS)),
     ParameterSpec('distortion', list(PICOFLEXX_DISTORTION),
                   'the lens coefficients D (k1, k2, p1, p2, k3[, k4, k5, k6]; padded with '
