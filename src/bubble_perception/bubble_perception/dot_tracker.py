@@ -99,8 +99,8 @@ def dot_deformation(reference_ir, deformed_ir, reference_depth, deformed_depth, 
 
     IR images (H, W) of any integer depth (mono16 or mono8); depth images (H, W) in metres
     (0 = invalid), in the IR images' pixel grid; `intrinsics` a PinholeIntrinsics, whose
-    lens model, if any, undistorts the dots' rays. Dots whose depth is invalid in either state are left
-    out.
+    lens model, if any, undistorts the dots' rays. Dots whose depth is invalid in either
+    state are left out.
     """
     reference_px = detect_dots(reference_ir, params)
     if len(reference_px) == 0:
