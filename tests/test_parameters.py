@@ -6,6 +6,8 @@ from bubble_bringup.arm_bridge_node import PARAMETERS as ARM_BRIDGE_PARAMETERS
 from bubble_bringup.gripper_bridge_node import PARAMETERS as GRIPPER_BRIDGE_PARAMETERS
 from bubble_mppi.controller import ControllerParams
 from bubble_mppi.controller_node import PARAMETERS as CONTROLLER_PARAMETERS
+from bubble_perception.deformation_node import PARAMETERS as DEFORMATION_PARAMETERS
+from bubble_perception.pose_estimator_node import PARAMETERS as POSE_ESTIMATOR_PARAMETERS
 from bubble_msgs_py.node_runner import declare_parameters, parameter_descriptor
 from bubble_msgs_py.parameters import ParameterSpec
 from bubble_msgs_py.process_group import module_command, NodeProcess
@@ -15,26 +17,55 @@ from rclpy.exceptions import ParameterException
 from rclpy.node import Node
 import yaml
 
-SRC = Path(__file__).resolve().parents[1] / 'src'
-CONTROLLER_CONFIG = SRC / 'bubble_mppi/config/controller.yaml'
-ARM_BRIDGE_CONFIG = SRC / 'bubble_bringup/config/arm_bridge.yaml'
-GRIPPER_BRIDGE_CONFIG = SRC / 'bubble_bringup/config/gripper_bridge.yaml'
+CONFIG = Path(__file__).resolve().parents[1] / 'src/bubble_bringup/config'
+# every cell node's parameter file, with what the node declares
+PARAMETER_FILES = {
+    'deformation': DEFORMATION_PARAMETERS,
+    'pose_estimator': POSE_ESTIMATOR_PARAMETERS,
+    'controller': CONTROLLER_PARAMETERS,
+    'arm_bridge': ARM_BRIDGE_PARAMETERS,
+    'gripper_bridge': GRIPPER_BRIDGE_PARAMETERS,
+}
 
 
-@pytest.mark.parametrize('path, key, parameters', [
-    (CONTROLLER_CONFIG, 'controller', CONTROLLER_PARAMETERS),
-    # keyed /** so that the file serves a bridge under any node name or namespace
-    (GRIPPER_BRIDGE_CONFIG, '/**', GRIPPER_BRIDGE_PARAMETERS),
-    (ARM_BRIDGE_CONFIG, '/**', ARM_BRIDGE_PARAMETERS),
-], ids=['controller', 'gripper_bridge', 'arm_bridge'])
-def test_a_parameter_file_holds_exactly_the_declared_parameters_and_defaults(path, key,
-                                                                             parameters):
-    listed = yaml.safe_load(path.read_text())[key]['ros__parameters']
+def parameter_file_problems(path, parameters):
+    """Return what is wrong with a node's parameter file, one line each ([]: nothing).
+
+    The file must hold, keyed /** (so that it serves the node under any name or
+    namespace), exactly the node's `parameters` in their order, each with its default of
+    the same type: a YAML 1 where the node declares 1.0 is refused by ROS, and a
+    parameter the node does not declare is ignored by it without a word.
+    """
+    document = yaml.safe_load(Path(path).read_text())
+    if list(document) != ['/**'] or list(document['/**']) != ['ros__parameters']:
+        return [f'keys {list(document)}: not /** -> ros__parameters']
+    listed = document['/**']['ros__parameters']
     declared = {spec.name: spec.default for spec in parameters}
-    assert list(listed) == list(declared)
-    for name, default in declared.items():
-        # the same value and type: a YAML 1 where the node declares 1.0 is refused by ROS
-        assert type(listed[name]) is type(default) and listed[name] == default, name
+    problems = [f'{name}: not declared by the node' for name in listed if name not in declared]
+    problems += [f'{name}: missing' for name in declared if name not in listed]
+    if not problems and list(listed) != list(declared):
+        problems.append('not in the order the node declares them')
+    problems += [f'{name}: {listed[name]!r}, the node declares {default!r}'
+                 for name, default in declared.items() if name in listed
+                 and (type(listed[name]) is not type(default) or listed[name] != default)]
+    return problems
+
+
+@pytest.mark.parametrize('node', PARAMETER_FILES)
+def test_a_parameter_file_holds_exactly_the_declared_parameters_and_defaults(node):
+    assert parameter_file_problems(CONFIG / f'{node}.yaml', PARAMETER_FILES[node]) == []
+
+
+def test_the_file_check_catches_an_undeclared_a_missing_and_a_mistyped_parameter(tmp_path):
+    path = tmp_path / 'pose_estimator.yaml'
+    document = yaml.safe_load((CONFIG / 'pose_estimator.yaml').read_text())
+    listed = document['/**']['ros__parameters']
+    listed['iteration'] = listed.pop('iterations')  # a typo: the node keeps its default
+    listed['seed'] = 0.0
+    path.write_text(yaml.safe_dump(document, sort_keys=False))
+    assert parameter_file_problems(path, POSE_ESTIMATOR_PARAMETERS) == [
+        'iteration: not declared by the node', 'iterations: missing',
+        'seed: 0.0, the node declares 0']
 
 
 def test_the_controller_core_defaults_are_the_node_defaults():

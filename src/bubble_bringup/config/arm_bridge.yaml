@@ -5,10 +5,10 @@
   ros__parameters:
     backend: pose                   # pose: /arm/target_pose; twist: /arm/target_twist
     rate: 100.0                     # Hz, the command stream
-    base_frame: base_link
-    flange_frame: tool0
-    grasp_frame: grasp_frame
-    sensor_frame: ft_sensor
+    base_frame: base_link           # the driver's base frame id
+    flange_frame: tool0             # the driver's flange (end-effector) frame id
+    grasp_frame: grasp_frame        # the frame id of the deltas
+    sensor_frame: ft_sensor         # the frame id of the measured wrench
     calibration_file: ''            # with the arm section; '': the shipped one
     autostart: false                # true: configure at start, activate once measured
     max_force: 25.0                 # N at the grasp: beyond it, hold until a new activate
@@ -16,13 +16,13 @@
     state_timeout: 0.25             # s without a measured pose or wrench: the deadman holds
     command_timeout: 1.0            # s: an older delta is dropped
     workspace_x: 0.15               # m, box half-sizes about the grasp at activation, base frame
-    workspace_y: 0.15
-    workspace_z: 0.1
+    workspace_y: 0.15               # m
+    workspace_z: 0.1                # m
     max_step: 0.05                  # m per delta
     max_step_rotation: 0.6          # rad per delta
     max_linear_speed: 0.1           # m/s of the commanded flange
     max_angular_speed: 1.0          # rad/s
     twist_gain: 2.0                 # 1/s, twist backend
     settle_tolerance: 0.002         # m; settled: still and at the equilibrium
-    settle_rotation_tolerance: 0.02
-    settle_speed: 0.005
+    settle_rotation_tolerance: 0.02 # rad
+    settle_speed: 0.005             # m/s: still below it

@@ -99,7 +99,8 @@ class ControllerNodeSettings:
         'controller goes on with it (.json); empty: a restart starts a new episode'))
 
 
-# every parameter of the node, declared in this order; config/controller.yaml lists them
+# every parameter of the node, declared in this order; bubble_bringup/config/controller.yaml
+# lists them
 PARAMETERS = ([AUTOSTART] + dataclass_parameters(ControllerNodeSettings)
               + dataclass_parameters(ControllerParams))
 INPUTS = {'tactile': contract.TACTILE, 'wrench': contract.WRENCH,

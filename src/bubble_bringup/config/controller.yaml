@@ -1,7 +1,8 @@
-# The controller's parameters (ros2 run bubble_mppi controller --ros-args --params-file ...).
-# Defaults are the paper's (table 3) but lambda (see ControllerParams);
-# see `controller --help` for every parameter.
-controller:
+# The controller's parameters (ros2 run bubble_mppi controller --ros-args --params-file ...);
+# cell.launch.py and the off-cell loop start it with this file. Defaults are the paper's
+# (table 3) but lambda (see ControllerParams). Keyed /** so that one file serves the node under
+# any name or namespace; see `controller --help` for every parameter.
+/**:
   ros__parameters:
     autostart: false          # true: configure and activate at start-up (unattended setups)
     task: pivoting            # or drawing
@@ -10,13 +11,13 @@ controller:
     d_env: 0.015              # pivoting: the most one action moves toward the table, m
     alpha_impedance: 0.005    # drawing: the most one action lifts, m
     goal_angle_deg: 0.0       # pivoting goal until /controller/goal says otherwise
-    device: cpu
+    device: cpu               # torch device: cpu or cuda
     mode: blocking            # one action per settled observation; or periodic
     rate: 10.0                # periodic mode, Hz
-    max_input_age: 1.0        # s
+    max_input_age: 1.0        # s: no motion while an input is older
     max_steps: 0              # stop after this many actions; 0: never
     calibration_file: ''      # camera extrinsics; empty: the nominal calibration.yaml
-    episode_file: ''          # e.g. /var/tmp/controller_episode.json: a restart goes on with the episode
+    episode_file: ''          # e.g. /var/tmp/controller_episode.json: a restart goes on with it
     num_samples: 100          # N
     horizon: 2                # T
     lambda: 0.0001            # the paper's 0.01 weighs our m^2 costs all the same

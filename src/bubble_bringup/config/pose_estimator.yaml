@@ -1,0 +1,13 @@
+# The pose estimator's parameters (ros2 run bubble_perception pose_estimator --ros-args
+# --params-file pose_estimator.yaml); cell.launch.py and the off-cell loop start it with this file.
+# Keyed /** so that one file serves the node under any name or namespace; see
+# `pose_estimator --help` for every parameter.
+/**:
+  ros__parameters:
+    mode: fast                  # ICP correspondences: fast (closest-point field) or exact
+    iterations: 20              # ICP iterations
+    contact_threshold: 1.5      # N along the surface normal that means contact
+    surface_height: 0.0         # m, the table or board top in the base frame
+    max_input_age: 0.2          # s, the largest stamp gap between imprint and wrench or grasp pose
+    device: cpu                 # torch device: cpu or cuda
+    seed: 0                     # seeds the random ICP start
