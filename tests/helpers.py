@@ -1,10 +1,12 @@
-"""Helpers shared by the tests: in-process collectors over real rclpy."""
+"""Helpers shared by the tests: in-process collectors over real rclpy, parameter-file checks."""
 
+from pathlib import Path
 import time
 
 from bubble_msgs_py.qos import to_rclpy
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
+import yaml
 
 
 class Collector(Node):
@@ -35,3 +37,26 @@ def spin_until(nodes, predicate, timeout):
             executor.remove_node(node)
         executor.shutdown()
     return predicate()
+
+
+def parameter_file_problems(path, parameters):
+    """Return what is wrong with a node's parameter file, one line each ([]: nothing).
+
+    The file must hold, keyed /** (so that it serves the node under any name or
+    namespace), exactly the node's `parameters` in their order, each with its default of
+    the same type: a YAML 1 where the node declares 1.0 is refused by ROS, and a
+    parameter the node does not declare is ignored by it without a word.
+    """
+    document = yaml.safe_load(Path(path).read_text())
+    if list(document) != ['/**'] or list(document['/**']) != ['ros__parameters']:
+        return [f'keys {list(document)}: not /** -> ros__parameters']
+    listed = document['/**']['ros__parameters']
+    declared = {spec.name: spec.default for spec in parameters}
+    problems = [f'{name}: not declared by the node' for name in listed if name not in declared]
+    problems += [f'{name}: missing' for name in declared if name not in listed]
+    if not problems and list(listed) != list(declared):
+        problems.append('not in the order the node declares them')
+    problems += [f'{name}: {listed[name]!r}, the node declares {default!r}'
+                 for name, default in declared.items() if name in listed
+                 and (type(listed[name]) is not type(default) or listed[name] != default)]
+    return problems

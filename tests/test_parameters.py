@@ -6,11 +6,12 @@ from bubble_bringup.arm_bridge_node import PARAMETERS as ARM_BRIDGE_PARAMETERS
 from bubble_bringup.gripper_bridge_node import PARAMETERS as GRIPPER_BRIDGE_PARAMETERS
 from bubble_mppi.controller import ControllerParams
 from bubble_mppi.controller_node import PARAMETERS as CONTROLLER_PARAMETERS
-from bubble_perception.deformation_node import PARAMETERS as DEFORMATION_PARAMETERS
-from bubble_perception.pose_estimator_node import PARAMETERS as POSE_ESTIMATOR_PARAMETERS
 from bubble_msgs_py.node_runner import declare_parameters, parameter_descriptor
 from bubble_msgs_py.parameters import ParameterSpec
 from bubble_msgs_py.process_group import module_command, NodeProcess
+from bubble_perception.deformation_node import PARAMETERS as DEFORMATION_PARAMETERS
+from bubble_perception.pose_estimator_node import PARAMETERS as POSE_ESTIMATOR_PARAMETERS
+from helpers import parameter_file_problems
 import pytest
 from rcl_interfaces.msg import ParameterType
 from rclpy.exceptions import ParameterException
@@ -26,29 +27,6 @@ PARAMETER_FILES = {
     'arm_bridge': ARM_BRIDGE_PARAMETERS,
     'gripper_bridge': GRIPPER_BRIDGE_PARAMETERS,
 }
-
-
-def parameter_file_problems(path, parameters):
-    """Return what is wrong with a node's parameter file, one line each ([]: nothing).
-
-    The file must hold, keyed /** (so that it serves the node under any name or
-    namespace), exactly the node's `parameters` in their order, each with its default of
-    the same type: a YAML 1 where the node declares 1.0 is refused by ROS, and a
-    parameter the node does not declare is ignored by it without a word.
-    """
-    document = yaml.safe_load(Path(path).read_text())
-    if list(document) != ['/**'] or list(document['/**']) != ['ros__parameters']:
-        return [f'keys {list(document)}: not /** -> ros__parameters']
-    listed = document['/**']['ros__parameters']
-    declared = {spec.name: spec.default for spec in parameters}
-    problems = [f'{name}: not declared by the node' for name in listed if name not in declared]
-    problems += [f'{name}: missing' for name in declared if name not in listed]
-    if not problems and list(listed) != list(declared):
-        problems.append('not in the order the node declares them')
-    problems += [f'{name}: {listed[name]!r}, the node declares {default!r}'
-                 for name, default in declared.items() if name in listed
-                 and (type(listed[name]) is not type(default) or listed[name] != default)]
-    return problems
 
 
 @pytest.mark.parametrize('node', PARAMETER_FILES)

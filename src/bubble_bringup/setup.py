@@ -12,6 +12,7 @@ setup(
         ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
         ('share/' + package_name, ['package.xml']),
         ('share/' + package_name + '/config', glob('config/*.yaml')),
+        ('share/' + package_name + '/launch', glob('launch/*.launch.py')),
     ],
     # Dependencies come from package.xml and requirements-cell.txt (on the cell) or
     # requirements.txt (off it).
@@ -20,7 +21,7 @@ setup(
     maintainer='bubble-cell developers',
     maintainer_email='bubble-cell@example.org',
     description="Bring-up of the real cell: the arm and gripper drivers' bridges and their "
-                'safety gate',
+                "safety gate, every node's parameter file and the launch files",
     license='Apache-2.0',
     entry_points={
         'console_scripts': [

@@ -1,0 +1,277 @@
+"""The cell's nodes, their parameter files and the camera drivers' remaps, as plain data.
+
+One list serves every way the nodes are started: `launch/cell.launch.py` and
+`launch/sim.launch.py` on the cell (launch_ros `Node`s), and the off-cell closed loop of the
+demo and the tests (`python -m <module>` processes, there being no `launch` off the cell).
+Each node starts with its file of `config/` (every parameter it declares, with its default),
+then the caller's overrides, then the camera driver family's remaps, so that the launch
+files and the tests run the same command line. No rclpy and no launch here.
+
+Camera driver families (README, "Wiring the PicoFlexx drivers"): `contract` (the simulated
+cell and recorded bags: no remaps), `pico_flexx` (code-iai's pico_flexx_driver, one driver
+per bubble, each stamping its own optical frame) and `pmd_royale` (pmd-royale-ros, one node
+per bubble, one fixed frame id for every camera, so the deformation node's frame checks
+stay off). The deformation node takes depth and camera_info from the driver; the controller
+(and the collector) only camera_info.
+"""
+
+from dataclasses import dataclass
+
+from bubble_msgs_py import contract
+from bubble_msgs_py.resources import config_file
+
+PACKAGE = 'bubble_bringup'
+
+
+@dataclass(frozen=True)
+class CellNode:
+    """One node of the cell.
+
+    name: the node's name (as it names itself); package, executable: what `ros2 run`
+    takes; module: what `python -m` takes; config: its parameter file in `config/` of
+    bubble_bringup; camera_inputs: which of the cameras' 'depth' and 'camera_info' it
+    reads, remapped to the driver's.
+    """
+
+    name: str
+    package: str
+    executable: str
+    module: str
+    config: str
+    camera_inputs: tuple = ()
+
+    @property
+    def params_file(self):
+        """The installed path of the node's parameter file."""
+        return config_file(PACKAGE, self.config)
+
+
+NODES = (
+    CellNode('deformation', 'bubble_perception', 'deformation',
+             'bubble_perception.deformation_node', 'deformation.yaml',
+             ('depth', 'camera_info')),
+    CellNode('pose_estimator', 'bubble_perception', 'pose_estimator',
+             'bubble_perception.pose_estimator_node', 'pose_estimator.yaml'),
+    CellNode('controller', 'bubble_mppi', 'controller', 'bubble_mppi.controller_node',
+             'controller.yaml', ('camera_info',)),
+    CellNode('arm_bridge', PACKAGE, 'arm_bridge', 'bubble_bringup.arm_bridge_node',
+             'arm_bridge.yaml'),
+    CellNode('gripper_bridge', PACKAGE, 'gripper_bridge', 'bubble_bringup.gripper_bridge_node',
+             'gripper_bridge.yaml'),
+)
+BY_NAME = {node.name: node for node in NODES}
+BRIDGES = ('arm_bridge', 'gripper_bridge')
+# the lifecycle nodes: they take `autostart`, and stay unconfigured without it
+MANAGED = ('controller', 'arm_bridge', 'gripper_bridge')
+# the arm bridge's `backend` values (and the simulated arm's `arm_input`)
+ARM_BACKENDS = ('pose', 'twist')
+
+
+@dataclass(frozen=True)
+class CameraFamily:
+    """What one camera driver family publishes, per side ('left', 'right').
+
+    depth, camera_info: the driver's topics; frames: the frame id each camera stamps,
+    which the deformation node then requires ('' where the driver stamps one frame for
+    all cameras: no check), or None: the deformation node's file says.
+    """
+
+    depth: dict
+    camera_info: dict
+    frames: dict
+
+
+def _contract(topics):
+    return {side: topics[side].name for side in contract.SIDES}
+
+
+CAMERAS = {
+    'contract': CameraFamily(_contract(contract.DEPTH_IMAGE), _contract(contract.CAMERA_INFO),
+                             None),
+    'pico_flexx': CameraFamily(
+        {side: f'/pico_flexx_{side}/image_depth' for side in contract.SIDES},
+        {side: f'/pico_flexx_{side}/camera_info' for side in contract.SIDES},
+        {side: f'pico_flexx_{side}_optical_frame' for side in contract.SIDES}),
+    'pmd_royale': CameraFamily(
+        {side: f'/pmd_{side}/depth_image_0' for side in contract.SIDES},
+        {side: f'/pmd_{side}/camera_info' for side in contract.SIDES},
+        dict.fromkeys(contract.SIDES, '')),
+}
+# On the cell the bubbles' cameras are PicoFlexx, and code-iai's driver is the family whose
+# frame ids the deformation node can check (a swapped or miswired camera is caught).
+DEFAULT_CAMERA = 'pico_flexx'
+
+
+def camera_family(camera):
+    """Return the `CameraFamily` named `camera`; ValueError names the known ones."""
+    try:
+        return CAMERAS[camera]
+    except KeyError:
+        raise ValueError(f'camera {camera!r} is not one of {", ".join(CAMERAS)}') from None
+
+
+def camera_remaps(camera, inputs=('depth', 'camera_info')):
+    """Return {contract topic: driver topic} of a family for the inputs a node reads.
+
+    Empty for `contract`, whose topics are the contract's. The collector, which reads
+    camera_info as the controller does, takes `inputs=('camera_info',)`.
+    """
+    family = camera_family(camera)
+    remaps = {}
+    for side in contract.SIDES:
+        for kind, contract_topics, driver_topics in (
+                ('depth', contract.DEPTH_IMAGE, family.depth),
+                ('camera_info', contract.CAMERA_INFO, family.camera_info)):
+            if kind in inputs and driver_topics[side] != contract_topics[side].name:
+                remaps[contract_topics[side].name] = driver_topics[side]
+    return remaps
+
+
+def camera_parameters(name, camera):
+    """Return the parameters a camera family implies for node `name` (deformation's frames)."""
+    family = camera_family(camera)
+    if 'depth' not in BY_NAME[name].camera_inputs or family.frames is None:
+        return {}
+    return {f'{side}_frame': family.frames[side] for side in contract.SIDES}
+
+
+@dataclass(frozen=True)
+class NodeStart:
+    """How to start one cell node: its `CellNode`, file, parameters on top, remaps.
+
+    parameters: {name: value} applied after the file, in order (later wins); remaps:
+    {from: to} topic remappings.
+    """
+
+    node: CellNode
+    params_file: object
+    parameters: dict
+    remaps: dict
+
+    def ros_arguments(self):
+        """Return `--ros-args --params-file FILE [-p k:=v ...] [-r a:=b ...]`."""
+        args = ['--ros-args', '--params-file', str(self.params_file)]
+        for name, value in self.parameters.items():
+            args += ['-p', f'{name}:={parameter_value(value)}']
+        for source, target in self.remaps.items():
+            args += ['-r', f'{source}:={target}']
+        return args
+
+
+def node_start(name, overrides=None, camera='contract', remaps=None):
+    """Return the `NodeStart` of cell node `name`.
+
+    overrides: {parameter: value} on top of the node's file and of what `camera` implies;
+    camera: a family of CAMERAS, remapping the camera topics the node reads; remaps: more
+    {from: to} topic remappings, after the camera's.
+    """
+    if name not in BY_NAME:
+        raise ValueError(f'no cell node {name!r}; the cell nodes: {", ".join(BY_NAME)}')
+    node = BY_NAME[name]
+    parameters = {**camera_parameters(name, camera), **(overrides or {})}
+    return NodeStart(node, node.params_file, parameters,
+                     {**camera_remaps(camera, node.camera_inputs), **(remaps or {})})
+
+
+def node_arguments(name, overrides=None, camera='contract', remaps=None):
+    """Return the command-line arguments of cell node `name`, as `node_start` takes them."""
+    return node_start(name, overrides, camera, remaps).ros_arguments()
+
+
+def launch_node_arguments(overrides=None, camera='contract'):
+    """Return the launch_ros `Node` keyword arguments of every cell node, in `NODES` order.
+
+    overrides: {node: {parameter: value}}; camera: as `node_start`'s. Each holds package,
+    executable, name, parameters (the file, then a dict on top) and remappings.
+    """
+    arguments = []
+    for node in NODES:
+        start = node_start(node.name, (overrides or {}).get(node.name), camera)
+        arguments.append({'package': node.package, 'executable': node.executable,
+                          'name': node.name,
+                          'parameters': [str(start.params_file), start.parameters],
+                          'remappings': list(start.remaps.items())})
+    return arguments
+
+
+def parameter_value(value):
+    """Return `value` as the YAML of a `-p name:=value`.
+
+    Strings are quoted so that one reading like a number or a boolean ('1.0', 'on') stays
+    a string, and '' is an empty string rather than nothing.
+    """
+    if isinstance(value, bool):
+        return 'true' if value else 'false'
+    if isinstance(value, str):
+        return "'" + value.replace("'", "''") + "'"
+    if isinstance(value, (list, tuple)):
+        return '[' + ', '.join(parameter_value(item) for item in value) + ']'
+    return str(value)
+
+
+def launch_overrides(task=None, model=None, autostart=False, arm_backend=None):
+    """Return {node: {parameter: value}} of the launch files' arguments.
+
+    task and model go to the controller, `autostart` to every lifecycle node, arm_backend
+    to the arm bridge's `backend`; None leaves the file's value. Values may be the launch
+    arguments' strings (`autostart` 'true' or 'false').
+    """
+    autostart = as_bool(autostart)
+    overrides = {name: {'autostart': autostart} for name in MANAGED}
+    if task is not None:
+        overrides['controller']['task'] = task
+    if model is not None:
+        overrides['controller']['model'] = model
+    if arm_backend is not None:
+        if arm_backend not in ARM_BACKENDS:
+            raise ValueError(f'arm_backend {arm_backend!r} is not one of '
+                             f'{", ".join(ARM_BACKENDS)}')
+        overrides['arm_bridge']['backend'] = arm_backend
+    return overrides
+
+
+def as_bool(value):
+    """Return a launch argument's 'true'/'false' (any case), or a bool, as a bool."""
+    if isinstance(value, bool):
+        return value
+    text = str(value).strip().lower()
+    if text not in ('true', 'false'):
+        raise ValueError(f'{value!r} is neither true nor false')
+    return text == 'true'
+
+
+# s, the arm bridge's deadman against the simulated cell: on a loaded machine the simulated
+# cell's streams stall for longer than a real driver's may (the bridge's default)
+SIM_STATE_TIMEOUT_S = 2.0
+# s of empty membranes before the simulated tool is fed: the deformation node comes up and
+# averages its reference of the empty membranes meanwhile
+SIM_TOOL_FED_AFTER_S = 10.0
+
+
+def sim_overrides(arm_backend='pose'):
+    """Return {node: {parameter: value}} of the cell nodes against the simulated cell."""
+    return {'arm_bridge': {'backend': arm_backend, 'state_timeout': SIM_STATE_TIMEOUT_S}}
+
+
+def sim_cell_parameters(arm_backend='pose', **parameters):
+    """Return the simulated cell's parameters for the bridges to sit in between, as on the cell.
+
+    `interface` 'driver' (it speaks the drivers' topics) with the arm taking what the arm
+    bridge's `arm_backend` sends; its camera topics stay the contract's (camera 'contract').
+    `parameters` (task, tool, ...) on top.
+    """
+    if arm_backend not in ARM_BACKENDS:
+        raise ValueError(f'arm_backend {arm_backend!r} is not one of {", ".join(ARM_BACKENDS)}')
+    return {'interface': 'driver', 'arm_input': arm_backend, **parameters}
+
+
+def merge(*layers):
+    """Return {node: {parameter: value}} of per-node override layers, later ones winning.
+
+    A layer, or a node's parameters in it, may be None (nothing).
+    """
+    merged = {}
+    for layer in layers:
+        for name, parameters in (layer or {}).items():
+            merged[name] = {**merged.get(name, {}), **(parameters or {})}
+    return merged

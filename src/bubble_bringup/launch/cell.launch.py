@@ -1,0 +1,44 @@
+"""The cell: perception, controller and both bridges, each with its parameter file.
+
+    ros2 launch bubble_bringup cell.launch.py camera:=pico_flexx task:=pivoting model:=membrane
+
+`camera`: the bubbles' camera driver family (pico_flexx, pmd_royale, or contract where
+something publishes the contract's topics); `task`, `model`: the controller's;
+`autostart`: configure and activate the lifecycle nodes at start-up (default false: they
+wait for `ros2 lifecycle set`, README "Switching on"); `arm_backend`: the arm bridge's
+`backend` (pose or twist). The node list, the files and the remaps are
+`bubble_bringup.cell_nodes`, which the off-cell closed loop starts as well.
+"""
+
+from bubble_bringup import cell_nodes
+from launch import LaunchDescription
+from launch.actions import DeclareLaunchArgument, OpaqueFunction
+from launch_ros.actions import Node
+
+ARGUMENTS = (
+    ('camera', cell_nodes.DEFAULT_CAMERA, 'camera driver family of the bubbles',
+     tuple(cell_nodes.CAMERAS)),
+    ('task', 'pivoting', "the controller's task: pivoting or drawing", None),
+    ('model', 'membrane', "the controller's dynamics model", None),
+    ('autostart', 'false', 'configure and activate the lifecycle nodes at start-up',
+     ('true', 'false')),
+    ('arm_backend', 'pose', "the arm bridge's driver interface", cell_nodes.ARM_BACKENDS),
+)
+
+
+def launch_nodes(context):
+    """Return the cell's `Node` actions for the launch arguments' values."""
+    value = context.launch_configurations
+    overrides = cell_nodes.launch_overrides(value['task'], value['model'], value['autostart'],
+                                            value['arm_backend'])
+    return [Node(output='screen', emulate_tty=True, **arguments)
+            for arguments in cell_nodes.launch_node_arguments(overrides, value['camera'])]
+
+
+def generate_launch_description():
+    return LaunchDescription([
+        *(DeclareLaunchArgument(name, default_value=default, description=description,
+                                **({'choices': list(choices)} if choices else {}))
+          for name, default, description, choices in ARGUMENTS),
+        OpaqueFunction(function=launch_nodes),
+    ])
