@@ -3,7 +3,9 @@
 `ClosedLoop` starts `sim_cell`, `deformation`, `pose_estimator` and `controller` (there
 is no `launch` off the cell), and with `interface='driver'` the simulated cell speaks the
 real drivers' interfaces and `arm_bridge` and `gripper_bridge` stand between it and the
-rest, as on the cell. It captures the membranes' reference once every node reports,
+rest, as on the cell. The cell's nodes start as `bubble_bringup.cell_nodes` says, as the
+launch files start them: each with its parameter file, the loop's parameters after it
+(later wins). It captures the membranes' reference once every node reports,
 and watches the controller's steps (/controller/step), every command it sends, every
 node's /diagnostics and the simulated cell's ground truth (/sim/tool_pose). Nodes can be
 killed and restarted with the same command line (the fault tests and the soak do).
@@ -16,6 +18,7 @@ import math
 import signal
 import time
 
+from bubble_bringup import cell_nodes
 from bubble_experiments.sim_collection import SIM_CELL_MODULE
 from bubble_mppi.evaluation import PivotingTrial
 from bubble_msgs_py import contract
@@ -36,9 +39,7 @@ from std_srvs.srv import Trigger
 NODES = ('sim_cell', 'deformation', 'pose_estimator', 'controller')
 BRIDGES = ('arm_bridge', 'gripper_bridge')
 INTERFACES = ('contract', 'driver')
-# s, the arm bridge's deadman against the simulated cell: on a loaded machine the simulated
-# cell's streams stall for longer than a real driver's may (the bridge's default)
-SIM_STATE_TIMEOUT_S = 2.0
+SIM_STATE_TIMEOUT_S = cell_nodes.SIM_STATE_TIMEOUT_S  # the arm bridge's deadman here (s)
 
 
 @dataclass
@@ -141,29 +142,23 @@ class ClosedLoop:
                  arm_bridge=None):
         if interface not in INTERFACES:
             raise ValueError(f'interface {interface!r} is not one of {INTERFACES}')
-        remaps = [arg for topic, to in (controller_remaps or {}).items()
-                  for arg in ('-r', f'{topic}:={to}')]
         self.driver = interface == 'driver'
         if self.driver:
-            sim = {'interface': 'driver', 'arm_input': arm_backend, **sim}
-        self.commands = {
-            'sim_cell': module_command(SIM_CELL_MODULE, *ros_args(
-                {'tool_fed_after': 2.5, 'depth_rate': 10.0, 'ir_rate': 0.0,
-                 'board_rate': 0.0, **sim})),
-            'deformation': module_command('bubble_perception.deformation_node',
-                                          *ros_args(deformation or {})),
-            'pose_estimator': module_command('bubble_perception.pose_estimator_node'),
-            'controller': module_command('bubble_mppi.controller_node', *ros_args(
-                {'autostart': True, **controller}), *remaps),
-        }
-        if self.driver:
-            self.commands['arm_bridge'] = module_command(
-                'bubble_bringup.arm_bridge_node', *ros_args(
-                    {'autostart': True, 'backend': arm_backend,
-                     'state_timeout': SIM_STATE_TIMEOUT_S, **(arm_bridge or {})}))
-            self.commands['gripper_bridge'] = module_command(
-                'bubble_bringup.gripper_bridge_node', *ros_args({'autostart': True}))
+            sim = cell_nodes.sim_cell_parameters(arm_backend, **sim)
         self.nodes = NODES + (BRIDGES if self.driver else ())
+        # as sim.launch.py starts them: the lifecycle nodes active at once, the arm bridge
+        # with the simulated cell's deadman; then the caller's parameters
+        overrides = cell_nodes.merge(
+            cell_nodes.launch_overrides(autostart=True), cell_nodes.sim_overrides(arm_backend),
+            {'deformation': deformation, 'controller': controller, 'arm_bridge': arm_bridge})
+        remaps = {'controller': controller_remaps}
+        self.commands = {'sim_cell': module_command(SIM_CELL_MODULE, *ros_args(
+            {'tool_fed_after': 2.5, 'depth_rate': 10.0, 'ir_rate': 0.0, 'board_rate': 0.0,
+             **sim}))}
+        for name in (name for name in self.nodes if name in cell_nodes.BY_NAME):
+            self.commands[name] = module_command(
+                cell_nodes.BY_NAME[name].module, *cell_nodes.node_arguments(
+                    name, overrides.get(name), 'contract', remaps.get(name)))
         self.extra, self.echo, self.env = dict(extra or {}), echo, env
         self.processes = {}
 
