@@ -2,7 +2,7 @@
 
 import math
 
-from bubble_experiments.closed_loop import SIM_STATE_TIMEOUT_S
+from bubble_bringup.cell_nodes import SIM_STATE_TIMEOUT_S
 from bubble_msgs_py import contract
 from bubble_msgs_py.action import action_to_commands
 from bubble_msgs_py.pose import (matrix_to_pose_stamped, pose_stamped_to_matrix,

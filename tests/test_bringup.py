@@ -15,7 +15,6 @@ import sys
 import types
 
 from bubble_bringup import cell_nodes
-from bubble_bringup.arm_bridge_node import BACKENDS
 from bubble_msgs_py import contract
 from bubble_msgs_py.node_runner import declare_parameters
 from bubble_msgs_py.process_group import module_command, NodeProcess
@@ -67,7 +66,6 @@ def test_every_package_executable_module_and_file_the_node_list_names_exists():
     # every file in config/ belongs to a node
     assert sorted(p.name for p in CONFIG.glob('*.yaml')) == sorted(
         node.config for node in cell_nodes.NODES)
-    assert cell_nodes.ARM_BACKENDS == BACKENDS
 
 
 @pytest.mark.parametrize('node', cell_nodes.NODES, ids=lambda node: node.name)

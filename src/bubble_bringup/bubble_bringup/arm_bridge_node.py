@@ -22,7 +22,7 @@ hold's cause, whether the arm has settled, and the counts.
 
 import time
 
-from bubble_bringup.arm_gate import ArmGate, GateError, GateLimits, Refused
+from bubble_bringup.arm_gate import ArmGate, BACKENDS, GateError, GateLimits, Refused
 from bubble_msgs_py import contract
 from bubble_msgs_py.calibration import CalibrationError, load_arm_mounting
 from bubble_msgs_py.contract import ContractError
@@ -42,7 +42,6 @@ from bubble_msgs_py.stamp import make_header, StampGuard, time_to_ns
 from bubble_msgs_py.subscription import subscribe_decoded
 from geometry_msgs.msg import Twist, TwistStamped, Vector3
 
-BACKENDS = ('pose', 'twist')
 # A stamp this far behind the newest is a clock that went back, not a late message.
 CLOCK_JUMP_S = 1.0
 

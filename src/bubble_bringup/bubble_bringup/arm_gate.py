@@ -30,6 +30,9 @@ from bubble_msgs_py.se3 import (axis_angle_to_matrix, invert_transform, matrix_t
                                 transform_wrench)
 import numpy as np
 
+# the driver interfaces the arm bridge commands: a target pose, or a twist
+BACKENDS = ('pose', 'twist')
+
 
 @dataclass(frozen=True)
 class GateLimits:

@@ -17,6 +17,7 @@ stay off). The deformation node takes depth and camera_info from the driver; the
 
 from dataclasses import dataclass
 
+from bubble_bringup.arm_gate import BACKENDS as ARM_BACKENDS
 from bubble_msgs_py import contract
 from bubble_msgs_py.resources import config_file
 
@@ -64,7 +65,6 @@ BRIDGES = ('arm_bridge', 'gripper_bridge')
 # the lifecycle nodes: they take `autostart`, and stay unconfigured without it
 MANAGED = ('controller', 'arm_bridge', 'gripper_bridge')
 # the arm bridge's `backend` values (and the simulated arm's `arm_input`)
-ARM_BACKENDS = ('pose', 'twist')
 
 
 @dataclass(frozen=True)

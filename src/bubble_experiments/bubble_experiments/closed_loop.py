@@ -37,9 +37,7 @@ from std_msgs.msg import Bool, Float64, String
 from std_srvs.srv import Trigger
 
 NODES = ('sim_cell', 'deformation', 'pose_estimator', 'controller')
-BRIDGES = ('arm_bridge', 'gripper_bridge')
 INTERFACES = ('contract', 'driver')
-SIM_STATE_TIMEOUT_S = cell_nodes.SIM_STATE_TIMEOUT_S  # the arm bridge's deadman here (s)
 
 
 @dataclass
@@ -145,7 +143,7 @@ class ClosedLoop:
         self.driver = interface == 'driver'
         if self.driver:
             sim = cell_nodes.sim_cell_parameters(arm_backend, **sim)
-        self.nodes = NODES + (BRIDGES if self.driver else ())
+        self.nodes = NODES + (cell_nodes.BRIDGES if self.driver else ())
         # as sim.launch.py starts them: the lifecycle nodes active at once, the arm bridge
         # with the simulated cell's deadman; then the caller's parameters
         overrides = cell_nodes.merge(

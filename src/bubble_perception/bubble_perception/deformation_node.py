@@ -164,21 +164,25 @@ class DeformationNode(Node):
             if expected and frame != expected:
                 return self._drop(f'{side} depth image not in {expected!r}',
                                   f'depth image in {frame!r}')
+            # without camera_info the frame still pairs, with no depth, and its pair is
+            # dropped as 'no camera_info yet': the pairs emitted count every pair sent, and
+            # no frame goes on without its undistortion
             if intrinsics is None:
-                return self._drop('no camera_info yet')
-            info_frame = self.info_frames.get(side, '')
-            if ((msg.width, msg.height) != (intrinsics.width, intrinsics.height)
-                    or (frame and info_frame and frame != info_frame)):
-                return self._drop(
-                    f'{side} camera_info does not match its depth image',
-                    f'image {msg.width}x{msg.height} in {frame!r}, camera_info '
-                    f'{intrinsics.width}x{intrinsics.height} in {info_frame!r}')
-            start = time.perf_counter()
-            try:
-                depth = self.undistorter.undistort(depth, intrinsics)
-            except UndistortionError as err:
-                return self._drop(f'unsupported {side} distortion', err)
-            self.timings['undistort_ms'] = (time.perf_counter() - start) * 1e3
+                depth = None
+            else:
+                info_frame = self.info_frames.get(side, '')
+                if ((msg.width, msg.height) != (intrinsics.width, intrinsics.height)
+                        or (frame and info_frame and frame != info_frame)):
+                    return self._drop(
+                        f'{side} camera_info does not match its depth image',
+                        f'image {msg.width}x{msg.height} in {frame!r}, camera_info '
+                        f'{intrinsics.width}x{intrinsics.height} in {info_frame!r}')
+                start = time.perf_counter()
+                try:
+                    depth = self.undistorter.undistort(depth, intrinsics)
+                except UndistortionError as err:
+                    return self._drop(f'unsupported {side} distortion', err)
+                self.timings['undistort_ms'] = (time.perf_counter() - start) * 1e3
             pair = self.sync.add(index, time_to_ns(msg.header.stamp), (msg.header, depth))
             if pair is not None:
                 self._on_pair(pair)
@@ -216,7 +220,7 @@ class DeformationNode(Node):
 
     def _on_pair(self, pair):
         (header, left), (_, right) = pair
-        if set(self.intrinsics) != set(contract.SIDES):
+        if left is None or right is None:
             return self._drop('no camera_info yet')
         if self.width is None:
             return self._drop('no gripper width yet')
