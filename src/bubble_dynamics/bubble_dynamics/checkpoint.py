@@ -11,6 +11,7 @@ from pathlib import Path
 
 from bubble_dynamics.models import make_model, MODEL_KINDS, TactileAutoencoder
 from bubble_msgs_py.resources import config_file
+from bubble_perception.device import resolve_device
 import torch
 
 FORMAT = 'bubble_dynamics/checkpoint'
@@ -76,7 +77,7 @@ def load_checkpoint(path, kind=None, task=None, device='cpu'):
         first = str(err).splitlines()[1:2] or [str(err)]
         raise CheckpointError(f'{path}: weights do not fit the {content["kind"]} model '
                               f'({first[0].strip()[:120]})') from None
-    return model.to(device).eval(), content
+    return model.to(resolve_device(device)).eval(), content
 
 
 def shipped_checkpoint(task, kind):

@@ -25,6 +25,7 @@ from bubble_dynamics.models import State
 from bubble_mppi.mppi import MPPI
 from bubble_msgs_py.action_space import GRASP_WIDTH_BAND, width_band_limits
 from bubble_msgs_py.parameters import parameter, SEED_RANGE
+from bubble_perception.device import resolve_device
 from bubble_perception.icp import IcpParams
 from bubble_perception.pose_estimation import (MODES as ICP_MODES, PoseEstimator,
                                                PoseEstimatorParams)
@@ -93,7 +94,7 @@ class MembraneController:
     def __init__(self, model, tool_points, space, goal, signature=None,
                  params=ControllerParams(), device='cpu', cache_dir=None):
         self.model, self.goal, self.params = model, goal, params
-        self.device = torch.device(device)
+        self.device = device = resolve_device(device)
         self.points = torch.as_tensor(np.asarray(tool_points), dtype=torch.float32,
                                       device=self.device)
         self.estimator = None
@@ -125,6 +126,7 @@ class MembraneController:
         self._current_tool = torch.eye(4)
         self.start_width = None  # m, the anchor of the width band
         self._width = 0.0  # m, the measured width of the current observation
+        self._width_tensor = torch.zeros(1, device=self.device)  # the same, on the device
 
     def observe(self, tactile, wrench, grasp_pose, tool_pose):
         """Return the model's batch-1 `State` from one observation (numpy or torch).
@@ -187,6 +189,9 @@ class MembraneController:
         self._current_tool = torch.as_tensor(np.asarray(tool_pose), dtype=torch.float32,
                                              device=self.device)
         self._width = float(width) if width is not None else self.start_width or 0.0
+        # copied to the device here, before the rollouts queue work: a copy from the host
+        # inside them would wait for what is queued
+        self._width_tensor = torch.tensor([self._width], device=self.device)
         with torch.no_grad():
             state = self.observe(tactile, wrench, grasp_pose, tool_pose)
             action = self.mppi.command(state)
@@ -232,14 +237,16 @@ class MembraneController:
         predicted = State(None, None, torch.cat([s.embedding for s in states]))
         tactile = torch.cat([self.model.decode(predicted), self.model.decode(current)])
         widths = torch.cat([actions[:, :, 0].T.reshape(-1),  # step-major, as the states
-                            torch.tensor([self._width], device=self.device)])
+                            self._width_tensor])
         imprint = self.observation.imprint(tactile, widths)
         estimate = self.estimator.estimate(
             imprint.points, imprint.mask, torch.cat([wrench, current.wrench]),
             torch.cat([grasp, pose6_to_matrix(current.grasp_pose)]),
             prior_axis=self._current_tool[:3, 2])
         tool, valid = estimate.transform[:-1].clone(), estimate.valid[:-1]
-        if estimate.valid[-1]:
-            correction = self._current_tool[:3, :3] @ estimate.transform[-1, :3, :3].T
-            tool[:, :3, :3] = correction @ tool[:, :3, :3]
+        # corrected where the current state's estimate is valid, chosen by a tensor `where`
+        # rather than a Python `if`, which on CUDA would wait for the ICP
+        correction = self._current_tool[:3, :3] @ estimate.transform[-1, :3, :3].T
+        tool[:, :3, :3] = torch.where(estimate.valid[-1], correction @ tool[:, :3, :3],
+                                      tool[:, :3, :3])
         return tool, valid

@@ -48,12 +48,13 @@ from bubble_msgs_py.msg_types import message_class
 from bubble_msgs_py.node_runner import (contract_publishers, declare_parameters,
                                         parse_node_args, spin_node, StartupError)
 from bubble_msgs_py.parameters import (dataclass_from_parameters, dataclass_parameters,
-                                       parameter)
+                                       DEVICE_DESCRIPTION, DEVICE_PATTERN, parameter)
 from bubble_msgs_py.pose import tool_angle
 from bubble_msgs_py.qos import to_rclpy
 from bubble_msgs_py.resources import config_file
 from bubble_msgs_py.stamp import StampGuard, time_to_ns
 from bubble_msgs_py.subscription import subscribe_decoded
+from bubble_perception.device import describe_device, resolve_device
 from bubble_perception.signature import MembraneSignature
 import numpy as np
 import rclpy
@@ -81,7 +82,8 @@ class ControllerNodeSettings:
         'drawing action space: the most one action lifts (m)', (0.0, 0.1)))
     goal_angle_deg: float = field(default=0.0, metadata=parameter(
         'pivoting: goal tool angle in hand (deg) until /controller/goal', (-180.0, 180.0)))
-    device: str = field(default='cpu', metadata=parameter("torch device: 'cpu' or 'cuda'"))
+    device: str = field(default='auto', metadata=parameter(DEVICE_DESCRIPTION,
+                                                           pattern=DEVICE_PATTERN))
     mode: str = field(default='blocking', metadata=parameter(
         "'blocking' (one action per settled observation) or 'periodic'",
         choices=('blocking', 'periodic')))
@@ -122,6 +124,12 @@ class ControllerNode(ManagedNode):
         self.param = declare_parameters(self, PARAMETERS)
         self.task, self.kind = self.param('task'), self.param('model')
         self.goal_angle = math.radians(self.param('goal_angle_deg'))
+        try:  # at start-up: a missing GPU is one line now, not a failed configure later
+            self.device = resolve_device(self.param('device'))
+        except ValueError as err:
+            raise StartupError(f'bad parameter: {err}') from None
+        self.get_logger().info(f'torch device: {describe_device(self.device)} '
+                               f'(device {self.param("device")!r})')
         self.episode_file = self.param('episode_file')
         self.health = InputHealth()
         self.latest, self.arrival = {}, {}
@@ -170,7 +178,7 @@ class ControllerNode(ManagedNode):
             path = self.param('checkpoint') or self._shipped_checkpoint()
             try:
                 model, _ = load_checkpoint(path, kind=self.kind, task=self.task,
-                                           device=self.param('device'))
+                                           device=self.device)
             except CheckpointError as err:
                 raise StartupError(str(err)) from None
             self.get_logger().info(f'{self.kind} model for {self.task} from {path}')
@@ -330,7 +338,7 @@ class ControllerNode(ManagedNode):
             signature.set_reference({s: [self.reference[s]] for s in contract.SIDES})
         self.core = MembraneController(self.model, self.model_points, self.space,
                                        self._goal(), signature, self.params,
-                                       self.param('device'))
+                                       self.device)
         # the width band belongs to the episode, not to this core: a core rebuilt for a
         # re-sent reference or camera_info must not re-anchor it at a drifted width
         if self.start_width is not None:

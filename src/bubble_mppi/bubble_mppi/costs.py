@@ -37,7 +37,8 @@ class PivotingGoal:
         `current_tool_pose` (4, 4), the latest estimate, is unused: the goal is position free.
         """
         goal = tool_pose.clone()
-        goal[:, :3, :3] = rotation_x(torch.tensor(self.angle + math.pi))
+        goal[:, :3, :3] = rotation_x(torch.tensor(self.angle + math.pi, dtype=tool_pose.dtype,
+                                                  device=tool_pose.device))
         return (transform_error(tool_pose, goal, points)
                 + self.wrench_weight * (wrench ** 2).mean(-1))
 
@@ -54,10 +55,13 @@ class DrawingGoal:
     def cost(self, tool_pose, wrench, grasp_pose, current_tool_pose, points):
         """Return (B,) costs; grasp_pose (B, 4, 4) T_base_grasp of each predicted state."""
         in_base = grasp_pose @ tool_pose
-        tip = points[int(torch.argmax(points[:, 2]))]  # the working tip: the +z end
+        # the working tip: the +z end (a gather, not an int index: that would read the
+        # argmax back from the device)
+        tip = points.index_select(0, torch.argmax(points[:, 2]).reshape(1))[0]
         goal = torch.eye(4, dtype=tool_pose.dtype, device=tool_pose.device).repeat(
             len(tool_pose), 1, 1)
-        goal[:, :3, :3] = rotation_x(torch.tensor(math.pi))  # tool z straight down
+        goal[:, :3, :3] = rotation_x(torch.tensor(math.pi, dtype=tool_pose.dtype,
+                                                  device=tool_pose.device))  # z down
         tip_now = (in_base[:, :3, :3] @ tip) + in_base[:, :3, 3]
         target = tip_now.clone()
         target[:, 2] = self.board_height - self.press

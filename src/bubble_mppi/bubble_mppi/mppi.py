@@ -11,6 +11,7 @@ Names as in the paper: lambda (the temperature), horizon T, num_samples N, noise
 The paper's action cost is R = 0, so the update uses the sampled sequences' costs only.
 """
 
+from bubble_perception.device import resolve_device
 import torch
 
 
@@ -37,7 +38,7 @@ class MPPI:
                  device='cpu', dtype=torch.float32, trajectory_cost=None):
         self.dynamics, self.running_cost = dynamics, running_cost
         self.trajectory_cost = trajectory_cost or self._stepped_cost
-        self.device, self.dtype = torch.device(device), dtype
+        self.device, self.dtype = resolve_device(device), dtype
         as_tensor = lambda v: torch.as_tensor(v, dtype=dtype, device=self.device)  # noqa
         self.low, self.high = as_tensor(action_low), as_tensor(action_high)
         self.sigma = as_tensor(noise_sigma)
@@ -73,14 +74,16 @@ class MPPI:
         cost = self.trajectory_cost(state, actions)
         cost = torch.nan_to_num(cost, nan=float('inf'))  # a failed rollout gets no weight
         finite = torch.isfinite(cost)
-        if not finite.any():  # every rollout failed: keep the nominal sequence
-            weights = torch.full_like(cost, 1.0 / len(cost))
-            actions = self.U.expand_as(actions)
-        else:
-            best = cost[finite].min()
-            weights = torch.where(finite, torch.exp(-(cost - best) / self.lambda_),
-                                  torch.zeros_like(cost))
-            weights = weights / weights.sum()
+        # both cases as tensors, no Python `if` on a value: on CUDA that would wait for
+        # the rollouts. Where every rollout failed, the nominal sequence is kept.
+        any_finite = finite.any()
+        best = torch.where(finite, cost, torch.inf).min()
+        weights = torch.where(finite, torch.exp(-(cost - best) / self.lambda_),
+                              torch.zeros_like(cost))
+        # the best sample weighs 1, so the sum is at least 1 where any rollout is finite
+        weights = torch.where(any_finite, weights / weights.sum().clamp(min=1.0),
+                              torch.full_like(cost, 1.0 / len(cost)))
+        actions = torch.where(any_finite, actions, self.U.expand_as(actions))
         self.U = (weights[:, None, None] * actions).sum(0)
         action = self.U[0].clone()
         self.U = torch.cat([self.U[1:], self.u_init[None]])

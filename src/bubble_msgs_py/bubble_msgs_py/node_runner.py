@@ -33,6 +33,8 @@ def parse_node_args(prog, description, parameters, argv=None):
 def _range_text(spec):
     if spec.choices is not None:
         return f', one of {", ".join(spec.choices)}'
+    if spec.pattern is not None:
+        return f', matching {spec.pattern}'
     return '' if spec.bounds is None else f', from {spec.bounds[0]!r} to {spec.bounds[1]!r}'
 
 
@@ -45,6 +47,8 @@ def parameter_descriptor(spec):
     descriptor = ParameterDescriptor(description=spec.description, read_only=spec.read_only)
     if spec.choices is not None:
         descriptor.additional_constraints = f'one of {", ".join(spec.choices)}'
+    if spec.pattern is not None:
+        descriptor.additional_constraints = f'matching {spec.pattern}'
     if spec.bounds is not None:
         low, high = spec.bounds
         if isinstance(spec.default, bool) or not isinstance(spec.default, (int, float)):
@@ -61,8 +65,8 @@ def declare_parameters(node, parameters):
     """Declare a node's `ParameterSpec`s with their descriptors; return name -> value.
 
     A value set on the command line of the wrong type or outside the range raises
-    rclpy's ParameterException here, and one outside a string parameter's choices a
-    StartupError; `spin_node` turns either into one line.
+    rclpy's ParameterException here, and one outside a string parameter's choices or
+    pattern a StartupError; `spin_node` turns either into one line.
     """
     for spec in parameters:
         node.declare_parameter(spec.name, spec.default, parameter_descriptor(spec))
@@ -70,6 +74,10 @@ def declare_parameters(node, parameters):
         if spec.choices is not None and value not in spec.choices:
             raise StartupError(f'bad parameter: {spec.name} is {value!r}, not one of '
                                f'{", ".join(spec.choices)}')
+        if spec.pattern is not None and (not isinstance(value, str)
+                                         or re.fullmatch(spec.pattern, value) is None):
+            raise StartupError(f'bad parameter: {spec.name} is {value!r}, which does not '
+                               f'match {spec.pattern}')
     return lambda name: node.get_parameter(name).value
 
 

@@ -11,6 +11,12 @@ from dataclasses import dataclass, fields, MISSING
 _KEY = 'ros_parameter'
 # A seed of numpy's and torch's generators: any non-negative ROS integer.
 SEED_RANGE = (0, 2 ** 63 - 1)
+# A torch device name, as bubble_perception.device resolves it: 'cuda:N' has too many
+# values for `choices`, so the nodes check the name's form here (no torch needed) and its
+# availability when they resolve it.
+DEVICE_PATTERN = r'auto|cpu|cuda(:[0-9]+)?'
+DEVICE_DESCRIPTION = ("torch device: 'auto' (CUDA where torch can use it, else the CPU), "
+                      "'cpu', 'cuda' or 'cuda:N'")
 
 
 @dataclass(frozen=True)
@@ -20,7 +26,9 @@ class ParameterSpec:
     `bounds` (low, high), both inclusive, for an integer or floating-point parameter where
     a range is meaningful (None: any value of the type). `choices`: the values a string
     parameter may take (None: any); a node refuses another at start-up, since a mode it does
-    not know would otherwise fall through to some branch. `read_only`: the node reads the
+    not know would otherwise fall through to some branch. `pattern`: a regular expression
+    that a string parameter's whole value must match, for values too many to list (a
+    device 'cuda:N'); refused at start-up as well. `read_only`: the node reads the
     value once, at start-up, so changing it at run time is refused rather than ignored.
     """
 
@@ -30,16 +38,18 @@ class ParameterSpec:
     bounds: tuple = None
     read_only: bool = True
     choices: tuple = None
+    pattern: str = None
 
 
-def parameter(description, bounds=None, read_only=True, name=None, choices=None):
+def parameter(description, bounds=None, read_only=True, name=None, choices=None,
+              pattern=None):
     """Return the metadata that makes a dataclass field a ROS parameter.
 
     `name`: the parameter's name where it differs from the field's (`lambda_` is
     `lambda`); the rest as `ParameterSpec`.
     """
     return {_KEY: {'description': description, 'bounds': bounds, 'read_only': read_only,
-                   'name': name, 'choices': choices}}
+                   'name': name, 'choices': choices, 'pattern': pattern}}
 
 
 def dataclass_parameters(settings):
@@ -53,7 +63,7 @@ def dataclass_parameters(settings):
             raise TypeError(f'ROS parameter field {item.name} needs a default')
         specs.append(ParameterSpec(info['name'] or item.name, item.default,
                                    info['description'], info['bounds'], info['read_only'],
-                                   info['choices']))
+                                   info['choices'], info['pattern']))
     return specs
 
 

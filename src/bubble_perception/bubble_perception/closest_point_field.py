@@ -27,6 +27,7 @@ import hashlib
 import os
 from pathlib import Path
 
+from bubble_perception.device import resolve_device
 import numpy as np
 import torch
 
@@ -162,7 +163,8 @@ class ClosestPointField:
         read-only to ICP.
         """
         points = np.asarray(model, dtype=np.float32)
-        key = (_geometry_key(points, VOXEL, MARGIN), str(cache_dir), str(torch.device(device)))
+        device = resolve_device(device)
+        key = (_geometry_key(points, VOXEL, MARGIN), str(cache_dir), str(device))
         field = _SHARED.pop(key, None)
         if field is None:
             field = cls(points, cache_dir=cache_dir).to(device)

@@ -105,14 +105,16 @@ def initial_pose(points, mask, params, generator, prior_axis=None):
     axis, mean = main_axis(points, mask)
     axis = signed_axis(axis, DOWN if prior_axis is None else prior_axis)
     angle = torch.atan2(axis[:, 0], -axis[:, 1])
-    batch = len(points)
-    noise = (torch.rand(batch, generator=generator) * 2 - 1) * params.init_max_angle
-    transform = torch.eye(4).repeat(batch, 1, 1)
+    batch, device = len(points), points.device
+    # drawn and built on the imprints' device (`generator` must be of that device)
+    noise = torch.rand(batch, generator=generator, device=device) * 2 - 1
+    noise = noise * params.init_max_angle
+    transform = torch.eye(4, device=device).repeat(batch, 1, 1)
     if params.planar:
         transform[:, :3, :3] = rotation_x(angle + noise + math.pi)
         transform[:, 1:3, 3] = mean[:, 1:]
     else:
-        direction = torch.randn(batch, 3, generator=generator)
+        direction = torch.randn(batch, 3, generator=generator, device=device)
         direction = direction / direction.norm(dim=1, keepdim=True)
         perturb = axis_angle_to_rotation(direction * noise.abs()[:, None])
         transform[:, :3, :3] = perturb @ rotation_x(angle + math.pi)
@@ -143,7 +145,7 @@ def procrustes_columns(source, target, weights):
     d = torch.sign(torch.linalg.det(v @ u.transpose(1, 2)))
     fix = torch.diag_embed(torch.stack([torch.ones_like(d), torch.ones_like(d), d], -1))
     rotation = v @ fix @ u.transpose(1, 2)
-    transform = torch.eye(4, dtype=source.dtype).repeat(len(source), 1, 1)
+    transform = torch.eye(4, dtype=source.dtype, device=source.device).repeat(len(source), 1, 1)
     transform[:, :3, :3] = rotation
     transform[:, :3, 3] = dst_mean - (rotation @ src_mean[..., None])[..., 0]
     return transform
@@ -156,7 +158,17 @@ def masked_median(values, valid):
     numpy's row sort, which at the ICP's sizes is cheaper than torch's selection.
     """
     if values.device.type != 'cpu':
-        return torch.nanmedian(torch.where(valid, values, torch.nan), dim=1).values
+        return _masked_median_torch(values, valid)
+    return _masked_median_numpy(values, valid)
+
+
+def _masked_median_torch(values, valid):
+    """`masked_median` off the CPU: all on the device, nothing read back to the host."""
+    return torch.nanmedian(torch.where(valid, values, torch.nan), dim=1).values
+
+
+def _masked_median_numpy(values, valid):
+    """`masked_median` of CPU tensors, through numpy (shares their memory)."""
     valid = valid.numpy()
     ordered = np.sort(np.where(valid, values.numpy(), np.inf), axis=1)
     count = np.count_nonzero(valid, axis=1)
@@ -192,7 +204,7 @@ def icp(points, mask, model, params=IcpParams(), field=None, initial=None, gener
     """
     if params.max_points:
         points, mask = points[:, :params.max_points], mask[:, :params.max_points]
-    model = torch.as_tensor(model, dtype=points.dtype)
+    model = torch.as_tensor(model, dtype=points.dtype, device=points.device)
     if field is None and normals is None:
         normals = model_normals(model)
     transform = initial if initial is not None else initial_pose(

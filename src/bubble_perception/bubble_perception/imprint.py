@@ -79,7 +79,16 @@ def imprint_threshold(deformation, params=ImprintParams()):
     the threshold (for the controller's predicted maps, nearly every one).
     """
     rank = int(round((1.0 - params.top_fraction) * (deformation.shape[1] - 1))) + 1
-    floor = params.min_deformation
+    if deformation.device.type != 'cpu':
+        return _threshold_every_row(deformation, rank, params.min_deformation)
+    return _threshold_selected_rows(deformation, rank, params.min_deformation)
+
+
+def _threshold_selected_rows(deformation, rank, floor):
+    """`imprint_threshold` on the CPU: the selection on the rows that need it only.
+
+    Which rows do is a count read back to the host (`nonzero`), free on the CPU.
+    """
     threshold = torch.full((len(deformation), 1), floor, dtype=deformation.dtype,
                            device=deformation.device)
     below = _count(deformation < floor)
@@ -89,6 +98,16 @@ def imprint_threshold(deformation, params=ImprintParams()):
                                   keepdim=True).values
         threshold[rows] = torch.clamp(selected, min=floor)
     return threshold
+
+
+def _threshold_every_row(deformation, rank, floor):
+    """`imprint_threshold` on a GPU: the selection on every row, nothing read back.
+
+    The same values: where `rank` or more values lie below the floor, the rank-th is
+    below it too, and the clamp makes it the floor.
+    """
+    selected = torch.kthvalue(deformation, rank, dim=1, keepdim=True).values
+    return torch.clamp(selected, min=floor)
 
 
 def select_imprint(deformation, params=ImprintParams(), generator=None, eligible=None):

@@ -9,6 +9,7 @@ from dataclasses import dataclass, field
 
 from bubble_perception.closest_point_field import ClosestPointField, model_normals
 from bubble_perception.contact import in_contact, project_to_surface
+from bubble_perception.device import resolve_device
 from bubble_perception.icp import icp, IcpParams
 import numpy as np
 import torch
@@ -52,7 +53,7 @@ class PoseEstimator:
                  seed=0):
         if params.mode not in MODES:
             raise ValueError(f'ICP mode {params.mode!r}; modes: {MODES}')
-        self.params, self.device = params, torch.device(device)
+        self.params, self.device = params, resolve_device(device)
         self.model = torch.as_tensor(np.asarray(model, dtype=np.float32), device=self.device)
         self.field = (ClosestPointField.shared(model, cache_dir, self.device)
                       if params.mode == 'fast' else None)

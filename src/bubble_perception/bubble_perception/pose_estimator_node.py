@@ -17,11 +17,13 @@ from bubble_msgs_py import contract, decoders
 from bubble_msgs_py.contract import ContractError
 from bubble_msgs_py.health import diagnostic_array, diagnostic_status, InputHealth, OK, WARN
 from bubble_msgs_py.node_runner import (contract_publishers, declare_parameters,
-                                        parse_node_args, spin_node)
-from bubble_msgs_py.parameters import ParameterSpec, SEED_RANGE
+                                        parse_node_args, spin_node, StartupError)
+from bubble_msgs_py.parameters import (DEVICE_DESCRIPTION, DEVICE_PATTERN, ParameterSpec,
+                                       SEED_RANGE)
 from bubble_msgs_py.pose import matrix_to_pose_stamped
 from bubble_msgs_py.stamp import make_header, time_to_ns
 from bubble_msgs_py.subscription import subscribe_decoded
+from bubble_perception.device import describe_device, resolve_device
 from bubble_perception.icp import IcpParams
 from bubble_perception.imprint import ImprintParams
 from bubble_perception.pose_estimation import (AxisPrior, MODES, PoseEstimator,
@@ -46,7 +48,7 @@ PARAMETERS = [
     ParameterSpec('max_input_age', 0.2,
                   'largest stamp gap between the imprint and wrench/grasp pose (s)',
                   (0.0, 60.0), read_only=False),
-    ParameterSpec('device', 'cpu', "torch device: 'cpu' or 'cuda'"),
+    ParameterSpec('device', 'auto', DEVICE_DESCRIPTION, pattern=DEVICE_PATTERN),
     ParameterSpec('seed', 0, 'seeds the random ICP initialisation', SEED_RANGE),
 ]
 MAX_POINTS = ImprintParams().max_points  # a longer cloud is thinned to the imprint's size
@@ -59,6 +61,12 @@ class PoseEstimatorNode(Node):
     def __init__(self):
         super().__init__('pose_estimator')
         self._value = declare_parameters(self, PARAMETERS)
+        try:  # at start-up: a missing GPU is one line now, not a failed tool model later
+            self.device = resolve_device(self._value('device'))
+        except ValueError as err:
+            raise StartupError(f'bad parameter: {err}') from None
+        self.get_logger().info(f'torch device: {describe_device(self.device)} '
+                               f'(device {self._value("device")!r})')
         self.health = InputHealth()
         self.estimator, self.prior = None, AxisPrior()
         self.buffers = {'wrench': deque(maxlen=BUFFER), 'grasp': deque(maxlen=BUFFER)}
@@ -100,7 +108,7 @@ class PoseEstimatorNode(Node):
             mode=self._value('mode'), icp=IcpParams(iterations=self._value('iterations')),
             contact_threshold=self._value('contact_threshold'),
             plane_point=(0.0, 0.0, self._value('surface_height')))
-        self.estimator = PoseEstimator(model, params, device=self._value('device'),
+        self.estimator = PoseEstimator(model, params, device=self.device,
                                        seed=self._value('seed'))
         self.model = model
         self.prior = AxisPrior()
@@ -128,8 +136,9 @@ class PoseEstimatorNode(Node):
             return self._drop('imprint too small (no contact with the membranes?)')
         start = time.perf_counter()
         estimate = self._estimate(points, *inputs)
-        self.timings['estimate_ms'] = (time.perf_counter() - start) * 1e3
+        # read back inside the timing: on CUDA the estimate is queued work until then
         transform = estimate.transform[0].cpu().numpy().astype(np.float64)
+        self.timings['estimate_ms'] = (time.perf_counter() - start) * 1e3
         self.last_rmse = float(estimate.rmse[0])
         self.estimates += 1
         self.pub[contract.TOOL_POSE.name].publish(

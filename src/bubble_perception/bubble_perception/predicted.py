@@ -12,6 +12,7 @@ calibration).
 
 from bubble_msgs_py.calibration import SIDE_SIGN
 from bubble_msgs_py.contract import DEFORMATION_SIZE, SIDES, TACTILE_SIZE
+from bubble_perception.device import resolve_device
 from bubble_perception.imprint import (first_members, Imprint, imprint_threshold, ImprintParams,
                                        near_core)
 import torch
@@ -41,7 +42,7 @@ class PredictedObservation:
     def __init__(self, signature, params=PREDICTED_IMPRINT, stride=2, seed=0, device='cpu'):
         if not signature.has_reference:
             raise ValueError('the membrane signature has no reference yet')
-        self.params, self.device = params, torch.device(device)
+        self.params, self.device = params, resolve_device(device)
         height, width = DEFORMATION_SIZE[1], DEFORMATION_SIZE[0]
         rows, cols = torch.arange(0, height, stride), torch.arange(0, width, stride)
         # grid_sample at these pixels' centres gives what F.interpolate to 140x175 gives;
