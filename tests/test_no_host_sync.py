@@ -71,13 +71,13 @@ def _functions(tree):
 
 
 def _is_shape(node):
-    """True for `x.shape[...]`: a Python int on every device, no read back."""
+    """Return whether a node is `x.shape[...]`: a Python int on every device."""
     return (isinstance(node, ast.Subscript) and isinstance(node.value, ast.Attribute)
             and node.value.attr == 'shape')
 
 
 def _reads_a_value(expression):
-    """True if an expression may be a tensor's value: a torch call, `.any()`, an index.
+    """Return whether an expression may be a tensor's value: a torch call, `.any()`, an index.
 
     Indices of `.shape` are Python ints; the hot functions index nothing else in a test.
     """
@@ -114,7 +114,7 @@ def _snippet_reads(source):
 
 
 def test_the_check_catches_each_kind_of_read_back():
-    reads = _snippet_reads('''
+    reads = _snippet_reads("""
         def clean(x, count):
             total = x.sum() * 0
             for _ in range(count):
@@ -136,7 +136,7 @@ def test_the_check_catches_each_kind_of_read_back():
             if x[0]:
                 x = x.cpu().numpy().tolist()
             return int(torch.argmax(x)), float(x[1]), bool(x.any()), rows
-        ''')
+        """)
     what = {name: sorted(r.split(': ', 1)[1] for r in found) for name, found in reads.items()}
     assert what['clean'] == []
     assert what['injected'] == ['.item()']

@@ -87,3 +87,19 @@ def test_a_string_parameter_outside_its_choices_ends_the_controller_in_one_line(
     errors = [line for line in process.lines if line.startswith('error:')]
     assert len(errors) == 1 and f'bad parameter: {name} is' in errors[0], process.output
     assert 'not one of' in errors[0] and 'Traceback' not in process.output
+
+
+@pytest.mark.ros
+@pytest.mark.parametrize('executable, module, device', [
+    ('controller', 'bubble_mppi.controller_node', 'gpu'),
+    ('pose_estimator', 'bubble_perception.pose_estimator_node', 'cuda:7'),
+], ids=['not-a-device', 'no-such-cuda-device'])
+def test_a_device_torch_cannot_use_ends_the_node_in_one_line(executable, module, device):
+    # 'cuda:N' has too many values for choices: the form is a pattern, the rest is checked
+    # when the node resolves the name (no CUDA here, or fewer than 8 devices)
+    process = NodeProcess(executable, module_command(module, '--ros-args', '-p',
+                                                     f'device:={device}'))
+    assert process.wait(60) == 1
+    errors = [line for line in process.lines if line.startswith('error:')]
+    assert len(errors) == 1 and 'bad parameter:' in errors[0], process.output
+    assert device in errors[0] and 'Traceback' not in process.output

@@ -10,7 +10,7 @@ controller:
     d_env: 0.015              # pivoting: the most one action moves toward the table, m
     alpha_impedance: 0.005    # drawing: the most one action lifts, m
     goal_angle_deg: 0.0       # pivoting goal until /controller/goal says otherwise
-    device: cpu
+    device: auto              # CUDA where torch can use it, else cpu; or cpu, cuda, cuda:N
     mode: blocking            # one action per settled observation; or periodic
     rate: 10.0                # periodic mode, Hz
     max_input_age: 1.0        # s
