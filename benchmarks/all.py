@@ -1,6 +1,6 @@
 """Every benchmark of the project in one run, gathered into one table.
 
-    .venv/bin/python benchmarks/all.py [--smoke] [--device cuda] [--json PATH]
+    .venv/bin/python benchmarks/all.py [--smoke] [--device auto|cpu|cuda] [--json PATH]
                                             (make bench-all; Open3D rows need
                                              pip install -r requirements-bench.txt)
 
@@ -8,9 +8,10 @@ Runs each benchmark script (and `replay` on a sample bag, for its speed against 
 time) as a subprocess, one after the other so that they do not share the CPU, and prints
 their headline rows under one header; each row's ratios were measured within its own run.
 `--smoke` is passed to every script (a check that each runs, not a measurement; the
-replay's controller then draws 10 samples),
-`--device` to those that run torch models. Exits 1 when any of them fails, after the
-table; `--json` also writes every benchmark's rows and exit status to a file.
+replay's controller then draws 10 samples), `--device` (default auto: CUDA where torch
+has it) to those that run torch models (the replay's perception and controller take none:
+they run on the CPU). Exits 1 when any of them fails, after the table; `--json` also
+writes every benchmark's rows and exit status to a file.
 """
 
 import argparse
@@ -46,10 +47,13 @@ def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.split('\n')[0])
     parser.add_argument('--smoke', action='store_true',
                         help='each benchmark at its smallest size (a check, not a measurement)')
-    parser.add_argument('--device', default='cpu', help='torch device of the torch benchmarks')
+    parser.add_argument('--device', default='auto',
+                        help="torch device of the torch benchmarks: 'auto' (CUDA where "
+                        "available, else cpu), 'cpu', 'cuda', 'cuda:N'")
     parser.add_argument('--json', type=Path, help='also write the rows to this file')
     args = parser.parse_args(argv)
-    check_device(args.device)
+    args.device = check_device(args.device)  # the children get the resolved name
+    print(f'benchmarks: torch device {args.device}', file=sys.stderr, flush=True)
     rows = []  # (name, exit status, kept lines, all its output, stderr tail)
     for i, (name, (script, takes_device, patterns)) in enumerate(BENCHMARKS.items()):
         # a full run takes minutes: say what runs, on stderr, so the table stays clean

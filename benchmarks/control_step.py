@@ -45,11 +45,12 @@ def settled_state():
 
 def main():
     parser = argparse.ArgumentParser(description=__doc__.split('\n')[0])
-    parser.add_argument('--device', default='cpu')
+    parser.add_argument('--device', default='auto',
+                        help="torch device: 'auto' (CUDA where available), 'cpu', 'cuda:N'")
     parser.add_argument('--untrained', action='store_true')
     parser.add_argument('--smoke', action='store_true', help='N = 10, two repeats')
     args = parser.parse_args()
-    check_device(args.device)
+    args.device = check_device(args.device)
     torch.set_grad_enabled(False)
     if args.untrained:
         model, source = make_model('membrane', TactileAutoencoder()).eval(), 'untrained'
@@ -87,6 +88,9 @@ def main():
         print(f'{samples:5d} {mode:6s} {1e3 * median["dynamics_s"]:12.2f} '
               f'{1e3 * median["pose_estimation_s"]:12.2f} {1e3 * median["cost_s"]:9.2f} '
               f'{1e3 * median["total_s"]:9.2f} {PAPER_S["total_s"] / median["total_s"]:13.1f}x')
+    if args.device != 'cpu':
+        print('(on CUDA the stage columns time the launch of their kernels; the total, which '
+              'ends reading the action back, is the step)')
     print(f'paper (RTX 3070): dynamics {1e3 * PAPER_S["dynamics_s"]:.2f} ms, pose estimation '
           f'{1e3 * PAPER_S["pose_estimation_s"]:.0f} ms, cost {1e3 * PAPER_S["cost_s"]:.0f} ms, '
           f'total {1e3 * PAPER_S["total_s"]:.0f} ms; aim: total <= 100 ms at N=100')

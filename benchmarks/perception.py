@@ -97,10 +97,11 @@ def open3d_icp(points, masks, model, starts, params):
 
 def main():
     parser = argparse.ArgumentParser(description=__doc__.split('\n')[0])
-    parser.add_argument('--device', default='cpu')
+    parser.add_argument('--device', default='auto',
+                        help="torch device: 'auto' (CUDA where available), 'cpu', 'cuda:N'")
     parser.add_argument('--smoke', action='store_true', help='a few imprints and rounds')
     args = parser.parse_args()
-    check_device(args.device)
+    args.device = check_device(args.device)
     torch.set_grad_enabled(False)
     batch = SMOKE_BATCH if args.smoke else BATCH
     rounds = (lambda n: min(n, 2)) if args.smoke else (lambda n: n)
@@ -125,8 +126,13 @@ def main():
     build_s = time.perf_counter() - build_start
     estimator = PoseEstimator(model, cache_dir=cache, device=args.device)
     wrench, grasp = torch.zeros(1, 6), torch.eye(4)[None]
-    live_ms = median_ms(lambda: estimator.estimate(points[:1], masks[:1], wrench, grasp),
-                        rounds(30))
+
+    def live():
+        estimate = estimator.estimate(points[:1], masks[:1], wrench, grasp)
+        if args.device != 'cpu':  # timed to the result, not to the launch of its kernels
+            torch.cuda.synchronize()
+        return estimate
+    live_ms = median_ms(live, rounds(30))
 
     axes = torch.as_tensor(np.stack([t[:3, 2] for t in truths]), dtype=torch.float32)
     start = initial_pose(points, masks, params, torch.Generator().manual_seed(0), axes)

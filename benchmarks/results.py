@@ -165,7 +165,9 @@ def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.split('\n')[0])
     parser.add_argument('--smoke', action='store_true',
                         help='every benchmark and experiment at its smallest')
-    parser.add_argument('--device', default='cpu', help='torch device of the benchmarks')
+    parser.add_argument('--device', default='auto',
+                        help='torch device of the benchmarks (default auto: CUDA where '
+                        'available)')
     parser.add_argument('--pivoting-runs', type=int, default=10, help='runs per tool')
     parser.add_argument('--drawing-runs', type=int, default=5, help='runs per tool')
     parser.add_argument('--pivoting', type=Path, help='existing pivoting output folder')

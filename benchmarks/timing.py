@@ -16,12 +16,15 @@ def median_ms(function, rounds):
 
 
 def check_device(device):
-    """Exit with one line unless torch can use `device` ('cpu', 'cuda', 'cuda:1', ...)."""
+    """Return the name of the torch device `device` resolves to; exit in one line if none.
+
+    'auto': CUDA where torch has it, else 'cpu'; or 'cpu', 'cuda', 'cuda:1', ...
+    """
     import torch
-    if device.startswith('cuda') and not torch.cuda.is_available():
-        sys.exit(f'error: --device {device}: CUDA is not available on this machine '
-                 f'(torch {torch.__version__})')
+    from bubble_perception.device import resolve_device
     try:
-        torch.empty(1, device=device)
+        resolved = resolve_device(device)
+        torch.empty(1, device=resolved)
     except (RuntimeError, ValueError) as err:
         sys.exit(f'error: --device {device}: {str(err).splitlines()[0]}')
+    return str(resolved)

@@ -49,7 +49,9 @@ def drawing(tmp_path_factory):
 def test_every_benchmark_runs_at_smoke_size(benchmarks):
     path, done = benchmarks
     report = json.loads(path.read_text())
-    assert report['smoke'] and report['device'] == 'cpu'
+    # the default device, auto, is recorded as what it resolved to
+    assert report['smoke'] and report['device'] == ('cuda' if torch.cuda.is_available()
+                                                    else 'cpu')
     names = [b['name'] for b in report['benchmarks']]
     assert names == ['conversions', 'simulator', 'perception', 'control step (table 4)',
                      'replay (sample bag)']

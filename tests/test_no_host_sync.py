@@ -1,13 +1,14 @@
 """The hot loops never read a tensor back to the host: a static check of their source.
 
 On CUDA, `.item()`, `.cpu()`, `.numpy()`, `.tolist()`, `nonzero`, `float()`/`int()`/
-`bool()` of a tensor, and a Python `if` on a tensor's value each wait for every kernel
-queued so far: inside the control step's rollouts or an ICP iteration that stalls the GPU
-once per iteration. The functions below are the control step and the batched ICP: those
-that loop (MPPI's rollout, the ICP iterations, the contact rounds) and those that they call
-per iteration. Each is parsed (ast) and fails on any of those reads. The CPU-only helpers
-that deliberately go through numpy (`_masked_median_numpy`, `_threshold_selected_rows`)
-are not listed: the functions here pick them only for CPU tensors.
+`bool()` of a tensor, a Python `if` on a tensor's value, and a copy from the host
+(`torch.tensor(..., device=...)`) each wait for every kernel queued so far: inside the
+control step's rollouts or an ICP iteration that stalls the GPU once per iteration. The
+functions below are the control step and the batched ICP: those that loop (MPPI's
+rollout, the ICP iterations, the contact rounds) and those that they call per iteration.
+Each is parsed (ast) and fails on any of those reads. The CPU-only helpers that
+deliberately go through numpy (`_masked_median_numpy`, `_threshold_selected_rows`) are
+not listed: the functions here pick them only for CPU tensors.
 """
 
 import ast
@@ -98,6 +99,11 @@ def host_reads(function):
         if isinstance(node, ast.Call) and isinstance(node.func, ast.Attribute):
             if node.func.attr in READ_BACK:  # x.nonzero() and torch.nonzero(x) alike
                 found.append(f'{node.lineno}: .{node.func.attr}()')
+            # a copy from the host onto a device, which waits for the queued work as well
+            if (node.func.attr == 'tensor' and isinstance(node.func.value, ast.Name)
+                    and node.func.value.id == 'torch'
+                    and any(k.arg == 'device' for k in node.keywords)):
+                found.append(f'{node.lineno}: torch.tensor(..., device=)')
         if (isinstance(node, ast.Call) and isinstance(node.func, ast.Name)
                 and node.func.id in ('float', 'int', 'bool')
                 and any(_reads_a_value(arg) for arg in node.args)):
@@ -132,7 +138,7 @@ def test_the_check_catches_each_kind_of_read_back():
         def others(x):
             while not (x > 0).all():
                 x = x + 1
-            rows = torch.nonzero(x)
+            rows = torch.nonzero(x) + torch.tensor([1], device=x.device)
             if x[0]:
                 x = x.cpu().numpy().tolist()
             return int(torch.argmax(x)), float(x[1]), bool(x.any()), rows
@@ -141,8 +147,9 @@ def test_the_check_catches_each_kind_of_read_back():
     assert what['clean'] == []
     assert what['injected'] == ['.item()']
     assert what['others'] == sorted([
-        '`while` on a value', '.nonzero()', '`if` on a value', '.cpu()', '.numpy()',
-        '.tolist()', 'int() of a tensor', 'float() of a tensor', 'bool() of a tensor'])
+        '`while` on a value', '.nonzero()', 'torch.tensor(..., device=)', '`if` on a value',
+        '.cpu()', '.numpy()', '.tolist()', 'int() of a tensor', 'float() of a tensor',
+        'bool() of a tensor'])
 
 
 @pytest.mark.parametrize('module', sorted(HOT))

@@ -24,6 +24,15 @@ import torch
 WRENCH_WEIGHT = 1e-4
 
 
+def _scalar(value, like):
+    """Return a 0-d tensor of `value` on `like`'s device and dtype, made there.
+
+    A fill on the device: torch.tensor(value, device=...) copies from the host, which on
+    CUDA waits for the rollout's queued work, mid control step.
+    """
+    return torch.full((), value, dtype=like.dtype, device=like.device)
+
+
 @dataclass
 class PivotingGoal:
     """Reach a tool angle in hand (rad, bubble_msgs_py.pose.tool_angle's convention)."""
@@ -37,8 +46,7 @@ class PivotingGoal:
         `current_tool_pose` (4, 4), the latest estimate, is unused: the goal is position free.
         """
         goal = tool_pose.clone()
-        goal[:, :3, :3] = rotation_x(torch.tensor(self.angle + math.pi, dtype=tool_pose.dtype,
-                                                  device=tool_pose.device))
+        goal[:, :3, :3] = rotation_x(_scalar(self.angle + math.pi, tool_pose))
         return (transform_error(tool_pose, goal, points)
                 + self.wrench_weight * (wrench ** 2).mean(-1))
 
@@ -60,13 +68,13 @@ class DrawingGoal:
         tip = points.index_select(0, torch.argmax(points[:, 2]).reshape(1))[0]
         goal = torch.eye(4, dtype=tool_pose.dtype, device=tool_pose.device).repeat(
             len(tool_pose), 1, 1)
-        goal[:, :3, :3] = rotation_x(torch.tensor(math.pi, dtype=tool_pose.dtype,
-                                                  device=tool_pose.device))  # z down
+        goal[:, :3, :3] = rotation_x(_scalar(math.pi, tool_pose))  # tool z straight down
         tip_now = (in_base[:, :3, :3] @ tip) + in_base[:, :3, 3]
         target = tip_now.clone()
         target[:, 2] = self.board_height - self.press
         goal[:, :3, 3] = target - goal[:, :3, :3] @ tip
-        up = torch.tensor([0.0, 0.0, self.force], dtype=wrench.dtype, device=wrench.device)
+        up = torch.zeros(3, dtype=wrench.dtype, device=wrench.device)
+        up[2] = self.force  # (a fill: torch.tensor of a list would be a copy from the host)
         goal_force = (grasp_pose[:, :3, :3].transpose(1, 2) @ up)  # in the grasp frame
         wrench_goal = torch.cat([goal_force, torch.zeros_like(goal_force)], -1)
         return (transform_error(in_base, goal, points)

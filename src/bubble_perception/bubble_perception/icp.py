@@ -269,7 +269,19 @@ def _complex_sums():
     return matrix
 
 
-COMPLEX_SUMS = _complex_sums()  # built once: every fit only moves it to its device
+COMPLEX_SUMS = _complex_sums()  # built once, and once per device (`_complex_sums_on`)
+_COMPLEX_SUMS_ON = {}
+
+
+def _complex_sums_on(device):
+    """Return `COMPLEX_SUMS` on `device`, copied there once per process.
+
+    A copy from the host per fit would, on CUDA, wait for the work queued before the ICP.
+    """
+    sums = _COMPLEX_SUMS_ON.get(device)
+    if sums is None:
+        sums = _COMPLEX_SUMS_ON[device] = COMPLEX_SUMS.to(device)
+    return sums
 
 
 class _PlanarFit:
@@ -293,7 +305,7 @@ class _PlanarFit:
         self._field, self._model, self._normals = field, model, normals
         if field is not None:
             self._x_voxels = field.plane_voxels(self._x)
-        self._complex_sums = COMPLEX_SUMS.to(points.device)
+        self._complex_sums = _complex_sums_on(points.device)
         self._extrapolation = params.extrapolation
         self._min_cos = math.cos(params.extrapolation_max_angle)
         self._step = None
