@@ -9,5 +9,5 @@
     contact_threshold: 1.5      # N along the surface normal that means contact
     surface_height: 0.0         # m, the table or board top in the base frame
     max_input_age: 0.2          # s, the largest stamp gap between imprint and wrench or grasp pose
-    device: cpu                 # torch device: cpu or cuda
+    device: auto                # CUDA where torch can use it, else cpu; or cpu, cuda, cuda:N
     seed: 0                     # seeds the random ICP start
