@@ -7,17 +7,26 @@ import json
 from pathlib import Path
 import re
 import signal
+import subprocess
 import time
 
 from bubble_dynamics.checkpoint import load_checkpoint
+from bubble_dynamics.collection import GraspWatch
 from bubble_dynamics.dataset import DatasetError, load_transitions, transitions_from_bag
 from bubble_dynamics.train import main as train_main
 from bubble_dynamics.training import (DynamicsModule, evaluate, fit, fit_normalization,
                                       TrainConfig)
 from bubble_experiments.sim_collection import collector_command, sim_cell_command
+from bubble_msgs_py import contract
+from bubble_msgs_py.action_space import action_space
 from bubble_msgs_py.bag import BagError, BagReader
-from bubble_msgs_py.process_group import ProcessGroup
+from bubble_msgs_py.process_group import module_command, ProcessGroup
+from diagnostic_msgs.msg import DiagnosticArray
+from helpers import spin_until
+import numpy as np
 import pytest
+from rclpy.node import Node
+from std_srvs.srv import Trigger
 import torch
 
 TRANSITIONS = 100
@@ -26,7 +35,8 @@ TRANSITIONS = 100
 def collect(bag, task, transitions, tool='marker_20', seed=0):
     with ProcessGroup() as group:
         group.start('sim_cell', sim_cell_command(task, tool, seed))
-        collector = group.start('collector', collector_command(task, bag, transitions, seed))
+        collector = group.start('collector', collector_command(task, bag, transitions, seed,
+                                                               tool=tool))
         status = collector.wait(timeout=600)
         assert status == 0, collector.output
     return collector.output
@@ -174,3 +184,99 @@ def test_a_bag_without_markers_is_refused_with_its_name():
     bag = Path(__file__).resolve().parents[1] / 'bags' / 'pivoting_marker_20'
     with pytest.raises(DatasetError, match='pivoting_marker_20: no /collector/marker'):
         transitions_from_bag(bag)
+
+
+def test_the_grasp_watch_wants_an_imprint_newer_than_the_feed_and_a_fresh_pose():
+    watch = GraspWatch(0.002, pose_age_s=0.5)
+    tactile = np.zeros((2, 20, 25), np.float32)
+    assert not watch.in_grasp()
+    tactile[1, 10, 10] = 0.003
+    watch.add_tactile(2_000_000_000, tactile)
+    assert not watch.in_grasp()  # no pose estimate yet
+    watch.add_pose(1_400_000_000)
+    assert not watch.in_grasp()  # too old
+    watch.add_pose(1_600_000_000)
+    assert watch.in_grasp() and not watch.in_grasp(since_ns=2_000_000_000)
+    watch.add_tactile(2_100_000_000, np.zeros_like(tactile))  # the tool dropped
+    assert not watch.in_grasp()
+    assert GraspWatch(0.002, watch_pose=False).in_grasp() is False
+
+
+def feed(*args):
+    """Run collector_feed with `args`; return the finished process."""
+    return subprocess.run(module_command('bubble_dynamics.collector_feed', *args),
+                          capture_output=True, text=True, timeout=60)
+
+
+class Person(Node):
+    """Watches the collector's diagnostics; feeds the simulated cell through its reset."""
+
+    def __init__(self, context):
+        super().__init__('person', context=context)
+        self.messages = []
+        self.create_subscription(DiagnosticArray, contract.DIAGNOSTICS.name,
+                                 lambda m: self.messages.extend(
+                                     s.message for s in m.status if s.name == 'collector'),
+                                 10)
+        self.reset = self.create_client(Trigger, contract.SIM_CELL_RESET)
+
+    def feed_the_cell(self):
+        assert self.reset.wait_for_service(10)
+        future = self.reset.call_async(Trigger.Request())
+        assert spin_until(self, future.done, 30) and future.result().success
+
+
+def waits(process):
+    return sum('waiting for the tool (call ~/tool_fed)' in line for line in process.lines)
+
+
+@pytest.mark.ros
+def test_without_a_reset_service_the_collector_waits_for_the_tool_to_be_fed(
+        tmp_path, rclpy_context):
+    bag = tmp_path / 'fed'
+    person = Person(rclpy_context)
+    with ProcessGroup() as group:
+        group.start('sim_cell', sim_cell_command('pivoting', 'stick_22', 1))
+        collector = group.start('collector', collector_command(
+            'pivoting', bag, 2, 1, reset_service="''", reference_frames=0,
+            sequence_length=2))
+        answers = []
+        for count in range(1, 6):  # a sequence that drops the tool asks for it again
+            assert wait_for(lambda: waits(collector) >= count or
+                            collector.process.poll() is not None, 120, 0.1), collector.output
+            if collector.process.poll() is not None:
+                break
+            if count == 1:
+                assert spin_until(person, lambda: 'waiting for the tool (call ~/tool_fed)'
+                                  in person.messages, 30), person.messages
+                time.sleep(1.0)
+                assert collector.process.poll() is None and waits(collector) == 1
+            person.feed_the_cell()
+            done = feed('--tool', 'stick_22')
+            assert done.returncode == 0, done.stdout + done.stderr
+            answers.append(done.stdout.strip())
+        assert collector.wait(120) == 0, collector.output
+    person.destroy_node()
+    assert answers[0] == 'collector_feed: sequence 0 starts with tool stick_22', answers
+    assert len(answers[0].splitlines()) == 1
+    with BagReader(bag) as reader:
+        recorded = [(m.topic, m.data) for m in reader.messages(
+            [contract.GRIPPER_WIDTH_CMD.name, contract.CARTESIAN_DELTA_CMD.name,
+             '/collector/marker'])]
+    # the gripper opened first; no command before the first sequence started
+    first = next(i for i, (t, m) in enumerate(recorded) if t == '/collector/marker'
+                 and json.loads(m.data)['event'] == 'sequence')
+    assert recorded[0][0] == contract.GRIPPER_WIDTH_CMD.name
+    assert recorded[0][1].data == action_space('pivoting').high[0]
+    assert all(t == contract.GRIPPER_WIDTH_CMD.name for t, _ in recorded[:first])
+    sequences = [e for e in markers(bag) if e['event'] == 'sequence']
+    assert sequences and all(e['tool'] == 'stick_22' for e in sequences)
+    assert markers(bag)[-1]['event'] == 'done'
+
+
+@pytest.mark.ros
+def test_collector_feed_says_error_when_no_collector_answers():
+    done = feed('--tool', 'stick_22', '--node', '/nobody', '--timeout', '1')
+    assert done.returncode == 1
+    assert done.stdout.strip().splitlines() == [
+        'error: no service /nobody/set_parameters within 1 s']

@@ -26,6 +26,7 @@ setup(
     entry_points={
         'console_scripts': [
             'collector = bubble_dynamics.collector_node:main',
+            'collector_feed = bubble_dynamics.collector_feed:main',
             'train = bubble_dynamics.train:main',
         ],
     },

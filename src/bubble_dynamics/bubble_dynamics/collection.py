@@ -175,3 +175,33 @@ class SettleDetector:
         half = len(window) // 2
         first, second = np.mean(window[:half], axis=0), np.mean(window[half:], axis=0)
         return bool(np.all(np.abs(first - second) <= self.tolerance))
+
+
+class GraspWatch:
+    """The tool is in the grasp when the membranes hold its imprint and its pose is fresh.
+
+    From the tactile signature (2, 20, 25) m: its largest deformation above `imprint` m;
+    and, where a tool pose is watched, an estimate stamped at most `pose_age_s` before the
+    newest signature. Stamps in ns; `in_grasp(since_ns)` also asks for a signature newer
+    than `since_ns`.
+    """
+
+    def __init__(self, imprint, pose_age_s=1.0, watch_pose=True):
+        self.imprint = imprint
+        self.pose_age_ns = int(pose_age_s * 1e9)
+        self.watch_pose = watch_pose
+        self.tactile_ns, self.depth, self.pose_ns = None, 0.0, None
+
+    def add_tactile(self, stamp_ns, tactile):
+        self.tactile_ns, self.depth = stamp_ns, float(np.max(tactile))
+
+    def add_pose(self, stamp_ns):
+        self.pose_ns = stamp_ns
+
+    def in_grasp(self, since_ns=None):
+        if self.tactile_ns is None or (since_ns is not None and self.tactile_ns <= since_ns):
+            return False
+        if self.depth <= self.imprint:
+            return False
+        return not self.watch_pose or (self.pose_ns is not None and
+                                       self.pose_ns >= self.tactile_ns - self.pose_age_ns)

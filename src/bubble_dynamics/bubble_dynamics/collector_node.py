@@ -7,14 +7,26 @@ observation s_t, send the policy's action a_t, wait until settled, take s_t+1 (w
 also the next cycle's s_t). Pivoting runs sequences of `sequence_length` random actions and
 discards a sequence (marker 'discard') when the tool leaves the grasp or an action never
 settles; drawing runs episodes of `sequence_length` actions, two thirds epsilon-greedy
-around the Jacobian controller, a third random lines. Between sequences the collector
-calls the cell's reset service (`reset_service`; the simulated cell's ~/reset) and waits
-until the tool is back in the membranes.
+around the Jacobian controller, a third random lines.
+
+Before each sequence the tool is fed. On the cell (`reset_service` ''), a person feeds it:
+the collector opens the gripper (the action space's widest width), reports 'waiting for
+the tool (call ~/tool_fed)' and waits for a call of its std_srvs/Trigger `~/tool_fed`
+(`collector_feed` makes it, and sets the `tool` parameter first); the answer names the
+sequence it starts. With a reset service (the simulated cell's /sim_cell/reset) it calls
+that instead. Either way it then waits until the tool is back in the membranes, up to
+`feed_timeout` wall seconds (0: forever). Every 'sequence' marker records the `tool`.
+
+The tool is in the grasp while `in_grasp_topic` says so (the simulated cell's ground
+truth) or, with `in_grasp_topic` '', while the tactile signature (/bubbles/tactile) deforms
+more than `grasp_imprint` m and a tool pose estimate is fresh; a tool lost mid-sequence
+discards the sequence, and the tool is fed again.
 
 Before the first sequence it records `reference_frames` depth pairs of the empty
 membranes (marker 'reference'), so the bag carries its own perception reference: it
-resets the cell first and records while the gripper is empty (the simulated cell: start it
-with `tool_fed_after` of at least reference_frames / depth_rate seconds).
+resets the cell (or opens the gripper) first and records while the gripper is empty (the
+simulated cell: start it with `tool_fed_after` of at least reference_frames / depth_rate
+seconds).
 
 The bag (rosbag2, MCAP) holds, per observation, the latest depth images and camera_info of
 both bubbles, wrench, grasp pose, width, the tool pose (ground truth on the simulated
@@ -23,10 +35,11 @@ It records the observations it takes, not the streams between them. Chunks are f
 every `flush_period` seconds, so a SIGKILL loses at most the last one.
 """
 
+import math
 from pathlib import Path
 import time
 
-from bubble_dynamics.collection import (DrawingPolicy, marker, PivotingPolicy,
+from bubble_dynamics.collection import (DrawingPolicy, GraspWatch, marker, PivotingPolicy,
                                         SettleDetector)
 from bubble_msgs_py import contract, decoders
 from bubble_msgs_py.action import action_to_commands
@@ -44,7 +57,7 @@ import numpy as np
 import rclpy
 from rclpy.node import Node
 from rclpy.serialization import deserialize_message, serialize_message
-from std_msgs.msg import String
+from std_msgs.msg import Float64, String
 from std_srvs.srv import Trigger
 
 MARKER = contract.COLLECTOR_MARKER
@@ -64,23 +77,35 @@ PARAMETERS = [
     ParameterSpec('reference_frames', 10,
                   'empty-membrane depth pairs recorded first (0: none)', (0, 1000),
                   read_only=False),
-    ParameterSpec('reset_service', contract.SIM_CELL_RESET,
-                  "std_srvs/Trigger called between sequences ('': none)"),
-    ParameterSpec('tool_pose_topic', contract.SIM_TOOL_POSE.name,
-                  'tool pose for the Jacobian controller and the bag (/tool/pose on the real '
-                  'cell)'),
-    ParameterSpec('in_grasp_topic', contract.SIM_TOOL_IN_GRASP.name,
-                  'std_msgs/Bool, false when the tool is lost (empty: not watched)'),
+    ParameterSpec('reset_service', '',
+                  "std_srvs/Trigger called between sequences ('': a person feeds the tool "
+                  'and calls ~/tool_fed; /sim_cell/reset on the simulated cell)'),
+    ParameterSpec('tool', '', 'name of the tool being fed, recorded with every sequence',
+                  read_only=False),
+    ParameterSpec('tool_pose_topic', contract.TOOL_POSE.name,
+                  'tool pose for the Jacobian controller, the bag and the grasp check '
+                  '(/sim/tool_pose on the simulated cell)'),
+    ParameterSpec('in_grasp_topic', '',
+                  "std_msgs/Bool, false when the tool is lost ('': from the membranes; "
+                  '/sim/tool_in_grasp on the simulated cell)'),
+    ParameterSpec('grasp_imprint', 0.002,
+                  "in_grasp_topic '': the tactile signature's deformation (m) above which the "
+                  'tool is in the grasp', (0.0, 0.1), read_only=False),
+    ParameterSpec('tool_pose_age', 1.0,
+                  "in_grasp_topic '': stamp seconds a tool pose may lag the tactile "
+                  'signature', (0.0, 3600.0), read_only=False),
     ParameterSpec('settle_timeout', 10.0,
                   'seconds (stamp time) an action may take to settle', (0.0, 3600.0),
                   read_only=False),
-    ParameterSpec('feed_timeout', 30.0, 'wall seconds to wait for the tool after a reset',
-                  (0.0, 3600.0), read_only=False),
+    ParameterSpec('feed_timeout', 0.0,
+                  'wall seconds to wait for the tool to be fed (0: forever)', (0.0, 1e6),
+                  read_only=False),
     ParameterSpec('flush_period', 1.0, 'wall seconds between bag chunk flushes',
                   (0.0, 3600.0)),
 ]
 MAX_FAILED_RESETS = 5
 FED_DEFORMATION_M = 0.003  # the tool is in the membranes when some pixel deforms this much
+WAITING = 'waiting for the tool (call ~/tool_fed)'
 
 
 class CollectionStopped(Exception):
@@ -129,12 +154,23 @@ class Collector(Node):
             self.create_subscription(message_class(topic.msg_type), topic.name,
                                      lambda data, t=topic: self._on_message(t, data),
                                      to_rclpy(topic.qos), raw=True)
-        self.in_grasp = True
+        self._in_grasp = True
         self.watch_grasp = bool(param('in_grasp_topic'))
+        self.grasp = None
         if self.watch_grasp:
             self.create_subscription(message_class('std_msgs/msg/Bool'),
                                      param('in_grasp_topic'), self._on_in_grasp,
                                      to_rclpy(contract.SIM_TOOL_IN_GRASP.qos))
+        else:
+            self.grasp = GraspWatch(param('grasp_imprint'), param('tool_pose_age'),
+                                    watch_pose=bool(self.tool_pose_topic))
+            self.create_subscription(message_class(contract.TACTILE.msg_type),
+                                     contract.TACTILE.name, self._on_tactile,
+                                     to_rclpy(contract.TACTILE.qos))
+        self.state = 'collecting'
+        self._feed = None  # while waiting for ~/tool_fed: the sequence it starts
+        self._fed = False
+        self.create_service(Trigger, '~/tool_fed', self._on_tool_fed)
         self._pub = contract_publishers(self, [contract.GRIPPER_WIDTH_CMD,
                                                contract.CARTESIAN_DELTA_CMD,
                                                contract.DIAGNOSTICS])
@@ -145,8 +181,34 @@ class Collector(Node):
 
     # inputs
 
+    @property
+    def in_grasp(self):
+        if self.grasp is None:
+            return self._in_grasp
+        self.grasp.imprint = self.get_parameter('grasp_imprint').value
+        self.grasp.pose_age_ns = int(self.get_parameter('tool_pose_age').value * 1e9)
+        return self.grasp.in_grasp()
+
     def _on_in_grasp(self, msg):
-        self.in_grasp = bool(msg.data)
+        self._in_grasp = bool(msg.data)
+
+    def _on_tactile(self, msg):
+        try:
+            tactile = decoders.tactile_signature(msg)
+        except ContractError as err:
+            return self.health.drop(self.get_logger(), f'bad {contract.TACTILE.name}', err)
+        self.grasp.add_tactile(time_to_ns(msg.header.stamp), tactile)
+
+    def _on_tool_fed(self, request, response):
+        tool = self.get_parameter('tool').value or 'unnamed'
+        if self._feed is None:
+            response.success = False
+            response.message = f'not waiting for the tool ({self.state})'
+        else:
+            self._fed = True
+            response.success = True
+            response.message = f'sequence {self._feed} starts with tool {tool}'
+        return response
 
     def _on_message(self, topic, data):
         try:
@@ -156,6 +218,8 @@ class Collector(Node):
             return self.health.drop(self.get_logger(), f'bad {topic.name}', err)
         self.raw[topic.name] = data
         self.latest[topic.name] = (stamp, value)
+        if topic.name == self.tool_pose_topic and self.grasp is not None:
+            self.grasp.add_pose(stamp)
         if topic.name == contract.TOOL_MODEL.name and not self._model_written:
             self._model_written = True
             self._write(topic.name, data)
@@ -202,7 +266,7 @@ class Collector(Node):
     # waiting
 
     def _spin_until(self, predicate, timeout_s, what):
-        deadline = time.monotonic() + timeout_s
+        deadline = time.monotonic() + (timeout_s or math.inf)
         while not predicate():
             if time.monotonic() > deadline:
                 raise CollectionStopped(f'no {what} within {timeout_s:.0f} s')
@@ -211,14 +275,17 @@ class Collector(Node):
     def _newest_stamp(self):
         return max((v[0] for v in self.latest.values() if v[0] is not None), default=0)
 
-    def _wait_for_settled(self, since_ns, timeout_s):
-        """Wait until settled after `since_ns` and a depth pair newer than that; bool."""
+    def _wait_for_settled(self, since_ns, timeout_s, grasped=True):
+        """Wait until settled after `since_ns` and a depth pair newer than that; bool.
+
+        False as soon as the tool leaves the grasp, unless `grasped` is False.
+        """
         deadline_ns = since_ns + int(timeout_s * 1e9)
         wall_deadline = time.monotonic() + max(30.0, 4 * timeout_s)
         settled_at = None
         while time.monotonic() < wall_deadline:
             rclpy.spin_once(self, timeout_sec=0.02)
-            if not self.in_grasp:
+            if grasped and not self.in_grasp:
                 return False
             if settled_at is None and self.settle.settled_since(since_ns):
                 settled_at = self._newest_stamp()
@@ -267,19 +334,47 @@ class Collector(Node):
             raise CollectionStopped(f'reset service {self.reset_client.srv_name} not available')
         # cleared before the call: the cell may report the tool back in the grasp while the
         # call is answered, and clearing afterwards would lose that report for good
-        self.in_grasp = not self.watch_grasp
+        self._in_grasp = not self.watch_grasp
         future = self.reset_client.call_async(Trigger.Request())
         self._spin_until(future.done, 10.0, 'answer from the reset service')
         return since
 
+    def _open_gripper(self):
+        """Command the action space's widest grasp width (recorded in the bag)."""
+        width = Float64(data=float(self.space.high[0]))
+        self._pub[contract.GRIPPER_WIDTH_CMD.name].publish(width)
+        self._write(contract.GRIPPER_WIDTH_CMD.name, serialize_message(width))
+
+    def _empty_the_grasp(self, since):
+        """Open the gripper and let the cell settle (the reference without a reset)."""
+        self._open_gripper()
+        self._wait_for_settled(since, self.get_parameter('settle_timeout').value,
+                               grasped=False)
+        return self._newest_stamp()
+
+    def _wait_for_feed(self, sequence):
+        """Open the gripper and wait for a ~/tool_fed call; return the newest stamp then."""
+        self._open_gripper()
+        self._feed, self._fed, self.state = sequence, False, WAITING
+        print(f'collector: {WAITING} for sequence {sequence}', flush=True)
+        self._publish_diagnostics()
+        try:
+            self._spin_until(lambda: self._fed, self.get_parameter('feed_timeout').value,
+                             'call of ~/tool_fed')
+        finally:
+            self._feed, self.state = None, 'collecting'
+        return self._newest_stamp()
+
     def _wait_for_tool(self, since, reference):
-        """Wait until the tool is in the membranes again after a reset."""
+        """Wait until the tool is in the membranes again after a reset or a feed."""
         timeout = self.get_parameter('feed_timeout').value
         if reference is not None:
             self._spin_until(lambda: (self._depth_stamp() or 0) > since and
                              self._max_deformation(reference) > FED_DEFORMATION_M,
                              timeout, 'tool in the membranes')
-        self._spin_until(lambda: self.in_grasp, timeout, 'tool in the grasp')
+        in_grasp = ((lambda: self.in_grasp) if self.grasp is None else
+                    (lambda: self.in_grasp and self.grasp.in_grasp(since)))
+        self._spin_until(in_grasp, timeout, 'tool in the grasp')
 
     # the collection
 
@@ -288,12 +383,16 @@ class Collector(Node):
         self._wait_for_inputs()
         count = self.get_parameter('reference_frames').value
         since = self._reset_cell()  # the membranes are empty until the tool is fed
+        if self.reset_client is None and count > 0:
+            since = self._empty_the_grasp(since)
         reference = self._record_reference(count, since) if count > 0 else None
         length = self.get_parameter('sequence_length').value
         timeout = self.get_parameter('settle_timeout').value
         sequence, failures = 0, 0
         while self.counts['kept'] < self.target:
-            if sequence > 0:
+            if self.reset_client is None:
+                since = self._wait_for_feed(sequence)
+            elif sequence > 0:
                 since = self._reset_cell()
             self._wait_for_tool(since, reference)
             if not self._wait_for_settled(self._newest_stamp(), timeout):
@@ -318,7 +417,8 @@ class Collector(Node):
         else:
             self.policy.start_sequence(width)
         self._mark('sequence', sequence=sequence, kind='random_line' if random_line else
-                   ('line' if self.task == 'drawing' else 'random'))
+                   ('line' if self.task == 'drawing' else 'random'),
+                   tool=self.get_parameter('tool').value)
         kept = 0
         for step in range(length):
             self._record_observation('observation', sequence=sequence, step=step)
@@ -362,7 +462,7 @@ class Collector(Node):
     def _publish_diagnostics(self):
         values = {**self.counts, 'target': self.target, **self.health.values()}
         self._pub[contract.DIAGNOSTICS.name].publish(diagnostic_array(
-            [diagnostic_status('collector', OK, 'collecting', values, 'collector')],
+            [diagnostic_status('collector', OK, self.state, values, 'collector')],
             self.get_clock().now().nanoseconds))
 
     def destroy_node(self):

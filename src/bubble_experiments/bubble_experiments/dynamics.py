@@ -54,7 +54,7 @@ def collect(bag, task, tool, transitions, seed, bar):
     with ProcessGroup() as group:
         group.start('sim_cell', sim_cell_command(task, tool, seed))
         collector = group.start('collector', collector_command(task, partial, transitions,
-                                                               seed))
+                                                               seed, tool=tool))
         deadline = start + 4 * 3600
         status = None
         while status is None and time.monotonic() < deadline:
