@@ -12,7 +12,8 @@ import time
 
 from bubble_dynamics.checkpoint import load_checkpoint
 from bubble_dynamics.collection import GraspWatch
-from bubble_dynamics.dataset import DatasetError, load_transitions, transitions_from_bag
+from bubble_dynamics.dataset import (DatasetError, load_transitions, Transitions,
+                                     transitions_from_bag)
 from bubble_dynamics.train import main as train_main
 from bubble_dynamics.training import (DynamicsModule, evaluate, fit, fit_normalization,
                                       TrainConfig)
@@ -104,6 +105,8 @@ def test_collector_records_kept_transitions_and_the_dataset_pairs_them(
     data = pivoting_data
     assert len(data) == len(kept_actions) == TRANSITIONS
     assert data.tactile.shape == (TRANSITIONS, 2, 20, 25) and data.models.shape == (1, 512, 3)
+    assert data.tool_names == ['marker_20']  # the collector's tool, in every sequence marker
+    assert {e['tool'] for e in events if e['event'] == 'sequence'} == {'marker_20'}
     assert data.tactile.amax(dim=(1, 2, 3)).min() > 0.002  # the tool is in every state
     torch.testing.assert_close(data.action, torch.tensor([e['action'] for e in kept_actions]))
     # consecutive transitions of a sequence share the state between them
@@ -114,6 +117,9 @@ def test_collector_records_kept_transitions_and_the_dataset_pairs_them(
     again = load_transitions([pivoting_bag], cache_dir=transitions_cache)
     assert len(list(transitions_cache.glob('transitions_*.pt'))) == 1
     assert torch.equal(cached.tactile, again.tactile)
+    assert again.tool_names == ['marker_20']
+    both = Transitions.concatenate([data, data.subset(torch.arange(3))])
+    assert both.tool_names == ['marker_20'] * 2 and both.tool[-1] == 1
 
 
 @pytest.mark.ros

@@ -8,9 +8,11 @@ from the bag's own frames) and pairs consecutive observations of each kept seque
 
 Per transition: tactile maps (2, 20, 25) m, wrench (6,), grasp pose (6,) (position +
 axis-angle), tool pose (6,) (NaN where the bag has none), action (4,), the same state one
-step later, and the index of its tool model in `models` (T, P, 3). Built datasets are cached
-(torch.save, tensors only) under the perception cache folder, keyed by the bags' sizes and
-modification times and DATASET_VERSION.
+step later, and the index of its tool model in `models` (T, P, 3); `tool_names` (T) names
+each model, from the bag's 'sequence' markers (the collector's `tool`; '' where none is
+recorded; a bag holds one model, so its most common name). Built datasets are cached
+(torch.save: tensors and the names) under the perception cache folder, keyed by the bags'
+sizes and modification times and DATASET_VERSION.
 """
 
 from dataclasses import dataclass, fields
@@ -32,10 +34,13 @@ from bubble_perception.signature import MembraneSignature
 import numpy as np
 import torch
 
-DATASET_VERSION = 1
+DATASET_VERSION = 2
 MODEL_POINTS = 512  # tool model points per object for the PointNet embedding
 MARKER_TOPIC = contract.COLLECTOR_MARKER.name
 TOOL_POSE_TOPICS = (contract.SIM_TOOL_POSE.name, contract.TOOL_POSE.name)
+
+
+PER_MODEL = ('models', 'tool_names')
 
 
 class DatasetError(ValueError):
@@ -57,6 +62,7 @@ class Transitions:
     next_tool_pose: torch.Tensor
     tool: torch.Tensor
     models: torch.Tensor
+    tool_names: list
 
     def __len__(self):
         return len(self.action)
@@ -64,8 +70,8 @@ class Transitions:
     def subset(self, index):
         """Return the transitions at `index` (a tensor of indices), sharing `models`."""
         values = {f.name: getattr(self, f.name)[index] for f in fields(self)
-                  if f.name != 'models'}
-        return Transitions(**values, models=self.models)
+                  if f.name not in PER_MODEL}
+        return Transitions(**values, models=self.models, tool_names=self.tool_names)
 
     def split(self, validation=0.2, seed=0):
         """Return (train, validation): the paper's 80/20 split, shuffled with a seed."""
@@ -76,14 +82,16 @@ class Transitions:
     @staticmethod
     def concatenate(parts):
         """Return one dataset of several (tool models merged, indices renumbered)."""
-        models, values = [], {f.name: [] for f in fields(Transitions) if f.name != 'models'}
+        models, names = [], []
+        values = {f.name: [] for f in fields(Transitions) if f.name not in PER_MODEL}
         for part in parts:
             for name in values:
                 value = getattr(part, name)
                 values[name].append(value + len(models) if name == 'tool' else value)
             models.extend(part.models)
+            names.extend(part.tool_names)
         return Transitions(**{k: torch.cat(v) for k, v in values.items()},
-                           models=torch.stack(models))
+                           models=torch.stack(models), tool_names=names)
 
 
 def _bag_key(paths):
@@ -128,6 +136,7 @@ class _Replay:
         self.latest, self.intrinsics = {}, {}
         self.reference = {'left': [], 'right': []}
         self.observations, self.actions, self.discarded = {}, {}, set()
+        self.tools = {}  # sequence: the tool its marker names
         self.model = None
 
     def handle(self, topic, msg):
@@ -161,6 +170,8 @@ class _Replay:
             self.actions[(mark['sequence'], mark['step'])] = np.asarray(mark['action'])
         elif event == 'discard':
             self.discarded.add(mark['sequence'])
+        elif event == 'sequence':
+            self.tools[mark['sequence']] = mark.get('tool', '')
 
 
 def transitions_from_bag(path, calibration_file=None):
@@ -208,7 +219,13 @@ def transitions_from_bag(path, calibration_file=None):
         action=as_tensor([replay.actions[before] for before, _ in pairs]),
         **{f'next_{name}': as_tensor(values) for name, values in nexts.items()},
         tool=torch.zeros(len(pairs), dtype=torch.long),
-        models=torch.as_tensor(model, dtype=torch.float32)[None])
+        models=torch.as_tensor(model, dtype=torch.float32)[None],
+        tool_names=[_tool_name([replay.tools.get(before[0], '') for before, _ in pairs])])
+
+
+def _tool_name(names):
+    """Return the most common of the kept transitions' tool names (the first on a tie)."""
+    return max(dict.fromkeys(names), key=names.count)
 
 
 def _state(signature, observation):
