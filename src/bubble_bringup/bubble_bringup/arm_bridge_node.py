@@ -228,7 +228,7 @@ class ArmBridgeNode(ManagedNode):
 
     def state_label(self):
         """Return 'unconfigured', 'inactive', 'active' or 'held'."""
-        label = self._state_machine.current_state[1]
+        label = self.lifecycle_state()
         if label == 'active' and self.gate is not None and self.gate.hold_cause:
             return 'held'
         return label

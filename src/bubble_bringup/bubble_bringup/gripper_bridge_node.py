@@ -151,7 +151,7 @@ class GripperBridgeNode(ManagedNode):
             return self.health.drop(self.get_logger(), 'bad width command', err)
         if not self.is_active():
             return self.health.drop(self.get_logger(), 'inactive',
-                                    f'width command {width} m while {self.state_label()}')
+                                    f'width command {width} m while {self.lifecycle_state()}')
         clamped = clamp_grasp_width(width, self.convention)
         if clamped.clamped and self.health.report('width command clamped'):
             self.get_logger().warning(
@@ -199,12 +199,8 @@ class GripperBridgeNode(ManagedNode):
 
     # health
 
-    def state_label(self):
-        """Return the lifecycle state's label: unconfigured, inactive, active, ..."""
-        return self._state_machine.current_state[1]
-
     def _publish_diagnostics(self):
-        state = self.state_label()
+        state = self.lifecycle_state()
         values = {'state': state, 'backend': self.backend,
                   'commands sent': self.commands_sent,
                   'last commanded width': 'none' if self.last_command is None

@@ -218,10 +218,6 @@ class ControllerNode(ManagedNode):
             self.destroy_lifecycle_publisher(self.pub.pop(topic.name))
         self._forget_configuration()
 
-    def _state(self):
-        """Return the lifecycle state's label ('unconfigured', 'inactive', 'active', ...)."""
-        return self._state_machine.current_state[1]
-
     def _shipped_checkpoint(self):
         try:
             return shipped_checkpoint(self.task, self.kind)
@@ -417,7 +413,7 @@ class ControllerNode(ManagedNode):
             f'{self.timings.get("total_ms", 0.0):.0f} ms')
 
     def _publish_diagnostics(self):
-        state = self._state()
+        state = self.lifecycle_state()
         stale = self._stale()
         if state != 'active':
             level, message = OK, state  # holding as asked: not a fault

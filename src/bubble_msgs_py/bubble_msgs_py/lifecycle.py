@@ -38,7 +38,7 @@ class ManagedNode(LifecycleNode):
             if not request.transition.label and request.transition.id not in offered:
                 self.get_logger().warning(
                     f'transition {request.transition.id} refused: not available from '
-                    f'{self._state_machine.current_state[1]}')
+                    f'{self.lifecycle_state()}')
                 response.success = False
                 return response
             return change_state(request, response)
@@ -80,9 +80,13 @@ class ManagedNode(LifecycleNode):
         self.transition_error = None
         return SUCCESS
 
+    def lifecycle_state(self):
+        """Return the lifecycle state's label: 'unconfigured', 'inactive', 'active', ..."""
+        return self._state_machine.current_state[1]
+
     def is_active(self):
         """Return whether the node is in the active state."""
-        return self._state_machine.current_state[1] == 'active'
+        return self.lifecycle_state() == 'active'
 
 
 def start_managed(node, autostart):
