@@ -165,7 +165,7 @@ def test_the_pose_backend_is_gated_by_the_lifecycle_and_the_wrench_limit(rclpy_c
         np.testing.assert_allclose(positions(driver.targets[count:]),
                                    [[0.5, 0.0, 0.395]] * (len(driver.targets) - count),
                                    atol=1e-9)
-        assert 'held: wrench limit' in process.output
+        assert process.wait_for_line('held: wrench limit', 20), process.output
 
         assert driver.transition(Transition.TRANSITION_DEACTIVATE)
         stopped = driver.now_ns()
@@ -210,11 +210,13 @@ def test_activation_without_measurements_fails_in_one_line(rclpy_context):
         assert driver.get_state.wait_for_service(30), process.output
         # activate is not a transition of the unconfigured state: refused, the node lives
         assert not driver.transition(Transition.TRANSITION_ACTIVATE)
-        assert 'transition 3 refused: not available from unconfigured' in process.output
+        assert process.wait_for_line('transition 3 refused: not available from unconfigured',
+                                     20), process.output
         assert driver.transition(Transition.TRANSITION_CONFIGURE)
         assert not driver.transition(Transition.TRANSITION_ACTIVATE)
         assert driver.state() == 'inactive'
-        assert 'activate failed: cannot activate: no measured pose never' in process.output
+        assert process.wait_for_line('activate failed: cannot activate: no measured pose never',
+                                     20), process.output
     finally:
         driver.destroy_node()
         assert process.stop() == 0, process.output
