@@ -27,7 +27,7 @@ from bubble_msgs_py import contract
 from bubble_msgs_py.calibration import CalibrationError, load_arm_mounting
 from bubble_msgs_py.contract import ContractError
 from bubble_msgs_py.health import diagnostic_array, diagnostic_status, ERROR, InputHealth, OK
-from bubble_msgs_py.lifecycle import AUTOSTART, ManagedNode, start_managed, SUCCESS
+from bubble_msgs_py.lifecycle import AUTOSTART, ManagedNode, spin_managed
 from bubble_msgs_py.msg_types import message_class
 from bubble_msgs_py.node_runner import (declare_parameters, parse_node_args, spin_node,
                                         StartupError)
@@ -83,12 +83,9 @@ class ArmBridgeNode(ManagedNode):
         self.period = 1.0 / self.param('rate')
         self.create_timer(self.period, self._tick)
         self.create_timer(1.0, self._publish_diagnostics)
-        # autostart configures now and activates once the driver's measurements flow: the
-        # equilibrium starts at the measured pose, so there must be one
-        start_managed(self, False)
+        # autostart configures at start-up and activates once the driver's measurements
+        # flow: the equilibrium starts at the measured pose, so there must be one
         self.activate_when_measured = self.param('autostart')
-        if self.activate_when_measured and self.trigger_configure() != SUCCESS:
-            raise StartupError(self.transition_error)
 
     # lifecycle
 
@@ -252,7 +249,7 @@ class ArmBridgeNode(ManagedNode):
 
 def main(argv=None):
     parse_node_args('arm_bridge', __doc__.split('\n')[0], PARAMETERS, argv)
-    return spin_node(ArmBridgeNode, argv)
+    return spin_node(ArmBridgeNode, argv, run=lambda node: spin_managed(node, activate=False))
 
 
 if __name__ == '__main__':

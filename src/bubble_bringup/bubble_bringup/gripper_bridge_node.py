@@ -27,14 +27,13 @@ from bubble_msgs_py import contract
 from bubble_msgs_py.action import width_to_grasp_width
 from bubble_msgs_py.contract import ContractError
 from bubble_msgs_py.health import diagnostic_array, diagnostic_status, InputHealth, OK, WARN
-from bubble_msgs_py.lifecycle import AUTOSTART, ManagedNode, start_managed
+from bubble_msgs_py.lifecycle import AUTOSTART, ManagedNode, spin_managed
 from bubble_msgs_py.node_runner import (contract_publishers, declare_parameters,
                                         parse_node_args, spin_node, StartupError)
 from bubble_msgs_py.parameters import ParameterSpec
 from bubble_msgs_py.qos import to_rclpy
 from bubble_msgs_py.subscription import subscribe_decoded
 from builtin_interfaces.msg import Duration
-import rclpy
 from std_msgs.msg import Float64
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
@@ -213,15 +212,9 @@ class GripperBridgeNode(ManagedNode):
             self.get_clock().now().nanoseconds))
 
 
-def run(node):
-    """Start the node (configured and active with autostart) and spin it."""
-    start_managed(node, node.param('autostart'))
-    rclpy.spin(node)
-
-
 def main(argv=None):
     parse_node_args('gripper_bridge', __doc__.split('\n')[0], PARAMETERS, argv)
-    return spin_node(GripperBridgeNode, argv, run=run)
+    return spin_node(GripperBridgeNode, argv, run=spin_managed)
 
 
 if __name__ == '__main__':

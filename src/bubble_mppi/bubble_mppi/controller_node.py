@@ -43,7 +43,7 @@ from bubble_msgs_py.action_space import (action_space, DEFAULT_ALPHA_IMPEDANCE_M
 from bubble_msgs_py.calibration import CalibrationError, load_calibration
 from bubble_msgs_py.contract import ContractError
 from bubble_msgs_py.health import diagnostic_array, diagnostic_status, InputHealth, OK, WARN
-from bubble_msgs_py.lifecycle import AUTOSTART, ManagedNode, start_managed
+from bubble_msgs_py.lifecycle import AUTOSTART, ManagedNode, spin_managed
 from bubble_msgs_py.msg_types import message_class
 from bubble_msgs_py.node_runner import (contract_publishers, declare_parameters,
                                         parse_node_args, spin_node, StartupError)
@@ -57,7 +57,6 @@ from bubble_msgs_py.subscription import subscribe_decoded
 from bubble_perception.device import describe_device, resolve_device
 from bubble_perception.signature import MembraneSignature
 import numpy as np
-import rclpy
 from std_msgs.msg import String
 
 MODELS = ('membrane', 'linear', 'object_pose', 'fixed', 'jacobian', 'pseudo_random')
@@ -429,12 +428,7 @@ class ControllerNode(ManagedNode):
 
 def main(argv=None):
     parse_node_args('controller', __doc__.split('\n')[0], PARAMETERS, argv)
-    return spin_node(ControllerNode, argv, run=_start_and_spin)
-
-
-def _start_and_spin(node):
-    start_managed(node, node.param('autostart'))
-    rclpy.spin(node)
+    return spin_node(ControllerNode, argv, run=spin_managed)
 
 
 if __name__ == '__main__':

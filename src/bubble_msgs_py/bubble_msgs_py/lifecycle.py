@@ -13,6 +13,7 @@ simulated-cell setups set it, and a node that cannot configure then exits with t
 
 from bubble_msgs_py.node_runner import StartupError
 from bubble_msgs_py.parameters import ParameterSpec
+import rclpy
 from rclpy.lifecycle import LifecycleNode, TransitionCallbackReturn
 
 AUTOSTART = ParameterSpec(
@@ -89,8 +90,11 @@ class ManagedNode(LifecycleNode):
         return self.lifecycle_state() == 'active'
 
 
-def start_managed(node, autostart):
+def start_managed(node, autostart, activate=True):
     """Configure and activate `node` now if `autostart`; else log how to.
+
+    `activate` False: configure only; the node activates itself when it can (the arm
+    bridge, once the arm is measured).
 
     Raises:
         StartupError: autostart and a transition failed; its one line.
@@ -100,6 +104,13 @@ def start_managed(node, autostart):
         node.get_logger().info(f'unconfigured: `ros2 lifecycle set {name} configure`, '
                                'then `activate`')
         return
-    for trigger in (node.trigger_configure, node.trigger_activate):
+    triggers = (node.trigger_configure, node.trigger_activate)[:2 if activate else 1]
+    for trigger in triggers:
         if trigger() != SUCCESS:
             raise StartupError(node.transition_error or 'lifecycle transition failed')
+
+
+def spin_managed(node, activate=True):
+    """`spin_node`'s run for a managed node: start it as its `autostart` says, then spin."""
+    start_managed(node, node.get_parameter(AUTOSTART.name).value, activate)
+    rclpy.spin(node)
