@@ -17,7 +17,7 @@ import types
 from bubble_bringup import cell_nodes
 from bubble_msgs_py import contract
 from bubble_msgs_py.node_runner import declare_parameters
-from bubble_msgs_py.process_group import module_command, NodeProcess
+from bubble_msgs_py.process_group import module_command, NodeProcess, parameter_value
 from bubble_msgs_py.qos import to_rclpy
 from diagnostic_msgs.msg import DiagnosticArray
 from helpers import parameter_file_problems, spin_until
@@ -163,12 +163,12 @@ def test_overrides_and_remaps_come_after_the_file_in_order():
 
 
 def test_a_parameter_value_is_written_as_yaml_that_ros_reads_back_as_given():
-    assert [cell_nodes.parameter_value(v) for v in (True, False, 3, 0.5, 1e-05)] == [
+    assert [parameter_value(v) for v in (True, False, 3, 0.5, 1e-05)] == [
         'true', 'false', '3', '0.5', '1e-05']
     # strings quoted: '1.0' and 'on' stay strings, '' is an empty string
-    assert [cell_nodes.parameter_value(v) for v in ('fast', '1.0', '', "it's")] == [
+    assert [parameter_value(v) for v in ('fast', '1.0', '', "it's")] == [
         "'fast'", "'1.0'", "''", "'it''s'"]
-    assert cell_nodes.parameter_value(['a', 'b']) == "['a', 'b']"
+    assert parameter_value(['a', 'b']) == "['a', 'b']"
 
 
 def test_the_launch_arguments_go_to_the_nodes_that_take_them():

@@ -244,7 +244,7 @@ def test_without_a_reset_service_the_collector_waits_for_the_tool_to_be_fed(
     with ProcessGroup() as group:
         group.start('sim_cell', sim_cell_command('pivoting', 'stick_22', 1))
         collector = group.start('collector', collector_command(
-            'pivoting', bag, 2, 1, reset_service="''", reference_frames=0,
+            'pivoting', bag, 2, 1, reset_service='', reference_frames=0,
             sequence_length=2))
         answers = []
         for count in range(1, 6):  # a sequence that drops the tool asks for it again

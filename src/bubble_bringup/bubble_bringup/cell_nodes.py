@@ -19,6 +19,7 @@ from dataclasses import dataclass
 
 from bubble_bringup.arm_gate import BACKENDS as ARM_BACKENDS
 from bubble_msgs_py import contract
+from bubble_msgs_py.process_group import ros_args
 from bubble_msgs_py.resources import config_file
 
 PACKAGE = 'bubble_bringup'
@@ -150,9 +151,8 @@ class NodeStart:
 
     def ros_arguments(self):
         """Return `--ros-args --params-file FILE [-p k:=v ...] [-r a:=b ...]`."""
-        args = ['--ros-args', '--params-file', str(self.params_file)]
-        for name, value in self.parameters.items():
-            args += ['-p', f'{name}:={parameter_value(value)}']
+        args = ['--ros-args', '--params-file', str(self.params_file),
+                *ros_args(self.parameters)[1:]]
         for source, target in self.remaps.items():
             args += ['-r', f'{source}:={target}']
         return args
@@ -192,21 +192,6 @@ def launch_node_arguments(overrides=None, camera='contract'):
                           'parameters': [str(start.params_file), start.parameters],
                           'remappings': list(start.remaps.items())})
     return arguments
-
-
-def parameter_value(value):
-    """Return `value` as the YAML of a `-p name:=value`.
-
-    Strings are quoted so that one reading like a number or a boolean ('1.0', 'on') stays
-    a string, and '' is an empty string rather than nothing.
-    """
-    if isinstance(value, bool):
-        return 'true' if value else 'false'
-    if isinstance(value, str):
-        return "'" + value.replace("'", "''") + "'"
-    if isinstance(value, (list, tuple)):
-        return '[' + ', '.join(parameter_value(item) for item in value) + ']'
-    return str(value)
 
 
 def launch_overrides(task=None, model=None, autostart=False, arm_backend=None):

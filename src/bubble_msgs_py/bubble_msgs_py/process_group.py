@@ -23,8 +23,23 @@ def ros_args(parameters):
     """Return ['--ros-args', '-p', 'name:=value', ...] for a dict of ROS parameters."""
     args = ['--ros-args']
     for name, value in parameters.items():
-        args += ['-p', f'{name}:={value}']
+        args += ['-p', f'{name}:={parameter_value(value)}']
     return args
+
+
+def parameter_value(value):
+    """Return `value` as the YAML of a `-p name:=value`.
+
+    Strings are quoted so that one reading like a number or a boolean ('1.0', 'on') stays
+    a string, and '' is an empty string rather than nothing.
+    """
+    if isinstance(value, bool):
+        return 'true' if value else 'false'
+    if isinstance(value, str):
+        return "'" + value.replace("'", "''") + "'"
+    if isinstance(value, (list, tuple)):
+        return '[' + ', '.join(parameter_value(item) for item in value) + ']'
+    return str(value)
 
 
 class NodeProcess:
