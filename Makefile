@@ -14,7 +14,7 @@ SOURCES := $(foreach p,$(PACKAGES),src/$(p)/setup.py src/$(p)/setup.cfg src/$(p)
 # Off the cell the demo and tests talk over loopback only.
 export ROS_AUTOMATIC_DISCOVERY_RANGE ?= LOCALHOST
 
-.PHONY: demo test test-cell-pins check lint bench bench-all bags accuracy dynamics pivoting drawing soak clean
+.PHONY: demo test test-cell-pins check lint bench bench-all bags docs accuracy dynamics pivoting drawing soak clean
 
 $(INSTALLED): requirements.txt $(SOURCES)
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)
@@ -101,6 +101,10 @@ accuracy: $(INSTALLED)
 # ships them.
 dynamics: $(INSTALLED)
 	$(PY) -m bubble_experiments.dynamics --out data
+
+# docs/nodes.md: every node's parameters, from their declarations (a test checks it).
+docs: $(INSTALLED)
+	$(PY) docs/nodes.py
 
 bags: $(INSTALLED)
 	$(VENV)/bin/make_sample_bags bags

@@ -1,5 +1,7 @@
 """Node parameters: one source of each default, declared with descriptors."""
 
+import importlib
+import importlib.util
 from pathlib import Path
 
 from bubble_bringup.arm_bridge_node import PARAMETERS as ARM_BRIDGE_PARAMETERS
@@ -112,3 +114,16 @@ def test_a_device_torch_cannot_use_ends_the_node_in_one_line(executable, module,
     errors = [line for line in process.lines if line.startswith('error:')]
     assert len(errors) == 1 and 'bad parameter:' in errors[0], process.output
     assert device in errors[0] and 'Traceback' not in process.output
+
+
+def test_the_parameter_reference_in_docs_is_written_from_the_declarations():
+    """docs/nodes.md is what docs/nodes.py writes from every node's PARAMETERS today."""
+    script = Path(__file__).parents[1] / 'docs' / 'nodes.py'
+    spec = importlib.util.spec_from_file_location('nodes_reference', script)
+    reference = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(reference)
+    text = reference.render()
+    assert reference.OUT.read_text() == text, 'docs/nodes.md is stale: run python docs/nodes.py'
+    for name, _, module in reference.NODES:
+        for parameter in importlib.import_module(module).PARAMETERS:
+            assert f'| `{parameter.name}` |' in text, (name, parameter.name)
