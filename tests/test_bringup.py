@@ -90,18 +90,18 @@ def test_the_launch_files_compile_and_name_existing_executables(tmp_path):
 # --- the camera driver families -----------------------------------------------------------
 
 def readme_wiring(family_topic):
-    """Return the (-r and -p) pairs of the README's deformation command for a driver family.
+    """Return the (-r and -p) pairs of docs/cell.md's deformation command for a driver family.
 
     `family_topic`: a word of its topics ('pico_flexx', 'pmd'): the command whose remaps
     name it.
     """
-    section = (REPO / 'README.md').read_text().split('### Wiring the PicoFlexx drivers')[1]
-    section = section.split('\n### ')[0]
+    section = (REPO / 'docs/cell.md').read_text().split('## Wiring the PicoFlexx drivers')[1]
+    section = section.split('\n## ')[0]
     for block in re.findall(r'```sh\n(.*?)```', section, re.S):
         remaps = dict(re.findall(r'-r (\S+):=(\S+)', block))
         if remaps and all(f'/{family_topic}_' in target for target in remaps.values()):
             return remaps, dict(re.findall(r'-p (\w+_frame):=(\S+)', block))
-    raise AssertionError(f'no README command for {family_topic}')
+    raise AssertionError(f'no docs/cell.md command for {family_topic}')
 
 
 def remaps_and_parameters(arguments):

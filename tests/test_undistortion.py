@@ -181,7 +181,7 @@ def test_perception_of_distorted_frames_with_undistortion_matches_the_ideal_fram
 
 @pytest.mark.ros
 def test_the_node_drops_depth_whose_camera_info_disagrees_and_counts_it(rclpy_context):
-    """pico_flexx_driver's topics and frames, remapped as README's "On the cell" has it."""
+    """pico_flexx_driver's topics and frames, remapped as docs/cell.md's wiring has it."""
     names = {'left': 'pico_flexx_left', 'right': 'pico_flexx_right'}
     remaps = []
     for side, name in names.items():

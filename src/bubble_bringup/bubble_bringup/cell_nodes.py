@@ -7,7 +7,7 @@ Each node starts with its file of `config/` (every parameter it declares, with i
 then the caller's overrides, then the camera driver family's remaps, so that the launch
 files and the tests run the same command line. No rclpy and no launch here.
 
-Camera driver families (README, "Wiring the PicoFlexx drivers"): `contract` (the simulated
+Camera driver families (docs/cell.md, "Wiring the PicoFlexx drivers"): `contract` (the simulated
 cell and recorded bags: no remaps), `pico_flexx` (code-iai's pico_flexx_driver, one driver
 per bubble, each stamping its own optical frame) and `pmd_royale` (pmd-royale-ros, one node
 per bubble, one fixed frame id for every camera, so the deformation node's frame checks

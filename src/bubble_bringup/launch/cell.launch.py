@@ -5,7 +5,7 @@
 `camera`: the bubbles' camera driver family (pico_flexx, pmd_royale, or contract where
 something publishes the contract's topics); `task`, `model`: the controller's;
 `autostart`: configure and activate the lifecycle nodes at start-up (default false: they
-wait for `ros2 lifecycle set`, README "Switching on"); `arm_backend`: the arm bridge's
+wait for `ros2 lifecycle set`, docs/cell.md "Switching on"); `arm_backend`: the arm bridge's
 `backend` (pose or twist). The node list, the files and the remaps are
 `bubble_bringup.cell_nodes`, which the off-cell closed loop starts as well.
 """
