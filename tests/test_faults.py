@@ -5,6 +5,7 @@ start angle with the Jacobian model (cheap, so the faults, not the model, set th
 Throughout, every command the controller sends must be finite and inside the action space.
 """
 
+from pathlib import Path
 import signal
 import time
 
@@ -31,6 +32,11 @@ CONTROLLER = {'task': 'pivoting', 'model': 'jacobian', 'goal_angle_deg': 20.0, '
 # `ClosedLoop.restart` respawns a killed node once the graph has forgotten it, and the
 # processes talk over UDP on loopback (the shared-memory segments of a killed process stay).
 UDP_ONLY = {'FASTDDS_BUILTIN_TRANSPORTS': 'UDPv4'}
+# The nodes of the kill test announce a 4 s lease instead of 20 s: the respawn's wait for
+# the graph to forget a killed node is then seconds, as a supervisor's respawn delay is.
+# (FASTRTPS_: the name Fast DDS 2.x reads)
+SHORT_LEASE = {'FASTRTPS_DEFAULT_PROFILES_FILE': str(Path(__file__).with_name(
+    'fastdds_short_lease.xml'))}
 
 
 def assert_every_command_valid(commands):
@@ -75,7 +81,7 @@ def test_the_fault_plan_drops_duplicates_reorders_delays_and_blacks_out():
 def test_every_node_killed_and_restarted_the_loop_resumes(tmp_path):
     reference = {'reference_file': str(tmp_path / 'reference.npz')}
     episode = dict(CONTROLLER, episode_file=str(tmp_path / 'episode.json'))
-    with ClosedLoop(SIM, episode, deformation=reference, env=UDP_ONLY) as loop:
+    with ClosedLoop(SIM, episode, deformation=reference, env=UDP_ONLY | SHORT_LEASE) as loop:
         assert loop.start_with_empty_membranes(), loop.watcher.reporting
         assert loop.spin_until(lambda: len(loop.watcher.steps) >= 2, 120), \
             loop.processes['controller'].output[-3000:]
