@@ -15,7 +15,7 @@ import sys
 import types
 
 from bubble_bringup import cell_nodes
-from bubble_msgs_py import contract
+from bubble_msgs_py import contract, drivers
 from bubble_msgs_py.node_runner import declare_parameters
 from bubble_msgs_py.process_group import module_command, NodeProcess, parameter_value
 from bubble_msgs_py.qos import to_rclpy
@@ -237,7 +237,7 @@ def test_the_cell_launch_file_starts_the_node_list_with_files_overrides_and_rema
     by_name = {n['name']: n for n in nodes}
     for node in cell_nodes.NODES:
         assert by_name[node.name]['parameters'][0] == str(node.params_file)
-    assert dict(by_name['deformation']['remappings']) == cell_nodes.camera_remaps('pico_flexx')
+    assert dict(by_name['deformation']['remappings']) == drivers.camera_remaps('pico_flexx')
     assert by_name['deformation']['parameters'][1] == {
         'left_frame': 'pico_flexx_left_optical_frame',
         'right_frame': 'pico_flexx_right_optical_frame'}
@@ -337,7 +337,7 @@ def test_a_node_starts_with_its_file_and_the_default_camera_remaps(node, rclpy_c
     # as cell.launch.py starts it by default; a value of the wrong type in the file would
     # end the node at start-up
     process = start_node(node, cell_nodes.node_arguments(node.name,
-                                                         camera=cell_nodes.DEFAULT_CAMERA))
+                                                         camera=drivers.DEFAULT_CAMERA))
     probe = Probe(rclpy_context)
     try:
         assert spin_until(probe, lambda: node.name in probe.reporting
@@ -346,12 +346,12 @@ def test_a_node_starts_with_its_file_and_the_default_camera_remaps(node, rclpy_c
         assert process.process.poll() is None, process.output[-3000:]
         listed = file_parameters(node.params_file)
         expected = {**listed, **cell_nodes.camera_parameters(node.name,
-                                                             cell_nodes.DEFAULT_CAMERA)}
+                                                             drivers.DEFAULT_CAMERA)}
         assert probe.parameters(node.name, list(listed)) == expected
         if node.name in cell_nodes.MANAGED:  # autostart false: waits for a person
             state = probe.call(GetState, f'/{node.name}/get_state', GetState.Request())
             assert state.current_state.id == State.PRIMARY_STATE_UNCONFIGURED
-        remaps = cell_nodes.camera_remaps(cell_nodes.DEFAULT_CAMERA, node.camera_inputs)
+        remaps = drivers.camera_remaps(drivers.DEFAULT_CAMERA, node.camera_inputs)
 
         def subscribed():
             return {topic for topic, _ in probe.get_subscriber_names_and_types_by_node(

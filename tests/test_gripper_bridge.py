@@ -5,11 +5,11 @@ import math
 from pathlib import Path
 import subprocess
 
-from bubble_bringup.gripper import (clamp_grasp_width, FingerConvention,
-                                    grasp_width_to_joint_positions, gripper_command_goal,
-                                    joint_positions_to_grasp_width)
 from bubble_msgs_py import contract
 from bubble_msgs_py.contract import ContractError
+from bubble_msgs_py.gripper_joints import (clamp_grasp_width, FingerConvention,
+                                           grasp_width_to_joint_positions, gripper_command_goal,
+                                           joint_positions_to_grasp_width)
 from bubble_msgs_py.process_group import module_command, NodeProcess
 from bubble_msgs_py.qos import to_rclpy
 from diagnostic_msgs.msg import DiagnosticArray

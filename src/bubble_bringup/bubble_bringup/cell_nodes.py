@@ -7,18 +7,16 @@ Each node starts with its file of `config/` (every parameter it declares, with i
 then the caller's overrides, then the camera driver family's remaps, so that the launch
 files and the tests run the same command line. No rclpy and no launch here.
 
-Camera driver families (docs/cell.md, "Wiring the PicoFlexx drivers"): `contract` (the simulated
-cell and recorded bags: no remaps), `pico_flexx` (code-iai's pico_flexx_driver, one driver
-per bubble, each stamping its own optical frame) and `pmd_royale` (pmd-royale-ros, one node
-per bubble, one fixed frame id for every camera, so the deformation node's frame checks
-stay off). The deformation node takes depth and camera_info from the driver; the controller
-(and the collector) only camera_info.
+The camera driver families are `bubble_msgs_py.drivers`' (docs/cell.md, "Wiring the
+PicoFlexx drivers"). The deformation node takes depth and camera_info from the driver; the
+controller (and the collector) only camera_info.
 """
 
 from dataclasses import dataclass
 
 from bubble_bringup.arm_gate import BACKENDS as ARM_BACKENDS
 from bubble_msgs_py import contract
+from bubble_msgs_py.drivers import camera_family, camera_remaps
 from bubble_msgs_py.process_group import ros_args
 from bubble_msgs_py.resources import config_file
 
@@ -65,67 +63,6 @@ BY_NAME = {node.name: node for node in NODES}
 BRIDGES = ('arm_bridge', 'gripper_bridge')
 # the lifecycle nodes: they take `autostart`, and stay unconfigured without it
 MANAGED = ('controller', 'arm_bridge', 'gripper_bridge')
-# the arm bridge's `backend` values (and the simulated arm's `arm_input`)
-
-
-@dataclass(frozen=True)
-class CameraFamily:
-    """What one camera driver family publishes, per side ('left', 'right').
-
-    depth, camera_info: the driver's topics; frames: the frame id each camera stamps,
-    which the deformation node then requires ('' where the driver stamps one frame for
-    all cameras: no check), or None: the deformation node's file says.
-    """
-
-    depth: dict
-    camera_info: dict
-    frames: dict
-
-
-def _contract(topics):
-    return {side: topics[side].name for side in contract.SIDES}
-
-
-CAMERAS = {
-    'contract': CameraFamily(_contract(contract.DEPTH_IMAGE), _contract(contract.CAMERA_INFO),
-                             None),
-    'pico_flexx': CameraFamily(
-        {side: f'/pico_flexx_{side}/image_depth' for side in contract.SIDES},
-        {side: f'/pico_flexx_{side}/camera_info' for side in contract.SIDES},
-        {side: f'pico_flexx_{side}_optical_frame' for side in contract.SIDES}),
-    'pmd_royale': CameraFamily(
-        {side: f'/pmd_{side}/depth_image_0' for side in contract.SIDES},
-        {side: f'/pmd_{side}/camera_info' for side in contract.SIDES},
-        dict.fromkeys(contract.SIDES, '')),
-}
-# On the cell the bubbles' cameras are PicoFlexx, and code-iai's driver is the family whose
-# frame ids the deformation node can check (a swapped or miswired camera is caught).
-DEFAULT_CAMERA = 'pico_flexx'
-
-
-def camera_family(camera):
-    """Return the `CameraFamily` named `camera`; ValueError names the known ones."""
-    try:
-        return CAMERAS[camera]
-    except KeyError:
-        raise ValueError(f'camera {camera!r} is not one of {", ".join(CAMERAS)}') from None
-
-
-def camera_remaps(camera, inputs=('depth', 'camera_info')):
-    """Return {contract topic: driver topic} of a family for the inputs a node reads.
-
-    Empty for `contract`, whose topics are the contract's. The collector, which reads
-    camera_info as the controller does, takes `inputs=('camera_info',)`.
-    """
-    family = camera_family(camera)
-    remaps = {}
-    for side in contract.SIDES:
-        for kind, contract_topics, driver_topics in (
-                ('depth', contract.DEPTH_IMAGE, family.depth),
-                ('camera_info', contract.CAMERA_INFO, family.camera_info)):
-            if kind in inputs and driver_topics[side] != contract_topics[side].name:
-                remaps[contract_topics[side].name] = driver_topics[side]
-    return remaps
 
 
 def camera_parameters(name, camera):

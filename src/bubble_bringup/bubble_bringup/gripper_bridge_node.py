@@ -16,16 +16,16 @@ clamped to [min_width, max_width] and sent, while the node is active, to the dri
 A width command while the node is not active is dropped and counted ('inactive').
 Measurement: /gripper/joint_states (sensor_msgs/JointState) becomes /gripper/width
 (Float64, m) in every state, since measuring commands nothing. The finger convention
-(per finger or total gap, m or mm, offset) is `bubble_bringup.gripper`'s. Bad input
+(per finger or total gap, m or mm, offset) is `bubble_msgs_py.gripper_joints`'s. Bad input
 is dropped and counted; /diagnostics once a second.
 """
 
-from bubble_bringup.gripper import (clamp_grasp_width, FingerConvention,
-                                    grasp_width_to_joint_positions, gripper_command_goal,
-                                    joint_positions_to_grasp_width, UNITS)
 from bubble_msgs_py import contract
 from bubble_msgs_py.action import width_to_grasp_width
 from bubble_msgs_py.contract import ContractError
+from bubble_msgs_py.gripper_joints import (clamp_grasp_width, FINGER_JOINTS, FingerConvention,
+                                           grasp_width_to_joint_positions, gripper_command_goal,
+                                           joint_positions_to_grasp_width, UNITS)
 from bubble_msgs_py.health import diagnostic_array, diagnostic_status, InputHealth, OK, WARN
 from bubble_msgs_py.lifecycle import AUTOSTART, ManagedNode, spin_managed
 from bubble_msgs_py.node_runner import (contract_publishers, declare_parameters,
@@ -44,7 +44,7 @@ PARAMETERS = [
     ParameterSpec('backend', 'joint_trajectory',
                   "'joint_trajectory' (a position controller's JointTrajectory) or "
                   "'gripper_action' (control_msgs GripperCommand)", choices=BACKENDS),
-    ParameterSpec('joint_names', ['left_finger_joint', 'right_finger_joint'],
+    ParameterSpec('joint_names', list(FINGER_JOINTS),
                   "the driver's finger joints: one or two per finger, or one for the total "
                   'gap'),
     ParameterSpec('per_finger', True, "true: each joint is one finger's travel (grasp "

@@ -11,13 +11,14 @@ wait for `ros2 lifecycle set`, docs/cell.md "Switching on"); `arm_backend`: the 
 """
 
 from bubble_bringup import cell_nodes
+from bubble_msgs_py import drivers
 from launch import LaunchDescription
 from launch.actions import DeclareLaunchArgument, OpaqueFunction
 from launch_ros.actions import Node
 
 ARGUMENTS = (
-    ('camera', cell_nodes.DEFAULT_CAMERA, 'camera driver family of the bubbles',
-     tuple(cell_nodes.CAMERAS)),
+    ('camera', drivers.DEFAULT_CAMERA, 'camera driver family of the bubbles',
+     tuple(drivers.CAMERAS)),
     ('task', 'pivoting', "the controller's task: pivoting or drawing", None),
     ('model', 'membrane', "the controller's dynamics model", None),
     ('autostart', 'false', 'configure and activate the lifecycle nodes at start-up',

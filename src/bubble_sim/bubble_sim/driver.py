@@ -17,6 +17,7 @@ from dataclasses import dataclass
 import math
 
 from bubble_msgs_py.contract import ContractError
+from bubble_msgs_py.gripper_joints import FINGER_JOINTS
 from bubble_msgs_py.se3 import (axis_angle_to_matrix, invert_transform, matrix_to_axis_angle,
                                 rotation_x, transform_wrench)
 import numpy as np
@@ -77,7 +78,7 @@ class DriverInterface:
         finger_joints: the gripper's two joint names; each finger is at half the width.
     """
 
-    def __init__(self, mounting, finger_joints=('left_finger_joint', 'right_finger_joint')):
+    def __init__(self, mounting, finger_joints=FINGER_JOINTS):
         if len(finger_joints) != 2 or len(set(finger_joints)) != 2 or not all(finger_joints):
             raise ValueError(f'finger_joints needs two distinct joint names, got '
                              f'{list(finger_joints)}')

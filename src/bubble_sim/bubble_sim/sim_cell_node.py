@@ -45,6 +45,7 @@ from bubble_msgs_py.action import delta_to_motion, width_to_grasp_width
 from bubble_msgs_py.action_space import TASKS
 from bubble_msgs_py.calibration import load_arm_mounting
 from bubble_msgs_py.contract import ContractError
+from bubble_msgs_py.gripper_joints import FINGER_JOINTS
 from bubble_msgs_py.health import diagnostic_array, diagnostic_status, ERROR, InputHealth, OK
 from bubble_msgs_py.node_runner import (contract_publishers, declare_parameters,
                                         parse_node_args, spin_node, StartupError)
@@ -97,7 +98,7 @@ PARAMETERS = [
     ParameterSpec('arm_input', 'pose',
                   "driver interface: the arm takes target poses ('pose') or twists ('twist') "
                   'of the flange', choices=('pose', 'twist')),
-    ParameterSpec('finger_joints', ['left_finger_joint', 'right_finger_joint'],
+    ParameterSpec('finger_joints', list(FINGER_JOINTS),
                   "driver interface: the gripper's two joints, each at half the width (m)"),
     ParameterSpec('distortion_model', '',
                   "the membrane cameras' lens: '' (ideal pinhole images), or distorted "

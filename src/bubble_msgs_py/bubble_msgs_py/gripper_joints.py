@@ -18,7 +18,9 @@ whatever the driver's unit, and the joint's position in metres grows with the wi
 
 A measured JointState becomes a grasp width by the inverse; the fingers of a per-finger
 driver must agree (within `finger_tolerance`), or the message is refused: which finger to
-believe is not the bridge's guess. This module needs no rclpy.
+believe is not the bridge's guess. The gripper bridge converts live messages with it, and
+the bags recorded on a cell are read through it (`bubble_msgs_py.bag.cell_bag`). This
+module needs no rclpy.
 """
 
 from dataclasses import dataclass
@@ -28,6 +30,9 @@ from bubble_msgs_py.contract import ContractError
 
 # joint units per metre
 UNITS = {'m': 1.0, 'mm': 1000.0}
+# the finger joints' names where the driver's are not given (the gripper bridge's default,
+# the simulated cell's fingers)
+FINGER_JOINTS = ('left_finger_joint', 'right_finger_joint')
 
 
 @dataclass(frozen=True)
