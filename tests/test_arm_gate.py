@@ -37,12 +37,12 @@ def test_a_wrench_moved_to_another_frame_and_back_is_unchanged(transform, wrench
 
 @given(poses)
 def test_flange_and_grasp_poses_round_trip(flange):
-    gate = ArmGate(GateLimits(), MOUNTING.flange_to_grasp, MOUNTING.sensor_to_grasp)
+    gate = ArmGate(GateLimits(), MOUNTING)
     np.testing.assert_allclose(gate.flange_pose(gate.grasp_pose(flange)), flange, atol=1e-12)
 
 
 def test_a_push_on_the_tool_tip_reads_as_a_torque_at_the_sensor_and_not_at_the_grasp():
-    gate = ArmGate(GateLimits(), MOUNTING.flange_to_grasp, MOUNTING.sensor_to_grasp)
+    gate = ArmGate(GateLimits(), MOUNTING)
     # 10 N along the grasp's y, applied at the grasp's origin: in the sensor frame it is a
     # force along -y and, 0.15 m away, a torque
     at_sensor = transform_wrench([0, 10.0, 0, 0, 0, 0], MOUNTING.sensor_to_grasp)
@@ -57,7 +57,7 @@ def flange_at(z=0.4, y=0.0):
 
 
 def active_gate(limits=GateLimits(), measured=None):
-    gate = ArmGate(limits, MOUNTING.flange_to_grasp, MOUNTING.sensor_to_grasp)
+    gate = ArmGate(limits, MOUNTING)
     gate.measure_pose(flange_at() if measured is None else measured, 0.0, 0.0)
     gate.measure_wrench(np.zeros(6), 0.0)
     gate.activate(0.0)
@@ -69,7 +69,7 @@ def delta(dy=0.0, dz=0.0, dphi=0.0):
 
 
 def test_activation_needs_fresh_measurements():
-    gate = ArmGate(GateLimits(), MOUNTING.flange_to_grasp, MOUNTING.sensor_to_grasp)
+    gate = ArmGate(GateLimits(), MOUNTING)
     with pytest.raises(GateError, match='no measured pose never'):
         gate.activate(0.0)
     gate.measure_pose(flange_at(), 0.0, 0.0)

@@ -4,14 +4,15 @@ import math
 
 from bubble_dynamics.checkpoint import (CheckpointError, load_checkpoint, read_checkpoint,
                                         save_checkpoint)
-from bubble_dynamics.collection import (DrawingLine, jacobian_drawing_action, marker,
-                                        parse_marker, PivotingPolicy, SettleDetector)
+from bubble_dynamics.collection import (DrawingLine, jacobian_drawing_action, PivotingPolicy,
+                                        SettleDetector)
 from bubble_dynamics.models import (LinearDynamics, make_model, MembraneDynamics,
                                     MODEL_KINDS, Normalization, PointNet, TactileAutoencoder)
 from bubble_dynamics.poses import pose_error, robot_action
 from bubble_dynamics.training import DynamicsModule, TrainConfig
 from bubble_msgs_py.action import action_to_delta_matrix
 from bubble_msgs_py.action_space import pivoting_space
+from bubble_msgs_py.markers import marker, parse_marker
 from bubble_perception.se3_torch import matrix_to_pose6, pose6_to_matrix
 import numpy as np
 import pytest

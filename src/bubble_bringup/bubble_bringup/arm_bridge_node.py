@@ -97,7 +97,7 @@ class ArmBridgeNode(ManagedNode):
         except CalibrationError as err:
             raise StartupError(str(err)) from None
         limits = dataclass_from_parameters(GateLimits, self.param)
-        self.gate = ArmGate(limits, mounting.flange_to_grasp, mounting.sensor_to_grasp)
+        self.gate = ArmGate(limits, mounting)
         self.stamp_guards = {name: StampGuard(CLOCK_JUMP_S * 1e9)
                              for name in ('pose', 'wrench', 'delta')}
         self.get_logger().info(f'arm bridge configured: {self.backend} backend, calibration '

@@ -26,8 +26,7 @@ from dataclasses import dataclass, field
 import math
 
 from bubble_msgs_py.parameters import parameter
-from bubble_msgs_py.se3 import (axis_angle_to_matrix, invert_transform, matrix_to_axis_angle,
-                                transform_wrench)
+from bubble_msgs_py.se3 import axis_angle_to_matrix, invert_transform, matrix_to_axis_angle
 import numpy as np
 
 # the driver interfaces the arm bridge commands: a target pose, or a twist
@@ -124,15 +123,14 @@ class ArmGate:
 
     Args:
         limits: `GateLimits`.
-        flange_to_grasp, sensor_to_grasp: T_flange_grasp and T_sensor_grasp (4, 4), from the
-            calibration's `arm` section.
+        mounting: the `ArmMounting` (T_flange_grasp, T_sensor_grasp) of the calibration's
+            `arm` section.
     """
 
-    def __init__(self, limits, flange_to_grasp, sensor_to_grasp):
+    def __init__(self, limits, mounting):
         self.limits = limits
-        self.flange_to_grasp = np.asarray(flange_to_grasp, dtype=np.float64)
-        self.grasp_to_flange = invert_transform(self.flange_to_grasp)
-        self.grasp_to_sensor = invert_transform(sensor_to_grasp)
+        self.mounting = mounting
+        self.grasp_to_flange = invert_transform(self.mounting.flange_to_grasp)
         self.active, self.hold_cause = False, None
         self.measured, self.wrench = None, None  # T_base_flange; (6,) at the grasp
         self.measured_at, self.wrench_at = -math.inf, -math.inf  # arrival times (s)
@@ -141,7 +139,7 @@ class ArmGate:
 
     def grasp_pose(self, flange_pose):
         """Return T_base_grasp (4, 4) of a T_base_flange."""
-        return flange_pose @ self.flange_to_grasp
+        return self.mounting.grasp_pose(flange_pose)
 
     def flange_pose(self, grasp_pose):
         """Return T_base_flange (4, 4) of a T_base_grasp."""
@@ -166,7 +164,7 @@ class ArmGate:
         Returns the wrench (6,) at the grasp frame, for `/arm/wrench`. While active, one
         beyond the limits holds at once.
         """
-        self.wrench = transform_wrench(sensor_wrench, self.grasp_to_sensor)
+        self.wrench = self.mounting.grasp_wrench(sensor_wrench)
         self.wrench_at = now
         if self.active and self.hold_cause is None:
             over = self._over_limit()

@@ -16,37 +16,15 @@ does not need ROS:
   has no yaw, so a line's direction comes from its random steps, not from a rotation).
 - `SettleDetector`: the cell has settled when the grasp pose, the width and the wrench
   have stopped changing (first and second half of a window agree within tolerances).
-- markers: one JSON line per event, recorded on /collector/marker, that the dataset reads.
 """
 
 from collections import deque
 from dataclasses import dataclass
-import json
 import math
 
 from bubble_msgs_py.action import action_to_delta_matrix
 from bubble_msgs_py.action_space import GRASP_WIDTH_BAND, width_band_limits
 import numpy as np
-
-MARKER_EVENTS = ('reference', 'sequence', 'observation', 'action', 'discard', 'done')
-
-
-def marker(event, **fields):
-    """Return the JSON text of a collection marker."""
-    if event not in MARKER_EVENTS:
-        raise ValueError(f'unknown marker event {event!r}')
-    return json.dumps({'event': event, **fields}, sort_keys=True)
-
-
-def parse_marker(text):
-    """Return the dict of a marker's JSON text; ValueError if it is not one."""
-    try:
-        data = json.loads(text)
-    except json.JSONDecodeError as err:
-        raise ValueError(f'collection marker is not JSON: {err}') from None
-    if not isinstance(data, dict) or data.get('event') not in MARKER_EVENTS:
-        raise ValueError(f'not a collection marker: {text[:80]!r}')
-    return data
 
 
 def random_action(space, rng, start_width, width_band=GRASP_WIDTH_BAND):

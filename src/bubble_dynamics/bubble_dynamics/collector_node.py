@@ -39,14 +39,14 @@ import math
 from pathlib import Path
 import time
 
-from bubble_dynamics.collection import (DrawingPolicy, GraspWatch, marker, PivotingPolicy,
-                                        SettleDetector)
+from bubble_dynamics.collection import DrawingPolicy, GraspWatch, PivotingPolicy, SettleDetector
 from bubble_msgs_py import contract, decoders
 from bubble_msgs_py.action import action_to_commands
 from bubble_msgs_py.action_space import action_space, TASKS
 from bubble_msgs_py.bag import BagWriter
 from bubble_msgs_py.contract import ContractError
 from bubble_msgs_py.health import diagnostic_array, diagnostic_status, InputHealth, OK
+from bubble_msgs_py.markers import marker
 from bubble_msgs_py.msg_types import message_class
 from bubble_msgs_py.node_runner import (contract_publishers, declare_parameters,
                                         parse_node_args, spin_node, StartupError)

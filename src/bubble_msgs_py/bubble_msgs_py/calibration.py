@@ -24,7 +24,8 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from bubble_msgs_py.contract import SIDES
-from bubble_msgs_py.se3 import is_rotation, make_transform, quaternion_to_matrix
+from bubble_msgs_py.se3 import (invert_transform, is_rotation, make_transform,
+                                quaternion_to_matrix, transform_wrench)
 import numpy as np
 import yaml
 
@@ -91,10 +92,25 @@ def load_calibration(path):
 
 @dataclass(frozen=True)
 class ArmMounting:
-    """The gripper's fixed mounting: T_flange_grasp and T_sensor_grasp, (4, 4) each, metres."""
+    """The gripper's fixed mounting: T_flange_grasp and T_sensor_grasp, (4, 4) each, metres.
+
+    The arm bridge converts the driver's live messages with it, and the readers of bags
+    recorded on a cell the recorded ones, so both give the same grasp pose and wrench.
+    """
 
     flange_to_grasp: np.ndarray
     sensor_to_grasp: np.ndarray
+
+    def grasp_pose(self, flange_pose):
+        """Return T_base_grasp (4, 4) of a measured T_base_flange (4, 4)."""
+        return np.asarray(flange_pose, dtype=np.float64) @ self.flange_to_grasp
+
+    def grasp_wrench(self, sensor_wrench):
+        """Return the wrench (6,) at the grasp frame of one (6,) in the force sensor's frame.
+
+        Force (N) then torque (N m), each about its frame's origin.
+        """
+        return transform_wrench(sensor_wrench, invert_transform(self.sensor_to_grasp))
 
 
 def load_arm_mounting(path):

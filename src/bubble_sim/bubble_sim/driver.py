@@ -85,11 +85,10 @@ class DriverInterface:
         self.mounting = mounting
         self.finger_joints = tuple(finger_joints)
         self._grasp_to_flange = invert_transform(mounting.flange_to_grasp)
-        self._grasp_to_sensor = invert_transform(mounting.sensor_to_grasp)
 
     def target_grasp(self, base_to_flange):
         """Return the `PlanarTarget` commanded by a flange target T_base_flange (4, 4)."""
-        return planar_target(base_to_flange @ self.mounting.flange_to_grasp)
+        return planar_target(self.mounting.grasp_pose(base_to_flange))
 
     def flange_pose(self, base_to_grasp):
         """Return T_base_flange (4, 4) of a grasp pose T_base_grasp."""
@@ -104,7 +103,7 @@ class DriverInterface:
 
     def grasp_wrench(self, sensor_wrench):
         """Return a sensor-frame wrench (6,) re-expressed at the grasp frame, in it."""
-        return transform_wrench(sensor_wrench, self._grasp_to_sensor)
+        return self.mounting.grasp_wrench(sensor_wrench)
 
     def twist_target(self, pose, linear, angular, dt):
         """Return the `PlanarTarget` after moving the grasp `pose` (y, z, phi) by a flange twist.
