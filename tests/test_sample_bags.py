@@ -5,7 +5,7 @@ from pathlib import Path
 
 from bubble_msgs_py.bag import BagReader
 from bubble_msgs_py.pose import pose_stamped_to_matrix, tool_angle
-from bubble_sim.sample_bags import main as make_sample_bags
+from bubble_sim.sample_bags import EPISODES, main as make_sample_bags
 import numpy as np
 
 BAGS = Path(__file__).resolve().parents[1] / 'bags'
@@ -32,7 +32,8 @@ def test_sample_bags_hold_ten_or_more_actions_of_each_task():
 
 def test_one_command_regenerates_the_bags_byte_for_byte(tmp_path):
     assert make_sample_bags([str(tmp_path)]) == 0
-    for name in NAMES:
+    assert set(NAMES) < set(EPISODES)  # the cell-shaped bag too (tests/test_cell_bags.py)
+    for name in EPISODES:
         comparison = filecmp.dircmp(BAGS / name, tmp_path / name)
         assert not comparison.left_only and not comparison.right_only
         for file in comparison.common_files:

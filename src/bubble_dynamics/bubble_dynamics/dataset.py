@@ -4,7 +4,10 @@ A bag from `collector` holds, per settled state, the depth images of both bubble
 grasp pose, width and tool pose, followed by a marker; the empty-membrane reference frames
 come first; the action of each step is in its 'action' marker. This module replays the
 markers, runs the perception's membrane signature on every observation (the reference
-from the bag's own frames) and pairs consecutive observations of each kept sequence.
+from the bag's own frames; depth undistorted by its camera_info, as the deformation node
+does) and pairs consecutive observations of each kept sequence. A bag recorded on a cell
+with the drivers' topics is read through `CellBag` (topic map, grasp pose from /tf, the
+wrench at the grasp frame).
 
 Per transition: tactile maps (2, 20, 25) m, wrench (6,), grasp pose (6,) (position +
 axis-angle), tool pose (6,) (NaN where the bag has none), action (4,), the same state one
@@ -19,22 +22,23 @@ from dataclasses import dataclass, fields
 import hashlib
 from pathlib import Path
 
-from bubble_dynamics.collection import parse_marker
 from bubble_msgs_py import contract
-from bubble_msgs_py.bag import BagReader
+from bubble_msgs_py.bag import CellBag, CellBagSettings
 from bubble_msgs_py.calibration import load_calibration
 from bubble_msgs_py.camera_info import camera_info_to_intrinsics
 from bubble_msgs_py.image import depth_image_to_metres
+from bubble_msgs_py.markers import parse_marker
 from bubble_msgs_py.point_cloud import point_cloud_to_xyz
 from bubble_msgs_py.pose import pose_stamped_to_matrix, wrench_stamped_to_vector
 from bubble_msgs_py.resources import config_file
 from bubble_msgs_py.se3 import matrix_to_pose6
 from bubble_perception.closest_point_field import default_cache_dir
 from bubble_perception.signature import MembraneSignature
+from bubble_perception.undistortion import Undistorter
 import numpy as np
 import torch
 
-DATASET_VERSION = 2
+DATASET_VERSION = 3
 MODEL_POINTS = 512  # tool model points per object for the PointNet embedding
 MARKER_TOPIC = contract.COLLECTOR_MARKER.name
 TOOL_POSE_TOPICS = (contract.SIM_TOOL_POSE.name, contract.TOOL_POSE.name)
@@ -94,8 +98,9 @@ class Transitions:
                            models=torch.stack(models), tool_names=names)
 
 
-def _bag_key(paths):
+def _bag_key(paths, settings=CellBagSettings()):
     digest = hashlib.sha256(str(DATASET_VERSION).encode())
+    digest.update(repr(settings).encode())
     for path in paths:
         for file in sorted(Path(path).iterdir()):
             stat = file.stat()
@@ -103,22 +108,27 @@ def _bag_key(paths):
     return digest.hexdigest()[:24]
 
 
-def load_transitions(paths, cache_dir=None, calibration_file=None):
-    """Return the `Transitions` of collector bags (folders), built or from the cache."""
+def load_transitions(paths, cache_dir=None, calibration_file=None, settings=CellBagSettings()):
+    """Return the `Transitions` of collector bags (folders), built or from the cache.
+
+    `settings`: how to read bags recorded on a cell (`CellBagSettings`: topic map, the
+    arm's calibration); the default reads the contract's topics.
+    """
     paths = [Path(p) for p in paths]
     if not paths:
         raise DatasetError('no bags given')
     parts = []
     for path in paths:
         cache = None if cache_dir is False else (
-            Path(cache_dir or default_cache_dir()) / f'transitions_{_bag_key([path])}.pt')
+            Path(cache_dir or default_cache_dir())
+            / f'transitions_{_bag_key([path], settings)}.pt')
         if cache is not None and cache.exists():
             try:
                 parts.append(Transitions(**torch.load(cache, weights_only=True)))
                 continue
             except (OSError, RuntimeError, TypeError, EOFError):
                 pass  # a damaged cache file is rebuilt
-        part = transitions_from_bag(path, calibration_file)
+        part = transitions_from_bag(path, calibration_file, settings)
         if cache is not None:
             cache.parent.mkdir(parents=True, exist_ok=True)
             temporary = cache.with_suffix('.tmp')
@@ -174,11 +184,14 @@ class _Replay:
             self.tools[mark['sequence']] = mark.get('tool', '')
 
 
-def transitions_from_bag(path, calibration_file=None):
-    """Return the `Transitions` of one collector bag (see the module docstring)."""
+def transitions_from_bag(path, calibration_file=None, settings=CellBagSettings()):
+    """Return the `Transitions` of one collector bag (see the module docstring).
+
+    `calibration_file`: the cameras' extrinsics; `settings`: as `load_transitions`'.
+    """
     path = Path(path)
     replay = _Replay(path)
-    with BagReader(path) as reader:
+    with CellBag(path, settings) as reader:
         if MARKER_TOPIC not in reader.topics:
             raise DatasetError(f'{path}: no {MARKER_TOPIC} topic: not a collector bag')
         for message in reader.messages():
@@ -193,8 +206,11 @@ def transitions_from_bag(path, calibration_file=None):
                            'cannot be processed')
     calibration = load_calibration(calibration_file or config_file('bubble_msgs_py',
                                                                    'calibration.yaml'))
+    # the camera_info of the images, as the deformation node undistorts them
+    undistort = _undistorted_by(replay.intrinsics)
     signature = MembraneSignature(replay.intrinsics, calibration)
-    signature.set_reference(replay.reference)
+    signature.set_reference({side: [undistort(side, depth) for depth in frames]
+                             for side, frames in replay.reference.items()})
     pairs = [(key, (key[0], key[1] + 1)) for key in sorted(replay.actions)
              if key[0] not in replay.discarded and key in replay.observations
              and (key[0], key[1] + 1) in replay.observations]
@@ -203,7 +219,10 @@ def transitions_from_bag(path, calibration_file=None):
                            'observation) in a kept sequence')
     states = {}
     for key in {k for pair in pairs for k in pair}:
-        states[key] = _state(signature, replay.observations[key])
+        observation = dict(replay.observations[key])
+        for side in contract.SIDES:
+            observation[side] = undistort(side, observation[side])
+        states[key] = _state(signature, observation)
     columns = {name: [] for name in ('tactile', 'wrench', 'grasp_pose', 'tool_pose')}
     nexts = {name: [] for name in columns}
     for before, after in pairs:
@@ -221,6 +240,12 @@ def transitions_from_bag(path, calibration_file=None):
         tool=torch.zeros(len(pairs), dtype=torch.long),
         models=torch.as_tensor(model, dtype=torch.float32)[None],
         tool_names=[_tool_name([replay.tools.get(before[0], '') for before, _ in pairs])])
+
+
+def _undistorted_by(intrinsics):
+    """Return undistort(side, depth (H, W) m) by each side's camera_info (`Undistorter`)."""
+    undistorter = Undistorter()
+    return lambda side, depth: undistorter.undistort(depth, intrinsics[side])
 
 
 def _tool_name(names):

@@ -23,6 +23,7 @@ from bubble_dynamics.models import LEARNED, make_model, MODEL_KINDS
 from bubble_dynamics.training import (AutoencoderModule, config_dict, DynamicsModule,
                                       evaluate, fit, fit_normalization, TrainConfig)
 from bubble_msgs_py.bag import BagError, BagReader
+from bubble_msgs_py.bag.cell_bag import add_arguments, settings_from_arguments
 import lightning as L
 
 TACTILE_MODELS = ('membrane', 'linear', 'fixed')
@@ -80,6 +81,7 @@ def main(argv=None):
                         'training one')
     parser.add_argument('--models', nargs='+', default=list(MODEL_KINDS),
                         choices=MODEL_KINDS, help='the models to train and report')
+    add_arguments(parser)
     args = parser.parse_args(argv)
     config = TrainConfig(autoencoder_epochs=args.autoencoder_epochs,
                          dynamics_epochs=args.epochs, batch_size=args.batch_size,
@@ -87,10 +89,12 @@ def main(argv=None):
     L.seed_everything(config.seed, workers=True, verbose=False)
     start = time.monotonic()
     try:
-        data = {task: load_transitions(bags) for task, bags in find_bags(args.bags).items()}
-        unseen = {task: load_transitions(bags)
+        settings = settings_from_arguments(args)
+        data = {task: load_transitions(bags, settings=settings)
+                for task, bags in find_bags(args.bags).items()}
+        unseen = {task: load_transitions(bags, settings=settings)
                   for task, bags in find_bags(args.unseen).items()} if args.unseen else {}
-    except (DatasetError, BagError) as err:
+    except (DatasetError, BagError, ValueError) as err:
         print(f'error: {err}', file=sys.stderr)
         return 1
     if not data:

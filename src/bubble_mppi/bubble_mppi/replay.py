@@ -12,10 +12,17 @@ s_t+1 the replay reports:
   the robot action model's alone;
 - the action the controller would have taken at s_t.
 
+Without ground truth (a bag recorded on a cell) the report says so and gives, for every
+depth pair, the live estimate instead (tool angle, position, valid), with its spread
+while the arm stands still: the standard deviation of the valid estimates between two
+actions, the median over those stretches.
+
 It writes `report.json` and PNG figures (the deformation maps of each state, predicted
 against recorded tactile maps, errors over time) into DIR and prints a summary with the
-replay's speed against real time. Works on the sample bags and any bag that follows the
-contract (the gripper empty for its first depth pairs, which become the reference).
+replay's speed against real time. Works on the sample bags, on any bag that follows the
+contract, and on bags recorded on a cell with `ros2 bag record` (`--camera`, `--remap`,
+`--calibration`: see `bubble_msgs_py.bag.cell_bag`); the gripper must be empty for the
+first depth pairs, which become the reference.
 """
 
 import argparse
@@ -33,7 +40,8 @@ from bubble_mppi.costs import make_goal
 from bubble_msgs_py import contract
 from bubble_msgs_py.action import commands_to_action
 from bubble_msgs_py.action_space import action_space
-from bubble_msgs_py.bag import BagError, BagMessage, BagReader
+from bubble_msgs_py.bag import BagError, BagMessage, CellBag
+from bubble_msgs_py.bag.cell_bag import add_arguments, settings_from_arguments
 from bubble_msgs_py.contract import ContractError
 from bubble_msgs_py.point_cloud import point_cloud_to_xyz
 from bubble_msgs_py.pose import tool_angle
@@ -97,12 +105,19 @@ def main(argv=None):
     parser.add_argument('--goal-deg', type=float, default=0.0, help='pivoting goal angle')
     parser.add_argument('--samples', type=int, default=100, help='MPPI samples')
     parser.add_argument('--no-figures', action='store_true')
+    add_arguments(parser)
     args = parser.parse_args(argv)
-    torch.set_grad_enabled(False)
     keep_freed_memory()
+    with torch.no_grad():  # a context, so that a caller in the same process keeps autograd
+        return _replay(args)
+
+
+def _replay(args):
+    """Run `main`'s replay of parsed arguments; its exit status."""
     start = time.perf_counter()
     try:
-        with BagReader(args.bag) as reader:  # one pass: the commands come with perception
+        settings = settings_from_arguments(args)
+        with CellBag(args.bag, settings) as reader:  # one pass: commands with perception
             duration_s = (reader.time_span_ns[1] - reader.time_span_ns[0]) / 1e9
             tool_points = _tool_model(reader)
             steps, commands = [], []
@@ -110,6 +125,8 @@ def main(argv=None):
                 (commands if isinstance(item, BagMessage) else steps).append(item)
             actions = recorded_actions(reader, commands)
             task = task_of(reader, actions)
+            bag_notes = {'ground_truth': reader.ground_truth, 'derived': reader.derived,
+                         'unconverted': reader.counts}
     except (BagError, ValueError) as err:
         print(f'error: {err}', file=sys.stderr)
         return 1
@@ -123,6 +140,7 @@ def main(argv=None):
         print(f'error: {err}', file=sys.stderr)
         return 1
     report = replay_report(args, task, steps, actions, model, duration_s, tool_points)
+    report.update(bag_notes)
     report['replay_s'] = time.perf_counter() - start
     report['speed_vs_real_time'] = duration_s / report['replay_s']
     args.out.mkdir(parents=True, exist_ok=True)
@@ -151,6 +169,41 @@ def _pose_errors(steps):
                      'position_error_mm': 1e3 * float(np.linalg.norm(
                          estimate[1:3, 3] - step.truth[1:3, 3]))})
     return rows
+
+
+def live_estimates(steps):
+    """Return a row per depth pair: the live estimate's tool angle (deg), y and z (mm), valid."""
+    rows = []
+    for step in steps:
+        estimate = step.estimate.transform[0].numpy()
+        rows.append({'stamp_s': step.stamp_ns / 1e9, 'valid': bool(step.estimate.valid[0]),
+                     'angle_deg': math.degrees(tool_angle(estimate)),
+                     'y_mm': 1e3 * float(estimate[1, 3]), 'z_mm': 1e3 * float(estimate[2, 3])})
+    return rows
+
+
+def estimate_spread(rows, actions):
+    """Return the median over still stretches of the valid estimates' std (deg, mm), or Nones.
+
+    A still stretch: the depth pairs between two recorded actions (the arm settles before
+    each action), at least three valid estimates; the angle's spread is taken about the
+    stretch's circular mean, y and z's together as one distance.
+    """
+    bounds = [-math.inf] + [stamp / 1e9 for stamp, _ in actions] + [math.inf]
+    angles, positions = [], []
+    for low, high in zip(bounds, bounds[1:]):
+        still = [r for r in rows if r['valid'] and low < r['stamp_s'] <= high]
+        if len(still) < 3:
+            continue
+        angle = np.radians([r['angle_deg'] for r in still])
+        mean = math.atan2(np.sin(angle).mean(), np.cos(angle).mean())
+        angles.append(math.degrees(float(np.sqrt(np.mean(
+            np.square(np.angle(np.exp(1j * (angle - mean)))))))))
+        yz = np.array([[r['y_mm'], r['z_mm']] for r in still])
+        positions.append(float(np.sqrt(np.mean(np.sum(np.square(yz - yz.mean(0)), 1)))))
+    if not angles:
+        return None, None
+    return float(np.median(angles)), float(np.median(positions))
 
 
 def replay_report(args, task, steps, actions, model, duration_s, tool_points):
@@ -192,7 +245,12 @@ def replay_report(args, task, steps, actions, model, duration_s, tool_points):
         transitions.append(row)
     poses = _pose_errors(steps)
     valid = [row for row in poses if row['valid']]
+    estimates = live_estimates(steps)
+    spread_deg, spread_mm = estimate_spread(estimates, actions)
     summary = {
+        'estimate_valid': sum(row['valid'] for row in estimates),
+        'estimate_spread_deg': spread_deg,
+        'estimate_spread_mm': spread_mm,
         'pose_angle_median_deg': _median(valid, 'angle_error_deg'),
         'pose_position_median_mm': _median(valid, 'position_error_mm'),
         'pose_valid': len(valid),
@@ -207,7 +265,8 @@ def replay_report(args, task, steps, actions, model, duration_s, tool_points):
     }
     return {'bag': str(args.bag), 'task': task, 'model': model.kind,
             'duration_s': duration_s, 'depth_pairs': len(steps), 'actions': len(actions),
-            'summary': summary, 'pose_errors': poses, 'transitions': transitions}
+            'summary': summary, 'pose_errors': poses, 'estimates': estimates,
+            'transitions': transitions}
 
 
 def _tool_model(reader):
@@ -254,9 +313,20 @@ def print_summary(report):
     fmt = lambda v, unit: '-' if v is None else f'{v:.2f} {unit}'  # noqa: E731
     print(f'replay: {report["bag"]} ({report["task"]}, {report["model"]} model): '
           f'{report["depth_pairs"]} depth pairs, {report["actions"]} actions')
-    print(f'  pose error median: {fmt(s["pose_angle_median_deg"], "deg")}, '
-          f'{fmt(s["pose_position_median_mm"], "mm")} ({s["pose_valid"]} pairs with a pose '
-          f'of {len(report["pose_errors"])} with ground truth)')
+    for name, how in report.get('derived', {}).items():
+        print(f'  {name}: derived from {how}')
+    for reason, count in report.get('unconverted', {}).items():
+        print(f'  dropped {count} message(s): {reason}')
+    if report['pose_errors']:
+        print(f'  pose error median: {fmt(s["pose_angle_median_deg"], "deg")}, '
+              f'{fmt(s["pose_position_median_mm"], "mm")} ({s["pose_valid"]} pairs with a '
+              f'pose of {len(report["pose_errors"])} with ground truth)')
+    else:
+        print('  no ground truth in this bag (no /sim/tool_pose): the pose error is not '
+              'measured')
+    print(f'  live pose estimates: {s["estimate_valid"]} valid of {report["depth_pairs"]} '
+          f'depth pairs; spread while still {fmt(s["estimate_spread_deg"], "deg")}, '
+          f'{fmt(s["estimate_spread_mm"], "mm")} (median std between actions)')
     print(f'  prediction error mean: tactile {fmt(s["tactile_error_mean_mm"], "mm")}, '
           f'wrench {fmt(s["wrench_error_mean_n"], "N")}')
     print(f'  grasp pose prediction RMS: {fmt(s["grasp_error_rms_mm"], "mm")}, '

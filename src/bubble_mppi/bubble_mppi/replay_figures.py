@@ -83,10 +83,19 @@ def _errors(path, report, start_s):
         times = [p['stamp_s'] - start_s for p in poses]
         top.plot(times, [p['angle_error_deg'] for p in poses], label='angle (deg)')
         top.plot(times, [p['position_error_mm'] for p in poses], label='position (mm)')
+        top.set_ylabel('error')
+        top.set_title('pose estimate against ground truth')
+    else:  # no ground truth: the live estimate itself
+        estimates = [row for row in report['estimates'] if row['valid']]
+        times = [e['stamp_s'] - start_s for e in estimates]
+        top.plot(times, [e['angle_deg'] for e in estimates], label='tool angle (deg)')
+        top.plot(times, [e['y_mm'] for e in estimates], label='y (mm)')
+        top.plot(times, [e['z_mm'] for e in estimates], label='z (mm)')
+        top.set_ylabel('estimate')
+        top.set_title('live pose estimate (no ground truth in this bag)')
+    if top.lines:
         top.legend()
     top.set_xlabel("time since the bag's start (s)")
-    top.set_ylabel('error')
-    top.set_title('pose estimate against ground truth')
     transitions = report['transitions']
     steps = [t['step'] for t in transitions]
     bottom.plot(steps, [t.get('tactile_error_mm', np.nan) for t in transitions], 'o-',

@@ -4,6 +4,8 @@ Stands in for `ros2 bag record` off the cell and takes its common arguments:
 
     bag_record -o DIR /topic_a /topic_b      # or --topics /topic_a /topic_b
     bag_record -a -o DIR                     # every topic, as it appears
+    bag_record --preset cell -o DIR          # what training and replay need from a cell
+    bag_record --preset cell --list          # those topics, for `ros2 bag record`
 
 Each topic is subscribed once a publisher of it is discovered, with QoS adapted to the
 publishers' offers (as rosbag2 does), and its messages are stored serialized, as
@@ -20,6 +22,7 @@ import time
 
 from bubble_msgs_py.bag import BagError, BagWriter
 from bubble_msgs_py.contract import ContractError
+from bubble_msgs_py.drivers import CAMERAS, DEFAULT_CAMERA, record_preset, RECORD_PRESETS
 from bubble_msgs_py.msg_types import message_class
 from bubble_msgs_py.node_runner import cli_args, spin_node, StartupError
 from bubble_msgs_py.qos import adapt_to_offers, from_rclpy, to_rclpy
@@ -38,6 +41,14 @@ def parse_args(argv):
     parser.add_argument('--topics', nargs='+', default=[], metavar='TOPIC',
                         help='topics to record (same as the positional form)')
     parser.add_argument('-a', '--all', action='store_true', help='record every topic')
+    parser.add_argument('--preset', choices=RECORD_PRESETS, default=None,
+                        help="also record a preset's topics: 'cell' (a real cell's drivers, "
+                             "/tf, commands) or 'sim' (the simulated cell, ground truth)")
+    parser.add_argument('--camera', choices=tuple(CAMERAS), default=DEFAULT_CAMERA,
+                        help="the depth cameras' driver family of --preset cell "
+                             '(default %(default)s)')
+    parser.add_argument('--list', action='store_true',
+                        help='print the topics to record, one per line, and exit')
     parser.add_argument('-e', '--regex', default=None,
                         help='also record topics matching this regular expression')
     parser.add_argument('-x', '--exclude-regex', default=None,
@@ -54,9 +65,10 @@ def parse_args(argv):
                         help='longest time a message stays in memory before it reaches the '
                              'file, seconds (default 1.0)')
     args = parser.parse_args(argv)
-    args.topics = list(dict.fromkeys(args.topic_list + args.topics))
+    preset = record_preset(args.preset, args.camera) if args.preset else []
+    args.topics = list(dict.fromkeys(args.topic_list + args.topics + preset))
     if not (args.topics or args.all or args.regex):
-        parser.error('name topics to record, or use --all or --regex')
+        parser.error('name topics to record, or use --all, --regex or --preset')
     if args.output is None:
         args.output = time.strftime('rosbag2_%Y_%m_%d-%H_%M_%S')
     return args
@@ -134,6 +146,9 @@ class BagRecorder(Node):
 
 def main(argv=None):
     args = parse_args(cli_args(argv))
+    if args.list:
+        print('\n'.join(args.topics))
+        return 0
     return spin_node(lambda: BagRecorder(args))
 
 

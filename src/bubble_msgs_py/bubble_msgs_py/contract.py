@@ -200,6 +200,14 @@ GRIPPER_TRAJECTORY = Topic(
     'm or mm', 'gripper bridge, joint_trajectory backend: finger positions for a position '
     'controller')
 
+# The transform tree as a cell's `ros2 bag record` holds it (robot_state_publisher and the
+# drivers). Only bags carry these here: tf2_msgs has no rclpy wheel off the cell, so they
+# are decoded through rosbags' type store (`bubble_msgs_py.bag.typestore`).
+TF = Topic('/tf', 'tf2_msgs/msg/TFMessage', DEFAULT_QOS, 'm',
+           "recorded: the transform tree's moving edges")
+TF_STATIC = Topic('/tf_static', 'tf2_msgs/msg/TFMessage', LATCHED_QOS, 'm',
+                  "recorded: the transform tree's fixed edges")
+
 CLOCK = Topic(
     '/clock', 'rosgraph_msgs/msg/Clock', QosSpec('best_effort', 'volatile', 1), 's',
     'simulated cell only: simulated time, for nodes run with use_sim_time')

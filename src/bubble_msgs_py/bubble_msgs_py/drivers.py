@@ -74,3 +74,38 @@ def camera_remaps(camera, inputs=('depth', 'camera_info')):
             if kind in inputs and driver_topics[side] != contract_topics[side].name:
                 remaps[contract_topics[side].name] = driver_topics[side]
     return remaps
+
+
+# `bag_record --preset`'s choices (see record_preset)
+RECORD_PRESETS = ('cell', 'sim')
+
+
+def record_preset(preset, camera=DEFAULT_CAMERA):
+    """Return the topics to record for training and replay (`bag_record --preset`).
+
+    `cell`: what a real cell publishes, as its drivers name it: the depth cameras of the
+    family `camera` (images and camera_info), /tf and /tf_static, the force sensor's
+    wrench, the fingers' joint states, the commands, the tool model, the collector's
+    markers and /diagnostics; `CellBag` turns them into the contract. `sim`: the
+    simulated cell's contract with its ground truth.
+
+    Raises:
+        ValueError: an unknown preset or camera family.
+    """
+    commands = [contract.GRIPPER_WIDTH_CMD.name, contract.CARTESIAN_DELTA_CMD.name]
+    common = commands + [contract.TOOL_MODEL.name, contract.COLLECTOR_MARKER.name,
+                         contract.DIAGNOSTICS.name]
+    if preset == 'cell':
+        family = camera_family(camera)
+        cameras = [topics[side] for topics in (family.depth, family.camera_info)
+                   for side in contract.SIDES]
+        return cameras + [contract.TF.name, contract.TF_STATIC.name,
+                          contract.SENSOR_WRENCH.name, contract.GRIPPER_JOINT_STATES.name,
+                          *common]
+    if preset == 'sim':
+        cameras = [topics[side].name for topics in (contract.DEPTH_IMAGE, contract.CAMERA_INFO)
+                   for side in contract.SIDES]
+        return cameras + [contract.WRENCH.name, contract.GRASP_POSE.name,
+                          contract.GRIPPER_WIDTH.name, contract.SIM_TOOL_POSE.name,
+                          contract.SIM_TOOL_IN_GRASP.name, *common]
+    raise ValueError(f'preset {preset!r} is not one of {", ".join(RECORD_PRESETS)}')

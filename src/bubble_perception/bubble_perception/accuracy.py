@@ -6,6 +6,8 @@ Replays bags recorded from the simulated cell (they carry /sim/tool_pose) throug
 perception pipeline and prints, per tool, the median and 90th percentile of the tool-angle
 error (degrees: the in-hand angle, the paper's pivoting metric) and of the position error
 (mm: distance between estimated and true tool origins), against the aims in `AIMS`.
+A bag recorded on a cell (`--camera`, `--remap`, `--calibration`, as `replay`'s) has no
+ground truth: the report says so and counts the estimates the bag gave.
 """
 
 import argparse
@@ -13,7 +15,8 @@ from collections import defaultdict
 from pathlib import Path
 import sys
 
-from bubble_msgs_py.bag import BagError, BagReader
+from bubble_msgs_py.bag import BagError, BagReader, CellBag, CellBagSettings
+from bubble_msgs_py.bag.cell_bag import add_arguments, settings_from_arguments
 from bubble_msgs_py.pose import tool_angle
 from bubble_perception.bag_replay import replay
 import numpy as np
@@ -35,20 +38,27 @@ def bag_tool(path):
     return custom.get('tool', 'unknown'), custom.get('split', 'train')
 
 
-def evaluate(paths):
-    """Return {tool: {'split', 'angle': [deg], 'position': [m]}} over the bags."""
-    results = defaultdict(lambda: {'angle': [], 'position': []})
+def evaluate(paths, settings=CellBagSettings()):
+    """Return {tool: {'split', 'angle': [deg], 'position': [m], 'estimates'}} over the bags.
+
+    `estimates`: the valid pose estimates, with ground truth or not.
+    """
+    results = defaultdict(lambda: {'angle': [], 'position': [], 'estimates': 0})
     for path in map(Path, paths):
         tool, split = bag_tool(path)
         entry = results[tool]
         entry['split'] = split
-        for step in replay(path):
-            if step.truth is None or not bool(step.estimate.valid[0]):
-                continue
-            angle, position = pose_errors(step.estimate.transform[0].numpy().astype(float),
-                                          step.truth)
-            entry['angle'].append(angle)
-            entry['position'].append(position)
+        with CellBag(path, settings) as bag:
+            for step in replay(bag):
+                if not bool(step.estimate.valid[0]):
+                    continue
+                entry['estimates'] += 1
+                if step.truth is None:
+                    continue
+                angle, position = pose_errors(
+                    step.estimate.transform[0].numpy().astype(float), step.truth)
+                entry['angle'].append(angle)
+                entry['position'].append(position)
     return dict(results)
 
 
@@ -58,7 +68,8 @@ def report(results):
              f'{"pos med":>8s} {"p90":>7s}  aim (median)']
     for tool, entry in sorted(results.items()):
         if not entry['angle']:
-            lines.append(f'{tool:16s} no estimates with ground truth')
+            lines.append(f'{tool:16s} no ground truth in the bag(s) (no /sim/tool_pose): '
+                         f'{entry["estimates"]} pose estimates, no error measured')
             continue
         angle, position = np.array(entry['angle']), np.array(entry['position']) * 1e3
         aim_angle, aim_position = AIMS.get(entry['split'], AIMS['train'])
@@ -75,10 +86,11 @@ def main(argv=None):
     parser = argparse.ArgumentParser(prog='perception_accuracy',
                                      description=__doc__.split('\n')[0])
     parser.add_argument('bags', nargs='+', help='bags recorded from the simulated cell')
+    add_arguments(parser)
     args = parser.parse_args(sys.argv[1:] if argv is None else argv)
     try:
-        results = evaluate(args.bags)
-    except BagError as err:
+        results = evaluate(args.bags, settings_from_arguments(args))
+    except (BagError, ValueError) as err:
         print(f'error: {err}')
         return 1
     print('\n'.join(report(results)))

@@ -1,11 +1,11 @@
 """The perception pipeline over a recorded bag, in process, as fast as the CPU allows.
 
-Reads a bag that follows the contract, pairs the two bubbles' depth images as the
-`deformation` node does, undistorts them by the bag's camera_info as it does, captures
-the reference from the first pairs (the gripper must be empty then, as in the sample
-bags), and yields for every later pair the membrane
-signature, the estimated tool pose and, where the bag has it (bags from the simulated
-cell), the ground truth.
+Reads a bag that follows the contract, or one recorded on a cell through `CellBag`, pairs
+the two bubbles' depth images as the `deformation` node does, undistorts them by the bag's
+camera_info as it does, captures the reference from the first pairs (the gripper must be
+empty then, as in the sample bags), and yields for every later pair the membrane signature,
+the estimated tool pose and, where the bag has it (bags from the simulated cell), the
+ground truth.
 
 The depth pairs are processed in batches: `batch` consecutive pairs go through the
 signature and ICP at once (one ICP of a batch of imprints costs little more than one of a
@@ -20,7 +20,7 @@ from contextlib import nullcontext
 from dataclasses import dataclass
 
 from bubble_msgs_py import contract
-from bubble_msgs_py.bag import BagReader
+from bubble_msgs_py.bag import BagReader, CellBag
 from bubble_msgs_py.calibration import load_calibration
 from bubble_msgs_py.camera_info import camera_info_to_intrinsics
 from bubble_msgs_py.image import depth_image_to_metres
@@ -101,14 +101,15 @@ def replay(bag, reference_frames=10, params=PoseEstimatorParams(), cache_dir=Non
            calibration_file=None, batch=BATCH, passthrough=()):
     """Yield a `ReplayStep` for every depth pair of a bag after the reference frames.
 
-    `bag`: a bag path, or an open `BagReader` (left open). The messages of the
+    `bag`: a bag path (read as the contract: `CellBag`), or an open `BagReader` or
+    `CellBag` (left open; a `CellBag` reads a bag recorded on a cell). The messages of the
     `passthrough` topics are yielded too, as raw `BagMessage`s, in bag order among
     themselves (a step comes out after its batch is complete): one pass over the bag for
     a caller that needs more of it, such as the replay's recorded commands.
     """
     calibration = load_calibration(calibration_file or config_file('bubble_msgs_py',
                                                                    'calibration.yaml'))
-    with (nullcontext(bag) if isinstance(bag, BagReader) else BagReader(bag)) as reader:
+    with (nullcontext(bag) if isinstance(bag, (BagReader, CellBag)) else CellBag(bag)) as reader:
         passthrough = [t for t in passthrough if t in reader.topics]
         topics = [t for t in TOPICS if t in reader.topics] + passthrough
         passthrough = set(passthrough)
