@@ -10,8 +10,10 @@ import signal
 import subprocess
 import time
 
+from bubble_bringup import cell_nodes
 from bubble_dynamics.checkpoint import load_checkpoint
 from bubble_dynamics.collection import GraspWatch
+from bubble_dynamics.collector_node import WAITING
 from bubble_dynamics.dataset import (DatasetError, load_transitions, Transitions,
                                      transitions_from_bag)
 from bubble_dynamics.train import main as train_main
@@ -22,11 +24,16 @@ from bubble_msgs_py import contract
 from bubble_msgs_py.action_space import action_space
 from bubble_msgs_py.bag import BagError, BagReader
 from bubble_msgs_py.process_group import module_command, ProcessGroup
+from bubble_msgs_py.qos import to_rclpy
+from bubble_msgs_py.stamp import time_to_ns
 from diagnostic_msgs.msg import DiagnosticArray
+from geometry_msgs.msg import WrenchStamped
 from helpers import spin_until
 import numpy as np
 import pytest
 from rclpy.node import Node
+from sensor_msgs.msg import Image
+from std_msgs.msg import String
 from std_srvs.srv import Trigger
 import torch
 
@@ -286,3 +293,106 @@ def test_collector_feed_says_error_when_no_collector_answers():
     assert done.returncode == 1
     assert done.stdout.strip().splitlines() == [
         'error: no service /nobody/set_parameters within 1 s']
+
+
+class Feeder(Node):
+    """Plays the person at a cell judged from the membranes: drops, feeds, captures.
+
+    Keeps the collector's markers and diagnostics, the newest wrench stamp (the simulated
+    cell's clock) and the deformation node's reference stamps.
+    """
+
+    def __init__(self, context):
+        super().__init__('feeder', context=context)
+        self.messages, self.events, self.references, self.stamp = [], [], [], 0
+        self.create_subscription(DiagnosticArray, contract.DIAGNOSTICS.name,
+                                 lambda m: self.messages.extend(
+                                     s.message for s in m.status if s.name == 'collector'),
+                                 to_rclpy(contract.DIAGNOSTICS.qos))
+        self.create_subscription(String, contract.COLLECTOR_MARKER.name,
+                                 lambda m: self.events.append(json.loads(m.data)),
+                                 to_rclpy(contract.COLLECTOR_MARKER.qos))
+        self.create_subscription(WrenchStamped, contract.WRENCH.name,
+                                 lambda m: setattr(self, 'stamp', time_to_ns(m.header.stamp)),
+                                 to_rclpy(contract.WRENCH.qos))
+        reference = contract.REFERENCE_DEPTH['left']
+        self.create_subscription(Image, reference.name, lambda m: self.references.append(
+            time_to_ns(m.header.stamp)), to_rclpy(reference.qos))
+        self.services_ = {name: self.create_client(Trigger, name) for name in (
+            contract.SIM_CELL_RESET, contract.SIM_CELL_DROP_TOOL, contract.CAPTURE_REFERENCE)}
+
+    def call(self, name):
+        """Call a Trigger service; return its response."""
+        assert self.services_[name].wait_for_service(30), name
+        future = self.services_[name].call_async(Trigger.Request())
+        assert spin_until(self, future.done, 30), name
+        return future.result()
+
+    def empty_the_membranes(self):
+        """Drop the tool, then capture the deformation node's reference of the empty membranes.
+
+        The capture waits until the cell's clock has run on past the drop, so that no pair
+        of the held tool is still on its way; done once a reference newer than that arrives.
+        """
+        self.call(contract.SIM_CELL_DROP_TOOL)  # the opened gripper may have dropped it
+        dropped = self.stamp
+        assert spin_until(self, lambda: self.stamp > dropped + 500_000_000, 30)
+        captured = self.stamp
+        assert self.call(contract.CAPTURE_REFERENCE).success
+        assert spin_until(self, lambda: any(r > captured for r in self.references), 60), \
+            self.references
+
+
+@pytest.mark.ros
+def test_the_grasp_judged_from_the_membranes_discards_a_dropped_tools_sequence(
+        tmp_path, rclpy_context):
+    # sim_cell, the cell's perception and a collector with the cell's defaults: no reset
+    # service, the grasp from the tactile signature and the pose estimate
+    bag = tmp_path / 'dropped'
+    feeder = Feeder(rclpy_context)
+    with ProcessGroup() as group:
+        group.start('sim_cell', sim_cell_command('pivoting', 'marker_20', 4,
+                                                 real_time_factor=2.0))
+        for name in ('deformation', 'pose_estimator'):
+            group.start(name, module_command(cell_nodes.BY_NAME[name].module,
+                                             *cell_nodes.node_arguments(name)))
+        collector = group.start('collector', collector_command(
+            'pivoting', bag, 2, 4, reset_service='', in_grasp_topic='',
+            tool_pose_topic=contract.TOOL_POSE.name, feed_timeout=0.0, reference_frames=0,
+            sequence_length=2))
+
+        def asked(count):
+            return wait_for(lambda: waits(collector) >= count
+                            or collector.process.poll() is not None, 180, 0.1)
+
+        assert asked(1) and collector.process.poll() is None, collector.output
+        feeder.empty_the_membranes()
+        dropped = None
+        for count in range(1, 6):  # a sequence may lose its tool by itself as well
+            assert feeder.call(contract.SIM_CELL_RESET).success
+            done = feed('--tool', 'marker_20')
+            assert done.returncode == 0, done.stdout + done.stderr
+            if dropped is None:  # the first sequence: drop the tool once it has acted
+                sequence = int(re.search(r'sequence (\d+)', done.stdout).group(1))
+                assert spin_until(feeder, lambda: any(
+                    e['event'] in ('action', 'discard') and e['sequence'] == sequence
+                    for e in feeder.events), 120), collector.output
+                dropped = sequence
+                feeder.call(contract.SIM_CELL_DROP_TOOL)
+            assert spin_until(feeder, lambda: waits(collector) > count
+                              or collector.process.poll() is not None, 180), collector.output
+            if collector.process.poll() is not None:
+                break
+        assert collector.wait(120) == 0, collector.output
+    assert spin_until(feeder, lambda: WAITING in feeder.messages, 10), feeder.messages
+    feeder.destroy_node()
+    events = markers(bag)
+    discards = [e for e in events if e['event'] == 'discard']
+    assert {'sequence': dropped, 'reason': 'tool left the grasp'} in [
+        {k: e[k] for k in ('sequence', 'reason')} for e in discards], discards
+    # asked for the tool again after the drop, and went on to a kept sequence
+    assert waits(collector) >= 2
+    assert events[-1]['event'] == 'done' and events[-1]['kept'] == 2
+    kept = {e['sequence'] for e in events if e['event'] == 'sequence'} - {
+        e['sequence'] for e in discards}
+    assert kept and min(kept) > dropped

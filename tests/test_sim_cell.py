@@ -102,6 +102,19 @@ def test_a_tool_that_leaves_the_grasp_is_reported():
         assert deformation.max() == 0.0
 
 
+def test_a_dropped_tool_stays_out_of_the_grasp_until_the_reset():
+    cell = pivoting_cell(0.002)
+    cell.run_until_settled()
+    assert max(d.max() for _, d in cell.render_depth().values()) > 0.001
+    cell.drop_tool()
+    for _ in range(10):
+        cell.step()
+    assert not cell.observe().in_grasp and cell.state.loss_reason == 'dropped on request'
+    assert all(d.max() == 0.0 for _, d in cell.render_depth().values())
+    cell.reset()
+    assert cell.observe().in_grasp
+
+
 def test_both_cameras_see_the_squeeze_that_width_and_pose_imply():
     cell = pivoting_cell(0.006, angle_deg=0.0)
     frames = cell.render_depth()

@@ -204,9 +204,10 @@ CLOCK = Topic(
     '/clock', 'rosgraph_msgs/msg/Clock', QosSpec('best_effort', 'volatile', 1), 's',
     'simulated cell only: simulated time, for nodes run with use_sim_time')
 
-# std_srvs/Trigger services: the nodes' private `~/reset` and `~/capture_reference` under
-# their default node names.
+# std_srvs/Trigger services: the nodes' private `~/reset`, `~/drop_tool` and
+# `~/capture_reference` under their default node names.
 SIM_CELL_RESET = '/sim_cell/reset'
+SIM_CELL_DROP_TOOL = '/sim_cell/drop_tool'
 CAPTURE_REFERENCE = '/deformation/capture_reference'
 
 

@@ -182,6 +182,14 @@ class SimulatedCell:
         goal[2] = now + math.remainder(goal[2] - now, 2 * math.pi)
         self.motion.move_to(goal)
 
+    def drop_tool(self, reason='dropped on request'):
+        """Let the tool fall out of the grasp now, as a person's test of a dropped tool.
+
+        The membranes render empty and the ground truth reports the loss with `reason`
+        until the next `reset`.
+        """
+        self.result = self.mechanics.lose(self.state, reason)
+
     # time
 
     def step(self):

@@ -209,7 +209,7 @@ class InHandMechanics:
             return state.last
         grip = self.grip(state)
         if grip.max_force < self.tool.mass * GRAVITY:
-            return self._lose(state, 'the grip is too loose to hold the tool')
+            return self.lose(state, 'the grip is too loose to hold the tool')
         result = self.solve(state)
         slipped = False
         torque = grip.twist_stiffness * result.deflection[5]
@@ -230,7 +230,7 @@ class InHandMechanics:
         axial = self._grasp_centre_on_tool(state, result.deflection)
         low, high = self.tool.grasp_range
         if not low <= axial <= high:
-            return self._lose(state, 'the tool slid out of the grasp')
+            return self.lose(state, 'the tool slid out of the grasp')
         state.last = result
         return result
 
@@ -239,7 +239,8 @@ class InHandMechanics:
         tool = self.tool_in_grasp(state, deflection)
         return float(-(tool[:3, :3].T @ tool[:3, 3])[2])
 
-    def _lose(self, state, reason):
+    def lose(self, state, reason):
+        """Mark the tool as out of the grasp for `reason`; return the empty result."""
         state.in_grasp = False
         state.loss_reason = reason
         state.anchor_y = None

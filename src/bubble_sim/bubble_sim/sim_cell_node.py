@@ -7,6 +7,8 @@ executes /gripper/width_cmd and /arm/cartesian_delta_cmd within the task's actio
 std_srvs/Trigger `~/reset` puts the tool back in hand: the n-th reset starts from seed + n
 (pivoting: a new random side, +-45 degrees), and the membranes are empty again for
 `tool_fed_after` seconds, as when a user re-feeds the tool. Stamps keep increasing.
+std_srvs/Trigger `~/drop_tool` lets the tool fall out of the grasp at once (empty
+membranes, /sim/tool_in_grasp false) until the next reset: a dropped tool, for tests.
 
 `interface:=driver` speaks instead what real arm and gripper drivers speak, for the
 contract's bridges to run against (`bubble_sim.driver`; the mounting is the `arm` section
@@ -154,6 +156,7 @@ class SimCellNode(Node):
             else:
                 subscribe_decoded(self, contract.TARGET_TWIST, self._on_twist, self._health)
         self.create_service(Trigger, '~/reset', self._on_reset)
+        self.create_service(Trigger, '~/drop_tool', self._on_drop_tool)
         rtf = value('real_time_factor')
         self.create_timer(self.cell.config.physics_dt / rtf, self._tick)
         self.create_timer(1.0, self._publish_diagnostics)
@@ -320,6 +323,15 @@ class SimCellNode(Node):
         response.success = True
         response.message = (f'tool {self.cell.tool.tool_id} back in hand at '
                             f'{math.degrees(self.cell.tool_angle):.1f} deg')
+        return response
+
+    def _on_drop_tool(self, request, response):
+        response.success = bool(self.cell.state.in_grasp and self.cell.tool_fed)
+        if response.success:
+            self.cell.drop_tool()
+            response.message = f'tool {self.cell.tool.tool_id} dropped'
+        else:
+            response.message = 'no tool in the grasp to drop'
         return response
 
     def _publish_diagnostics(self):
