@@ -12,7 +12,7 @@ import time
 
 from bubble_bringup import cell_nodes
 from bubble_dynamics.checkpoint import load_checkpoint
-from bubble_dynamics.collection import GraspWatch
+from bubble_dynamics.collection import bridge_report, BridgeSettle, GraspWatch
 from bubble_dynamics.collector_node import WAITING
 from bubble_dynamics.dataset import (DatasetError, load_transitions, Transitions,
                                      transitions_from_bag)
@@ -215,6 +215,30 @@ def test_the_grasp_watch_wants_an_imprint_newer_than_the_feed_and_a_fresh_pose()
     assert GraspWatch(0.002, watch_pose=False).in_grasp() is False
 
 
+def test_the_bridges_report_answers_only_once_it_counts_the_delta_sent():
+    bridge = BridgeSettle()
+    assert not bridge.seen
+    bridge.add(*bridge_report({'state': 'active', 'settled': 'True', 'deltas': '3'}))
+    assert bridge.seen
+    mark = bridge.mark(sending=True)  # the fourth delta goes out
+    assert not bridge.settled_after(mark)  # no report since
+    bridge.add(True, 3)  # sent before the delta reached the bridge
+    assert not bridge.settled_after(mark)
+    bridge.add(False, 4)  # the arm moves toward the new equilibrium
+    assert not bridge.settled_after(mark)
+    bridge.add(True, 4)
+    assert bridge.settled_after(mark)
+    # no delta sent: any later settled report answers
+    mark = bridge.mark()
+    assert not bridge.settled_after(mark)
+    bridge.add(True, 4)
+    assert bridge.settled_after(mark)
+    # an unconfigured bridge reports neither value: not settled
+    assert bridge_report({'state': 'unconfigured'}) == (False, 0)
+    with pytest.raises(ValueError):
+        bridge_report({'settled': 'True', 'deltas': 'many'})
+
+
 def feed(*args):
     """Run collector_feed with `args`; return the finished process."""
     return subprocess.run(module_command('bubble_dynamics.collector_feed', *args),
@@ -396,3 +420,45 @@ def test_the_grasp_judged_from_the_membranes_discards_a_dropped_tools_sequence(
     kept = {e['sequence'] for e in events if e['event'] == 'sequence'} - {
         e['sequence'] for e in discards}
     assert kept and min(kept) > dropped
+
+
+class DiagnosticsWatch(Node):
+    """Keeps the latest {key: value} of every /diagnostics status, by name."""
+
+    def __init__(self, context):
+        super().__init__('diagnostics_watch', context=context)
+        self.latest = {}
+        self.create_subscription(DiagnosticArray, contract.DIAGNOSTICS.name, lambda m: [
+            self.latest.__setitem__(s.name, {kv.key: kv.value for kv in s.values})
+            for s in m.status], to_rclpy(contract.DIAGNOSTICS.qos))
+
+
+@pytest.mark.ros
+def test_with_an_arm_bridge_the_collector_waits_for_its_settled_report(tmp_path,
+                                                                       rclpy_context):
+    # the simulated cell behind the bridges, as on the cell; the same start after each
+    # reset, so that the arm bridge's equilibrium stays where the arm is. settled_source
+    # 'auto' (the default) finds the bridge's reports.
+    bag = tmp_path / 'bridged'
+    watch = DiagnosticsWatch(rclpy_context)
+    sim = cell_nodes.sim_cell_parameters('pose', initial_angle_deg=20.0,
+                                         initial_grasp_angle_deg=25.0)
+    overrides = cell_nodes.merge(cell_nodes.launch_overrides(autostart=True),
+                                 cell_nodes.sim_overrides('pose'))
+    with ProcessGroup() as group:
+        group.start('sim_cell', sim_cell_command('pivoting', 'marker_20', 5, **sim))
+        for name in cell_nodes.BRIDGES:
+            group.start(name, module_command(cell_nodes.BY_NAME[name].module,
+                                             *cell_nodes.node_arguments(name,
+                                                                        overrides[name])))
+        assert spin_until(watch, lambda: watch.latest.get('arm_bridge', {}).get('state')
+                          == 'active', 120), watch.latest
+        collector = group.start('collector', collector_command(
+            'pivoting', bag, 2, 5, settled_source='auto', reference_frames=0,
+            sequence_length=2))
+        assert collector.wait(300) == 0, collector.output
+        assert spin_until(watch, lambda: int(watch.latest['arm_bridge']['deltas']) >= 2, 10)
+    assert watch.latest['collector']['settled from'] == 'arm_bridge'
+    watch.destroy_node()
+    events = markers(bag)
+    assert events[-1]['event'] == 'done' and events[-1]['kept'] == 2

@@ -17,7 +17,8 @@ The gate (`bubble_bringup.arm_gate`): the equilibrium starts at the measured pos
 the deadman hold until the next `activate`; `deactivate` holds. Bad inputs (NaN, wrong
 frame, a delta stamped more than `command_timeout` ago, anything stamped before the newest
 of its stream) are dropped and counted. `/diagnostics` says the state, the
-hold's cause, whether the arm has settled, and the counts.
+hold's cause, whether the arm has settled, `deltas` (the deltas the gate has taken since
+start-up: a reader can tell whether a report already counts a delta it sent) and the counts.
 """
 
 import time
@@ -70,6 +71,7 @@ class ArmBridgeNode(ManagedNode):
         self.backend, self.gate = self.param('backend'), None
         self.health = InputHealth()
         self.held_logged = None
+        self.deltas = 0
         self.stamp_guards = {}
         subscribe_decoded(self, contract.FLANGE_POSE, self._on_pose, self.health)
         subscribe_decoded(self, contract.SENSOR_WRENCH, self._on_wrench, self.health)
@@ -185,6 +187,7 @@ class ArmBridgeNode(ManagedNode):
             bounds = self.gate.command(delta, age)
         except Refused as err:
             return self.health.drop(self.get_logger(), f'delta refused: {err}')
+        self.deltas += 1
         for bound in bounds:
             if self.health.report(f'delta clamped: {bound}'):
                 self.get_logger().warning(f'delta clamped by the {bound}')
@@ -232,7 +235,8 @@ class ArmBridgeNode(ManagedNode):
 
     def _publish_diagnostics(self):
         state = self.state_label()
-        values = {'state': state, 'backend': self.backend, **self.health.values()}
+        values = {'state': state, 'backend': self.backend, 'deltas': self.deltas,
+                  **self.health.values()}
         level, message = OK, state
         if self.gate is not None:
             now = time.monotonic()

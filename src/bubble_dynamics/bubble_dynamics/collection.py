@@ -16,6 +16,7 @@ does not need ROS:
   has no yaw, so a line's direction comes from its random steps, not from a rotation).
 - `SettleDetector`: the cell has settled when the grasp pose, the width and the wrench
   have stopped changing (first and second half of a window agree within tolerances).
+- `BridgeSettle`: the arm bridge's own report of a settled arm, where the cell has one.
 - markers: one JSON line per event, recorded on /collector/marker, that the dataset reads.
 """
 
@@ -28,6 +29,9 @@ from bubble_msgs_py.action import action_to_delta_matrix
 from bubble_msgs_py.action_space import GRASP_WIDTH_BAND, width_band_limits
 import numpy as np
 
+# where the collector takes "settled" from: the arm bridge's report once one is heard, or
+# the streams alone, or the bridge's report (and the streams) always
+SETTLED_SOURCES = ('auto', 'streams', 'arm_bridge')
 MARKER_EVENTS = ('reference', 'sequence', 'observation', 'action', 'discard', 'done')
 
 
@@ -205,3 +209,48 @@ class GraspWatch:
             return False
         return not self.watch_pose or (self.pose_ns is not None and
                                        self.pose_ns >= self.tactile_ns - self.pose_age_ns)
+
+
+class BridgeSettle:
+    """The arm bridge's report of a settled arm (its /diagnostics status, about 1 Hz).
+
+    The bridge knows the arm's equilibrium, so it can tell an arm that has arrived from one
+    creeping toward its target, which the streams' stillness cannot; it knows nothing of
+    the gripper, whose width the streams still judge. Each report carries `settled` and
+    `deltas`, the deltas the bridge has taken so far. A report answers for a wait only if
+    it came after the wait began and counts every delta sent before: a report on its way
+    while a delta is, or a report of the arm before the delta reached it, is not taken.
+    """
+
+    def __init__(self):
+        self.reports, self.deltas, self.settled = 0, 0, False
+
+    @property
+    def seen(self):
+        """True once the bridge has reported."""
+        return self.reports > 0
+
+    def add(self, settled, deltas):
+        """Add one report: `settled` bool, `deltas` the bridge's count of deltas taken."""
+        self.reports += 1
+        self.settled, self.deltas = bool(settled), int(deltas)
+
+    def mark(self, sending=False):
+        """Return what a report must show to answer for the arm from now on.
+
+        `sending`: a delta is about to be sent, so the report must count one more.
+        """
+        return self.reports, self.deltas + int(sending)
+
+    def settled_after(self, mark):
+        """Return True if a report newer than `mark` counts its deltas and says settled."""
+        reports, deltas = mark
+        return self.reports > reports and self.deltas >= deltas and self.settled
+
+
+def bridge_report(values):
+    """Return (settled, deltas) from an arm bridge status's {key: text} values.
+
+    An unconfigured bridge reports neither: not settled, no deltas.
+    """
+    return values.get('settled') == 'True', int(values.get('deltas', 0))

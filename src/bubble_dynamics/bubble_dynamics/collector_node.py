@@ -17,6 +17,12 @@ sequence it starts. With a reset service (the simulated cell's /sim_cell/reset) 
 that instead. Either way it then waits until the tool is back in the membranes, up to
 `feed_timeout` wall seconds (0: forever). Every 'sequence' marker records the `tool`.
 
+Settled: the grasp pose, width and wrench have stopped changing (`SettleDetector`) and,
+where the arm bridge's report is used (`settled_source`: 'auto' once an `arm_bridge`
+status is heard on /diagnostics, 'arm_bridge' always, 'streams' never), the bridge says
+its arm is at the equilibrium, in a report that counts the delta just sent
+(`BridgeSettle`).
+
 The tool is in the grasp while `in_grasp_topic` says so (the simulated cell's ground
 truth) or, with `in_grasp_topic` '', while the tactile signature (/bubbles/tactile) deforms
 more than `grasp_imprint` m and a tool pose estimate is fresh; a tool lost mid-sequence
@@ -39,7 +45,8 @@ import math
 from pathlib import Path
 import time
 
-from bubble_dynamics.collection import (DrawingPolicy, GraspWatch, marker, PivotingPolicy,
+from bubble_dynamics.collection import (bridge_report, BridgeSettle, DrawingPolicy,
+                                        GraspWatch, marker, PivotingPolicy, SETTLED_SOURCES,
                                         SettleDetector)
 from bubble_msgs_py import contract, decoders
 from bubble_msgs_py.action import action_to_commands
@@ -53,6 +60,7 @@ from bubble_msgs_py.node_runner import (contract_publishers, declare_parameters,
 from bubble_msgs_py.parameters import ParameterSpec, SEED_RANGE
 from bubble_msgs_py.qos import to_rclpy
 from bubble_msgs_py.stamp import time_to_ns
+from diagnostic_msgs.msg import DiagnosticArray
 import numpy as np
 import rclpy
 from rclpy.node import Node
@@ -94,6 +102,10 @@ PARAMETERS = [
     ParameterSpec('tool_pose_age', 1.0,
                   "in_grasp_topic '': stamp seconds a tool pose may lag the tactile "
                   'signature', (0.0, 3600.0), read_only=False),
+    ParameterSpec('settled_source', 'auto',
+                  "'auto': the arm bridge's settled report once its /diagnostics status is "
+                  "heard, else the streams; 'streams'; 'arm_bridge' (and the streams)",
+                  choices=SETTLED_SOURCES),
     ParameterSpec('settle_timeout', 10.0,
                   'seconds (stamp time) an action may take to settle', (0.0, 3600.0),
                   read_only=False),
@@ -106,6 +118,7 @@ PARAMETERS = [
 MAX_FAILED_RESETS = 5
 FED_DEFORMATION_M = 0.003  # the tool is in the membranes when some pixel deforms this much
 WAITING = 'waiting for the tool (call ~/tool_fed)'
+ARM_BRIDGE_STATUS = 'arm_bridge'  # the name of the arm bridge's /diagnostics status
 
 
 class CollectionStopped(Exception):
@@ -132,6 +145,8 @@ class Collector(Node):
                        else DrawingPolicy(self.space, rng, param('epsilon')))
         self.target = int(param('transitions'))
         self.settle = SettleDetector()
+        self.bridge = BridgeSettle()
+        self.settled_source = param('settled_source')
         self.health = InputHealth()
         self.latest, self.raw = {}, {}
         self.counts = {'kept': 0, 'discarded_sequences': 0, 'observations': 0}
@@ -171,6 +186,9 @@ class Collector(Node):
         self._feed = None  # while waiting for ~/tool_fed: the sequence it starts
         self._fed = False
         self.create_service(Trigger, '~/tool_fed', self._on_tool_fed)
+        if self.settled_source != 'streams':
+            self.create_subscription(DiagnosticArray, contract.DIAGNOSTICS.name,
+                                     self._on_diagnostics, to_rclpy(contract.DIAGNOSTICS.qos))
         self._pub = contract_publishers(self, [contract.GRIPPER_WIDTH_CMD,
                                                contract.CARTESIAN_DELTA_CMD,
                                                contract.DIAGNOSTICS])
@@ -198,6 +216,21 @@ class Collector(Node):
         except ContractError as err:
             return self.health.drop(self.get_logger(), f'bad {contract.TACTILE.name}', err)
         self.grasp.add_tactile(time_to_ns(msg.header.stamp), tactile)
+
+    def _on_diagnostics(self, msg):
+        for status in msg.status:
+            if status.name == ARM_BRIDGE_STATUS:
+                try:
+                    report = bridge_report({kv.key: kv.value for kv in status.values})
+                except ValueError as err:
+                    return self.health.drop(self.get_logger(), 'bad arm bridge report', err)
+                self.bridge.add(*report)
+
+    @property
+    def bridge_settles(self):
+        """True where the arm bridge's report decides that the arm has settled."""
+        return self.settled_source == 'arm_bridge' or (
+            self.settled_source == 'auto' and self.bridge.seen)
 
     def _on_tool_fed(self, request, response):
         tool = self.get_parameter('tool').value or 'unnamed'
@@ -275,11 +308,13 @@ class Collector(Node):
     def _newest_stamp(self):
         return max((v[0] for v in self.latest.values() if v[0] is not None), default=0)
 
-    def _wait_for_settled(self, since_ns, timeout_s, grasped=True):
+    def _wait_for_settled(self, since_ns, timeout_s, grasped=True, mark=None):
         """Wait until settled after `since_ns` and a depth pair newer than that; bool.
 
-        False as soon as the tool leaves the grasp, unless `grasped` is False.
+        False as soon as the tool leaves the grasp, unless `grasped` is False. `mark`: the
+        `BridgeSettle.mark` taken before the command (default: now, no delta sent).
         """
+        mark = self.bridge.mark() if mark is None else mark
         deadline_ns = since_ns + int(timeout_s * 1e9)
         wall_deadline = time.monotonic() + max(30.0, 4 * timeout_s)
         settled_at = None
@@ -287,7 +322,8 @@ class Collector(Node):
             rclpy.spin_once(self, timeout_sec=0.02)
             if grasped and not self.in_grasp:
                 return False
-            if settled_at is None and self.settle.settled_since(since_ns):
+            if settled_at is None and self.settle.settled_since(since_ns) and (
+                    not self.bridge_settles or self.bridge.settled_after(mark)):
                 settled_at = self._newest_stamp()
             depth = self._depth_stamp()
             if settled_at is not None and depth is not None and depth >= settled_at:
@@ -426,9 +462,9 @@ class Collector(Node):
                 self.latest[contract.GRASP_POSE.name][1],
                 self.latest.get(self.tool_pose_topic, (None, None))[1],
                 self.latest.get(contract.TOOL_MODEL.name, (None, None))[1])
-            since = self._newest_stamp()
+            since, mark = self._newest_stamp(), self.bridge.mark(sending=True)
             self._send(action, sequence, step, source)
-            if not self._wait_for_settled(since, timeout):
+            if not self._wait_for_settled(since, timeout, mark=mark):
                 reason = 'tool left the grasp' if not self.in_grasp else 'did not settle'
                 self._mark('discard', sequence=sequence, reason=reason)
                 self.counts['discarded_sequences'] += 1
@@ -460,7 +496,9 @@ class Collector(Node):
               f'{elapsed:.0f} s elapsed, about {left} left', flush=True)
 
     def _publish_diagnostics(self):
-        values = {**self.counts, 'target': self.target, **self.health.values()}
+        values = {**self.counts, 'target': self.target,
+                  'settled from': 'arm_bridge' if self.bridge_settles else 'streams',
+                  **self.health.values()}
         self._pub[contract.DIAGNOSTICS.name].publish(diagnostic_array(
             [diagnostic_status('collector', OK, self.state, values, 'collector')],
             self.get_clock().now().nanoseconds))
