@@ -12,11 +12,12 @@ import time
 
 from bubble_bringup import cell_nodes
 from bubble_dynamics.checkpoint import load_checkpoint
-from bubble_dynamics.collection import bridge_report, BridgeSettle, GraspWatch
+from bubble_dynamics.collection import (bridge_report, BridgeSettle, GraspWatch,
+                                        run_bag_path)
 from bubble_dynamics.collector_node import WAITING
 from bubble_dynamics.dataset import (DatasetError, load_transitions, Transitions,
                                      transitions_from_bag)
-from bubble_dynamics.train import main as train_main
+from bubble_dynamics.train import find_bags, main as train_main
 from bubble_dynamics.training import (DynamicsModule, evaluate, fit, fit_normalization,
                                       TrainConfig)
 from bubble_experiments.sim_collection import collector_command, sim_cell_command
@@ -193,6 +194,36 @@ def test_a_killed_collector_keeps_every_flushed_transition(tmp_path, signum):
     assert len(data) >= reported
 
 
+def test_a_run_goes_into_a_new_bag_inside_an_existing_one(tmp_path):
+    bag = tmp_path / 'pivoting'
+    assert run_bag_path(bag) == bag
+    bag.mkdir()
+    assert run_bag_path(bag) == bag / 'run_001'
+    (bag / 'run_001').mkdir()
+    (bag / 'run_007').mkdir()
+    (bag / 'run_notes').mkdir()
+    assert run_bag_path(bag) == bag / 'run_008'
+    (tmp_path / 'file').write_text('')
+    with pytest.raises(ValueError, match='is a file'):
+        run_bag_path(tmp_path / 'file')
+
+
+@pytest.mark.ros
+def test_a_restarted_collector_writes_a_new_bag_and_train_finds_both(tmp_path):
+    bag = tmp_path / 'pivoting'
+    first = collect(bag, 'pivoting', 2, seed=6)
+    before = sorted(p.name for p in bag.iterdir())
+    second = collect(bag, 'pivoting', 2, tool='marker_15', seed=7)
+    kept = [int(re.search(rf'done, (\d+) transitions in {re.escape(str(path))}$', output,
+                          re.M).group(1)) for output, path in ((first, bag),
+                                                                (second, bag / 'run_001'))]
+    assert sorted(p.name for p in bag.iterdir()) == sorted(before + ['run_001'])
+    bags = find_bags([bag])['pivoting']
+    assert bags == [bag, bag / 'run_001']
+    data = load_transitions(bags, cache_dir=False)
+    assert len(data) == sum(kept) and data.tool_names == ['marker_20', 'marker_15']
+
+
 def test_a_bag_without_markers_is_refused_with_its_name():
     bag = Path(__file__).resolve().parents[1] / 'bags' / 'pivoting_marker_20'
     with pytest.raises(DatasetError, match='pivoting_marker_20: no /collector/marker'):
@@ -289,12 +320,13 @@ def test_without_a_reset_service_the_collector_waits_for_the_tool_to_be_fed(
                 time.sleep(1.0)
                 assert collector.process.poll() is None and waits(collector) == 1
             person.feed_the_cell()
-            done = feed('--tool', 'stick_22')
+            done = feed('--tool', 'stick_22', '--tool-id', 'S22-B')
             assert done.returncode == 0, done.stdout + done.stderr
             answers.append(done.stdout.strip())
         assert collector.wait(120) == 0, collector.output
     person.destroy_node()
-    assert answers[0] == 'collector_feed: sequence 0 starts with tool stick_22', answers
+    assert answers[0] == 'collector_feed: sequence 0 starts with tool stick_22 (S22-B)', \
+        answers
     assert len(answers[0].splitlines()) == 1
     with BagReader(bag) as reader:
         recorded = [(m.topic, m.data) for m in reader.messages(
@@ -307,7 +339,8 @@ def test_without_a_reset_service_the_collector_waits_for_the_tool_to_be_fed(
     assert recorded[0][1].data == action_space('pivoting').high[0]
     assert all(t == contract.GRIPPER_WIDTH_CMD.name for t, _ in recorded[:first])
     sequences = [e for e in markers(bag) if e['event'] == 'sequence']
-    assert sequences and all(e['tool'] == 'stick_22' for e in sequences)
+    assert sequences and all((e['tool'], e['tool_id']) == ('stick_22', 'S22-B')
+                             for e in sequences)
     assert markers(bag)[-1]['event'] == 'done'
 
 

@@ -18,12 +18,14 @@ does not need ROS:
   have stopped changing (first and second half of a window agree within tolerances).
 - `BridgeSettle`: the arm bridge's own report of a settled arm, where the cell has one.
 - markers: one JSON line per event, recorded on /collector/marker, that the dataset reads.
+- `run_bag_path`: where a run writes its bag, so that a restart keeps the earlier runs.
 """
 
 from collections import deque
 from dataclasses import dataclass
 import json
 import math
+from pathlib import Path
 
 from bubble_msgs_py.action import action_to_delta_matrix
 from bubble_msgs_py.action_space import GRASP_WIDTH_BAND, width_band_limits
@@ -33,6 +35,28 @@ import numpy as np
 # the streams alone, or the bridge's report (and the streams) always
 SETTLED_SOURCES = ('auto', 'streams', 'arm_bridge')
 MARKER_EVENTS = ('reference', 'sequence', 'observation', 'action', 'discard', 'done')
+
+
+RUN_PREFIX = 'run_'
+
+
+def run_bag_path(bag):
+    """Return the folder a collection run writes its bag into: `bag`, or a new run in it.
+
+    A restarted collector must neither overwrite nor lose what earlier runs wrote: where
+    `bag` exists, the run writes `bag`/run_NNN, numbered on from the highest run there
+    (001 first). Each run is a bag of its own, and `train --bags bag` takes them all (it
+    takes every folder with a metadata.yaml under the folders given). ValueError where
+    `bag` is a file.
+    """
+    bag = Path(bag)
+    if not bag.exists():
+        return bag
+    if not bag.is_dir():
+        raise ValueError(f'bag {bag} is a file, not a folder')
+    runs = [int(p.name[len(RUN_PREFIX):]) for p in bag.glob(RUN_PREFIX + '*')
+            if p.name[len(RUN_PREFIX):].isdigit()]
+    return bag / f'{RUN_PREFIX}{max(runs, default=0) + 1:03d}'
 
 
 def marker(event, **fields):

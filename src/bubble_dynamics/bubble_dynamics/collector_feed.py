@@ -3,9 +3,10 @@
 On the cell a person feeds the tool between sequences, while the collector waits with the
 gripper open; once the tool is in, this names it and lets the collection go on:
 
-    collector_feed --tool stick_22
+    collector_feed --tool stick_22 [--tool-id S22-B]
 
-It sets the collector's `tool` parameter (with --tool), then calls its `~/tool_fed`
+It sets the collector's `tool` parameter (with --tool) and `tool_id` (with --tool-id: the
+copy's own label or serial), then calls its `~/tool_fed`
 (std_srvs/Trigger) and prints the answer on one line: exit status 0 on success, 1 with
 one 'error:' line when the service is not there within --timeout or refuses.
 """
@@ -31,6 +32,8 @@ def parse_args(argv):
         description="Name the tool just fed (--tool) and call the collector's ~/tool_fed.")
     parser.add_argument('--tool', default=None, metavar='NAME',
                         help="sets the collector's tool parameter first")
+    parser.add_argument('--tool-id', default=None, metavar='ID',
+                        help="sets the collector's tool_id parameter first (a label or serial)")
     parser.add_argument('--node', default='/collector', help='the collector node')
     parser.add_argument('--timeout', type=float, default=10.0, metavar='S',
                         help='seconds to wait for each service and answer (default 10)')
@@ -49,14 +52,14 @@ def _call(node, client, request, timeout):
     return future.result()
 
 
-def set_tool(node, name, tool, timeout):
-    """Set the `tool` parameter of the node `name`; FeedError if refused."""
+def set_tool(node, name, tool, timeout, parameter='tool'):
+    """Set the string parameter `parameter` of the node `name`; FeedError if refused."""
     client = node.create_client(SetParameters, f'{name}/set_parameters')
     value = ParameterValue(type=ParameterType.PARAMETER_STRING, string_value=tool)
-    request = SetParameters.Request(parameters=[Parameter(name='tool', value=value)])
+    request = SetParameters.Request(parameters=[Parameter(name=parameter, value=value)])
     result = _call(node, client, request, timeout).results[0]
     if not result.successful:
-        raise FeedError(f'{name} refused tool {tool!r}: {result.reason}')
+        raise FeedError(f'{name} refused {parameter} {tool!r}: {result.reason}')
 
 
 def feed(node, name, timeout):
@@ -77,6 +80,8 @@ def main(argv=None):
     try:
         if args.tool is not None:
             set_tool(node, name, args.tool, args.timeout)
+        if args.tool_id is not None:
+            set_tool(node, name, args.tool_id, args.timeout, 'tool_id')
         print(f'collector_feed: {feed(node, name, args.timeout)}', flush=True)
         status = 0
     except FeedError as err:

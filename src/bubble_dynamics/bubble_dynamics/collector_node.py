@@ -15,7 +15,8 @@ the tool (call ~/tool_fed)' and waits for a call of its std_srvs/Trigger `~/tool
 (`collector_feed` makes it, and sets the `tool` parameter first); the answer names the
 sequence it starts. With a reset service (the simulated cell's /sim_cell/reset) it calls
 that instead. Either way it then waits until the tool is back in the membranes, up to
-`feed_timeout` wall seconds (0: forever). Every 'sequence' marker records the `tool`.
+`feed_timeout` wall seconds (0: forever). Every 'sequence' marker records the `tool` and
+its `tool_id` (free text: a label or serial, to tell two copies of a tool apart).
 
 Settled: the grasp pose, width and wrench have stopped changing (`SettleDetector`) and,
 where the arm bridge's report is used (`settled_source`: 'auto' once an `arm_bridge`
@@ -38,7 +39,9 @@ The bag (rosbag2, MCAP) holds, per observation, the latest depth images and came
 both bubbles, wrench, grasp pose, width, the tool pose (ground truth on the simulated
 cell, the estimate on the real one) and a marker; the commands sent; the tool model.
 It records the observations it takes, not the streams between them. Chunks are flushed
-every `flush_period` seconds, so a SIGKILL loses at most the last one.
+every `flush_period` seconds, so a SIGKILL loses at most the last one. A collector started
+again with the same `bag` writes a new bag, `bag`/run_NNN, and leaves the earlier ones as
+they are (`run_bag_path`); `train --bags bag` takes every run.
 """
 
 import math
@@ -46,8 +49,8 @@ from pathlib import Path
 import time
 
 from bubble_dynamics.collection import (bridge_report, BridgeSettle, DrawingPolicy,
-                                        GraspWatch, marker, PivotingPolicy, SETTLED_SOURCES,
-                                        SettleDetector)
+                                        GraspWatch, marker, PivotingPolicy, run_bag_path,
+                                        SETTLED_SOURCES, SettleDetector)
 from bubble_msgs_py import contract, decoders
 from bubble_msgs_py.action import action_to_commands
 from bubble_msgs_py.action_space import action_space, TASKS
@@ -73,7 +76,8 @@ MARKER = contract.COLLECTOR_MARKER
 # at run time; the rest set the bag and the policy up once.
 PARAMETERS = [
     ParameterSpec('task', 'pivoting', "'pivoting' or 'drawing'", choices=TASKS),
-    ParameterSpec('bag', 'transitions', 'output bag folder (must not exist)'),
+    ParameterSpec('bag', 'transitions',
+                  'output bag folder; where it exists, a new bag in it: run_001, run_002, ...'),
     ParameterSpec('transitions', 100, 'kept transitions to record (whole sequences: up to '
                   'sequence_length - 1 more)', (1, 10_000_000)),
     ParameterSpec('sequence_length', 5, 'actions per pivoting sequence / drawing episode',
@@ -90,6 +94,8 @@ PARAMETERS = [
                   'and calls ~/tool_fed; /sim_cell/reset on the simulated cell)'),
     ParameterSpec('tool', '', 'name of the tool being fed, recorded with every sequence',
                   read_only=False),
+    ParameterSpec('tool_id', '', "the fed tool's own id (a label or serial), recorded with "
+                  'every sequence', read_only=False),
     ParameterSpec('tool_pose_topic', contract.TOOL_POSE.name,
                   'tool pose for the Jacobian controller, the bag and the grasp check '
                   '(/sim/tool_pose on the simulated cell)'),
@@ -136,9 +142,11 @@ class Collector(Node):
             self.space = action_space(self.task)
         except ContractError as err:
             raise StartupError(str(err)) from None
-        path = Path(param('bag'))
-        if path.exists():
-            raise StartupError(f'bag {path} already exists; choose a new folder')
+        try:
+            path = run_bag_path(param('bag'))
+        except ValueError as err:
+            raise StartupError(str(err)) from None
+        self.bag_path = path
         rng = np.random.default_rng(param('seed'))
         self.rng = rng
         self.policy = (PivotingPolicy(self.space, rng) if self.task == 'pivoting'
@@ -160,6 +168,7 @@ class Collector(Node):
             recorded.append(contract.Topic(self.tool_pose_topic, 'geometry_msgs/msg/PoseStamped',
                                            contract.SENSOR_QOS, 'm', 'tool pose'))
         self.writer = BagWriter(path, flush_period_s=param('flush_period'))
+        print(f'collector: recording into {path}', flush=True)
         for topic in recorded + [contract.TOOL_MODEL, contract.GRIPPER_WIDTH_CMD,
                                  contract.CARTESIAN_DELTA_CMD, MARKER]:
             self.writer.add_topic(topic.name, topic.msg_type, [topic.qos])
@@ -240,7 +249,9 @@ class Collector(Node):
         else:
             self._fed = True
             response.success = True
-            response.message = f'sequence {self._feed} starts with tool {tool}'
+            tool_id = self.get_parameter('tool_id').value
+            response.message = (f'sequence {self._feed} starts with tool {tool}'
+                                + (f' ({tool_id})' if tool_id else ''))
         return response
 
     def _on_message(self, topic, data):
@@ -454,7 +465,8 @@ class Collector(Node):
             self.policy.start_sequence(width)
         self._mark('sequence', sequence=sequence, kind='random_line' if random_line else
                    ('line' if self.task == 'drawing' else 'random'),
-                   tool=self.get_parameter('tool').value)
+                   tool=self.get_parameter('tool').value,
+                   tool_id=self.get_parameter('tool_id').value)
         kept = 0
         for step in range(length):
             self._record_observation('observation', sequence=sequence, step=step)
@@ -511,8 +523,7 @@ class Collector(Node):
 def run_collection(node):
     """Collect with a `Collector` node until its target; print the outcome."""
     counts = node.run()
-    print(f'collector: done, {counts["kept"]} transitions in '
-          f'{node.get_parameter("bag").value}', flush=True)
+    print(f'collector: done, {counts["kept"]} transitions in {node.bag_path}', flush=True)
 
 
 def main(argv=None):

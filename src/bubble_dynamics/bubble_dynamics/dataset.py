@@ -97,7 +97,8 @@ class Transitions:
 def _bag_key(paths):
     digest = hashlib.sha256(str(DATASET_VERSION).encode())
     for path in paths:
-        for file in sorted(Path(path).iterdir()):
+        # the bag's own files: a later run's bag inside its folder (run_NNN) is not its part
+        for file in sorted(p for p in Path(path).iterdir() if p.is_file()):
             stat = file.stat()
             digest.update(f'{file.name}:{stat.st_size}:{stat.st_mtime_ns}'.encode())
     return digest.hexdigest()[:24]
