@@ -214,9 +214,9 @@ def test_a_restarted_collector_writes_a_new_bag_and_train_finds_both(tmp_path):
     first = collect(bag, 'pivoting', 2, seed=6)
     before = sorted(p.name for p in bag.iterdir())
     second = collect(bag, 'pivoting', 2, tool='marker_15', seed=7)
+    runs = ((first, bag), (second, bag / 'run_001'))
     kept = [int(re.search(rf'done, (\d+) transitions in {re.escape(str(path))}$', output,
-                          re.M).group(1)) for output, path in ((first, bag),
-                                                                (second, bag / 'run_001'))]
+                          re.M).group(1)) for output, path in runs]
     assert sorted(p.name for p in bag.iterdir()) == sorted(before + ['run_001'])
     bags = find_bags([bag])['pivoting']
     assert bags == [bag, bag / 'run_001']

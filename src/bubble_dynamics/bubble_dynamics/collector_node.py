@@ -45,7 +45,6 @@ they are (`run_bag_path`); `train --bags bag` takes every run.
 """
 
 import math
-from pathlib import Path
 import time
 
 from bubble_dynamics.collection import (bridge_report, BridgeSettle, DrawingPolicy,
