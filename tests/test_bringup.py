@@ -58,7 +58,8 @@ def file_parameters(path):
 
 def test_every_package_executable_module_and_file_the_node_list_names_exists():
     assert [node.name for node in cell_nodes.NODES] == [
-        'deformation', 'pose_estimator', 'controller', 'arm_bridge', 'gripper_bridge']
+        'deformation', 'pose_estimator', 'controller', 'arm_bridge', 'gripper_bridge',
+        'collector']
     for node in cell_nodes.NODES:
         assert (SRC / node.package / 'package.xml').is_file(), node.package
         assert console_scripts(node.package).get(node.executable) == f'{node.module}:main'
@@ -133,6 +134,9 @@ def test_a_driver_family_remaps_to_the_documented_topics_and_frames(camera, topi
     assert remaps == {topic: to for topic, to in documented_remaps.items()
                       if topic.endswith('/camera_info')} and len(remaps) == 2
     assert parameters == {}
+    # the collector records depth and camera_info as the driver sends them; no frame checks
+    assert remaps_and_parameters(cell_nodes.node_arguments('collector', camera=camera)) == (
+        documented_remaps, {})
     for name in ('pose_estimator', 'arm_bridge', 'gripper_bridge'):
         assert remaps_and_parameters(cell_nodes.node_arguments(name, camera=camera)) == ({}, {})
 
@@ -176,6 +180,9 @@ def test_the_launch_arguments_go_to_the_nodes_that_take_them():
     assert overrides['controller'] == {'autostart': True, 'task': 'drawing', 'model': 'linear'}
     assert overrides['arm_bridge'] == {'autostart': True, 'backend': 'twist'}
     assert overrides['gripper_bridge'] == {'autostart': True}
+    assert overrides['collector'] == {'task': 'drawing'}
+    assert cell_nodes.launch_overrides(bag='data/day2')['collector'] == {'bag': 'data/day2'}
+    assert cell_nodes.launch_overrides(bag='')['collector'] == {}
     assert 'deformation' not in overrides
     with pytest.raises(ValueError):
         cell_nodes.launch_overrides(autostart='maybe')
@@ -231,11 +238,14 @@ def test_the_cell_launch_file_starts_the_node_list_with_files_overrides_and_rema
         launch_stand_ins):
     defaults, nodes = run_launch_file(LAUNCH / 'cell.launch.py')
     assert defaults == {'camera': 'pico_flexx', 'task': 'pivoting', 'model': 'membrane',
-                        'autostart': 'false', 'arm_backend': 'pose'}
+                        'autostart': 'false', 'arm_backend': 'pose', 'collector': 'false',
+                        'bag': ''}
+    # the controller's cell: every node but the collector
     assert [(n['package'], n['executable'], n['name']) for n in nodes] == [
-        (node.package, node.executable, node.name) for node in cell_nodes.NODES]
+        (node.package, node.executable, node.name) for node in cell_nodes.NODES
+        if node.name != 'collector']
     by_name = {n['name']: n for n in nodes}
-    for node in cell_nodes.NODES:
+    for node in cell_nodes.NODES[:-1]:
         assert by_name[node.name]['parameters'][0] == str(node.params_file)
     assert dict(by_name['deformation']['remappings']) == cell_nodes.camera_remaps('pico_flexx')
     assert by_name['deformation']['parameters'][1] == {
@@ -254,11 +264,34 @@ def test_the_cell_launch_file_starts_the_node_list_with_files_overrides_and_rema
         for side in contract.SIDES}
 
 
+def test_the_cell_launch_file_starts_the_collector_in_the_controllers_place(
+        launch_stand_ins):
+    # both would command the arm: the collector replaces the controller, the rest stays
+    _, nodes = run_launch_file(LAUNCH / 'cell.launch.py', collector='true', task='drawing',
+                               bag='/data/day2')
+    assert [n['name'] for n in nodes] == [
+        'deformation', 'pose_estimator', 'arm_bridge', 'gripper_bridge', 'collector']
+    collector = nodes[-1]
+    assert (collector['package'], collector['executable']) == ('bubble_dynamics', 'collector')
+    assert collector['parameters'] == [str(CONFIG / 'collector.yaml'),
+                                       {'task': 'drawing', 'bag': '/data/day2'}]
+    assert dict(collector['remappings']) == cell_nodes.camera_remaps('pico_flexx')
+    by_name = {n['name']: n for n in nodes}
+    for name in cell_nodes.BRIDGES:  # nothing moves until a person activates the bridges
+        assert by_name[name]['parameters'][1]['autostart'] is False
+    _, nodes = run_launch_file(LAUNCH / 'sim.launch.py', collector='true')
+    assert [n['name'] for n in nodes] == ['sim_cell'] + list(cell_nodes.started_nodes(True))
+    assert 'controller' not in cell_nodes.started_nodes('True')
+    assert 'collector' not in cell_nodes.started_nodes()
+    with pytest.raises(ValueError):
+        cell_nodes.started_nodes('yes')
+
+
 def test_the_sim_launch_file_puts_the_bridges_between_the_simulated_cell_and_the_rest(
         launch_stand_ins):
     defaults, nodes = run_launch_file(LAUNCH / 'sim.launch.py', tool='marker_15')
     assert defaults['autostart'] == 'true' and 'camera' not in defaults
-    assert [n['name'] for n in nodes] == ['sim_cell'] + [node.name for node in cell_nodes.NODES]
+    assert [n['name'] for n in nodes] == ['sim_cell'] + list(cell_nodes.started_nodes())
     sim = nodes[0]
     assert (sim['package'], sim['executable']) == ('bubble_sim', 'sim_cell')
     assert sim['parameters'][0] == {'interface': 'driver', 'arm_input': 'pose',
@@ -333,10 +366,12 @@ def start_node(node, arguments):
 
 @pytest.mark.ros
 @pytest.mark.parametrize('node', cell_nodes.NODES, ids=lambda node: node.name)
-def test_a_node_starts_with_its_file_and_the_default_camera_remaps(node, rclpy_context):
+def test_a_node_starts_with_its_file_and_the_default_camera_remaps(node, rclpy_context,
+                                                                   tmp_path):
     # as cell.launch.py starts it by default; a value of the wrong type in the file would
-    # end the node at start-up
-    process = start_node(node, cell_nodes.node_arguments(node.name,
+    # end the node at start-up. The collector writes its bag under tmp_path.
+    overrides = {'bag': str(tmp_path / 'bag')} if node.name == 'collector' else {}
+    process = start_node(node, cell_nodes.node_arguments(node.name, overrides,
                                                          camera=cell_nodes.DEFAULT_CAMERA))
     probe = Probe(rclpy_context)
     try:
@@ -346,7 +381,8 @@ def test_a_node_starts_with_its_file_and_the_default_camera_remaps(node, rclpy_c
         assert process.process.poll() is None, process.output[-3000:]
         listed = file_parameters(node.params_file)
         expected = {**listed, **cell_nodes.camera_parameters(node.name,
-                                                             cell_nodes.DEFAULT_CAMERA)}
+                                                             cell_nodes.DEFAULT_CAMERA),
+                    **overrides}
         assert probe.parameters(node.name, list(listed)) == expected
         if node.name in cell_nodes.MANAGED:  # autostart false: waits for a person
             state = probe.call(GetState, f'/{node.name}/get_state', GetState.Request())

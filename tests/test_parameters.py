@@ -6,6 +6,7 @@ from pathlib import Path
 
 from bubble_bringup.arm_bridge_node import PARAMETERS as ARM_BRIDGE_PARAMETERS
 from bubble_bringup.gripper_bridge_node import PARAMETERS as GRIPPER_BRIDGE_PARAMETERS
+from bubble_dynamics.collector_node import PARAMETERS as COLLECTOR_PARAMETERS
 from bubble_mppi.controller import ControllerParams
 from bubble_mppi.controller_node import PARAMETERS as CONTROLLER_PARAMETERS
 from bubble_msgs_py.node_runner import declare_parameters, parameter_descriptor
@@ -28,6 +29,7 @@ PARAMETER_FILES = {
     'controller': CONTROLLER_PARAMETERS,
     'arm_bridge': ARM_BRIDGE_PARAMETERS,
     'gripper_bridge': GRIPPER_BRIDGE_PARAMETERS,
+    'collector': COLLECTOR_PARAMETERS,
 }
 
 

@@ -11,8 +11,11 @@ Camera driver families (docs/cell.md, "Wiring the PicoFlexx drivers"): `contract
 cell and recorded bags: no remaps), `pico_flexx` (code-iai's pico_flexx_driver, one driver
 per bubble, each stamping its own optical frame) and `pmd_royale` (pmd-royale-ros, one node
 per bubble, one fixed frame id for every camera, so the deformation node's frame checks
-stay off). The deformation node takes depth and camera_info from the driver; the controller
-(and the collector) only camera_info.
+stay off). The deformation node takes depth and camera_info from the driver, and so does the
+collector, which records them; the controller only camera_info.
+
+The controller and the collector both command the arm and the gripper: a launch starts one
+of them (`started_nodes`), the controller unless the collector is asked for.
 """
 
 from dataclasses import dataclass
@@ -32,7 +35,8 @@ class CellNode:
     name: the node's name (as it names itself); package, executable: what `ros2 run`
     takes; module: what `python -m` takes; config: its parameter file in `config/` of
     bubble_bringup; camera_inputs: which of the cameras' 'depth' and 'camera_info' it
-    reads, remapped to the driver's.
+    reads, remapped to the driver's; checks_frames: it takes the cameras' frame ids
+    (`left_frame`, `right_frame`) and checks them.
     """
 
     name: str
@@ -41,6 +45,7 @@ class CellNode:
     module: str
     config: str
     camera_inputs: tuple = ()
+    checks_frames: bool = False
 
     @property
     def params_file(self):
@@ -51,7 +56,7 @@ class CellNode:
 NODES = (
     CellNode('deformation', 'bubble_perception', 'deformation',
              'bubble_perception.deformation_node', 'deformation.yaml',
-             ('depth', 'camera_info')),
+             ('depth', 'camera_info'), checks_frames=True),
     CellNode('pose_estimator', 'bubble_perception', 'pose_estimator',
              'bubble_perception.pose_estimator_node', 'pose_estimator.yaml'),
     CellNode('controller', 'bubble_mppi', 'controller', 'bubble_mppi.controller_node',
@@ -60,8 +65,13 @@ NODES = (
              'arm_bridge.yaml'),
     CellNode('gripper_bridge', PACKAGE, 'gripper_bridge', 'bubble_bringup.gripper_bridge_node',
              'gripper_bridge.yaml'),
+    CellNode('collector', 'bubble_dynamics', 'collector', 'bubble_dynamics.collector_node',
+             'collector.yaml', ('depth', 'camera_info')),
 )
 BY_NAME = {node.name: node for node in NODES}
+# the nodes that command the arm and the gripper: a launch starts one, never both, whose
+# commands would interleave on the same topics
+COMMANDERS = ('controller', 'collector')
 BRIDGES = ('arm_bridge', 'gripper_bridge')
 # the lifecycle nodes: they take `autostart`, and stay unconfigured without it
 MANAGED = ('controller', 'arm_bridge', 'gripper_bridge')
@@ -131,7 +141,7 @@ def camera_remaps(camera, inputs=('depth', 'camera_info')):
 def camera_parameters(name, camera):
     """Return the parameters a camera family implies for node `name` (deformation's frames)."""
     family = camera_family(camera)
-    if 'depth' not in BY_NAME[name].camera_inputs or family.frames is None:
+    if not BY_NAME[name].checks_frames or family.frames is None:
         return {}
     return {f'{side}_frame': family.frames[side] for side in contract.SIDES}
 
@@ -178,14 +188,26 @@ def node_arguments(name, overrides=None, camera='contract', remaps=None):
     return node_start(name, overrides, camera, remaps).ros_arguments()
 
 
-def launch_node_arguments(overrides=None, camera='contract'):
-    """Return the launch_ros `Node` keyword arguments of every cell node, in `NODES` order.
+def started_nodes(collector=False):
+    """Return the names of the nodes a launch starts, in `NODES` order.
 
-    overrides: {node: {parameter: value}}; camera: as `node_start`'s. Each holds package,
-    executable, name, parameters (the file, then a dict on top) and remappings.
+    Perception, the bridges and the controller; with `collector` (a bool or a launch
+    argument's 'true'/'false') the collector in the controller's place.
     """
+    left_out = 'controller' if as_bool(collector) else 'collector'
+    return tuple(node.name for node in NODES if node.name != left_out)
+
+
+def launch_node_arguments(overrides=None, camera='contract', names=None):
+    """Return the launch_ros `Node` keyword arguments of the cell nodes, in `NODES` order.
+
+    overrides: {node: {parameter: value}}; camera: as `node_start`'s; names: the nodes
+    (default `started_nodes()`: the controller's cell). Each holds package, executable,
+    name, parameters (the file, then a dict on top) and remappings.
+    """
+    names = started_nodes() if names is None else names
     arguments = []
-    for node in NODES:
+    for node in (node for node in NODES if node.name in names):
         start = node_start(node.name, (overrides or {}).get(node.name), camera)
         arguments.append({'package': node.package, 'executable': node.executable,
                           'name': node.name,
@@ -194,17 +216,21 @@ def launch_node_arguments(overrides=None, camera='contract'):
     return arguments
 
 
-def launch_overrides(task=None, model=None, autostart=False, arm_backend=None):
+def launch_overrides(task=None, model=None, autostart=False, arm_backend=None, bag=None):
     """Return {node: {parameter: value}} of the launch files' arguments.
 
-    task and model go to the controller, `autostart` to every lifecycle node, arm_backend
-    to the arm bridge's `backend`; None leaves the file's value. Values may be the launch
+    task goes to the controller and the collector, model to the controller, `autostart` to
+    every lifecycle node, arm_backend to the arm bridge's `backend`, bag to the
+    collector's; None (and a bag '') leaves the file's value. Values may be the launch
     arguments' strings (`autostart` 'true' or 'false').
     """
     autostart = as_bool(autostart)
     overrides = {name: {'autostart': autostart} for name in MANAGED}
+    overrides['collector'] = {}
     if task is not None:
-        overrides['controller']['task'] = task
+        overrides['controller']['task'] = overrides['collector']['task'] = task
+    if bag:
+        overrides['collector']['bag'] = bag
     if model is not None:
         overrides['controller']['model'] = model
     if arm_backend is not None:

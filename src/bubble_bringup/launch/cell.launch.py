@@ -6,7 +6,10 @@
 something publishes the contract's topics); `task`, `model`: the controller's;
 `autostart`: configure and activate the lifecycle nodes at start-up (default false: they
 wait for `ros2 lifecycle set`, docs/cell.md "Switching on"); `arm_backend`: the arm bridge's
-`backend` (pose or twist). The node list, the files and the remaps are
+`backend` (pose or twist); `collector`: true starts the collector in the controller's place,
+to record training transitions while a person feeds the tool (`collector_feed --tool NAME`
+once it is in; the arm moves only once the bridges are activated), `bag` its bag folder.
+The node list, the files and the remaps are
 `bubble_bringup.cell_nodes`, which the off-cell closed loop starts as well.
 """
 
@@ -23,6 +26,9 @@ ARGUMENTS = (
     ('autostart', 'false', 'configure and activate the lifecycle nodes at start-up',
      ('true', 'false')),
     ('arm_backend', 'pose', "the arm bridge's driver interface", cell_nodes.ARM_BACKENDS),
+    ('collector', 'false', 'start the collector (a person feeds the tool) instead of the '
+     'controller', ('true', 'false')),
+    ('bag', '', "the collector's bag folder ('': the file's)", None),
 )
 
 
@@ -30,9 +36,10 @@ def launch_nodes(context):
     """Return the cell's `Node` actions for the launch arguments' values."""
     value = context.launch_configurations
     overrides = cell_nodes.launch_overrides(value['task'], value['model'], value['autostart'],
-                                            value['arm_backend'])
+                                            value['arm_backend'], value['bag'])
     return [Node(output='screen', emulate_tty=True, **arguments)
-            for arguments in cell_nodes.launch_node_arguments(overrides, value['camera'])]
+            for arguments in cell_nodes.launch_node_arguments(
+                overrides, value['camera'], cell_nodes.started_nodes(value['collector']))]
 
 
 def generate_launch_description():

@@ -8,7 +8,9 @@ on the cell; its cameras publish the contract's topics (no camera remaps). `auto
 defaults to true: nothing real moves. `task`, `model`, `arm_backend` as in cell.launch.py;
 `tool`: the simulated tool. The tool is fed after 10 s of empty membranes, in which the
 deformation node takes its reference; `ros2 service call /sim_cell/reset
-std_srvs/srv/Trigger` feeds it again.
+std_srvs/srv/Trigger` feeds it again. `collector:=true` (and `bag`) starts the collector in
+the controller's place, as on the cell: feed with that reset, then `collector_feed --tool
+NAME`.
 """
 
 from bubble_bringup import cell_nodes
@@ -24,6 +26,9 @@ ARGUMENTS = (
     ('autostart', 'true', 'configure and activate the lifecycle nodes at start-up',
      ('true', 'false')),
     ('arm_backend', 'pose', "the arm bridge's driver interface", cell_nodes.ARM_BACKENDS),
+    ('collector', 'false', 'start the collector (a person feeds the tool) instead of the '
+     'controller', ('true', 'false')),
+    ('bag', '', "the collector's bag folder ('': the file's)", None),
 )
 
 
@@ -32,7 +37,7 @@ def launch_nodes(context):
     value = context.launch_configurations
     overrides = cell_nodes.merge(
         cell_nodes.launch_overrides(value['task'], value['model'], value['autostart'],
-                                    value['arm_backend']),
+                                    value['arm_backend'], value['bag']),
         cell_nodes.sim_overrides(value['arm_backend']))
     actions = [Node(
         package='bubble_sim', executable='sim_cell', name='sim_cell', output='screen',
@@ -40,7 +45,8 @@ def launch_nodes(context):
             value['arm_backend'], task=value['task'], tool=value['tool'],
             tool_fed_after=cell_nodes.SIM_TOOL_FED_AFTER_S)])]
     return actions + [Node(output='screen', emulate_tty=True, **arguments)
-                      for arguments in cell_nodes.launch_node_arguments(overrides, 'contract')]
+                      for arguments in cell_nodes.launch_node_arguments(
+                          overrides, 'contract', cell_nodes.started_nodes(value['collector']))]
 
 
 def generate_launch_description():
