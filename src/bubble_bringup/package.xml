@@ -19,10 +19,12 @@
   <!-- the gripper_action backend only, imported on the cell -->
   <exec_depend>control_msgs</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
-  <!-- the launch files: they start the perception's and the controller's nodes too -->
+  <!-- the launch files: they start the perception's, the controller's and the collector's
+       nodes too -->
   <exec_depend>launch</exec_depend>
   <exec_depend>launch_ros</exec_depend>
   <exec_depend>bubble_perception</exec_depend>
+  <exec_depend>bubble_dynamics</exec_depend>
   <exec_depend>bubble_mppi</exec_depend>
   <!-- Nothing from PyPI only: every dependency has a rosdep key. -->
 
