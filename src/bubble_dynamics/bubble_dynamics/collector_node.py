@@ -477,6 +477,9 @@ class Collector(Node):
             self._send(action, sequence, step, source)
             if not self._wait_for_settled(since, timeout, mark=mark):
                 reason = 'tool left the grasp' if not self.in_grasp else 'did not settle'
+                if self.in_grasp and self.bridge_settles and self.bridge.deltas < mark[1]:
+                    # a bridge that is not active drops deltas: say so, not just 'settle'
+                    reason = 'the arm bridge took no delta (is it active?)'
                 self._mark('discard', sequence=sequence, reason=reason)
                 self.counts['discarded_sequences'] += 1
                 self.counts['kept'] -= kept
