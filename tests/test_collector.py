@@ -10,11 +10,14 @@ import signal
 import subprocess
 import time
 
+from bubble_bringup import cell_nodes
 from bubble_dynamics.checkpoint import load_checkpoint
-from bubble_dynamics.collection import GraspWatch
+from bubble_dynamics.collection import (bridge_report, BridgeSettle, GraspWatch,
+                                        run_bag_path)
+from bubble_dynamics.collector_node import WAITING
 from bubble_dynamics.dataset import (DatasetError, load_transitions, Transitions,
                                      transitions_from_bag)
-from bubble_dynamics.train import main as train_main
+from bubble_dynamics.train import find_bags, main as train_main
 from bubble_dynamics.training import (DynamicsModule, evaluate, fit, fit_normalization,
                                       TrainConfig)
 from bubble_experiments.sim_collection import collector_command, sim_cell_command
@@ -22,11 +25,16 @@ from bubble_msgs_py import contract
 from bubble_msgs_py.action_space import action_space
 from bubble_msgs_py.bag import BagError, BagReader
 from bubble_msgs_py.process_group import module_command, ProcessGroup
+from bubble_msgs_py.qos import to_rclpy
+from bubble_msgs_py.stamp import time_to_ns
 from diagnostic_msgs.msg import DiagnosticArray
+from geometry_msgs.msg import WrenchStamped
 from helpers import spin_until
 import numpy as np
 import pytest
 from rclpy.node import Node
+from sensor_msgs.msg import Image
+from std_msgs.msg import String
 from std_srvs.srv import Trigger
 import torch
 
@@ -186,6 +194,36 @@ def test_a_killed_collector_keeps_every_flushed_transition(tmp_path, signum):
     assert len(data) >= reported
 
 
+def test_a_run_goes_into_a_new_bag_inside_an_existing_one(tmp_path):
+    bag = tmp_path / 'pivoting'
+    assert run_bag_path(bag) == bag
+    bag.mkdir()
+    assert run_bag_path(bag) == bag / 'run_001'
+    (bag / 'run_001').mkdir()
+    (bag / 'run_007').mkdir()
+    (bag / 'run_notes').mkdir()
+    assert run_bag_path(bag) == bag / 'run_008'
+    (tmp_path / 'file').write_text('')
+    with pytest.raises(ValueError, match='is a file'):
+        run_bag_path(tmp_path / 'file')
+
+
+@pytest.mark.ros
+def test_a_restarted_collector_writes_a_new_bag_and_train_finds_both(tmp_path):
+    bag = tmp_path / 'pivoting'
+    first = collect(bag, 'pivoting', 2, seed=6)
+    before = sorted(p.name for p in bag.iterdir())
+    second = collect(bag, 'pivoting', 2, tool='marker_15', seed=7)
+    runs = ((first, bag), (second, bag / 'run_001'))
+    kept = [int(re.search(rf'done, (\d+) transitions in {re.escape(str(path))}$', output,
+                          re.M).group(1)) for output, path in runs]
+    assert sorted(p.name for p in bag.iterdir()) == sorted(before + ['run_001'])
+    bags = find_bags([bag])['pivoting']
+    assert bags == [bag, bag / 'run_001']
+    data = load_transitions(bags, cache_dir=False)
+    assert len(data) == sum(kept) and data.tool_names == ['marker_20', 'marker_15']
+
+
 def test_a_bag_without_markers_is_refused_with_its_name():
     bag = Path(__file__).resolve().parents[1] / 'bags' / 'pivoting_marker_20'
     with pytest.raises(DatasetError, match='pivoting_marker_20: no /collector/marker'):
@@ -206,6 +244,30 @@ def test_the_grasp_watch_wants_an_imprint_newer_than_the_feed_and_a_fresh_pose()
     watch.add_tactile(2_100_000_000, np.zeros_like(tactile))  # the tool dropped
     assert not watch.in_grasp()
     assert GraspWatch(0.002, watch_pose=False).in_grasp() is False
+
+
+def test_the_bridges_report_answers_only_once_it_counts_the_delta_sent():
+    bridge = BridgeSettle()
+    assert not bridge.seen
+    bridge.add(*bridge_report({'state': 'active', 'settled': 'True', 'deltas': '3'}))
+    assert bridge.seen
+    mark = bridge.mark(sending=True)  # the fourth delta goes out
+    assert not bridge.settled_after(mark)  # no report since
+    bridge.add(True, 3)  # sent before the delta reached the bridge
+    assert not bridge.settled_after(mark)
+    bridge.add(False, 4)  # the arm moves toward the new equilibrium
+    assert not bridge.settled_after(mark)
+    bridge.add(True, 4)
+    assert bridge.settled_after(mark)
+    # no delta sent: any later settled report answers
+    mark = bridge.mark()
+    assert not bridge.settled_after(mark)
+    bridge.add(True, 4)
+    assert bridge.settled_after(mark)
+    # an unconfigured bridge reports neither value: not settled
+    assert bridge_report({'state': 'unconfigured'}) == (False, 0)
+    with pytest.raises(ValueError):
+        bridge_report({'settled': 'True', 'deltas': 'many'})
 
 
 def feed(*args):
@@ -258,12 +320,13 @@ def test_without_a_reset_service_the_collector_waits_for_the_tool_to_be_fed(
                 time.sleep(1.0)
                 assert collector.process.poll() is None and waits(collector) == 1
             person.feed_the_cell()
-            done = feed('--tool', 'stick_22')
+            done = feed('--tool', 'stick_22', '--tool-id', 'S22-B')
             assert done.returncode == 0, done.stdout + done.stderr
             answers.append(done.stdout.strip())
         assert collector.wait(120) == 0, collector.output
     person.destroy_node()
-    assert answers[0] == 'collector_feed: sequence 0 starts with tool stick_22', answers
+    assert answers[0] == 'collector_feed: sequence 0 starts with tool stick_22 (S22-B)', \
+        answers
     assert len(answers[0].splitlines()) == 1
     with BagReader(bag) as reader:
         recorded = [(m.topic, m.data) for m in reader.messages(
@@ -276,7 +339,8 @@ def test_without_a_reset_service_the_collector_waits_for_the_tool_to_be_fed(
     assert recorded[0][1].data == action_space('pivoting').high[0]
     assert all(t == contract.GRIPPER_WIDTH_CMD.name for t, _ in recorded[:first])
     sequences = [e for e in markers(bag) if e['event'] == 'sequence']
-    assert sequences and all(e['tool'] == 'stick_22' for e in sequences)
+    assert sequences and all((e['tool'], e['tool_id']) == ('stick_22', 'S22-B')
+                             for e in sequences)
     assert markers(bag)[-1]['event'] == 'done'
 
 
@@ -286,3 +350,148 @@ def test_collector_feed_says_error_when_no_collector_answers():
     assert done.returncode == 1
     assert done.stdout.strip().splitlines() == [
         'error: no service /nobody/set_parameters within 1 s']
+
+
+class Feeder(Node):
+    """Plays the person at a cell judged from the membranes: drops, feeds, captures.
+
+    Keeps the collector's markers and diagnostics, the newest wrench stamp (the simulated
+    cell's clock) and the deformation node's reference stamps.
+    """
+
+    def __init__(self, context):
+        super().__init__('feeder', context=context)
+        self.messages, self.events, self.references, self.stamp = [], [], [], 0
+        self.create_subscription(DiagnosticArray, contract.DIAGNOSTICS.name,
+                                 lambda m: self.messages.extend(
+                                     s.message for s in m.status if s.name == 'collector'),
+                                 to_rclpy(contract.DIAGNOSTICS.qos))
+        self.create_subscription(String, contract.COLLECTOR_MARKER.name,
+                                 lambda m: self.events.append(json.loads(m.data)),
+                                 to_rclpy(contract.COLLECTOR_MARKER.qos))
+        self.create_subscription(WrenchStamped, contract.WRENCH.name,
+                                 lambda m: setattr(self, 'stamp', time_to_ns(m.header.stamp)),
+                                 to_rclpy(contract.WRENCH.qos))
+        reference = contract.REFERENCE_DEPTH['left']
+        self.create_subscription(Image, reference.name, lambda m: self.references.append(
+            time_to_ns(m.header.stamp)), to_rclpy(reference.qos))
+        self.services_ = {name: self.create_client(Trigger, name) for name in (
+            contract.SIM_CELL_RESET, contract.SIM_CELL_DROP_TOOL, contract.CAPTURE_REFERENCE)}
+
+    def call(self, name):
+        """Call a Trigger service; return its response."""
+        assert self.services_[name].wait_for_service(30), name
+        future = self.services_[name].call_async(Trigger.Request())
+        assert spin_until(self, future.done, 30), name
+        return future.result()
+
+    def empty_the_membranes(self):
+        """Drop the tool, then capture the deformation node's reference of the empty membranes.
+
+        The capture waits until the cell's clock has run on past the drop, so that no pair
+        of the held tool is still on its way; done once a reference newer than that arrives.
+        """
+        self.call(contract.SIM_CELL_DROP_TOOL)  # the opened gripper may have dropped it
+        dropped = self.stamp
+        assert spin_until(self, lambda: self.stamp > dropped + 500_000_000, 30)
+        captured = self.stamp
+        assert self.call(contract.CAPTURE_REFERENCE).success
+        assert spin_until(self, lambda: any(r > captured for r in self.references), 60), \
+            self.references
+
+
+@pytest.mark.ros
+def test_the_grasp_judged_from_the_membranes_discards_a_dropped_tools_sequence(
+        tmp_path, rclpy_context):
+    # sim_cell, the cell's perception and a collector with the cell's defaults: no reset
+    # service, the grasp from the tactile signature and the pose estimate
+    bag = tmp_path / 'dropped'
+    feeder = Feeder(rclpy_context)
+    with ProcessGroup() as group:
+        group.start('sim_cell', sim_cell_command('pivoting', 'marker_20', 4,
+                                                 real_time_factor=2.0))
+        for name in ('deformation', 'pose_estimator'):
+            group.start(name, module_command(cell_nodes.BY_NAME[name].module,
+                                             *cell_nodes.node_arguments(name)))
+        collector = group.start('collector', collector_command(
+            'pivoting', bag, 2, 4, reset_service='', in_grasp_topic='',
+            tool_pose_topic=contract.TOOL_POSE.name, feed_timeout=0.0, reference_frames=0,
+            sequence_length=2))
+
+        def asked(count):
+            return wait_for(lambda: waits(collector) >= count
+                            or collector.process.poll() is not None, 180, 0.1)
+
+        assert asked(1) and collector.process.poll() is None, collector.output
+        feeder.empty_the_membranes()
+        dropped = None
+        for count in range(1, 6):  # a sequence may lose its tool by itself as well
+            assert feeder.call(contract.SIM_CELL_RESET).success
+            done = feed('--tool', 'marker_20')
+            assert done.returncode == 0, done.stdout + done.stderr
+            if dropped is None:  # the first sequence: drop the tool once it has acted
+                sequence = int(re.search(r'sequence (\d+)', done.stdout).group(1))
+                assert spin_until(feeder, lambda: any(
+                    e['event'] in ('action', 'discard') and e['sequence'] == sequence
+                    for e in feeder.events), 120), collector.output
+                dropped = sequence
+                feeder.call(contract.SIM_CELL_DROP_TOOL)
+            assert spin_until(feeder, lambda: waits(collector) > count
+                              or collector.process.poll() is not None, 180), collector.output
+            if collector.process.poll() is not None:
+                break
+        assert collector.wait(120) == 0, collector.output
+    assert spin_until(feeder, lambda: WAITING in feeder.messages, 10), feeder.messages
+    feeder.destroy_node()
+    events = markers(bag)
+    discards = [e for e in events if e['event'] == 'discard']
+    assert {'sequence': dropped, 'reason': 'tool left the grasp'} in [
+        {k: e[k] for k in ('sequence', 'reason')} for e in discards], discards
+    # asked for the tool again after the drop, and went on to a kept sequence
+    assert waits(collector) >= 2
+    assert events[-1]['event'] == 'done' and events[-1]['kept'] == 2
+    kept = {e['sequence'] for e in events if e['event'] == 'sequence'} - {
+        e['sequence'] for e in discards}
+    assert kept and min(kept) > dropped
+
+
+class DiagnosticsWatch(Node):
+    """Keeps the latest {key: value} of every /diagnostics status, by name."""
+
+    def __init__(self, context):
+        super().__init__('diagnostics_watch', context=context)
+        self.latest = {}
+        self.create_subscription(DiagnosticArray, contract.DIAGNOSTICS.name, lambda m: [
+            self.latest.__setitem__(s.name, {kv.key: kv.value for kv in s.values})
+            for s in m.status], to_rclpy(contract.DIAGNOSTICS.qos))
+
+
+@pytest.mark.ros
+def test_with_an_arm_bridge_the_collector_waits_for_its_settled_report(tmp_path,
+                                                                       rclpy_context):
+    # the simulated cell behind the bridges, as on the cell; the same start after each
+    # reset, so that the arm bridge's equilibrium stays where the arm is. settled_source
+    # 'auto' (the default) finds the bridge's reports.
+    bag = tmp_path / 'bridged'
+    watch = DiagnosticsWatch(rclpy_context)
+    sim = cell_nodes.sim_cell_parameters('pose', initial_angle_deg=20.0,
+                                         initial_grasp_angle_deg=25.0)
+    overrides = cell_nodes.merge(cell_nodes.launch_overrides(autostart=True),
+                                 cell_nodes.sim_overrides('pose'))
+    with ProcessGroup() as group:
+        group.start('sim_cell', sim_cell_command('pivoting', 'marker_20', 5, **sim))
+        for name in cell_nodes.BRIDGES:
+            group.start(name, module_command(cell_nodes.BY_NAME[name].module,
+                                             *cell_nodes.node_arguments(name,
+                                                                        overrides[name])))
+        assert spin_until(watch, lambda: watch.latest.get('arm_bridge', {}).get('state')
+                          == 'active', 120), watch.latest
+        collector = group.start('collector', collector_command(
+            'pivoting', bag, 2, 5, settled_source='auto', reference_frames=0,
+            sequence_length=2))
+        assert collector.wait(300) == 0, collector.output
+        assert spin_until(watch, lambda: int(watch.latest['arm_bridge']['deltas']) >= 2, 10)
+    assert watch.latest['collector']['settled from'] == 'arm_bridge'
+    watch.destroy_node()
+    events = markers(bag)
+    assert events[-1]['event'] == 'done' and events[-1]['kept'] == 2

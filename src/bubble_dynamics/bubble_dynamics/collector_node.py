@@ -15,7 +15,14 @@ the tool (call ~/tool_fed)' and waits for a call of its std_srvs/Trigger `~/tool
 (`collector_feed` makes it, and sets the `tool` parameter first); the answer names the
 sequence it starts. With a reset service (the simulated cell's /sim_cell/reset) it calls
 that instead. Either way it then waits until the tool is back in the membranes, up to
-`feed_timeout` wall seconds (0: forever). Every 'sequence' marker records the `tool`.
+`feed_timeout` wall seconds (0: forever). Every 'sequence' marker records the `tool` and
+its `tool_id` (free text: a label or serial, to tell two copies of a tool apart).
+
+Settled: the grasp pose, width and wrench have stopped changing (`SettleDetector`) and,
+where the arm bridge's report is used (`settled_source`: 'auto' once an `arm_bridge`
+status is heard on /diagnostics, 'arm_bridge' always, 'streams' never), the bridge says
+its arm is at the equilibrium, in a report that counts the delta just sent
+(`BridgeSettle`).
 
 The tool is in the grasp while `in_grasp_topic` says so (the simulated cell's ground
 truth) or, with `in_grasp_topic` '', while the tactile signature (/bubbles/tactile) deforms
@@ -32,14 +39,17 @@ The bag (rosbag2, MCAP) holds, per observation, the latest depth images and came
 both bubbles, wrench, grasp pose, width, the tool pose (ground truth on the simulated
 cell, the estimate on the real one) and a marker; the commands sent; the tool model.
 It records the observations it takes, not the streams between them. Chunks are flushed
-every `flush_period` seconds, so a SIGKILL loses at most the last one.
+every `flush_period` seconds, so a SIGKILL loses at most the last one. A collector started
+again with the same `bag` writes a new bag, `bag`/run_NNN, and leaves the earlier ones as
+they are (`run_bag_path`); `train --bags bag` takes every run.
 """
 
 import math
-from pathlib import Path
 import time
 
-from bubble_dynamics.collection import DrawingPolicy, GraspWatch, PivotingPolicy, SettleDetector
+from bubble_dynamics.collection import (bridge_report, BridgeSettle, DrawingPolicy,
+                                        GraspWatch, PivotingPolicy, run_bag_path,
+                                        SETTLED_SOURCES, SettleDetector)
 from bubble_msgs_py import contract, decoders
 from bubble_msgs_py.action import action_to_commands
 from bubble_msgs_py.action_space import action_space, TASKS
@@ -53,6 +63,7 @@ from bubble_msgs_py.node_runner import (contract_publishers, declare_parameters,
 from bubble_msgs_py.parameters import ParameterSpec, SEED_RANGE
 from bubble_msgs_py.qos import to_rclpy
 from bubble_msgs_py.stamp import time_to_ns
+from diagnostic_msgs.msg import DiagnosticArray
 import numpy as np
 import rclpy
 from rclpy.node import Node
@@ -65,7 +76,8 @@ MARKER = contract.COLLECTOR_MARKER
 # at run time; the rest set the bag and the policy up once.
 PARAMETERS = [
     ParameterSpec('task', 'pivoting', "'pivoting' or 'drawing'", choices=TASKS),
-    ParameterSpec('bag', 'transitions', 'output bag folder (must not exist)'),
+    ParameterSpec('bag', 'transitions',
+                  'output bag folder; where it exists, a new bag in it: run_001, run_002, ...'),
     ParameterSpec('transitions', 100, 'kept transitions to record (whole sequences: up to '
                   'sequence_length - 1 more)', (1, 10_000_000)),
     ParameterSpec('sequence_length', 5, 'actions per pivoting sequence / drawing episode',
@@ -82,6 +94,8 @@ PARAMETERS = [
                   'and calls ~/tool_fed; /sim_cell/reset on the simulated cell)'),
     ParameterSpec('tool', '', 'name of the tool being fed, recorded with every sequence',
                   read_only=False),
+    ParameterSpec('tool_id', '', "the fed tool's own id (a label or serial), recorded with "
+                  'every sequence', read_only=False),
     ParameterSpec('tool_pose_topic', contract.TOOL_POSE.name,
                   'tool pose for the Jacobian controller, the bag and the grasp check '
                   '(/sim/tool_pose on the simulated cell)'),
@@ -94,6 +108,10 @@ PARAMETERS = [
     ParameterSpec('tool_pose_age', 1.0,
                   "in_grasp_topic '': stamp seconds a tool pose may lag the tactile "
                   'signature', (0.0, 3600.0), read_only=False),
+    ParameterSpec('settled_source', 'auto',
+                  "'auto': the arm bridge's settled report once its /diagnostics status is "
+                  "heard, else the streams; 'streams'; 'arm_bridge' (and the streams)",
+                  choices=SETTLED_SOURCES),
     ParameterSpec('settle_timeout', 10.0,
                   'seconds (stamp time) an action may take to settle', (0.0, 3600.0),
                   read_only=False),
@@ -106,6 +124,7 @@ PARAMETERS = [
 MAX_FAILED_RESETS = 5
 FED_DEFORMATION_M = 0.003  # the tool is in the membranes when some pixel deforms this much
 WAITING = 'waiting for the tool (call ~/tool_fed)'
+ARM_BRIDGE_STATUS = 'arm_bridge'  # the name of the arm bridge's /diagnostics status
 
 
 class CollectionStopped(Exception):
@@ -123,15 +142,19 @@ class Collector(Node):
             self.space = action_space(self.task)
         except ContractError as err:
             raise StartupError(str(err)) from None
-        path = Path(param('bag'))
-        if path.exists():
-            raise StartupError(f'bag {path} already exists; choose a new folder')
+        try:
+            path = run_bag_path(param('bag'))
+        except ValueError as err:
+            raise StartupError(str(err)) from None
+        self.bag_path = path
         rng = np.random.default_rng(param('seed'))
         self.rng = rng
         self.policy = (PivotingPolicy(self.space, rng) if self.task == 'pivoting'
                        else DrawingPolicy(self.space, rng, param('epsilon')))
         self.target = int(param('transitions'))
         self.settle = SettleDetector()
+        self.bridge = BridgeSettle()
+        self.settled_source = param('settled_source')
         self.health = InputHealth()
         self.latest, self.raw = {}, {}
         self.counts = {'kept': 0, 'discarded_sequences': 0, 'observations': 0}
@@ -145,6 +168,7 @@ class Collector(Node):
             recorded.append(contract.Topic(self.tool_pose_topic, 'geometry_msgs/msg/PoseStamped',
                                            contract.SENSOR_QOS, 'm', 'tool pose'))
         self.writer = BagWriter(path, flush_period_s=param('flush_period'))
+        print(f'collector: recording into {path}', flush=True)
         for topic in recorded + [contract.TOOL_MODEL, contract.GRIPPER_WIDTH_CMD,
                                  contract.CARTESIAN_DELTA_CMD, MARKER]:
             self.writer.add_topic(topic.name, topic.msg_type, [topic.qos])
@@ -171,6 +195,9 @@ class Collector(Node):
         self._feed = None  # while waiting for ~/tool_fed: the sequence it starts
         self._fed = False
         self.create_service(Trigger, '~/tool_fed', self._on_tool_fed)
+        if self.settled_source != 'streams':
+            self.create_subscription(DiagnosticArray, contract.DIAGNOSTICS.name,
+                                     self._on_diagnostics, to_rclpy(contract.DIAGNOSTICS.qos))
         self._pub = contract_publishers(self, [contract.GRIPPER_WIDTH_CMD,
                                                contract.CARTESIAN_DELTA_CMD,
                                                contract.DIAGNOSTICS])
@@ -199,6 +226,21 @@ class Collector(Node):
             return self.health.drop(self.get_logger(), f'bad {contract.TACTILE.name}', err)
         self.grasp.add_tactile(time_to_ns(msg.header.stamp), tactile)
 
+    def _on_diagnostics(self, msg):
+        for status in msg.status:
+            if status.name == ARM_BRIDGE_STATUS:
+                try:
+                    report = bridge_report({kv.key: kv.value for kv in status.values})
+                except ValueError as err:
+                    return self.health.drop(self.get_logger(), 'bad arm bridge report', err)
+                self.bridge.add(*report)
+
+    @property
+    def bridge_settles(self):
+        """True where the arm bridge's report decides that the arm has settled."""
+        return self.settled_source == 'arm_bridge' or (
+            self.settled_source == 'auto' and self.bridge.seen)
+
     def _on_tool_fed(self, request, response):
         tool = self.get_parameter('tool').value or 'unnamed'
         if self._feed is None:
@@ -207,7 +249,9 @@ class Collector(Node):
         else:
             self._fed = True
             response.success = True
-            response.message = f'sequence {self._feed} starts with tool {tool}'
+            tool_id = self.get_parameter('tool_id').value
+            response.message = (f'sequence {self._feed} starts with tool {tool}'
+                                + (f' ({tool_id})' if tool_id else ''))
         return response
 
     def _on_message(self, topic, data):
@@ -275,11 +319,13 @@ class Collector(Node):
     def _newest_stamp(self):
         return max((v[0] for v in self.latest.values() if v[0] is not None), default=0)
 
-    def _wait_for_settled(self, since_ns, timeout_s, grasped=True):
+    def _wait_for_settled(self, since_ns, timeout_s, grasped=True, mark=None):
         """Wait until settled after `since_ns` and a depth pair newer than that; bool.
 
-        False as soon as the tool leaves the grasp, unless `grasped` is False.
+        False as soon as the tool leaves the grasp, unless `grasped` is False. `mark`: the
+        `BridgeSettle.mark` taken before the command (default: now, no delta sent).
         """
+        mark = self.bridge.mark() if mark is None else mark
         deadline_ns = since_ns + int(timeout_s * 1e9)
         wall_deadline = time.monotonic() + max(30.0, 4 * timeout_s)
         settled_at = None
@@ -287,7 +333,8 @@ class Collector(Node):
             rclpy.spin_once(self, timeout_sec=0.02)
             if grasped and not self.in_grasp:
                 return False
-            if settled_at is None and self.settle.settled_since(since_ns):
+            if settled_at is None and self.settle.settled_since(since_ns) and (
+                    not self.bridge_settles or self.bridge.settled_after(mark)):
                 settled_at = self._newest_stamp()
             depth = self._depth_stamp()
             if settled_at is not None and depth is not None and depth >= settled_at:
@@ -418,7 +465,8 @@ class Collector(Node):
             self.policy.start_sequence(width)
         self._mark('sequence', sequence=sequence, kind='random_line' if random_line else
                    ('line' if self.task == 'drawing' else 'random'),
-                   tool=self.get_parameter('tool').value)
+                   tool=self.get_parameter('tool').value,
+                   tool_id=self.get_parameter('tool_id').value)
         kept = 0
         for step in range(length):
             self._record_observation('observation', sequence=sequence, step=step)
@@ -426,10 +474,13 @@ class Collector(Node):
                 self.latest[contract.GRASP_POSE.name][1],
                 self.latest.get(self.tool_pose_topic, (None, None))[1],
                 self.latest.get(contract.TOOL_MODEL.name, (None, None))[1])
-            since = self._newest_stamp()
+            since, mark = self._newest_stamp(), self.bridge.mark(sending=True)
             self._send(action, sequence, step, source)
-            if not self._wait_for_settled(since, timeout):
+            if not self._wait_for_settled(since, timeout, mark=mark):
                 reason = 'tool left the grasp' if not self.in_grasp else 'did not settle'
+                if self.in_grasp and self.bridge_settles and self.bridge.deltas < mark[1]:
+                    # a bridge that is not active drops deltas: say so, not just 'settle'
+                    reason = 'the arm bridge took no delta (is it active?)'
                 self._mark('discard', sequence=sequence, reason=reason)
                 self.counts['discarded_sequences'] += 1
                 self.counts['kept'] -= kept
@@ -460,7 +511,9 @@ class Collector(Node):
               f'{elapsed:.0f} s elapsed, about {left} left', flush=True)
 
     def _publish_diagnostics(self):
-        values = {**self.counts, 'target': self.target, **self.health.values()}
+        values = {**self.counts, 'target': self.target,
+                  'settled from': 'arm_bridge' if self.bridge_settles else 'streams',
+                  **self.health.values()}
         self._pub[contract.DIAGNOSTICS.name].publish(diagnostic_array(
             [diagnostic_status('collector', OK, self.state, values, 'collector')],
             self.get_clock().now().nanoseconds))
@@ -473,8 +526,7 @@ class Collector(Node):
 def run_collection(node):
     """Collect with a `Collector` node until its target; print the outcome."""
     counts = node.run()
-    print(f'collector: done, {counts["kept"]} transitions in '
-          f'{node.get_parameter("bag").value}', flush=True)
+    print(f'collector: done, {counts["kept"]} transitions in {node.bag_path}', flush=True)
 
 
 def main(argv=None):
