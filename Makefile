@@ -109,13 +109,15 @@ docs: $(INSTALLED)
 bags: $(INSTALLED)
 	$(VENV)/bin/make_sample_bags bags
 
-# The paper's pivoting experiment (appendix B.3): every method, every tool, 10 runs each.
+# The paper's pivoting experiment (appendix B.3): every method, every tool, 10 runs each,
+# split over JOBS processes (the same results with any number).
+JOBS ?= 2
 pivoting: $(INSTALLED)
-	$(PY) -m bubble_experiments.pivoting --runs 10 --out data/pivoting
+	$(PY) -m bubble_experiments.pivoting --runs 10 --jobs $(JOBS) --out data/pivoting
 
 # The paper's drawing experiment (appendix B.2): every method, every tool, 5 runs each.
 drawing: $(INSTALLED)
-	$(PY) -m bubble_experiments.drawing --runs 5 --out data/drawing
+	$(PY) -m bubble_experiments.drawing --runs 5 --jobs $(JOBS) --out data/drawing
 
 # docs/results.md: every benchmark and both experiments at the sizes above (about an hour).
 # Existing runs are used instead of rerunning them with, e.g.,

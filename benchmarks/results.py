@@ -106,8 +106,26 @@ def pivoting_section(folder, docs):
         wins = count_cells(results, method, lambda r: r['outcome'] == 'success')
         lines.append(f'| {method} | {cell(row, "train", "{:.1f}")} | '
                      f'{cell(row, "unseen", "{:.1f}")} | {wins[0]} | {wins[1]} |')
+    lines += breakdown_lines(results, 'How the runs ended')
     lines += figure_lines(folder / 'pivoting.png', docs, 'results_pivoting.png',
                           'pivoting score per method')
+    return lines
+
+
+def breakdown_lines(results, title):
+    """Return a table of how many runs of each method ended each way (training / unseen)."""
+    if not all('breakdown' in r for r in results):
+        return []  # runs written before the experiments recorded it
+    categories = list(dict.fromkeys(r['breakdown'] for r in results))
+    lines = ['', f'{title} (training / unseen tools):', '',
+             '| method | ' + ' | '.join(categories) + ' |',
+             '|---|' + '---|' * len(categories)]
+    for method in dict.fromkeys(r['method'] for r in results):
+        cells = []
+        for category in categories:
+            counts = count_cells(results, method, lambda r: r['breakdown'] == category)
+            cells.append(' / '.join(c.split(' / ')[0] for c in counts))
+        lines.append(f'| {method} | ' + ' | '.join(cells) + ' |')
     return lines
 
 
@@ -133,6 +151,8 @@ def drawing_section(folder, docs):
                      f'{cell(row, "unseen", "{:.2f}")} | '
                      f'{cell(coverage[method], "train", "{:.2f}")} | '
                      f'{cell(coverage[method], "unseen", "{:.2f}")} | {held[0]} | {held[1]} |')
+    lines += breakdown_lines(results, 'How the drawings ended (lift-off: the nib off the board '
+                             'after more than 2 actions)')
     lines += figure_lines(folder / 'drawing.png', docs, 'results_drawing.png',
                           'drawing score per method')
     return lines
@@ -170,6 +190,8 @@ def main(argv=None):
                         'available)')
     parser.add_argument('--pivoting-runs', type=int, default=10, help='runs per tool')
     parser.add_argument('--drawing-runs', type=int, default=5, help='runs per tool')
+    parser.add_argument('--jobs', type=int, default=2,
+                        help='processes the experiments split their runs over')
     parser.add_argument('--pivoting', type=Path, help='existing pivoting output folder')
     parser.add_argument('--drawing', type=Path, help='existing drawing output folder')
     parser.add_argument('--benchmarks', type=Path, help='existing JSON of benchmarks/all.py')
@@ -196,11 +218,13 @@ def main(argv=None):
     if pivoting is None:
         pivoting = out / 'pivoting'
         run([sys.executable, '-m', 'bubble_experiments.pivoting', *size, *(
-            [] if args.smoke else ['--runs', args.pivoting_runs]), '--out', pivoting])
+            [] if args.smoke else ['--runs', args.pivoting_runs]), '--jobs', args.jobs,
+             '--out', pivoting])
     if drawing is None:
         drawing = out / 'drawing'
         run([sys.executable, '-m', 'bubble_experiments.drawing', *size, *(
-            [] if args.smoke else ['--runs', args.drawing_runs]), '--out', drawing])
+            [] if args.smoke else ['--runs', args.drawing_runs]), '--jobs', args.jobs,
+             '--out', drawing])
     args.docs.mkdir(parents=True, exist_ok=True)
     lines = ['# Results', '',
              f'Commit {info["commit"]}, {info["date"]}, {info["cpu"]} ({info["cores"]} '

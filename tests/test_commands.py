@@ -11,6 +11,7 @@ import re
 import subprocess
 import sys
 
+from bubble_mppi.evaluation import DRAWING_BREAKDOWN, PIVOTING_BREAKDOWN
 import pytest
 import torch
 
@@ -93,6 +94,19 @@ def test_pivoting_runs_at_smoke_size(pivoting):
     assert (out / 'pivoting.png').stat().st_size > 10_000
     assert 'pivoting score (deg)' in done.stdout
     assert '4/4' in done.stderr  # the progress bar: runs done of runs planned
+    assert 'how the runs ended' in done.stdout
+    assert {r['breakdown'] for r in results} <= set(PIVOTING_BREAKDOWN)
+    assert sum(count for method in data['breakdown'].values() for split in method.values()
+               for count in split.values()) == 4
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize('experiment', ['pivoting', 'drawing'])
+def test_two_processes_give_the_results_of_one(experiment, pivoting, drawing, tmp_path):
+    out, _ = {'pivoting': pivoting, 'drawing': drawing}[experiment]
+    run('-m', f'bubble_experiments.{experiment}', '--smoke', '--jobs', '2', '--out', tmp_path)
+    one = json.loads((out / 'results.json').read_text())['results']
+    assert json.loads((tmp_path / 'results.json').read_text())['results'] == one
 
 
 @pytest.mark.slow
@@ -109,6 +123,8 @@ def test_drawing_runs_at_smoke_size(drawing):
     assert set(data['score']) == {'membrane', 'jacobian'}
     assert (out / 'drawing.png').stat().st_size > 10_000
     assert 'coverage of the evaluation line' in done.stdout and '4/4' in done.stderr
+    assert 'how the drawings ended' in done.stdout
+    assert {r['breakdown'] for r in results} <= set(DRAWING_BREAKDOWN)
 
 
 @pytest.mark.slow
@@ -170,7 +186,9 @@ def test_results_are_written_from_existing_runs(tmp_path, benchmarks, pivoting, 
     assert f'Commit {commit}' in text
     for heading in ('## Pivoting', '## Drawing', '## Benchmarks', '### perception'):
         assert heading in text
-    assert text.count('| membrane |') == 2 and text.count('| jacobian |') == 2
+    # a row in each experiment's results table and in its breakdown of how runs ended
+    assert text.count('| membrane |') == 4 and text.count('| jacobian |') == 4
+    assert 'How the runs ended' in text and 'How the drawings ended' in text
     for figure in ('results_pivoting.png', 'results_drawing.png'):
         assert f']({figure})' in text and (docs / figure).stat().st_size > 10_000
 

@@ -54,7 +54,6 @@ def run_bag_path(bag):
     return bag / f'{RUN_PREFIX}{max(runs, default=0) + 1:03d}'
 
 
-
 def random_action(space, rng, start_width, width_band=GRASP_WIDTH_BAND):
     """Return a uniform random action (4,) of the space, its width near `start_width`."""
     low, high = space.low.copy(), space.high.copy()

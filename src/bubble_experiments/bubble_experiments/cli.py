@@ -1,10 +1,12 @@
 """The experiment drivers' shared command line (`--smoke`, the smallest honest run) and loop."""
 
+from concurrent.futures import ProcessPoolExecutor
+import multiprocessing
 from pathlib import Path
 import sys
 import tempfile
-import time
 
+import torch
 from tqdm import tqdm
 
 
@@ -26,20 +28,66 @@ def parse_args(parser, argv, smoke, name,
     return args
 
 
-def each_run(name, methods, tools, runs):
-    """Yield (method, tool id, run index) over every method, tool and run, in that order.
+def add_jobs_argument(parser):
+    """Add `--jobs N`: the runs split over N processes (the results as with one)."""
+    parser.add_argument('--jobs', type=int, default=1,
+                        help='processes to split the runs over (default 1; the results do '
+                             'not depend on it)')
+
+
+def _start_worker(threads):
+    torch.set_num_threads(threads)
+    torch.set_grad_enabled(False)
+
+
+def run_all(name, run, methods, tools, runs, jobs=1):
+    """Return [run(method, tool id, run index)] over `each_run`'s order, in `jobs` processes.
 
     A progress bar on stderr counts the runs done of those planned, with the elapsed and
-    remaining time; a line on stdout marks each method done.
+    remaining time; a line on stdout marks each method done. `run` must be a module-level
+    function or a partial of one (it is sent to the workers). Each run builds its
+    own seeded cell and controller, so a run's result does not depend on which process ran
+    it. torch's threads are the same for every run, whatever `jobs`: the cores divided by
+    the processes would make one process's reductions differ from two's; one thread each
+    keeps them equal.
     """
-    start = time.monotonic()
-    bar = tqdm(total=len(methods) * len(tools) * runs, unit='run', desc=name,
-               file=sys.stderr, dynamic_ncols=True)
-    for method in methods:
-        for tool_id in tools:
-            bar.set_postfix_str(f'{method}, {tool_id}')
-            for run in range(runs):
-                yield method, tool_id, run
-                bar.update()
-        bar.write(f'{method}: done ({time.monotonic() - start:.0f} s)', file=sys.stdout)
+    keys = each_run(methods, tools, runs)
+    bar = _progress(name, len(keys))
+    results = []
+    if jobs <= 1:
+        threads, grad = torch.get_num_threads(), torch.is_grad_enabled()
+        _start_worker(1)
+        try:
+            for key in keys:
+                results.append(run(*key))
+                _advance(bar, key, results, methods)
+        finally:
+            torch.set_num_threads(threads)
+            torch.set_grad_enabled(grad)
+    else:
+        context = multiprocessing.get_context('spawn')  # no forked torch state
+        with ProcessPoolExecutor(jobs, context, initializer=_start_worker,
+                                 initargs=(1,)) as pool:
+            for key, result in zip(keys, pool.map(run, *zip(*keys))):
+                results.append(result)
+                _advance(bar, key, results, methods)
     bar.close()
+    return results
+
+
+def _progress(name, total):
+    return tqdm(total=total, unit='run', desc=name, file=sys.stderr, dynamic_ncols=True)
+
+
+def _advance(bar, key, results, methods):
+    method = key[0]
+    bar.set_postfix_str(f'{method}, {key[1]}')
+    bar.update()
+    done = [r for r in results if r['method'] == method]
+    if len(done) == bar.total // len(methods):
+        bar.write(f'{method}: done ({bar.format_dict["elapsed"]:.0f} s)', file=sys.stdout)
+
+
+def each_run(methods, tools, runs):
+    """Return [(method, tool id, run index)] over every method, tool and run, in that order."""
+    return [(m, t, r) for m in methods for t in tools for r in range(runs)]

@@ -1,6 +1,6 @@
 """The paper's drawing experiment (appendix B.2) against the simulated cell, in process.
 
-    drawing_experiment [--runs 5] [--tools ...] [--methods ...] [--smoke]
+    drawing_experiment [--runs 5] [--tools ...] [--methods ...] [--jobs 2] [--smoke]
 
 For every method, tool and run: the simulated cell (seeded) holds the marker-like tool
 touching the board; the controller (the shipped drawing checkpoint of each method, or the
@@ -11,8 +11,10 @@ threshold, |D_meas AND D_goal| / |D_meas|) against the evaluation line, and the 
 coverage is reported beside it. Our choices where the paper is silent: the evaluation line
 runs along +y from the tip's start for `--line` metres (15 actions at the action space's
 mean of 10 mm); each run starts from its seed's sensor noise. Writes results.json and a
-figure like C.1 into --out. Same seed, same numbers. A progress bar on stderr counts the
-drawings done of those planned, with the elapsed and remaining time.
+figure like C.1 into --out, and how each drawing ended (`DRAWING_BREAKDOWN`: drawn, slip,
+lift-off: the nib off the board after more than 2 actions, nothing drawn). Same seed, same
+numbers, with any `--jobs` (the runs split over processes). A progress bar on stderr
+counts the drawings done of those planned, with the elapsed and remaining time.
 
 `--smoke` is the same code path at its smallest: 1 run of 1 training and 1 unseen tool,
 2 methods, 2 actions of 10 MPPI samples, into a fresh temporary folder (unless given
@@ -21,16 +23,18 @@ drawings done of those planned, with the elapsed and remaining time.
 
 import argparse
 import dataclasses
+from functools import partial
 import json
 from pathlib import Path
 import time
 
 from bubble_experiments.cell_perception import CellPerception
-from bubble_experiments.cli import each_run, parse_args
-from bubble_experiments.report import figure, print_table, summary
+from bubble_experiments.cli import add_jobs_argument, parse_args, run_all
+from bubble_experiments.report import breakdown, figure, print_breakdown, print_table, summary
 from bubble_mppi.controller import ControllerParams
 from bubble_mppi.costs import make_goal
 from bubble_mppi.drawing_evaluation import DrawingEvaluationError, evaluate_drawing
+from bubble_mppi.evaluation import DRAWING_BREAKDOWN, drawing_breakdown
 from bubble_mppi.pseudo_random import PseudoRandomPolicy
 from bubble_msgs_py.pose import tool_angle
 from bubble_sim.cell import CellConfig, SimulatedCell
@@ -53,6 +57,7 @@ def run_trial(method, tool_id, seed, params, actions, line):
     cell.run_until_settled()
     tip = cell.mechanics.lowest_point(cell.state, cell.result.deflection)
     start, end = (float(tip[0]), float(tip[1])), (float(tip[0]), float(tip[1]) + line)
+    lifted = 0  # actions after which the nib did not touch the board
     for _ in range(actions):
         if not cell.state.in_grasp:
             break
@@ -65,6 +70,7 @@ def run_trial(method, tool_id, seed, params, actions, line):
                                         observation.grasp_pose, pose, observation.width)
         cell.command(action)
         cell.run_until_settled()
+        lifted += not cell.result.in_contact
     try:
         result = evaluate_drawing(cell.render_board(), start, end)
         score, coverage, error = result.score, result.coverage, None
@@ -72,7 +78,13 @@ def run_trial(method, tool_id, seed, params, actions, line):
         score, coverage, error = 0.0, 0.0, str(err)
     return {'method': method, 'tool': tool_id, 'split': TOOLS[tool_id].split, 'seed': seed,
             'score': score, 'coverage': coverage, 'in_grasp': bool(cell.state.in_grasp),
-            'line': [start, end], 'error': error}
+            'line': [start, end], 'error': error, 'lifted_actions': lifted,
+            'breakdown': drawing_breakdown(cell.state.in_grasp, lifted, coverage)}
+
+
+def run_planned(method, tool_id, run, seed, params, actions, line):
+    """Return `run_trial`'s result of run `run` of a tool (its seed)."""
+    return run_trial(method, tool_id, seed + run, params, actions, line)
 
 
 def main(argv=None):
@@ -85,23 +97,25 @@ def main(argv=None):
     parser.add_argument('--samples', type=int, default=100, help='MPPI samples')
     parser.add_argument('--seed', type=int, default=0)
     parser.add_argument('--out', type=Path, default=Path('data/drawing'))
+    add_jobs_argument(parser)
     args = parse_args(parser, argv, SMOKE, 'drawing')
     torch.set_grad_enabled(False)
     params = ControllerParams(num_samples=args.samples)
     start = time.monotonic()
-    results = [run_trial(method, tool_id, args.seed + run, params, args.actions, args.line)
-               for method, tool_id, run in each_run('drawing', args.methods, args.tools,
-                                                    args.runs)]
+    run = partial(run_planned, seed=args.seed, params=params, actions=args.actions,
+                  line=args.line)
+    results = run_all('drawing', run, args.methods, args.tools, args.runs, args.jobs)
     args.out.mkdir(parents=True, exist_ok=True)
     scores, coverage = summary(results, 'score'), summary(results, 'coverage')
     (args.out / 'results.json').write_text(json.dumps(
         {'args': {k: str(v) for k, v in vars(args).items()},
          'params': dataclasses.asdict(params), 'score': scores, 'coverage': coverage,
-         'results': results}, indent=2))
+         'breakdown': breakdown(results, DRAWING_BREAKDOWN), 'results': results}, indent=2))
     figure(args.out / 'drawing.png', results, 'score', 'drawing score (B.2)')
     print_table(scores, f'drawing score, mean +- std over {args.runs} runs per tool',
                 '{:6.2f} +- {:5.2f}')
     print_table(coverage, 'coverage of the evaluation line', '{:6.2f} +- {:5.2f}')
+    print_breakdown(results, DRAWING_BREAKDOWN, 'how the drawings ended')
     print(f'({time.monotonic() - start:.0f} s; results.json and drawing.png in {args.out})')
 
 

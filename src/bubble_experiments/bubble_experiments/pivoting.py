@@ -1,6 +1,6 @@
 """The paper's pivoting experiment (appendix B.3) against the simulated cell, in process.
 
-    pivoting_experiment [--runs 10] [--tools ...] [--methods ...] [--smoke]
+    pivoting_experiment [--runs 10] [--tools ...] [--methods ...] [--jobs 2] [--smoke]
 
 For every method, tool and run: the simulated cell (seeded) holds the tool at its feed
 angle, the grasp turned so the tool meets the table at +-45 degrees toward a goal drawn in
@@ -10,8 +10,10 @@ checkpoint of each method, or the pseudo-random policy) acts on the live percept
 degrees), slip or overshoot. The score is |goal - achieved| with the true final angle
 (ground truth; the last stable one if the tool was lost). Prints the mean and std per
 method on training and unseen tools and writes results.json and a figure in the style of
-the paper's figure C.1 into --out. Same seed, same numbers. A progress bar on stderr
-counts the executions done of those planned, with the elapsed and remaining time.
+the paper's figure C.1 into --out, and how each run ended (`PIVOTING_BREAKDOWN`: success,
+slip, overshoot, lift-off, never moved, out of actions). Same seed, same numbers, with any
+`--jobs` (the runs split over processes). A progress bar on stderr counts the executions
+done of those planned, with the elapsed and remaining time.
 
 `--smoke` is the same code path at its smallest: 1 run of 1 training and 1 unseen tool,
 2 methods, at most 2 actions of 10 MPPI samples, into a fresh temporary folder (unless
@@ -20,18 +22,19 @@ given --out); its numbers check that it runs, not how well the methods pivot.
 
 import argparse
 import dataclasses
+from functools import partial
 import json
 import math
 from pathlib import Path
 import time
 
 from bubble_experiments.cell_perception import CellPerception
-from bubble_experiments.cli import each_run, parse_args
-from bubble_experiments.report import figure, print_table, summary
+from bubble_experiments.cli import add_jobs_argument, parse_args, run_all
+from bubble_experiments.report import breakdown, figure, print_breakdown, print_table, summary
 from bubble_mppi.controller import ControllerParams
 from bubble_mppi.costs import make_goal
-from bubble_mppi.evaluation import (MAX_ACTIONS, pivoting_outcome, pivoting_score,
-                                    pivoting_trials)
+from bubble_mppi.evaluation import (MAX_ACTIONS, PIVOTING_BREAKDOWN, pivoting_breakdown,
+                                    pivoting_outcome, pivoting_score, pivoting_trials)
 from bubble_mppi.pseudo_random import PseudoRandomPolicy
 from bubble_msgs_py.pose import tool_angle
 from bubble_sim.cell import CellConfig, SimulatedCell
@@ -72,12 +75,21 @@ def run_trial(method, tool_id, trial, seed, params, max_actions=MAX_ACTIONS):
         if cell.state.in_grasp:
             stable = math.degrees(cell.tool_angle)
         trace.append({'action': [float(v) for v in action],
-                      'estimated_deg': math.degrees(tool_angle(pose)), 'true_deg': stable})
+                      'estimated_deg': math.degrees(tool_angle(pose)), 'true_deg': stable,
+                      'on_table': bool(cell.result.in_contact)})
         outcome = pivoting_outcome(trial.start_deg, trial.goal_deg, stable, cell.state.in_grasp)
     return {'method': method, 'tool': tool_id, 'split': TOOLS[tool_id].split,
             'goal_deg': trial.goal_deg, 'start_deg': trial.start_deg, 'achieved_deg': stable,
             'score_deg': pivoting_score(trial.goal_deg, stable),
-            'outcome': outcome or 'out of actions', 'actions': actions, 'trace': trace}
+            'outcome': outcome or 'out of actions', 'actions': actions, 'trace': trace,
+            'breakdown': pivoting_breakdown(trial.start_deg, trial.goal_deg, stable,
+                                            cell.state.in_grasp,
+                                            bool(cell.result.in_contact))}
+
+
+def run_planned(method, tool_id, run, trials, seed, params, max_actions):
+    """Return `run_trial`'s result of run `run` of a tool (its trial, its seed)."""
+    return run_trial(method, tool_id, trials[tool_id][run], seed + run, params, max_actions)
 
 
 def main(argv=None):
@@ -93,6 +105,7 @@ def main(argv=None):
                         help='actions per execution at most')
     parser.add_argument('--seed', type=int, default=0)
     parser.add_argument('--out', type=Path, default=Path('data/pivoting'))
+    add_jobs_argument(parser)
     args = parse_args(parser, argv, SMOKE, 'pivoting')
     torch.set_grad_enabled(False)
     start = time.monotonic()
@@ -100,18 +113,19 @@ def main(argv=None):
                               lambda_=args.lambda_)
     trials = {tool_id: pivoting_trials(args.runs, args.seed + sorted(TOOLS).index(tool_id))
               for tool_id in args.tools}  # the same trials for every method
-    results = [run_trial(method, tool_id, trials[tool_id][run], args.seed + run, params,
-                         args.max_actions)
-               for method, tool_id, run in each_run('pivoting', args.methods, args.tools,
-                                                    args.runs)]
+    run = partial(run_planned, trials=trials, seed=args.seed, params=params,
+                  max_actions=args.max_actions)
+    results = run_all('pivoting', run, args.methods, args.tools, args.runs, args.jobs)
     args.out.mkdir(parents=True, exist_ok=True)
     table = summary(results)
     (args.out / 'results.json').write_text(json.dumps(
         {'runs': args.runs, 'tools': args.tools, 'seed': args.seed,
          'params': dataclasses.asdict(params), 'max_actions': args.max_actions,
-         'smoke': args.smoke, 'summary': table, 'results': results}, indent=2))
+         'smoke': args.smoke, 'summary': table,
+         'breakdown': breakdown(results, PIVOTING_BREAKDOWN), 'results': results}, indent=2))
     figure(args.out / 'pivoting.png', results, ylabel='pivoting score |goal - achieved| (deg)')
     print_table(table, f'pivoting score (deg), mean +- std over {args.runs} runs per tool')
+    print_breakdown(results, PIVOTING_BREAKDOWN, 'how the runs ended')
     print(f'({time.monotonic() - start:.0f} s; results.json and pivoting.png in {args.out})')
 
 

@@ -32,6 +32,29 @@ def print_table(table, title, fmt='{:6.1f} +- {:5.1f}'):
         print(f'{method:14s} {cells[0]:>18s} {cells[1]:>18s}')
 
 
+def print_breakdown(results, categories, title):
+    """Print, per method, how many runs ended each way: training / unseen tools."""
+    print(f'\n{title} (training / unseen tools)')
+    width = max(len(c) for c in categories) + 2
+    print(f'{"method":14s}' + ''.join(f'{c:>{width}s}' for c in categories))
+    for method in dict.fromkeys(r['method'] for r in results):
+        row = []
+        for category in categories:
+            counts = [sum(r['method'] == method and r['split'] == split
+                          and r['breakdown'] == category for r in results)
+                      for split in SPLITS]
+            row.append(f'{counts[0]}/{counts[1]}')
+        print(f'{method:14s}' + ''.join(f'{cell:>{width}s}' for cell in row))
+
+
+def breakdown(results, categories):
+    """Return {method: {category: {split: count}}} of the runs' `breakdown` entries."""
+    return {method: {category: {split: sum(r['method'] == method and r['split'] == split
+                                           and r['breakdown'] == category for r in results)
+                                for split in SPLITS} for category in categories}
+            for method in dict.fromkeys(r['method'] for r in results)}
+
+
 def figure(path, results, key='score_deg', ylabel='score', title=''):
     """Scores per method, training and unseen tools side by side, mean and std marked."""
     import matplotlib

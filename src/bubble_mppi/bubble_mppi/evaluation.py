@@ -63,6 +63,53 @@ def pivoting_outcome(start_deg, goal_deg, angle_deg, in_grasp):
     return None
 
 
+# Why a run ended as it did, in the order a run is put in the first that applies:
+# success; the tool out of the grasp; past the goal; off the table at the end; the tool's
+# angle never changed (by less than `STILL_DEG`); the actions ran out.
+PIVOTING_BREAKDOWN = ('success', 'slip', 'overshoot', 'lift-off', 'never moved',
+                      'out of actions')
+STILL_DEG = 1.0
+
+
+def pivoting_breakdown(start_deg, goal_deg, achieved_deg, in_grasp, on_table):
+    """Return the run's entry of `PIVOTING_BREAKDOWN`.
+
+    `achieved_deg`: the final (or last stable) angle; `on_table`: the tool touched the
+    table after the last action.
+    """
+    outcome = pivoting_outcome(start_deg, goal_deg, achieved_deg, in_grasp)
+    if outcome == 'success':
+        return 'success'
+    if not in_grasp:
+        return 'slip'
+    if outcome == 'failure':
+        return 'overshoot'
+    if not on_table:
+        return 'lift-off'
+    if abs(achieved_deg - start_deg) < STILL_DEG:
+        return 'never moved'
+    return 'out of actions'
+
+
+# A drawing's end: the tool out of the grasp; the nib off the board after more than
+# `MAX_LIFTED_ACTIONS` of the actions (the aim's bound); no ink on the line; drawn.
+DRAWING_BREAKDOWN = ('drawn', 'slip', 'lift-off', 'nothing drawn')
+MAX_LIFTED_ACTIONS = 2
+
+
+def drawing_breakdown(in_grasp, lifted_actions, coverage):
+    """Return a drawing's entry of `DRAWING_BREAKDOWN`.
+
+    `lifted_actions`: the actions after which the nib did not touch the board;
+    `coverage`: the share of the evaluation line drawn.
+    """
+    if not in_grasp:
+        return 'slip'
+    if lifted_actions > MAX_LIFTED_ACTIONS:
+        return 'lift-off'
+    return 'drawn' if coverage > 0 else 'nothing drawn'
+
+
 def pivoting_score(goal_deg, achieved_deg):
     """Return the paper's score |goal - achieved| (deg), in [0, 180]."""
     difference = abs(goal_deg - achieved_deg) % 360.0
