@@ -19,7 +19,7 @@ import math
 from bubble_dynamics.checkpoint import load_checkpoint, shipped_checkpoint
 from bubble_dynamics.poses import transform_error
 from bubble_mppi.controller import ControllerParams, MembraneController
-from bubble_mppi.costs import make_goal
+from bubble_mppi.costs import make_goal, pressing_wrench
 from bubble_msgs_py.contract import SIDES
 from bubble_msgs_py.pose import tool_angle
 from bubble_perception.pose_estimation import PoseEstimator
@@ -34,10 +34,10 @@ class Spy:
     """A pivoting goal that keeps the predicted tool poses and wrenches it scores."""
 
     def __init__(self, goal):
-        self.goal, self.tool, self.wrench = goal, None, None
+        self.goal, self.tool, self.wrench, self.grasp = goal, None, None, None
 
     def cost(self, tool_pose, wrench, grasp_pose, current_tool_pose, points):
-        self.tool, self.wrench = tool_pose.clone(), wrench.clone()
+        self.tool, self.wrench, self.grasp = tool_pose.clone(), wrench.clone(), grasp_pose.clone()
         return self.goal.cost(tool_pose, wrench, grasp_pose, current_tool_pose, points)
 
 
@@ -95,8 +95,9 @@ def main(argv=None):
     old_goal = spy.tool.clone()
     old_goal[:, :3, :3] = rotation_x(torch.tensor([math.radians(args.goal) + math.pi]))[0]
     old_goal[:, :3, 3] = torch.as_tensor(pose[:3, 3], dtype=torch.float32)
+    wrench_goal = pressing_wrench(spy.grasp, goal.force)  # the same wrench term as the goal's
     old_cost = (transform_error(spy.tool, old_goal, controller.points)
-                + goal.wrench_weight * (spy.wrench ** 2).mean(-1)).numpy()
+                + goal.wrench_weight * ((spy.wrench - wrench_goal) ** 2).mean(-1)).numpy()
     print(f'start {math.degrees(cell.tool_angle):.1f} deg, goal {args.goal:.1f} deg, '
           f'{args.actions} random actions')
     print(f'predicted against true angle after the action: correlation '

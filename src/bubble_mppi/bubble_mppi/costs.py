@@ -7,7 +7,8 @@ Goals, where the paper leaves the details open (each a parameter):
   grasp axis, so equation 1 measures the orientation only (the paper scores pivoting by
   the angle alone, appendix B.3). A goal that also fixed the position in hand would
   penalise every push that pivots, since a pivoting push also moves the tool in the grasp
-  (bubble_experiments.pivoting_cost_check compares the two). The goal wrench is zero.
+  (bubble_experiments.pivoting_cost_check compares the two). The goal wrench is
+  `PIVOTING_PRESS_FORCE` newtons from the table, pushing up, which keeps the tool on it.
 - drawing: the marker upright in the world (its working tip, the tool frame's +z end,
   straight down) with the tip `press` below the board surface under where it is; the goal
   wrench is `force` newtons from the board, pushing up.
@@ -22,6 +23,12 @@ from bubble_perception.se3_torch import rotation_x
 import torch
 
 WRENCH_WEIGHT = 1e-4
+# The pivoting goal wrench's force from the table (N). With a goal wrench of zero, the
+# wrench term (1e-4 N^-2 against equation 1's m^2, which a few degrees of pivoting move
+# by 1e-5) pays the controller to lift the tool off the table wherever the predicted
+# angles barely differ, and a lifted tool no longer pivots. 5 N keeps it pressed (the
+# simulated grip slides in hand at 36 N; the arm bridge holds at 25 N).
+PIVOTING_PRESS_FORCE = 5.0
 
 
 def _scalar(value, like):
@@ -33,12 +40,29 @@ def _scalar(value, like):
     return torch.full((), value, dtype=like.dtype, device=like.device)
 
 
+def pressing_wrench(grasp_pose, force):
+    """Return (B, 6) goal wrenches at the grasp: `force` N from the surface, up, no torque.
+
+    grasp_pose (B, 4, 4) T_base_grasp; the force is in the base frame's +z, expressed in
+    the grasp frame as the measured wrench is.
+    """
+    up = torch.zeros(3, dtype=grasp_pose.dtype, device=grasp_pose.device)
+    up[2] = force  # (a fill: torch.tensor of a list would be a copy from the host)
+    goal_force = grasp_pose[:, :3, :3].transpose(1, 2) @ up
+    return torch.cat([goal_force, torch.zeros_like(goal_force)], -1)
+
+
 @dataclass
 class PivotingGoal:
-    """Reach a tool angle in hand (rad, bubble_msgs_py.pose.tool_angle's convention)."""
+    """Reach a tool angle in hand (rad, bubble_msgs_py.pose.tool_angle's convention).
+
+    `force`: the goal wrench's force from the table (N), which keeps the tool pressed on
+    it (see PIVOTING_PRESS_FORCE); 0 is a goal wrench of zero, which a lifted tool meets.
+    """
 
     angle: float
     wrench_weight: float = WRENCH_WEIGHT
+    force: float = PIVOTING_PRESS_FORCE
 
     def cost(self, tool_pose, wrench, grasp_pose, current_tool_pose, points):
         """Return (B,) costs of predicted tool poses T_grasp_tool (B, 4, 4), wrenches (B, 6).
@@ -47,8 +71,9 @@ class PivotingGoal:
         """
         goal = tool_pose.clone()
         goal[:, :3, :3] = rotation_x(_scalar(self.angle + math.pi, tool_pose))
+        wrench_goal = pressing_wrench(grasp_pose, self.force)
         return (transform_error(tool_pose, goal, points)
-                + self.wrench_weight * (wrench ** 2).mean(-1))
+                + self.wrench_weight * ((wrench - wrench_goal) ** 2).mean(-1))
 
 
 @dataclass
@@ -73,10 +98,7 @@ class DrawingGoal:
         target = tip_now.clone()
         target[:, 2] = self.board_height - self.press
         goal[:, :3, 3] = target - goal[:, :3, :3] @ tip
-        up = torch.zeros(3, dtype=wrench.dtype, device=wrench.device)
-        up[2] = self.force  # (a fill: torch.tensor of a list would be a copy from the host)
-        goal_force = (grasp_pose[:, :3, :3].transpose(1, 2) @ up)  # in the grasp frame
-        wrench_goal = torch.cat([goal_force, torch.zeros_like(goal_force)], -1)
+        wrench_goal = pressing_wrench(grasp_pose, self.force)
         return (transform_error(in_base, goal, points)
                 + self.wrench_weight * ((wrench - wrench_goal) ** 2).mean(-1))
 
