@@ -106,17 +106,21 @@ def pivoting_section(folder, docs):
         wins = count_cells(results, method, lambda r: r['outcome'] == 'success')
         lines.append(f'| {method} | {cell(row, "train", "{:.1f}")} | '
                      f'{cell(row, "unseen", "{:.1f}")} | {wins[0]} | {wins[1]} |')
-    lines += breakdown_lines(results, 'How the runs ended')
+    lines += breakdown_lines(data, 'How the runs ended')
     lines += figure_lines(folder / 'pivoting.png', docs, 'results_pivoting.png',
                           'pivoting score per method')
     return lines
 
 
-def breakdown_lines(results, title):
-    """Return a table of how many runs of each method ended each way (training / unseen)."""
-    if not all('breakdown' in r for r in results):
+def breakdown_lines(data, title):
+    """Return a table of how many runs of each method ended each way (training / unseen).
+
+    The categories in the experiment's order (its results.json's `breakdown`).
+    """
+    results = data['results']
+    if 'breakdown' not in data:
         return []  # runs written before the experiments recorded it
-    categories = list(dict.fromkeys(r['breakdown'] for r in results))
+    categories = list(next(iter(data['breakdown'].values())))
     lines = ['', f'{title} (training / unseen tools):', '',
              '| method | ' + ' | '.join(categories) + ' |',
              '|---|' + '---|' * len(categories)]
@@ -151,7 +155,7 @@ def drawing_section(folder, docs):
                      f'{cell(row, "unseen", "{:.2f}")} | '
                      f'{cell(coverage[method], "train", "{:.2f}")} | '
                      f'{cell(coverage[method], "unseen", "{:.2f}")} | {held[0]} | {held[1]} |')
-    lines += breakdown_lines(results, 'How the drawings ended (lift-off: the nib off the board '
+    lines += breakdown_lines(data, 'How the drawings ended (lift-off: the nib off the board '
                              'after more than 2 actions)')
     lines += figure_lines(folder / 'drawing.png', docs, 'results_drawing.png',
                           'drawing score per method')

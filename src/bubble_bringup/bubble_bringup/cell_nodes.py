@@ -109,8 +109,8 @@ def node_start(name, overrides=None, camera='contract', remaps=None):
     """Return the `NodeStart` of cell node `name`.
 
     overrides: {parameter: value} on top of the node's file and of what `camera` implies;
-    camera: a family of CAMERAS, remapping the camera topics the node reads; remaps: more
-    {from: to} topic remappings, after the camera's.
+    camera: a family of `bubble_msgs_py.drivers.CAMERAS`, remapping the camera topics the
+    node reads; remaps: more {from: to} topic remappings, after the camera's.
     """
     if name not in BY_NAME:
         raise ValueError(f'no cell node {name!r}; the cell nodes: {", ".join(BY_NAME)}')
