@@ -84,7 +84,9 @@ class Watcher(Node):
                                  self._on_delta, to_rclpy(contract.CARTESIAN_DELTA_CMD.qos))
         self.reset = self.create_client(Trigger, contract.SIM_CELL_RESET)
         self.capture = self.create_client(Trigger, contract.CAPTURE_REFERENCE)
-        self.arm_bridge = self.create_client(ChangeState, '/arm_bridge/change_state')
+        # the managed nodes' lifecycle services
+        self.change_state = {name: self.create_client(ChangeState, f'/{name}/change_state')
+                             for name in cell_nodes.MANAGED}
 
     def _on_diagnostics(self, msg):
         for status in msg.status:
@@ -224,23 +226,40 @@ class ClosedLoop:
         """
         if not self.watcher.reset.wait_for_service(timeout_sec=timeout):
             return False
-        if self.driver and not self.arm_bridge_transition('deactivate', timeout):
+        if self.driver and not self.transition('arm_bridge', 'deactivate', timeout):
             return False
         self.watcher.in_grasp, self.watcher.held = None, False
         future = self.watcher.reset.call_async(Trigger.Request())
         if not self.spin_until(future.done, timeout):
             return False
         deadline = time.monotonic() + timeout
-        while self.driver and not self.arm_bridge_transition('activate', timeout):
+        while self.driver and not self.transition('arm_bridge', 'activate', timeout):
             # refused until the arm is measured again after the reset
             if time.monotonic() > deadline:
                 return False
             self.spin(0.1)
         return True
 
-    def arm_bridge_transition(self, label, timeout=20.0):
-        """Drive the arm bridge's lifecycle by transition label; True if it succeeded."""
-        client = self.watcher.arm_bridge
+    def switch_on_controller(self, timeout=60.0):
+        """Configure the controller, wait until its commands reach the watcher, activate it.
+
+        True if both transitions succeeded. The command publishers come with `configure`;
+        activating only once the watcher sees them keeps the first command from going out
+        before the watcher's subscriptions matched.
+        """
+        deadline = time.monotonic() + timeout
+        remaining = lambda: max(deadline - time.monotonic(), 1.0)  # noqa: E731
+        if not self.transition('controller', 'configure', remaining()):
+            return False
+        self.spin_until(lambda: all(self.watcher.count_publishers(topic.name) > 0
+                                    for topic in (contract.GRIPPER_WIDTH_CMD,
+                                                  contract.CARTESIAN_DELTA_CMD)),
+                        remaining())
+        return self.transition('controller', 'activate', remaining())
+
+    def transition(self, name, label, timeout=20.0):
+        """Drive managed node `name`'s lifecycle by transition label; True if it succeeded."""
+        client = self.watcher.change_state[name]
         if not client.wait_for_service(timeout_sec=timeout):
             return False
         future = client.call_async(ChangeState.Request(transition=Transition(label=label)))
@@ -283,8 +302,11 @@ def run_closed_loop(task='pivoting', tool='marker_20', goal_deg=0.0, steps=8,
     sim = {'task': task, 'tool': tool, 'seed': seed, 'initial_angle_deg': initial_angle_deg,
            'initial_grasp_angle_deg': (PivotingTrial(initial_angle_deg, goal_deg).grasp_deg
                                        if task == 'pivoting' else 0.0)}
+    # switched on once the reference is captured with the tool fed afresh (below): an action
+    # taken before would be spent on the cell the harness is about to reset
     controller = {'task': task, 'model': model, 'goal_angle_deg': goal_deg,
-                  'max_steps': steps, 'seed': seed, **(controller_parameters or {})}
+                  'max_steps': steps, 'seed': seed, 'autostart': False,
+                  **(controller_parameters or {})}
     result = LoopResult(goal_angle=goal_deg)
     with ClosedLoop(sim, controller, echo=echo, interface=interface,
                     arm_backend=arm_backend) as loop:
@@ -292,7 +314,8 @@ def run_closed_loop(task='pivoting', tool='marker_20', goal_deg=0.0, steps=8,
         if setup is not None:
             setup(watcher)
         deadline = time.monotonic() + timeout_s
-        loop.start_with_empty_membranes(timeout_s)
+        loop.start_with_empty_membranes(timeout_s, commanding=False)
+        loop.switch_on_controller(max(deadline - time.monotonic(), 1.0))
         seen = 0
         while len(watcher.steps) < steps and time.monotonic() < deadline:
             loop.executor.spin_once(timeout_sec=0.05)
