@@ -117,18 +117,15 @@ def breakdown_lines(data, title):
 
     The categories in the experiment's order (its results.json's `breakdown`).
     """
-    results = data['results']
     if 'breakdown' not in data:
         return []  # runs written before the experiments recorded it
-    categories = list(next(iter(data['breakdown'].values())))
+    table = data['breakdown']
+    categories = list(next(iter(table.values())))
     lines = ['', f'{title} (training / unseen tools):', '',
              '| method | ' + ' | '.join(categories) + ' |',
              '|---|' + '---|' * len(categories)]
-    for method in dict.fromkeys(r['method'] for r in results):
-        cells = []
-        for category in categories:
-            counts = count_cells(results, method, lambda r: r['breakdown'] == category)
-            cells.append(' / '.join(c.split(' / ')[0] for c in counts))
+    for method, row in table.items():
+        cells = [' / '.join(str(row[c][split]) for split in SPLITS) for c in categories]
         lines.append(f'| {method} | ' + ' | '.join(cells) + ' |')
     return lines
 

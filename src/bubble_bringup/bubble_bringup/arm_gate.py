@@ -26,7 +26,7 @@ from dataclasses import dataclass, field
 import math
 
 from bubble_msgs_py.parameters import parameter
-from bubble_msgs_py.se3 import axis_angle_to_matrix, invert_transform, matrix_to_axis_angle
+from bubble_msgs_py.se3 import axis_angle_to_matrix, matrix_to_axis_angle
 import numpy as np
 
 # the driver interfaces the arm bridge commands: a target pose, or a twist
@@ -130,7 +130,6 @@ class ArmGate:
     def __init__(self, limits, mounting):
         self.limits = limits
         self.mounting = mounting
-        self.grasp_to_flange = invert_transform(self.mounting.flange_to_grasp)
         self.active, self.hold_cause = False, None
         self.measured, self.wrench = None, None  # T_base_flange; (6,) at the grasp
         self.measured_at, self.wrench_at = -math.inf, -math.inf  # arrival times (s)
@@ -143,7 +142,7 @@ class ArmGate:
 
     def flange_pose(self, grasp_pose):
         """Return T_base_flange (4, 4) of a T_base_grasp."""
-        return grasp_pose @ self.grasp_to_flange
+        return self.mounting.flange_pose(grasp_pose)
 
     def measure_pose(self, flange_pose, stamp, now):
         """Take the driver's T_base_flange stamped `stamp`, arrived at `now` (s).

@@ -107,15 +107,16 @@ def main(argv=None):
     results = run_all('drawing', run, args.methods, args.tools, args.runs, args.jobs)
     args.out.mkdir(parents=True, exist_ok=True)
     scores, coverage = summary(results, 'score'), summary(results, 'coverage')
+    ended = breakdown(results, DRAWING_BREAKDOWN)
     (args.out / 'results.json').write_text(json.dumps(
         {'args': {k: str(v) for k, v in vars(args).items()},
          'params': dataclasses.asdict(params), 'score': scores, 'coverage': coverage,
-         'breakdown': breakdown(results, DRAWING_BREAKDOWN), 'results': results}, indent=2))
+         'breakdown': ended, 'results': results}, indent=2))
     figure(args.out / 'drawing.png', results, 'score', 'drawing score (B.2)')
     print_table(scores, f'drawing score, mean +- std over {args.runs} runs per tool',
                 '{:6.2f} +- {:5.2f}')
     print_table(coverage, 'coverage of the evaluation line', '{:6.2f} +- {:5.2f}')
-    print_breakdown(results, DRAWING_BREAKDOWN, 'how the drawings ended')
+    print_breakdown(ended, 'how the drawings ended')
     print(f'({time.monotonic() - start:.0f} s; results.json and drawing.png in {args.out})')
 
 

@@ -117,15 +117,15 @@ def main(argv=None):
                   max_actions=args.max_actions)
     results = run_all('pivoting', run, args.methods, args.tools, args.runs, args.jobs)
     args.out.mkdir(parents=True, exist_ok=True)
-    table = summary(results)
+    table, ended = summary(results), breakdown(results, PIVOTING_BREAKDOWN)
     (args.out / 'results.json').write_text(json.dumps(
         {'runs': args.runs, 'tools': args.tools, 'seed': args.seed,
          'params': dataclasses.asdict(params), 'max_actions': args.max_actions,
          'smoke': args.smoke, 'summary': table,
-         'breakdown': breakdown(results, PIVOTING_BREAKDOWN), 'results': results}, indent=2))
+         'breakdown': ended, 'results': results}, indent=2))
     figure(args.out / 'pivoting.png', results, ylabel='pivoting score |goal - achieved| (deg)')
     print_table(table, f'pivoting score (deg), mean +- std over {args.runs} runs per tool')
-    print_breakdown(results, PIVOTING_BREAKDOWN, 'how the runs ended')
+    print_breakdown(ended, 'how the runs ended')
     print(f'({time.monotonic() - start:.0f} s; results.json and pivoting.png in {args.out})')
 
 

@@ -32,19 +32,15 @@ def print_table(table, title, fmt='{:6.1f} +- {:5.1f}'):
         print(f'{method:14s} {cells[0]:>18s} {cells[1]:>18s}')
 
 
-def print_breakdown(results, categories, title):
-    """Print, per method, how many runs ended each way: training / unseen tools."""
+def print_breakdown(table, title):
+    """Print a `breakdown` table: per method, the runs that ended each way, training / unseen."""
     print(f'\n{title} (training / unseen tools)')
+    categories = list(next(iter(table.values())))
     width = max(len(c) for c in categories) + 2
     print(f'{"method":14s}' + ''.join(f'{c:>{width}s}' for c in categories))
-    for method in dict.fromkeys(r['method'] for r in results):
-        row = []
-        for category in categories:
-            counts = [sum(r['method'] == method and r['split'] == split
-                          and r['breakdown'] == category for r in results)
-                      for split in SPLITS]
-            row.append(f'{counts[0]}/{counts[1]}')
-        print(f'{method:14s}' + ''.join(f'{cell:>{width}s}' for cell in row))
+    for method, row in table.items():
+        cells = ['/'.join(str(row[c][split]) for split in SPLITS) for c in categories]
+        print(f'{method:14s}' + ''.join(f'{cell:>{width}s}' for cell in cells))
 
 
 def breakdown(results, categories):

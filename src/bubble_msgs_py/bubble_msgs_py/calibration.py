@@ -105,6 +105,10 @@ class ArmMounting:
         """Return T_base_grasp (4, 4) of a measured T_base_flange (4, 4)."""
         return np.asarray(flange_pose, dtype=np.float64) @ self.flange_to_grasp
 
+    def flange_pose(self, grasp_pose):
+        """Return T_base_flange (4, 4) of a T_base_grasp (4, 4): the flange target of a grasp."""
+        return np.asarray(grasp_pose, dtype=np.float64) @ invert_transform(self.flange_to_grasp)
+
     def grasp_wrench(self, sensor_wrench):
         """Return the wrench (6,) at the grasp frame of one (6,) in the force sensor's frame.
 

@@ -15,7 +15,7 @@ from collections import defaultdict
 from pathlib import Path
 import sys
 
-from bubble_msgs_py.bag import BagError, BagReader, CellBag, CellBagSettings
+from bubble_msgs_py.bag import BagError, CellBag, CellBagSettings
 from bubble_msgs_py.bag.cell_bag import add_arguments, settings_from_arguments
 from bubble_msgs_py.pose import tool_angle
 from bubble_perception.bag_replay import replay
@@ -31,10 +31,9 @@ def pose_errors(estimate, truth):
     return angle, float(np.linalg.norm(estimate[:3, 3] - truth[:3, 3]))
 
 
-def bag_tool(path):
-    """Return (tool id, split) from a bag's custom data ('unknown', 'train' if absent)."""
-    with BagReader(path) as reader:
-        custom = reader.custom_data
+def bag_tool(reader):
+    """Return (tool id, split) from an open bag's custom data ('unknown', 'train' if absent)."""
+    custom = reader.custom_data
     return custom.get('tool', 'unknown'), custom.get('split', 'train')
 
 
@@ -45,10 +44,10 @@ def evaluate(paths, settings=CellBagSettings()):
     """
     results = defaultdict(lambda: {'angle': [], 'position': [], 'estimates': 0})
     for path in map(Path, paths):
-        tool, split = bag_tool(path)
-        entry = results[tool]
-        entry['split'] = split
         with CellBag(path, settings) as bag:
+            tool, split = bag_tool(bag)
+            entry = results[tool]
+            entry['split'] = split
             for step in replay(bag):
                 if not bool(step.estimate.valid[0]):
                     continue

@@ -18,8 +18,8 @@ import math
 
 from bubble_msgs_py.contract import ContractError
 from bubble_msgs_py.gripper_joints import FINGER_JOINTS
-from bubble_msgs_py.se3 import (axis_angle_to_matrix, invert_transform, matrix_to_axis_angle,
-                                rotation_x, transform_wrench)
+from bubble_msgs_py.se3 import (axis_angle_to_matrix, matrix_to_axis_angle, rotation_x,
+                                transform_wrench)
 import numpy as np
 
 # (low, high) of the grasp's world y and z (m): a metre-wide reach, from the table up
@@ -84,7 +84,6 @@ class DriverInterface:
                              f'{list(finger_joints)}')
         self.mounting = mounting
         self.finger_joints = tuple(finger_joints)
-        self._grasp_to_flange = invert_transform(mounting.flange_to_grasp)
 
     def target_grasp(self, base_to_flange):
         """Return the `PlanarTarget` commanded by a flange target T_base_flange (4, 4)."""
@@ -92,7 +91,7 @@ class DriverInterface:
 
     def flange_pose(self, base_to_grasp):
         """Return T_base_flange (4, 4) of a grasp pose T_base_grasp."""
-        return base_to_grasp @ self._grasp_to_flange
+        return self.mounting.flange_pose(base_to_grasp)
 
     def sensor_wrench(self, grasp_wrench):
         """Return a grasp-frame wrench (6,) as the force sensor measures it.
