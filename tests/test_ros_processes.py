@@ -1,22 +1,26 @@
 """Real rclpy over DDS between processes: depth images, bag_record, bag_play."""
 
+from pathlib import Path
 import signal
 
 from bubble_msgs_py.bag import BagReader
 from bubble_msgs_py.camera_info import camera_info_to_intrinsics, PICOFLEXX_NOMINAL
-from bubble_msgs_py.contract import CAMERA_INFO, DEPTH_IMAGE, SENSOR_QOS
+from bubble_msgs_py.contract import CAMERA_INFO, DEPTH_IMAGE, QosSpec, SENSOR_QOS
 from bubble_msgs_py.depth_test_pattern_node import dome_depth
 from bubble_msgs_py.image import image_to_numpy
 from bubble_msgs_py.process_group import module_command, NodeProcess
 from helpers import Collector, spin_until
 import numpy as np
 import pytest
+from rclpy.node import Node
+from rclpy.qos import ReliabilityPolicy
 from rosbags.highlevel import AnyReader
 from rosbags.typesys import get_typestore, Stores
 from sensor_msgs.msg import CameraInfo, Image
 
 DEPTH = DEPTH_IMAGE['left'].name
 INFO = CAMERA_INFO['left'].name
+BAGS = Path(__file__).resolve().parents[1] / 'bags'
 
 
 @pytest.fixture
@@ -72,17 +76,42 @@ def test_bag_record_then_bag_play_into_a_live_subscriber(rclpy_context, pattern,
         np.testing.assert_array_equal(image_to_numpy(msg), mine)
 
     pattern.stop()  # only the player publishes from here on
-    replayed = Collector(rclpy_context, Image, DEPTH, SENSOR_QOS, name='replayed')
-    # -d: best-effort frames sent before discovery completes are lost; under the full
-    # suite's load 2 s was once too short (15 of 16 frames)
+    # Reliable both ways, with room for every frame: a best-effort stream loses frames
+    # whenever this process falls behind (15 of 16 under the full suite's load). -d: frames
+    # sent before discovery completes are lost even so. The recorded QoS has its own test.
+    replayed = Collector(rclpy_context, Image, DEPTH, QosSpec('reliable', 'volatile', 100),
+                         name='replayed')
     player = NodeProcess('bag_play', module_command(
-        'bubble_msgs_py.bag_play_node', bag, '--rate', '2.0', '-d', '5.0'))
+        'bubble_msgs_py.bag_play_node', bag, '--rate', '2.0', '-d', '5.0', '--reliable'))
     spin_until(replayed, lambda: len(replayed.messages) >= len(ours), timeout=60)
     assert player.wait(30) == 0, player.output
     assert f'published {len(ours) + reader_count(bag, INFO)} messages' in player.output
     assert len(replayed.messages) == len(ours), player.output
     for msg in replayed.messages:
         np.testing.assert_array_equal(image_to_numpy(msg), dome_depth())
+
+
+@pytest.mark.ros
+@pytest.mark.parametrize('extra, reliability', [((), ReliabilityPolicy.BEST_EFFORT),
+                                                (('--reliable',), ReliabilityPolicy.RELIABLE)])
+def test_bag_play_offers_the_recorded_qos_unless_told_reliable(rclpy_context, extra,
+                                                                reliability):
+    bag = BAGS / 'pivoting_marker_20'
+    with BagReader(bag) as reader:
+        assert reader.topics[DEPTH].offered_qos == [SENSOR_QOS]
+    player = NodeProcess('bag_play', module_command(
+        'bubble_msgs_py.bag_play_node', bag, '--topics', DEPTH, '--loop', *extra))
+    probe = Node('qos_probe', context=rclpy_context)
+    try:
+        def offers():
+            return [info.qos_profile.reliability
+                    for info in probe.get_publishers_info_by_topic(DEPTH)
+                    if info.node_name == 'bag_player']
+        assert spin_until(probe, offers, timeout=30), player.output
+        assert offers() == [reliability]
+    finally:
+        probe.destroy_node()
+        assert player.stop() == 0, player.output
 
 
 def reader_count(bag, topic):

@@ -3,14 +3,17 @@
 Stands in for `ros2 bag play` off the cell and takes its common arguments:
 
     bag_play BAG [--rate 2.0] [--loop] [--topics /a /b] [--start-offset 1.5]
-                 [-d 1.0] [--remap /old:=/new ...]
+                 [-d 1.0] [--remap /old:=/new ...] [--reliable]
 
 Messages go out as recorded bytes, never decoded, on publishers whose QoS follows the
-offers recorded in the bag. Killed recordings (no metadata) play too, from what
+offers recorded in the bag; `--reliable` makes every publisher reliable instead, so that a
+reliable subscriber (an evaluation that must see every frame) misses none: a best-effort
+stream drops frames whenever the receiver falls behind. Killed recordings (no metadata) play too, from what
 `BagReader` salvages.
 """
 
 import argparse
+import dataclasses
 import time
 
 from bubble_msgs_py.bag import BagError, BagReader
@@ -42,6 +45,8 @@ def parse_args(argv):
                         help='wait this long before playing (lets subscribers connect)')
     parser.add_argument('--remap', nargs='+', default=[], metavar='FROM:=TO',
                         help='publish topic FROM as TO')
+    parser.add_argument('--reliable', action='store_true',
+                        help='publish every topic reliable, whatever the recorded QoS')
     args = parser.parse_args(argv)
     if args.rate <= 0:
         parser.error('--rate must be positive')
@@ -64,7 +69,10 @@ class BagPlayer(Node):
         self._replay_publishers = {}
         for topic in self._topics:
             info = reader.topics[topic]
-            qos = to_rclpy(adapt_to_offers(info.offered_qos))
+            spec = adapt_to_offers(info.offered_qos)
+            if args.reliable:
+                spec = dataclasses.replace(spec, reliability='reliable')
+            qos = to_rclpy(spec)
             name = args.remap.get(topic, topic)
             self._replay_publishers[topic] = self.create_publisher(
                 message_class(info.msg_type), name, qos)
