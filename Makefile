@@ -61,14 +61,18 @@ test-cell-pins: $(CELL_INSTALLED)
 demo: $(INSTALLED)
 	$(PY) -m bubble_experiments.demo
 
+# The test files split over TEST_JOBS processes (pytest-xdist), each file whole in one so
+# that its fixtures are built once; each process reserves a ROS domain of its own (conftest).
+TEST_JOBS ?= 2
+
 test: $(INSTALLED)
 	@# Fast DDS processes killed earlier leave segments in /dev/shm; clear the dead ones.
 	-@$(VENV)/bin/fastdds shm clean >/dev/null 2>&1
-	$(PY) -m pytest
+	$(PY) -m pytest -n $(TEST_JOBS) --dist loadfile
 
 # The fast subset, for every change: no DDS processes and nothing slow (-m in pytest.ini).
 check: $(INSTALLED)
-	$(PY) -m pytest -m "not ros and not slow"
+	$(PY) -m pytest -n $(TEST_JOBS) --dist loadfile -m "not ros and not slow"
 
 lint: $(INSTALLED)
 	$(PY) -m pytest tests/test_lint.py
