@@ -94,8 +94,8 @@ def test_bag_record_then_bag_play_into_a_live_subscriber(rclpy_context, pattern,
 @pytest.mark.ros
 @pytest.mark.parametrize('extra, reliability', [((), ReliabilityPolicy.BEST_EFFORT),
                                                 (('--reliable',), ReliabilityPolicy.RELIABLE)])
-def test_bag_play_offers_the_recorded_qos_unless_told_reliable(rclpy_context, extra,
-                                                                reliability):
+def test_bag_play_offers_the_recorded_qos_unless_told_reliable(
+        rclpy_context, extra, reliability):
     bag = BAGS / 'pivoting_marker_20'
     with BagReader(bag) as reader:
         assert reader.topics[DEPTH].offered_qos == [SENSOR_QOS]

@@ -8,8 +8,8 @@ Stands in for `ros2 bag play` off the cell and takes its common arguments:
 Messages go out as recorded bytes, never decoded, on publishers whose QoS follows the
 offers recorded in the bag; `--reliable` makes every publisher reliable instead, so that a
 reliable subscriber (an evaluation that must see every frame) misses none: a best-effort
-stream drops frames whenever the receiver falls behind. Killed recordings (no metadata) play too, from what
-`BagReader` salvages.
+stream drops frames whenever the receiver falls behind. Killed recordings (no metadata)
+play too, from what `BagReader` salvages.
 """
 
 import argparse
