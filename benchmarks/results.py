@@ -1,7 +1,8 @@
 """`make results`: the benchmarks and the paper's two experiments, written to docs/results.md.
 
     .venv/bin/python benchmarks/results.py [--smoke] [--device cuda]
-        [--pivoting DIR] [--drawing DIR] [--benchmarks JSON] [--out data] [--docs docs]
+        [--pivoting DIR] [--drawing DIR] [--ablations DIR | --no-ablations]
+        [--benchmarks JSON] [--out data] [--docs docs]
 
 Runs benchmarks/all.py (`--json`), the pivoting experiment at `--pivoting-runs` (10, as
 `make pivoting`) and the drawing experiment at `--drawing-runs` (5, as `make drawing`),
@@ -11,11 +12,16 @@ existing output folder (`--pivoting data/pivoting`, `--drawing data/drawing`: it
 results.json and figure) or a benchmark JSON of all.py is used as it is instead of a rerun;
 the full experiments take 10 to 25 minutes each.
 
+The ablations rerun both experiments with each of our changes to the paper's cost switched
+off (`ABLATIONS`: the lift-off penalty, the pivoting goal wrench's pressing force), into
+`<task>_<name>` folders beside the experiments' (or of `--ablations DIR`, where those that
+exist are used as they are), and tabulate what each change does to every method.
+
 docs/results.md holds: the commit (`+dirty` when the tree had changes), the date, the CPU
 model and core count, the torch version; every benchmark's output (absolute times on that
 CPU, and ratios against each baseline measured in the same run); per experiment the
 method x training/unseen table (mean +- std of the score, successes) and its figure,
-copied into docs/.
+copied into docs/, and the ablations' table.
 """
 
 import argparse
@@ -33,6 +39,13 @@ from bubble_experiments.report import SPLITS, summary
 HERE = Path(__file__).resolve().parent
 REPO = HERE.parent
 SPLIT_NAMES = {'train': 'training tools', 'unseen': 'unseen tools'}
+# Our changes to the paper's cost (bubble_mppi.costs), each switched off in a rerun:
+# {task: ((name, options), ...)}. Drawing's goal wrench pressed from the start.
+ABLATIONS = {
+    'pivoting': (('no_lift_penalty', ('--lift-weight', '0')),
+                 ('no_press_no_lift', ('--lift-weight', '0', '--press-force', '0'))),
+    'drawing': (('no_lift_penalty', ('--lift-weight', '0')),),
+}
 
 
 def run(command):
@@ -159,6 +172,62 @@ def drawing_section(folder, docs):
     return lines
 
 
+def goal_label(data):
+    """Return a row label from a results.json's goal settings."""
+    goal = data.get('goal')
+    if goal is None:
+        return 'goal settings not recorded'
+    lift = (f'lift-off penalty {goal["lift_weight"]:g} / m^2' if goal['lift_weight']
+            else 'no lift-off penalty')
+    return f'goal force {goal["force"]:g} N, {lift}'
+
+
+def ablation_lines(task, folders):
+    """Return the table of each method's results in the experiment and its ablations.
+
+    folders: the experiment's output folder first, then its ablations' (missing ones are
+    left out). Pivoting cells: successes and mean score, training / unseen tools;
+    drawing cells: mean coverage and drawings with the nib lifted, training / unseen.
+    """
+    rows = [json.loads((f / 'results.json').read_text()) for f in folders
+            if (f / 'results.json').exists()]
+    if len(rows) < 2:
+        return []
+    methods = list(dict.fromkeys(r['method'] for r in rows[0]['results']))
+    if task == 'pivoting':
+        what = 'successes training / unseen (mean score, deg)'
+    else:
+        what = 'coverage training / unseen (drawings with the nib lifted)'
+    lines = ['', f"What each change to the paper's cost does ({what}; the first row is the "
+             'experiment above, each other the same runs with changes switched off):', '',
+             '| goal | ' + ' | '.join(methods) + ' |', '|---|' + '---|' * len(methods)]
+    for data in rows:
+        results = data['results']
+        cells = []
+        for method in methods:
+            mine = [r for r in results if r['method'] == method]
+            split = {s: [r for r in mine if r['split'] == s] for s in SPLITS}
+            if task == 'pivoting':
+                wins = ' / '.join(str(sum(r['outcome'] == 'success' for r in split[s]))
+                                  for s in SPLITS)
+                means = ' / '.join(f'{mean(r["score_deg"] for r in split[s]):.1f}'
+                                   for s in SPLITS)
+                cells.append(f'{wins} ({means})')
+            else:
+                covered = ' / '.join(f'{mean(r["coverage"] for r in split[s]):.2f}'
+                                     for s in SPLITS)
+                lifted = ' / '.join(str(data['breakdown'][method]['lift-off'][s])
+                                    for s in SPLITS)
+                cells.append(f'{covered} ({lifted})')
+        lines.append(f'| {goal_label(data)} | ' + ' | '.join(cells) + ' |')
+    return lines
+
+
+def mean(values):
+    values = list(values)
+    return sum(values) / len(values) if values else float('nan')
+
+
 def figure_lines(source, docs, name, alt):
     if not source.exists():
         return ['', f'(no figure: {source} is missing)', '']
@@ -182,6 +251,12 @@ def benchmark_section(path, info):
     return lines
 
 
+def run_experiment(task, options, jobs, folder):
+    """Run one experiment (`bubble_experiments.<task>` with these options) into `folder`."""
+    run([sys.executable, '-m', f'bubble_experiments.{task}', *options, '--jobs', jobs,
+         '--out', folder])
+
+
 def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.split('\n')[0])
     parser.add_argument('--smoke', action='store_true',
@@ -195,6 +270,10 @@ def main(argv=None):
                         help='processes the experiments split their runs over')
     parser.add_argument('--pivoting', type=Path, help='existing pivoting output folder')
     parser.add_argument('--drawing', type=Path, help='existing drawing output folder')
+    parser.add_argument('--ablations', type=Path,
+                        help='folder of existing ablation runs (<task>_<name>; default: '
+                        "beside the experiments')")
+    parser.add_argument('--no-ablations', action='store_true', help='leave the ablations out')
     parser.add_argument('--benchmarks', type=Path, help='existing JSON of benchmarks/all.py')
     parser.add_argument('--out', type=Path,
                         help='folder of the runs (default: data, or a temporary one with '
@@ -215,24 +294,30 @@ def main(argv=None):
                                   args.device, '--json', str(bench)])
         if not bench.exists():
             sys.exit(f'results: benchmarks/all.py failed (exit status {status})')
-    pivoting, drawing = args.pivoting, args.drawing
-    if pivoting is None:
-        pivoting = out / 'pivoting'
-        run([sys.executable, '-m', 'bubble_experiments.pivoting', *size, *(
-            [] if args.smoke else ['--runs', args.pivoting_runs]), '--jobs', args.jobs,
-             '--out', pivoting])
-    if drawing is None:
-        drawing = out / 'drawing'
-        run([sys.executable, '-m', 'bubble_experiments.drawing', *size, *(
-            [] if args.smoke else ['--runs', args.drawing_runs]), '--jobs', args.jobs,
-             '--out', drawing])
+    folders = {}
+    for task, given, runs in (('pivoting', args.pivoting, args.pivoting_runs),
+                              ('drawing', args.drawing, args.drawing_runs)):
+        sized = ['--smoke'] if args.smoke else ['--runs', runs]
+        folders[task] = [given or out / task]
+        if given is None:
+            run_experiment(task, sized, args.jobs, folders[task][0])
+        if args.no_ablations:
+            continue
+        root = args.ablations or folders[task][0].parent
+        for name, options in ABLATIONS[task]:
+            folder = root / f'{task}_{name}'
+            if not (folder / 'results.json').exists():
+                run_experiment(task, [*sized, *options], args.jobs, folder)
+            folders[task].append(folder)
     args.docs.mkdir(parents=True, exist_ok=True)
     lines = ['# Results', '',
              f'Commit {info["commit"]}, {info["date"]}, {info["cpu"]} ({info["cores"]} '
              f'cores), torch {info["torch"]}. Written by `make results` '
              '(benchmarks/results.py); same seed, same experiment numbers.', '']
-    lines += pivoting_section(pivoting, args.docs)
-    lines += drawing_section(drawing, args.docs)
+    lines += pivoting_section(folders['pivoting'][0], args.docs)
+    lines += ablation_lines('pivoting', folders['pivoting'])
+    lines += drawing_section(folders['drawing'][0], args.docs)
+    lines += ablation_lines('drawing', folders['drawing'])
     lines += benchmark_section(bench, info)
     (args.docs / 'results.md').write_text('\n'.join(lines).rstrip() + '\n')
     print(f'results: wrote {args.docs / "results.md"}')

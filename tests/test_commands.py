@@ -11,6 +11,7 @@ import re
 import subprocess
 import sys
 
+from bubble_mppi.costs import DrawingGoal, LIFT_OFF_WEIGHT, PIVOTING_PRESS_FORCE
 from bubble_mppi.evaluation import DRAWING_BREAKDOWN, PIVOTING_BREAKDOWN
 import pytest
 import torch
@@ -84,6 +85,7 @@ def test_pivoting_runs_at_smoke_size(pivoting):
     out, done = pivoting
     data = json.loads((out / 'results.json').read_text())
     assert data['smoke'] and data['runs'] == 1 and data['max_actions'] == 2
+    assert data['goal'] == {'force': PIVOTING_PRESS_FORCE, 'lift_weight': LIFT_OFF_WEIGHT}
     results = data['results']
     assert len(results) == 4  # 2 methods x (1 training + 1 unseen tool) x 1 run
     assert {(r['method'], r['split']) for r in results} == {
@@ -114,6 +116,7 @@ def test_drawing_runs_at_smoke_size(drawing):
     out, done = drawing
     data = json.loads((out / 'results.json').read_text())
     assert data['args']['smoke'] == 'True' and data['args']['actions'] == '2'
+    assert data['goal'] == {'force': DrawingGoal.force, 'lift_weight': LIFT_OFF_WEIGHT}
     results = data['results']
     assert len(results) == 4
     assert {(r['method'], r['split']) for r in results} == {
@@ -174,8 +177,10 @@ def test_demo_runs_at_smoke_size():
 @pytest.mark.slow
 def test_results_are_written_from_existing_runs(tmp_path, benchmarks, pivoting, drawing):
     docs = tmp_path / 'docs'
-    run('benchmarks/results.py', '--benchmarks', benchmarks[0], '--pivoting', pivoting[0],
-        '--drawing', drawing[0], '--docs', docs)
+    # --smoke: the ablations, which are not given, run at their smallest
+    run('benchmarks/results.py', '--smoke', '--benchmarks', benchmarks[0], '--pivoting',
+        pivoting[0], '--drawing', drawing[0], '--ablations', tmp_path / 'ablations',
+        '--docs', docs)
     text = (docs / 'results.md').read_text()
     cpu = next(line.split(':', 1)[1].strip() for line in
                Path('/proc/cpuinfo').read_text().splitlines()
@@ -187,8 +192,19 @@ def test_results_are_written_from_existing_runs(tmp_path, benchmarks, pivoting, 
     for heading in ('## Pivoting', '## Drawing', '## Benchmarks', '### perception'):
         assert heading in text
     # a row in each experiment's results table and in its breakdown of how runs ended
-    assert text.count('| membrane |') == 4 and text.count('| jacobian |') == 4
+    for method in ('membrane', 'jacobian'):
+        assert len(re.findall(rf'^\| {method} \|', text, re.MULTILINE)) == 4
     assert 'How the runs ended' in text and 'How the drawings ended' in text
+    # the ablations' tables: each experiment's row, then one per ablation, labelled with the
+    # goal settings each run recorded
+    assert text.count('What each change') == 2
+    for force in (PIVOTING_PRESS_FORCE, DrawingGoal.force):
+        assert text.count(f'| goal force {force:g} N, lift-off penalty '
+                          f'{LIFT_OFF_WEIGHT:g} / m^2 |') == 1
+        assert text.count(f'| goal force {force:g} N, no lift-off penalty |') == 1
+    assert text.count('| goal force 0 N, no lift-off penalty |') == 1
+    assert sorted(p.name for p in (tmp_path / 'ablations').iterdir()) == [
+        'drawing_no_lift_penalty', 'pivoting_no_lift_penalty', 'pivoting_no_press_no_lift']
     for figure in ('results_pivoting.png', 'results_drawing.png'):
         assert f']({figure})' in text and (docs / figure).stat().st_size > 10_000
 

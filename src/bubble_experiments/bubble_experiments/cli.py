@@ -1,11 +1,14 @@
 """The experiment drivers' shared command line (`--smoke`, the smallest honest run) and loop."""
 
 from concurrent.futures import ProcessPoolExecutor
+import dataclasses
 import multiprocessing
 from pathlib import Path
 import sys
 import tempfile
 
+from bubble_mppi.controller import ControllerParams
+from bubble_mppi.costs import GOALS
 import torch
 from tqdm import tqdm
 
@@ -33,6 +36,44 @@ def add_jobs_argument(parser):
     parser.add_argument('--jobs', type=int, default=1,
                         help='processes to split the runs over (default 1; the results do '
                              'not depend on it)')
+
+
+def add_sampling_arguments(parser):
+    """Add MPPI's settings (`--samples`, `--lambda`, `--horizon`, `--sigma-fraction`)."""
+    defaults = ControllerParams()
+    parser.add_argument('--samples', type=int, default=defaults.num_samples,
+                        help='MPPI samples')
+    parser.add_argument('--lambda', dest='lambda_', type=float, default=defaults.lambda_,
+                        help='MPPI temperature')
+    parser.add_argument('--horizon', type=int, default=defaults.horizon)
+    parser.add_argument('--sigma-fraction', type=float, default=defaults.sigma_fraction,
+                        help='MPPI noise as a fraction of each action range')
+
+
+def sampling_params(args):
+    """Return the `ControllerParams` of `add_sampling_arguments`' options."""
+    return ControllerParams(num_samples=args.samples, horizon=args.horizon,
+                            lambda_=args.lambda_, sigma_fraction=args.sigma_fraction)
+
+
+def add_goal_arguments(parser, task):
+    """Add the task goal's settings that the experiments can switch off, at their defaults.
+
+    `--press-force N`: the goal wrench's force from the surface; `--lift-weight W`: the
+    lift-off penalty's weight (bubble_mppi.costs; 0 leaves the penalty out).
+    """
+    defaults = {f.name: f.default for f in dataclasses.fields(GOALS[task])}
+    parser.add_argument('--press-force', type=float, default=defaults['force'], metavar='N',
+                        help="the goal wrench's force from the surface (N; default "
+                             f"{defaults['force']:g})")
+    parser.add_argument('--lift-weight', type=float, default=defaults['lift_weight'],
+                        metavar='W', help='the lift-off penalty per m^2 (0: none; default '
+                                          f"{defaults['lift_weight']:g})")
+
+
+def goal_settings(args):
+    """Return the goal fields {name: value} that `add_goal_arguments`' options set."""
+    return {'force': args.press_force, 'lift_weight': args.lift_weight}
 
 
 def _start_worker(threads):

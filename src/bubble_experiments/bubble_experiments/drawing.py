@@ -29,9 +29,10 @@ from pathlib import Path
 import time
 
 from bubble_experiments.cell_perception import CellPerception
-from bubble_experiments.cli import add_jobs_argument, parse_args, run_all
+from bubble_experiments.cli import (add_goal_arguments, add_jobs_argument,
+                                    add_sampling_arguments, goal_settings, parse_args,
+                                    run_all, sampling_params)
 from bubble_experiments.report import breakdown, figure, print_breakdown, print_table, summary
-from bubble_mppi.controller import ControllerParams
 from bubble_mppi.costs import make_goal
 from bubble_mppi.drawing_evaluation import DrawingEvaluationError, evaluate_drawing
 from bubble_mppi.evaluation import DRAWING_BREAKDOWN, drawing_breakdown
@@ -46,14 +47,15 @@ SMOKE = {'runs': 1, 'tools': ['marker_15', 'spatula'], 'methods': ['membrane', '
          'samples': 10, 'actions': 2}
 
 
-def run_trial(method, tool_id, seed, params, actions, line):
-    """Return the result dict of one drawing."""
+def run_trial(method, tool_id, seed, params, actions, line, goal=None):
+    """Return the result dict of one drawing; `goal`: the goal's settings (`goal_settings`)."""
     cell = SimulatedCell(CellConfig(task='drawing', tool_id=tool_id), seed=seed)
     perception = CellPerception(cell, seed)
     if method == 'pseudo_random':
         policy = PseudoRandomPolicy(cell.space, 'drawing', seed)
     else:
-        controller = perception.controller(method, make_goal('drawing'), params)
+        controller = perception.controller(method, make_goal('drawing', **(goal or {})),
+                                           params)
     cell.run_until_settled()
     tip = cell.mechanics.lowest_point(cell.state, cell.result.deflection)
     start, end = (float(tip[0]), float(tip[1])), (float(tip[0]), float(tip[1]) + line)
@@ -82,9 +84,9 @@ def run_trial(method, tool_id, seed, params, actions, line):
             'breakdown': drawing_breakdown(cell.state.in_grasp, lifted, coverage)}
 
 
-def run_planned(method, tool_id, run, seed, params, actions, line):
+def run_planned(method, tool_id, run, seed, params, actions, line, goal):
     """Return `run_trial`'s result of run `run` of a tool (its seed)."""
-    return run_trial(method, tool_id, seed + run, params, actions, line)
+    return run_trial(method, tool_id, seed + run, params, actions, line, goal)
 
 
 def main(argv=None):
@@ -94,23 +96,26 @@ def main(argv=None):
     parser.add_argument('--methods', nargs='+', default=list(METHODS), choices=METHODS)
     parser.add_argument('--actions', type=int, default=15)
     parser.add_argument('--line', type=float, default=0.15, help='evaluation line (m)')
-    parser.add_argument('--samples', type=int, default=100, help='MPPI samples')
+    add_sampling_arguments(parser)
     parser.add_argument('--seed', type=int, default=0)
     parser.add_argument('--out', type=Path, default=Path('data/drawing'))
+    add_goal_arguments(parser, 'drawing')
     add_jobs_argument(parser)
     args = parse_args(parser, argv, SMOKE, 'drawing')
     torch.set_grad_enabled(False)
-    params = ControllerParams(num_samples=args.samples)
+    params = sampling_params(args)
     start = time.monotonic()
+    goal = goal_settings(args)
     run = partial(run_planned, seed=args.seed, params=params, actions=args.actions,
-                  line=args.line)
+                  line=args.line, goal=goal)
     results = run_all('drawing', run, args.methods, args.tools, args.runs, args.jobs)
     args.out.mkdir(parents=True, exist_ok=True)
     scores, coverage = summary(results, 'score'), summary(results, 'coverage')
     ended = breakdown(results, DRAWING_BREAKDOWN)
     (args.out / 'results.json').write_text(json.dumps(
         {'args': {k: str(v) for k, v in vars(args).items()},
-         'params': dataclasses.asdict(params), 'score': scores, 'coverage': coverage,
+         'params': dataclasses.asdict(params), 'goal': goal, 'score': scores,
+         'coverage': coverage,
          'breakdown': ended, 'results': results}, indent=2))
     figure(args.out / 'drawing.png', results, 'score', 'drawing score (B.2)')
     print_table(scores, f'drawing score, mean +- std over {args.runs} runs per tool',

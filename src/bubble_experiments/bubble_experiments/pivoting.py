@@ -29,9 +29,10 @@ from pathlib import Path
 import time
 
 from bubble_experiments.cell_perception import CellPerception
-from bubble_experiments.cli import add_jobs_argument, parse_args, run_all
+from bubble_experiments.cli import (add_goal_arguments, add_jobs_argument,
+                                    add_sampling_arguments, goal_settings, parse_args,
+                                    run_all, sampling_params)
 from bubble_experiments.report import breakdown, figure, print_breakdown, print_table, summary
-from bubble_mppi.controller import ControllerParams
 from bubble_mppi.costs import make_goal
 from bubble_mppi.evaluation import (MAX_ACTIONS, PIVOTING_BREAKDOWN, pivoting_breakdown,
                                     pivoting_outcome, pivoting_score, pivoting_trials)
@@ -46,8 +47,11 @@ SMOKE = {'runs': 1, 'tools': ['marker_20', 'spatula'], 'methods': ['membrane', '
          'samples': 10, 'max_actions': 2}
 
 
-def run_trial(method, tool_id, trial, seed, params, max_actions=MAX_ACTIONS):
-    """Return the result dict of one execution (at most `max_actions` actions)."""
+def run_trial(method, tool_id, trial, seed, params, max_actions=MAX_ACTIONS, goal=None):
+    """Return the result dict of one execution (at most `max_actions` actions).
+
+    `goal`: the goal's settings other than the angle (`goal_settings`), defaults if None.
+    """
     cell = SimulatedCell(CellConfig(task='pivoting', tool_id=tool_id,
                                     initial_angle=math.radians(trial.start_deg),
                                     initial_grasp_angle=math.radians(trial.grasp_deg)),
@@ -57,7 +61,8 @@ def run_trial(method, tool_id, trial, seed, params, max_actions=MAX_ACTIONS):
         policy = PseudoRandomPolicy(cell.space, 'pivoting', seed)
     else:
         controller = perception.controller(
-            method, make_goal('pivoting', math.radians(trial.goal_deg)), params)
+            method, make_goal('pivoting', math.radians(trial.goal_deg), **(goal or {})),
+            params)
     cell.run_until_settled()
     stable, actions = math.degrees(cell.tool_angle), 0
     trace = []  # per action: the action, the estimated angle before it, the true one after
@@ -87,9 +92,10 @@ def run_trial(method, tool_id, trial, seed, params, max_actions=MAX_ACTIONS):
                                             bool(cell.result.in_contact))}
 
 
-def run_planned(method, tool_id, run, trials, seed, params, max_actions):
+def run_planned(method, tool_id, run, trials, seed, params, max_actions, goal):
     """Return `run_trial`'s result of run `run` of a tool (its trial, its seed)."""
-    return run_trial(method, tool_id, trials[tool_id][run], seed + run, params, max_actions)
+    return run_trial(method, tool_id, trials[tool_id][run], seed + run, params, max_actions,
+                     goal)
 
 
 def main(argv=None):
@@ -97,30 +103,29 @@ def main(argv=None):
     parser.add_argument('--runs', type=int, default=10, help='executions per tool')
     parser.add_argument('--tools', nargs='+', default=sorted(TOOLS))
     parser.add_argument('--methods', nargs='+', default=list(METHODS), choices=METHODS)
-    parser.add_argument('--samples', type=int, default=100, help='MPPI samples')
-    parser.add_argument('--lambda', dest='lambda_', type=float,
-                        default=ControllerParams.lambda_, help='MPPI temperature')
-    parser.add_argument('--horizon', type=int, default=ControllerParams.horizon)
+    add_sampling_arguments(parser)
     parser.add_argument('--max-actions', type=int, default=MAX_ACTIONS,
                         help='actions per execution at most')
     parser.add_argument('--seed', type=int, default=0)
     parser.add_argument('--out', type=Path, default=Path('data/pivoting'))
+    add_goal_arguments(parser, 'pivoting')
     add_jobs_argument(parser)
     args = parse_args(parser, argv, SMOKE, 'pivoting')
     torch.set_grad_enabled(False)
     start = time.monotonic()
-    params = ControllerParams(num_samples=args.samples, horizon=args.horizon,
-                              lambda_=args.lambda_)
+    params = sampling_params(args)
     trials = {tool_id: pivoting_trials(args.runs, args.seed + sorted(TOOLS).index(tool_id))
               for tool_id in args.tools}  # the same trials for every method
+    goal = goal_settings(args)
     run = partial(run_planned, trials=trials, seed=args.seed, params=params,
-                  max_actions=args.max_actions)
+                  max_actions=args.max_actions, goal=goal)
     results = run_all('pivoting', run, args.methods, args.tools, args.runs, args.jobs)
     args.out.mkdir(parents=True, exist_ok=True)
     table, ended = summary(results), breakdown(results, PIVOTING_BREAKDOWN)
     (args.out / 'results.json').write_text(json.dumps(
         {'runs': args.runs, 'tools': args.tools, 'seed': args.seed,
-         'params': dataclasses.asdict(params), 'max_actions': args.max_actions,
+         'params': dataclasses.asdict(params), 'goal': goal,
+         'max_actions': args.max_actions,
          'smoke': args.smoke, 'summary': table,
          'breakdown': ended, 'results': results}, indent=2))
     figure(args.out / 'pivoting.png', results, ylabel='pivoting score |goal - achieved| (deg)')

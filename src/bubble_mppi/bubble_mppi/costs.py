@@ -8,11 +8,18 @@ Goals, where the paper leaves the details open (each a parameter):
   the angle alone, appendix B.3). A goal that also fixed the position in hand would
   penalise every push that pivots, since a pivoting push also moves the tool in the grasp
   (bubble_experiments.pivoting_cost_check compares the two). The goal wrench is
-  `PIVOTING_PRESS_FORCE` newtons from the table, pushing up, which keeps the tool on it.
+  `PIVOTING_PRESS_FORCE` newtons from the table, pushing up.
 - drawing: the marker upright in the world (its working tip, the tool frame's +z end,
   straight down) with the tip `press` below the board surface under where it is; the goal
   wrench is `force` newtons from the board, pushing up.
 Poses are compared in the grasp frame for pivoting and in the base frame for drawing.
+
+Both add a penalty on predicted lift-off (`lift_off`, our choice, beside the paper's
+cost): the squared height above the surface that a predicted grasp would raise the tool's
+lowest point to, were the tool to stay where the latest estimate has it in the grasp. A
+tool on the surface that the grasp lifts stops pivoting or drawing, and the models'
+predicted wrench and imprint barely tell a lifted state from a pressed one, so nothing
+else in the cost brings it back; pressing down costs nothing.
 """
 
 from dataclasses import dataclass
@@ -29,6 +36,13 @@ WRENCH_WEIGHT = 1e-4
 # angles barely differ, and a lifted tool no longer pivots. 5 N keeps it pressed (the
 # simulated grip slides in hand at 36 N; the arm bridge holds at 25 N).
 PIVOTING_PRESS_FORCE = 5.0
+# The lift-off penalty's weight, per m^2 of height (equation 1's unit): 1 mm of lift costs
+# 1e-4, what 12 degrees of marker_20's pivoting error does in equation 1, so a sample that
+# lifts ranks below those that keep the tool down (of 10 and 100, 100 pivots best).
+LIFT_OFF_WEIGHT = 100.0
+# The table and the board, base frame z (m): the plane that the pose estimators' contact
+# projection also takes (bubble_perception.pose_estimation.PoseEstimatorParams).
+SURFACE_HEIGHT = 0.0
 
 
 def _scalar(value, like):
@@ -52,6 +66,18 @@ def pressing_wrench(grasp_pose, force):
     return torch.cat([goal_force, torch.zeros_like(goal_force)], -1)
 
 
+def lift_off(grasp_pose, current_tool_pose, points, surface_height):
+    """Return (B,) the height (m, >= 0) of the tool's lowest point above the surface.
+
+    grasp_pose (B, 4, 4) T_base_grasp of predicted states; current_tool_pose (4, 4)
+    T_grasp_tool, the latest estimate, kept in the grasp; points (P, 3), tool frame.
+    """
+    in_base = grasp_pose @ current_tool_pose
+    # the base frame z of every posed point: one (B, 3) x (3, P) product
+    height = in_base[:, 2, :3] @ points.T + in_base[:, 2, 3:]
+    return (height.min(-1).values - surface_height).clamp(min=0.0)
+
+
 @dataclass
 class PivotingGoal:
     """Reach a tool angle in hand (rad, bubble_msgs_py.pose.tool_angle's convention).
@@ -63,27 +89,33 @@ class PivotingGoal:
     angle: float
     wrench_weight: float = WRENCH_WEIGHT
     force: float = PIVOTING_PRESS_FORCE
+    lift_weight: float = LIFT_OFF_WEIGHT
+    surface_height: float = SURFACE_HEIGHT
 
     def cost(self, tool_pose, wrench, grasp_pose, current_tool_pose, points):
         """Return (B,) costs of predicted tool poses T_grasp_tool (B, 4, 4), wrenches (B, 6).
 
-        `current_tool_pose` (4, 4), the latest estimate, is unused: the goal is position free.
+        `current_tool_pose` (4, 4), the latest estimate, sets the lift-off penalty only:
+        the goal pose is position free.
         """
         goal = tool_pose.clone()
         goal[:, :3, :3] = rotation_x(_scalar(self.angle + math.pi, tool_pose))
         wrench_goal = pressing_wrench(grasp_pose, self.force)
+        lift = lift_off(grasp_pose, current_tool_pose, points, self.surface_height)
         return (transform_error(tool_pose, goal, points)
-                + self.wrench_weight * ((wrench - wrench_goal) ** 2).mean(-1))
+                + self.wrench_weight * ((wrench - wrench_goal) ** 2).mean(-1)
+                + self.lift_weight * lift ** 2)
 
 
 @dataclass
 class DrawingGoal:
     """The marker upright, its tip `press` (m) into the board, `force` (N) from it."""
 
-    board_height: float = 0.0
+    board_height: float = SURFACE_HEIGHT
     press: float = 0.002
     force: float = 2.0
     wrench_weight: float = WRENCH_WEIGHT
+    lift_weight: float = LIFT_OFF_WEIGHT
 
     def cost(self, tool_pose, wrench, grasp_pose, current_tool_pose, points):
         """Return (B,) costs; grasp_pose (B, 4, 4) T_base_grasp of each predicted state."""
@@ -99,18 +131,25 @@ class DrawingGoal:
         target[:, 2] = self.board_height - self.press
         goal[:, :3, 3] = target - goal[:, :3, :3] @ tip
         wrench_goal = pressing_wrench(grasp_pose, self.force)
+        lift = lift_off(grasp_pose, current_tool_pose, points, self.board_height)
         return (transform_error(in_base, goal, points)
-                + self.wrench_weight * ((wrench - wrench_goal) ** 2).mean(-1))
+                + self.wrench_weight * ((wrench - wrench_goal) ** 2).mean(-1)
+                + self.lift_weight * lift ** 2)
 
 
-def make_goal(task, goal_angle=0.0):
+GOALS = {'pivoting': PivotingGoal, 'drawing': DrawingGoal}
+
+
+def make_goal(task, goal_angle=0.0, **settings):
     """Return the goal of a task: 'pivoting' toward `goal_angle` (rad), or 'drawing'.
+
+    `settings`: the goal's other fields (`force`, `lift_weight`, ...), defaults otherwise.
 
     Raises:
         ValueError: an unknown task.
     """
     if task == 'pivoting':
-        return PivotingGoal(goal_angle)
+        return PivotingGoal(goal_angle, **settings)
     if task == 'drawing':
-        return DrawingGoal()
+        return DrawingGoal(**settings)
     raise ValueError(f"unknown task {task!r}; tasks: 'drawing', 'pivoting'")
