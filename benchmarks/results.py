@@ -12,10 +12,11 @@ existing output folder (`--pivoting data/pivoting`, `--drawing data/drawing`: it
 results.json and figure) or a benchmark JSON of all.py is used as it is instead of a rerun;
 the full experiments take 10 to 25 minutes each.
 
-The ablations rerun both experiments with each of our changes to the paper's cost switched
-off (`ABLATIONS`: the lift-off penalty, the pivoting goal wrench's pressing force), into
-`<task>_<name>` folders beside the experiments' (or of `--ablations DIR`, where those that
-exist are used as they are), and tabulate what each change does to every method.
+The ablations rerun both experiments with our changes to the paper's controller switched
+off one more at a time (`ABLATIONS`: the sampling noise, the lift-off penalty, the pivoting
+goal wrench's pressing force), into `<task>_<name>` folders beside the experiments' (or of
+`--ablations DIR`, where those that exist are used as they are), and table what each
+change does to every method.
 
 docs/results.md holds: the commit (`+dirty` when the tree had changes), the date, the CPU
 model and core count, the torch version; every benchmark's output (absolute times on that
@@ -35,16 +36,22 @@ import sys
 import tempfile
 
 from bubble_experiments.report import SPLITS, summary
+from bubble_mppi.controller import PAPER_SIGMA_FRACTION
 
 HERE = Path(__file__).resolve().parent
 REPO = HERE.parent
 SPLIT_NAMES = {'train': 'training tools', 'unseen': 'unseen tools'}
-# Our changes to the paper's cost (bubble_mppi.costs), each switched off in a rerun:
-# {task: ((name, options), ...)}. Drawing's goal wrench pressed from the start.
+# Our changes to the paper's controller, switched off one more at a time, the last kept
+# first: {task: ((name, options), ...)}; the last pivoting row is the paper's cost and
+# sampling (its goal wrench, which the paper leaves open, zero). Drawing's goal wrench
+# pressed from the start.
+_PAPER_SIGMA = ('--sigma-fraction', str(PAPER_SIGMA_FRACTION))
 ABLATIONS = {
-    'pivoting': (('no_lift_penalty', ('--lift-weight', '0')),
-                 ('no_press_no_lift', ('--lift-weight', '0', '--press-force', '0'))),
-    'drawing': (('no_lift_penalty', ('--lift-weight', '0')),),
+    'pivoting': (('paper_sigma', _PAPER_SIGMA),
+                 ('paper_sigma_no_lift', (*_PAPER_SIGMA, '--lift-weight', '0')),
+                 ('paper', (*_PAPER_SIGMA, '--lift-weight', '0', '--press-force', '0'))),
+    'drawing': (('paper_sigma', _PAPER_SIGMA),
+                ('paper_sigma_no_lift', (*_PAPER_SIGMA, '--lift-weight', '0'))),
 }
 
 
@@ -172,14 +179,15 @@ def drawing_section(folder, docs):
     return lines
 
 
-def goal_label(data):
-    """Return a row label from a results.json's goal settings."""
+def settings_label(data):
+    """Return a row label from a results.json's sampling and goal settings."""
+    sigma = f'sigma {data["params"]["sigma_fraction"]:g}'
     goal = data.get('goal')
     if goal is None:
-        return 'goal settings not recorded'
+        return f'{sigma}, goal settings not recorded'
     lift = (f'lift-off penalty {goal["lift_weight"]:g} / m^2' if goal['lift_weight']
             else 'no lift-off penalty')
-    return f'goal force {goal["force"]:g} N, {lift}'
+    return f'{sigma}, goal force {goal["force"]:g} N, {lift}'
 
 
 def ablation_lines(task, folders):
@@ -198,9 +206,10 @@ def ablation_lines(task, folders):
         what = 'successes training / unseen (mean score, deg)'
     else:
         what = 'coverage training / unseen (drawings with the nib lifted)'
-    lines = ['', f"What each change to the paper's cost does ({what}; the first row is the "
-             'experiment above, each other the same runs with changes switched off):', '',
-             '| goal | ' + ' | '.join(methods) + ' |', '|---|' + '---|' * len(methods)]
+    lines = ['', f"What each change to the paper's controller does ({what}; the first row is "
+             'the experiment above, each next one the same runs with one more change switched '
+             'off):', '', '| settings | ' + ' | '.join(methods) + ' |',
+             '|---|' + '---|' * len(methods)]
     for data in rows:
         results = data['results']
         cells = []
@@ -219,7 +228,7 @@ def ablation_lines(task, folders):
                 lifted = ' / '.join(str(data['breakdown'][method]['lift-off'][s])
                                     for s in SPLITS)
                 cells.append(f'{covered} ({lifted})')
-        lines.append(f'| {goal_label(data)} | ' + ' | '.join(cells) + ' |')
+        lines.append(f'| {settings_label(data)} | ' + ' | '.join(cells) + ' |')
     return lines
 
 

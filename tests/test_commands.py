@@ -11,6 +11,7 @@ import re
 import subprocess
 import sys
 
+from bubble_mppi.controller import ControllerParams, PAPER_SIGMA_FRACTION
 from bubble_mppi.costs import DrawingGoal, LIFT_OFF_WEIGHT, PIVOTING_PRESS_FORCE
 from bubble_mppi.evaluation import DRAWING_BREAKDOWN, PIVOTING_BREAKDOWN
 import pytest
@@ -196,15 +197,21 @@ def test_results_are_written_from_existing_runs(tmp_path, benchmarks, pivoting, 
         assert len(re.findall(rf'^\| {method} \|', text, re.MULTILINE)) == 4
     assert 'How the runs ended' in text and 'How the drawings ended' in text
     # the ablations' tables: each experiment's row, then one per ablation, labelled with the
-    # goal settings each run recorded
+    # settings each run recorded
     assert text.count('What each change') == 2
-    for force in (PIVOTING_PRESS_FORCE, DrawingGoal.force):
-        assert text.count(f'| goal force {force:g} N, lift-off penalty '
-                          f'{LIFT_OFF_WEIGHT:g} / m^2 |') == 1
-        assert text.count(f'| goal force {force:g} N, no lift-off penalty |') == 1
-    assert text.count('| goal force 0 N, no lift-off penalty |') == 1
+    ours = ControllerParams().sigma_fraction
+    lifting, unlifted = f'lift-off penalty {LIFT_OFF_WEIGHT:g} / m^2', 'no lift-off penalty'
+    paper = PAPER_SIGMA_FRACTION
+    rows = [(ours, PIVOTING_PRESS_FORCE, lifting), (paper, PIVOTING_PRESS_FORCE, lifting),
+            (paper, PIVOTING_PRESS_FORCE, unlifted), (paper, 0.0, unlifted),
+            (ours, DrawingGoal.force, lifting), (paper, DrawingGoal.force, lifting),
+            (paper, DrawingGoal.force, unlifted)]
+    for sigma, force, lift in rows:
+        assert text.count(f'| sigma {sigma:g}, goal force {force:g} N, {lift} |') == 1, (
+            sigma, force, lift)
     assert sorted(p.name for p in (tmp_path / 'ablations').iterdir()) == [
-        'drawing_no_lift_penalty', 'pivoting_no_lift_penalty', 'pivoting_no_press_no_lift']
+        'drawing_paper_sigma', 'drawing_paper_sigma_no_lift', 'pivoting_paper',
+        'pivoting_paper_sigma', 'pivoting_paper_sigma_no_lift']
     for figure in ('results_pivoting.png', 'results_drawing.png'):
         assert f']({figure})' in text and (docs / figure).stat().st_size > 10_000
 

@@ -21,6 +21,6 @@
     num_samples: 100          # N
     horizon: 2                # T
     lambda: 0.0001            # the paper's 0.01 weighs our m^2 costs all the same
-    sigma_fraction: 0.3       # noise sigma, fraction of each action's range
+    sigma_fraction: 0.1       # noise sigma, fraction of each action's range (paper: 0.3)
     icp_mode: fast            # or exact
     seed: 0                   # seeds the MPPI sampling

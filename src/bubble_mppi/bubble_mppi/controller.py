@@ -38,16 +38,22 @@ import torch
 # it ranks below every state with one (1 m^2 of equation 1 is far beyond any real error)
 NO_IMPRINT_COST = 1.0
 CONTROLLER_ICP_POINTS = 128
+PAPER_SIGMA_FRACTION = 0.3  # table 3's noise sigma, 30 % of each action's range
 
 
 @dataclass(frozen=True)
 class ControllerParams:
-    """MPPI and observation settings (table 3 defaults, but lambda).
+    """MPPI and observation settings (table 3 defaults, but lambda and sigma).
 
     `lambda_`: the paper's 0.01 is for its cost's units; ours are m^2 (equation 1) and the
     costs of one step's samples differ by about 1e-4, so at 0.01 every sample weighs the
     same and the update is the mean of the noise. 1e-4 weighs them apart; of 1e-3, 1e-4
     and 1e-5 it pivots best (bubble_experiments.pivoting; docs/design.md).
+
+    `sigma_fraction`: the paper's 30 % (`PAPER_SIGMA_FRACTION`) makes steps that overshoot
+    the pivoting goal: with the tool kept pressed on the table (bubble_mppi.costs) one
+    action turns it further than the models predict. At 10 % every method overshoots in a
+    few runs instead of a third of them; `make results` tables both.
 
     `width_band` (m, m), our choice: the grasp widths sampled are the episode's first
     measured width plus this band (the band the collector explored around each sequence's
@@ -65,7 +71,7 @@ class ControllerParams:
     lambda_: float = field(default=1e-4, metadata=parameter(
         'MPPI temperature (the paper: 0.01, for other cost units)', (1e-12, 1e6),
         name='lambda'))
-    sigma_fraction: float = field(default=0.3, metadata=parameter(
+    sigma_fraction: float = field(default=0.1, metadata=parameter(
         'sampling noise sigma as a fraction of each action range', (0.0, 1.0)))
     icp_mode: str = field(default='fast', metadata=parameter(
         "'fast' or 'exact' correspondences for predicted states", choices=ICP_MODES))
