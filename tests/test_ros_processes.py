@@ -76,9 +76,9 @@ def test_bag_record_then_bag_play_into_a_live_subscriber(rclpy_context, pattern,
         np.testing.assert_array_equal(image_to_numpy(msg), mine)
 
     pattern.stop()  # only the player publishes from here on
-    # Reliable both ways, with room for every frame: a best-effort stream loses frames
-    # whenever this process falls behind (15 of 16 under the full suite's load). -d: frames
-    # sent before discovery completes are lost even so. The recorded QoS has its own test.
+    # Reliable both ways, with room for every frame, so that every frame must arrive: a
+    # best-effort one is dropped whenever this process falls behind. -d: frames sent before
+    # discovery completes are lost even so. The recorded QoS has its own test.
     replayed = Collector(rclpy_context, Image, DEPTH, QosSpec('reliable', 'volatile', 100),
                          name='replayed')
     player = NodeProcess('bag_play', module_command(

@@ -8,8 +8,9 @@ Stands in for `ros2 bag play` off the cell and takes its common arguments:
 Messages go out as recorded bytes, never decoded, on publishers whose QoS follows the
 offers recorded in the bag; `--reliable` makes every publisher reliable instead, so that a
 reliable subscriber (an evaluation that must see every frame) misses none: a best-effort
-stream drops frames whenever the receiver falls behind. Killed recordings (no metadata)
-play too, from what `BagReader` salvages.
+stream drops frames whenever the receiver falls behind. At the end of the bag it waits (up
+to `DRAIN_TIMEOUT_S`) until reliable subscribers have every message. Killed recordings (no
+metadata) play too, from what `BagReader` salvages.
 """
 
 import argparse
@@ -23,11 +24,17 @@ from bubble_msgs_py.node_runner import cli_args
 from bubble_msgs_py.qos import adapt_to_offers, to_rclpy
 from bubble_msgs_py.stamp import NS_PER_S
 import rclpy
+from rclpy.duration import Duration
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 
 # Longest single sleep, so that Ctrl-C and SIGTERM are noticed promptly.
 MAX_SLEEP_S = 0.1
+# At the end of the bag, how long reliable subscribers get to acknowledge every message, and
+# how long the publishers' writer threads (Fast DDS publishes asynchronously) get to send
+# the last best-effort ones: a process that exits right after its last publish loses it.
+DRAIN_TIMEOUT_S = 5.0
+LINGER_S = 0.5
 
 
 def parse_args(argv):
@@ -98,6 +105,18 @@ class BagPlayer(Node):
             self.published += 1
         return True
 
+    def drain(self):
+        """Wait until the published messages are delivered (see DRAIN_TIMEOUT_S, LINGER_S).
+
+        Returns False where a reliable subscriber has not acknowledged them all in time.
+        """
+        timeout = Duration(seconds=DRAIN_TIMEOUT_S)
+        # every publisher waited for, not only those up to the first that timed out
+        acked = [publisher.wait_for_all_acked(timeout)
+                 for publisher in self._replay_publishers.values()]
+        _sleep_until(time.monotonic() + LINGER_S)
+        return all(acked)
+
 
 def _sleep_until(deadline):
     while rclpy.ok():
@@ -129,6 +148,9 @@ def main(argv=None):
         if _sleep_until(time.monotonic() + args.delay):
             while player.play_once() and args.loop:
                 pass
+            if rclpy.ok() and not player.drain():
+                print('warning: a reliable subscriber did not acknowledge every message in '
+                      f'{DRAIN_TIMEOUT_S:g} s', flush=True)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except (BagError, ContractError) as err:
