@@ -229,7 +229,7 @@ def ablation_lines(task, folders):
                                     for s in SPLITS)
                 cells.append(f'{covered} ({lifted})')
         lines.append(f'| {settings_label(data)} | ' + ' | '.join(cells) + ' |')
-    return lines
+    return lines + ['']
 
 
 def mean(values):
