@@ -53,7 +53,7 @@ class ControllerParams:
     `sigma_fraction`: the paper's 30 % (`PAPER_SIGMA_FRACTION`) makes steps that overshoot
     the pivoting goal: with the tool kept pressed on the table (bubble_mppi.costs) one
     action turns it further than the models predict. At 10 % every method overshoots in a
-    few runs instead of a third of them; `make results` tables both.
+    few runs instead of a third or more of them; `make results` tables both.
 
     `width_band` (m, m), our choice: the grasp widths sampled are the episode's first
     measured width plus this band (the band the collector explored around each sequence's
