@@ -206,7 +206,7 @@ def ablation_lines(task, folders):
         what = 'successes training / unseen (mean score, deg)'
     else:
         what = 'coverage training / unseen (drawings with the nib lifted)'
-    lines = ['', f"What each change to the paper's controller does ({what}; the first row is "
+    lines = [f"What each change to the paper's controller does ({what}; the first row is "
              'the experiment above, each next one the same runs with one more change switched '
              'off):', '', '| settings | ' + ' | '.join(methods) + ' |',
              '|---|' + '---|' * len(methods)]
