@@ -211,30 +211,19 @@ def ablation_lines(task, folders):
              'off):', '', '| settings | ' + ' | '.join(methods) + ' |',
              '|---|' + '---|' * len(methods)]
     for data in rows:
-        results = data['results']
+        ended = data['breakdown']
+        if task == 'pivoting':
+            table, fmt, count = summary(data['results']), '{:.1f}', 'success'
+        else:
+            table, fmt, count = summary(data['results'], 'coverage'), '{:.2f}', 'lift-off'
         cells = []
         for method in methods:
-            mine = [r for r in results if r['method'] == method]
-            split = {s: [r for r in mine if r['split'] == s] for s in SPLITS}
-            if task == 'pivoting':
-                wins = ' / '.join(str(sum(r['outcome'] == 'success' for r in split[s]))
-                                  for s in SPLITS)
-                means = ' / '.join(f'{mean(r["score_deg"] for r in split[s]):.1f}'
-                                   for s in SPLITS)
-                cells.append(f'{wins} ({means})')
-            else:
-                covered = ' / '.join(f'{mean(r["coverage"] for r in split[s]):.2f}'
-                                     for s in SPLITS)
-                lifted = ' / '.join(str(data['breakdown'][method]['lift-off'][s])
-                                    for s in SPLITS)
-                cells.append(f'{covered} ({lifted})')
+            means = ' / '.join(fmt.format(table[method][s][0]) if s in table[method] else '-'
+                               for s in SPLITS)
+            counts = ' / '.join(str(ended[method][count][s]) for s in SPLITS)
+            cells.append(f'{counts} ({means})' if task == 'pivoting' else f'{means} ({counts})')
         lines.append(f'| {settings_label(data)} | ' + ' | '.join(cells) + ' |')
     return lines + ['']
-
-
-def mean(values):
-    values = list(values)
-    return sum(values) / len(values) if values else float('nan')
 
 
 def figure_lines(source, docs, name, alt):

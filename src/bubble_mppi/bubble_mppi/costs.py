@@ -26,6 +26,8 @@ from dataclasses import dataclass
 import math
 
 from bubble_dynamics.poses import transform_error
+from bubble_perception.contact import surface_distance
+from bubble_perception.pose_estimation import PoseEstimatorParams
 from bubble_perception.se3_torch import rotation_x
 import torch
 
@@ -40,9 +42,9 @@ PIVOTING_PRESS_FORCE = 5.0
 # 1e-4, what 12 degrees of marker_20's pivoting error does in equation 1, so a sample that
 # lifts ranks below those that keep the tool down (of 10 and 100, 100 pivots best).
 LIFT_OFF_WEIGHT = 100.0
-# The table and the board, base frame z (m): the plane that the pose estimators' contact
-# projection also takes (bubble_perception.pose_estimation.PoseEstimatorParams).
-SURFACE_HEIGHT = 0.0
+# The table and the board, base frame z (m): the plane of the pose estimators' contact
+# projection.
+SURFACE_HEIGHT = PoseEstimatorParams.plane_point[2]
 
 
 def _scalar(value, like):
@@ -73,9 +75,10 @@ def lift_off(grasp_pose, current_tool_pose, points, surface_height):
     T_grasp_tool, the latest estimate, kept in the grasp; points (P, 3), tool frame.
     """
     in_base = grasp_pose @ current_tool_pose
-    # the base frame z of every posed point: one (B, 3) x (3, P) product
-    height = in_base[:, 2, :3] @ points.T + in_base[:, 2, 3:]
-    return (height.min(-1).values - surface_height).clamp(min=0.0)
+    up = torch.zeros_like(in_base[:, :3, 3])
+    up[:, 2] = 1.0
+    surface = up * surface_height
+    return surface_distance(in_base, points, surface, up).clamp(min=0.0)
 
 
 @dataclass
