@@ -33,7 +33,8 @@ HOUR_NS = 3600 * 10**9
 ROUNDS = 20  # of every bad message, half a second apart
 SIM = {'task': 'pivoting', 'tool': 'marker_20', 'seed': 3, 'initial_angle_deg': 20.0,
        'initial_grasp_angle_deg': 25.0}
-CONTROLLER = {'task': 'pivoting', 'model': 'jacobian', 'goal_angle_deg': 20.0, 'seed': 0}
+CONTROLLER = {'task': 'pivoting', 'model': 'jacobian', 'goal_angle_deg': 20.0, 'seed': 0,
+              'goal_tolerance_deg': 0.0}  # the goal is the feed angle: never hold
 
 
 def nan_cloud(count, frame=contract.GRASP_FRAME):

@@ -6,9 +6,9 @@ arm_bridge and gripper_bridge translate, as on the cell.
 
 The controller runs the shipped pivoting checkpoint of the membrane dynamics, one action
 per settled observation, from appendix B.3's start (the tool fed at 20 degrees, the grasp
-turned so it meets the table at 45 degrees toward the goal). It must act every time, every
-command must be finite and inside the action space, and the tool must pivot toward the
-goal of 70 degrees: at least halfway there in 6 actions.
+turned so it meets the table at 45 degrees toward the goal). It must act every time until
+it holds at the goal, every command must be finite and inside the action space, and the
+tool must pivot toward the goal of 70 degrees: at least halfway there in 6 actions.
 """
 
 from bubble_experiments.closed_loop import run_closed_loop
@@ -27,7 +27,9 @@ def test_the_controller_pivots_the_tool_toward_the_goal_with_valid_commands(inte
     result = run_closed_loop('pivoting', 'marker_20', goal_deg=GOAL_DEG, steps=6, seed=1,
                              initial_angle_deg=FEED_DEG, timeout_s=400, interface=interface,
                              setup=lambda watcher: watched.setdefault('watcher', watcher))
-    assert len(result.steps) == 6, result.output[-3000:]
+    # six actions, or fewer and a hold at the goal
+    assert len(result.steps) == 6 or (result.steps and 'at goal' in result.hold), \
+        result.output[-3000:]
     assert all(r['total_ms'] > 0 and r['pose_estimation_ms'] > 0 for r in result.steps)
     assert abs(result.start_angle - FEED_DEG) < 1.0
     space = pivoting_space()
@@ -35,7 +37,7 @@ def test_the_controller_pivots_the_tool_toward_the_goal_with_valid_commands(inte
         action = np.array(record['action'])  # logged to 5 decimals: a clamped 0.5235988 is 0.5236
         assert np.all(np.isfinite(action)) and space.contains(action, tol=1e-5), action
     commands = watched['watcher'].commands
-    assert len(commands) == 6
+    assert len(commands) == len(result.steps)
     for _, action in commands:
         assert np.all(np.isfinite(action)) and space.contains(action, tol=1e-6)
     assert result.final_error < 0.5 * abs(GOAL_DEG - FEED_DEG), (
@@ -49,7 +51,8 @@ def test_the_twist_backend_through_the_bridges_pivots_the_tool_toward_the_goal()
                              model='jacobian', initial_angle_deg=FEED_DEG, timeout_s=300,
                              interface='driver', arm_backend='twist',
                              setup=lambda watcher: watched.setdefault('watcher', watcher))
-    assert len(result.steps) == 4, result.output[-3000:]
+    assert len(result.steps) == 4 or (result.steps and 'at goal' in result.hold), \
+        result.output[-3000:]
     bridge = watched['watcher'].diagnostics['arm_bridge']
     assert bridge['state'] == 'active' and bridge['backend'] == 'twist', bridge
     assert result.final_error < abs(GOAL_DEG - FEED_DEG) - 5.0, (

@@ -24,8 +24,9 @@ from std_msgs.msg import String
 
 SIM = {'task': 'pivoting', 'tool': 'marker_20', 'seed': 2, 'initial_angle_deg': 20.0,
        'initial_grasp_angle_deg': 25.0}
+# the goal is the feed angle, and these tests watch the commands: never hold there
 CONTROLLER = {'task': 'pivoting', 'model': 'jacobian', 'goal_angle_deg': 20.0, 'seed': 0,
-              'max_input_age': 1.0}
+              'goal_tolerance_deg': 0.0, 'max_input_age': 1.0}
 # Fast DDS 2.14 can stop delivering some writers' samples to a reader whose process was
 # SIGKILLed and restarted at once (eProsima/Fast-DDS#5469, open): the restarted controller
 # got no wrench, pose or width for 120 s. The kill test is about our nodes' restarts, so

@@ -29,8 +29,9 @@ from std_msgs.msg import Float64
 
 SIM = {'task': 'pivoting', 'tool': 'marker_20', 'seed': 2, 'initial_angle_deg': 20.0,
        'initial_grasp_angle_deg': 25.0}
+# the goal is the feed angle, and these tests watch the commands: never hold there
 CONTROLLER = {'task': 'pivoting', 'model': 'jacobian', 'goal_angle_deg': 20.0, 'seed': 0,
-              'autostart': False}
+              'goal_tolerance_deg': 0.0, 'autostart': False}
 HOLD_REPORTS = 3  # diagnostics reports (one a second) a holding controller must stay silent
 TIMEOUT = 120.0
 

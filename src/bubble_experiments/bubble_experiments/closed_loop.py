@@ -49,6 +49,7 @@ class LoopResult:
     final_angle: float = math.nan
     goal_angle: float = math.nan
     output: str = ''
+    hold: str = ''  # why the controller held before its last action, if it did
 
     @property
     def final_error(self):
@@ -60,7 +61,8 @@ class Watcher(Node):
 
     `commands`: (monotonic arrival s, action (4,)) per command pair; `steps`: the step
     records with 'arrival_s' and 'true_angle_deg_before' added; `diagnostics`: the latest
-    {key: value} per status name; `reporting`: who has reported; `in_grasp`: whether the
+    {key: value} per status name (`hold()`: the controller's reason to hold, if any);
+    `reporting`: who has reported; `in_grasp`: whether the
     simulated tool is in the grasp (False too before it is fed), `dropped`: whether a
     tool that was held has left it.
     """
@@ -92,6 +94,11 @@ class Watcher(Node):
         for status in msg.status:
             self.reporting.add(status.name)
             self.diagnostics[status.name] = {kv.key: kv.value for kv in status.values}
+
+    def hold(self):
+        """Return why the controller holds after its latest step ('' while it does not)."""
+        report = self.diagnostics.get('controller', {})
+        return report.get('hold', '') if report.get('steps') == str(len(self.steps)) else ''
 
     def _on_in_grasp(self, msg):
         self.in_grasp = bool(msg.data)
@@ -291,7 +298,7 @@ def run_closed_loop(task='pivoting', tool='marker_20', goal_deg=0.0, steps=8,
                     model='membrane', seed=0, initial_angle_deg=45.0, echo=False,
                     on_step=None, timeout_s=300.0, controller_parameters=None, setup=None,
                     interface='contract', arm_backend='pose'):
-    """Run the loop for `steps` actions; return a `LoopResult`.
+    """Run the loop for `steps` actions, or until the controller holds; return a `LoopResult`.
 
     Pivoting starts as appendix B.3 does: the tool at `initial_angle_deg` in hand, the
     grasp turned so that the tool meets the table at +-45 degrees toward the goal.
@@ -325,7 +332,8 @@ def run_closed_loop(task='pivoting', tool='marker_20', goal_deg=0.0, steps=8,
                 if on_step is not None:
                     on_step(watcher.steps[seen], watcher)
                 seen += 1
-            if not loop.alive()['controller']:
+            result.hold = watcher.hold()
+            if result.hold or not loop.alive()['controller']:
                 break
         loop.spin(3.0)  # the last action's motion
         result.steps, result.final_angle = watcher.steps, watcher.angle

@@ -4,8 +4,10 @@ The simulated cell (pivoting: marker_20 fed at 20 degrees in hand, the grasp tur
 that it meets the table at 45 degrees toward the goal, as appendix B.3 starts), the
 `deformation` and `pose_estimator` nodes and the MPPI `controller` (membrane dynamics)
 run as separate processes over DDS; the controller pivots the tool toward the goal
-angle, one action per settled observation. Each step prints the action, the estimated
-and the true tool angle and the step's timings; the end prints the final error.
+angle, one action per settled observation, until it holds at the goal (its estimate within
+`goal_tolerance_deg`) or has sent `--steps` actions. Each step prints the action, the
+estimated and the true tool angle and the step's timings; the end prints why the
+controller held, if it did, and the final error.
 
     bubble_demo [--feed 20] [--goal 70] [--steps 10] [--model membrane]
                 [--interface contract|driver] [--arm-backend pose|twist] [--smoke]
@@ -57,6 +59,8 @@ def main(argv=None):
     if not result.steps:
         print('demo: the controller sent no action; its output:\n' + result.output[-3000:])
         return 1
+    if result.hold:
+        print(f'demo: the controller holds after {len(result.steps)} actions, {result.hold}')
     print(f'demo: true tool angle {result.start_angle:.1f} -> {result.final_angle:.1f} deg, '
           f'goal {args.goal:.1f} deg: final error {result.final_error:.1f} deg', flush=True)
     return 0

@@ -4,14 +4,15 @@
 
 Runs sim_cell, deformation, pose_estimator and the membrane-dynamics controller as
 separate processes, and bag_record on the state, tactile, estimate, command and
-diagnostic topics. Episodes follow each other: after `--actions` actions, or when the
-tool slips out, the cell is reset (the tool fed again) and the controller gets a new
-goal. Every `--window` seconds it prints and keeps: each process's memory (RSS), the
-controller's step latency percentiles, the actions and episodes, and message loss (the
-ground-truth stream /sim/tool_pose received here, and the tactile signatures recorded,
-against what the cell reports it published). At the end: whether any memory grew over the run, the
-recorded bag re-read in full, and a JSON report in --out. A progress bar on stderr
-counts the windows done of those planned, with the elapsed and remaining time.
+diagnostic topics. Episodes follow each other: after `--actions` actions, when the
+controller holds at its goal, or when the tool slips out, the cell is reset (the tool fed
+again) and the controller gets a new goal. Every `--window` seconds it prints and keeps:
+each process's memory (RSS), the controller's step latency percentiles, the actions and
+episodes, and message loss (the ground-truth stream /sim/tool_pose received here, and the
+tactile signatures recorded, against what the cell reports it published). At the end:
+whether any memory grew over the run, the recorded bag re-read in full, and a JSON report
+in --out. A progress bar on stderr counts the windows done of those planned, with the
+elapsed and remaining time.
 
 `--smoke`: the same run for 20 s in 5 s windows, 3 actions per episode, into a fresh
 temporary folder (unless given --out): a check that it runs, too short to see growth.
@@ -37,6 +38,7 @@ from geometry_msgs.msg import PoseStamped
 import numpy as np
 from tqdm import tqdm
 
+HOLD_REPORT_S = 2.0  # two of the controller's /diagnostics periods
 RECORDED = [contract.WRENCH, contract.GRASP_POSE, contract.GRIPPER_WIDTH, contract.TACTILE,
             contract.IMPRINT, contract.TOOL_POSE, contract.GRIPPER_WIDTH_CMD,
             contract.CARTESIAN_DELTA_CMD, contract.DIAGNOSTICS, contract.SIM_TOOL_POSE]
@@ -103,7 +105,10 @@ class Soak:
                 while time.monotonic() < window_end:
                     loop.spin(0.5)
                     done = len(watcher.steps) - self.episode_start >= self.args.actions
-                    if done or watcher.dropped:
+                    # a hold reported before this episode's goal arrived is the last one's
+                    held = (watcher.hold() and
+                            time.monotonic() - self.episode_time > HOLD_REPORT_S)
+                    if done or held or watcher.dropped:
                         self._new_episode()
                 self._close_window(start, watcher.steps[steps_before:], truth_before,
                                    published_before)
@@ -125,6 +130,7 @@ class Soak:
         self.goal_pub.publish(goal_message(float(self.rng.uniform(-90.0, 90.0))))
         self.episodes += 1
         self.episode_start = len(self.loop.watcher.steps)
+        self.episode_time = time.monotonic()
 
     def _close_window(self, start, steps, truth_before, published_before):
         latency = [s['total_ms'] for s in steps if 'total_ms' in s]

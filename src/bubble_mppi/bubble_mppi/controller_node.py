@@ -21,7 +21,9 @@ after each command it waits until grasp pose, width and wrench are still and a t
 signature and a tool pose estimate newer than that arrive; `periodic`: one action every
 1/`rate` seconds. No motion while any input it needs is older than `max_input_age` (by
 arrival time); every command is clamped to the task's action space and a non-finite one
-is never sent. With `episode_file` set, a restarted controller goes on with the episode
+is never sent. Pivoting holds, sending nothing and saying why on /diagnostics, while the
+estimated tool angle is within `goal_tolerance_deg` of the goal (bubble_mppi.goal_hold).
+With `episode_file` set, a restarted controller goes on with the episode
 (goal and width band) instead of starting a new one.
 """
 
@@ -35,6 +37,7 @@ from bubble_dynamics.checkpoint import CheckpointError, load_checkpoint, shipped
 from bubble_dynamics.collection import SettleDetector
 from bubble_mppi.controller import ControllerParams, MembraneController
 from bubble_mppi.costs import make_goal
+from bubble_mppi.goal_hold import DEFAULT_TOLERANCE_DEG, goal_hold
 from bubble_mppi.pseudo_random import PseudoRandomPolicy
 from bubble_msgs_py import contract
 from bubble_msgs_py.action import action_to_commands
@@ -81,6 +84,9 @@ class ControllerNodeSettings:
         'drawing action space: the most one action lifts (m)', (0.0, 0.1)))
     goal_angle_deg: float = field(default=0.0, metadata=parameter(
         'pivoting: goal tool angle in hand (deg) until /controller/goal', (-180.0, 180.0)))
+    goal_tolerance_deg: float = field(default=DEFAULT_TOLERANCE_DEG, metadata=parameter(
+        'pivoting: hold, sending nothing, while the estimated tool angle is within this of '
+        'the goal (deg; 0: never hold)', (0.0, 180.0)))
     device: str = field(default='auto', metadata=parameter(DEVICE_DESCRIPTION,
                                                            pattern=DEVICE_PATTERN))
     mode: str = field(default='blocking', metadata=parameter(
@@ -139,7 +145,7 @@ class ControllerNode(ManagedNode):
                              for key in INPUTS if key != 'width'}
         self.model_points, self.reference, self.intrinsics = None, {}, {}
         self._forget_configuration()
-        self.steps, self.timings = 0, {}
+        self.steps, self.timings, self.holding = 0, {}, None
         self.settle = SettleDetector()
         self.last_command_stamp, self._settled_at = None, None
         for key, topic in INPUTS.items():
@@ -211,6 +217,7 @@ class ControllerNode(ManagedNode):
 
     def deactivate_node(self):
         self.get_logger().info('inactive: holding, no commands')
+        self.holding = None  # judged afresh once active again
 
     def cleanup_node(self):
         for topic in self.COMMANDS:
@@ -372,12 +379,25 @@ class ControllerNode(ManagedNode):
             if any(self.arrival.get(key, 0.0) <= self._settled_at
                    for key in ('tactile', 'tool_pose')):
                 return
+        if self._hold_at_goal():
+            return
         if self.core is None and self.kind != 'pseudo_random':
             reason = self._build_core()
             if reason:
                 self.health.report(reason)
                 return
         self._act()
+
+    def _hold_at_goal(self):
+        """Return True while the estimate is at the goal (bubble_mppi.goal_hold); log changes."""
+        reason = goal_hold(self.task, tool_angle(self.latest['tool_pose']), self.goal_angle,
+                           self.param('goal_tolerance_deg'))
+        if (reason is None) != (self.holding is None):  # logged as it starts and ends
+            self.get_logger().info(
+                f'holding, {reason}' if reason else
+                'acting again: the estimated angle left the goal tolerance')
+        self.holding = reason
+        return reason is not None
 
     def _act(self):
         latest = self.latest
@@ -418,9 +438,10 @@ class ControllerNode(ManagedNode):
             level, message = OK, state  # holding as asked: not a fault
         else:
             level = WARN if stale else OK
-            message = ('stale input: ' + ', '.join(stale)) if stale else 'running'
-        values = {'state': state, 'steps': self.steps, 'model': self.kind, **self.timings,
-                  **self.health.values()}
+            message = (('stale input: ' + ', '.join(stale)) if stale else
+                       f'holding, {self.holding}' if self.holding else 'running')
+        values = {'state': state, 'steps': self.steps, 'model': self.kind,
+                  'hold': self.holding or '', **self.timings, **self.health.values()}
         self.pub[contract.DIAGNOSTICS.name].publish(diagnostic_array(
             [diagnostic_status('controller', level, message, values, 'controller')],
             self.get_clock().now().nanoseconds))
