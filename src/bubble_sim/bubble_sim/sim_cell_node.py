@@ -71,7 +71,8 @@ from std_srvs.srv import Trigger
 PARAMETERS = [
     ParameterSpec('task', 'pivoting', "'pivoting' (table) or 'drawing' (board)",
                   choices=TASKS),
-    ParameterSpec('tool', 'marker_20', f'tool id, one of {sorted(TOOLS)}'),
+    ParameterSpec('tool', 'marker_20', f'tool id, one of {sorted(TOOLS)} or a procedural '
+                  "one ('<family>_<i>', bubble_sim.procedural)"),
     ParameterSpec('seed', 0, 'seeds the sensor noise and the random start', SEED_RANGE),
     ParameterSpec('initial_angle_deg', math.nan,
                   'tool angle in hand at the start; NaN: the task default'),

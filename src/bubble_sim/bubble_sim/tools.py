@@ -8,7 +8,8 @@ has its z along the grasp frame's -z.
 Training tools (the models learn from these): two markers, two sticks of rectangular
 section (held flat between the membranes, like slats), a double stick and a thin rolling
 pin. Unseen tools (held out): a spatula, a spoon and a diamond-section stick. Sizes in
-metres.
+metres. `get_tool` also knows the procedural tools (bubble_sim.procedural), which the
+models may train on besides these.
 """
 
 from dataclasses import dataclass
@@ -86,7 +87,7 @@ class Tool:
         return cloud.astype(np.float32)
 
 
-def _stick(tool_id, split, thickness, width, length_back, length_front, mass, rotation=None):
+def stick(tool_id, split, thickness, width, length_back, length_front, mass, rotation=None):
     """Return a straight stick: `thickness` along x (squeezed), `width` along y.
 
     With `rotation` (about the stick's axis) the section is turned, and the grip thickness
@@ -115,8 +116,8 @@ def _build_library():
     tools = [
         _marker('marker_15', 0.015, 0.015),
         _marker('marker_20', 0.020, 0.025),
-        _stick('stick_16', 'train', 0.016, 0.010, 0.08, 0.10, 0.02),
-        _stick('stick_22', 'train', 0.022, 0.012, 0.08, 0.10, 0.035),
+        stick('stick_16', 'train', 0.016, 0.010, 0.08, 0.10, 0.02),
+        stick('stick_22', 'train', 0.022, 0.012, 0.08, 0.10, 0.035),
         Tool('double_stick', 'double_stick', 'train',
              (Box((0.0, -0.004, 0.01), (0.008, 0.003, 0.09)),
               Box((0.0, 0.004, 0.01), (0.008, 0.003, 0.09))),
@@ -132,7 +133,7 @@ def _build_library():
              (Capsule((0.0, 0.0, -0.07), (0.0, 0.0, 0.06), 0.0075),
               Ellipsoid((0.0, 0.0, 0.09), (0.008, 0.02, 0.03))), 0.015, 0.12, (-0.04, 0.03),
              0.035),
-        _stick('diamond_stick', 'unseen', 0.012, 0.012, 0.08, 0.10, 0.025, _DIAMOND),
+        stick('diamond_stick', 'unseen', 0.012, 0.012, 0.08, 0.10, 0.025, _DIAMOND),
     ]
     return {tool.tool_id: tool for tool in tools}
 
@@ -143,8 +144,13 @@ UNSEEN_TOOLS = tuple(t for t, tool in TOOLS.items() if tool.split == 'unseen')
 
 
 def get_tool(tool_id):
-    """Return the tool of an id, or raise KeyError naming the known ids."""
-    try:
+    """Return the tool of an id, the paper's or a procedural one; raise KeyError if unknown."""
+    if tool_id in TOOLS:
         return TOOLS[tool_id]
+    # imported here: the procedural library is built of this module's Tool
+    from bubble_sim.procedural import PROCEDURAL_TOOLS
+    try:
+        return PROCEDURAL_TOOLS[tool_id]
     except KeyError:
-        raise KeyError(f'unknown tool {tool_id!r}; tools: {sorted(TOOLS)}') from None
+        raise KeyError(f'unknown tool {tool_id!r}; tools: {sorted(TOOLS)}, or a procedural '
+                       f'one of bubble_sim.procedural: {sorted(PROCEDURAL_TOOLS)}') from None
