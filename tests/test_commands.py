@@ -145,14 +145,18 @@ def test_dynamics_collects_and_trains_at_smoke_size(tmp_path):
     for task in ('pivoting', 'drawing'):
         assert (tmp_path / 'train' / f'{task}_marker_15' / 'metadata.yaml').exists()
     assert not (tmp_path / 'unseen').exists()
+    assert (tmp_path / 'procedural' / 'pivoting_capsule_0' / 'metadata.yaml').exists()
+    assert (tmp_path / 'held_out' / 'pivoting_ellipsoid_0' / 'metadata.yaml').exists()
     report = json.loads((tmp_path / 'models' / 'report.json').read_text())
+    assert 'held_out' in report['tasks']['pivoting']['membrane']
+    assert 'held_out' not in report['tasks']['drawing']['membrane']
     assert report['config']['dynamics_epochs'] == 1
     assert report['config']['autoencoder_epochs'] == 1
     for task in ('pivoting', 'drawing'):
         assert set(report['tasks'][task]) == {'membrane', 'linear', 'object_pose', 'fixed',
                                               'jacobian'}
         assert (tmp_path / 'models' / f'{task}_membrane.pt').exists()
-    assert '40/40' in done.stderr  # collection: transitions done of planned
+    assert '60/60' in done.stderr  # collection: transitions done of planned
     assert 'trained 10/10 models' in done.stderr
 
 

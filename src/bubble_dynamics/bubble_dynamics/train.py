@@ -1,13 +1,15 @@
 """`train`: fit the tactile autoencoder and every model from collector bags; report errors.
 
-    train --bags data/train --unseen data/unseen --out data/models
+    train --bags data/train data/procedural --unseen data/unseen --held-out data/held_out \
+          --out data/models
 
 Bags are found under each given folder (any folder with a metadata.yaml) and grouped by
 their task (the collector writes it into the bag). The tactile autoencoder is trained on
 every task, then frozen; each learned model (membrane, linear, object_pose) is trained per
 task; fixed and jacobian need no training. Every model is written as a checkpoint
-`<out>/<task>_<kind>.pt`, and its validation errors, on held-out transitions and on the
-unseen tools' bags, are printed and written to `<out>/report.json`.
+`<out>/<task>_<kind>.pt`, and its validation errors, on held-out transitions, on the
+unseen tools' bags and on the held-out families' bags (bubble_sim.procedural), are printed
+and written to `<out>/report.json`.
 """
 
 import argparse
@@ -27,6 +29,9 @@ from bubble_msgs_py.bag.cell_bag import add_arguments, settings_from_arguments
 import lightning as L
 
 TACTILE_MODELS = ('membrane', 'linear', 'fixed')
+# the transitions a model's errors are measured on: held out of its training, of the
+# paper's unseen tools, of the procedural families held out
+EVALUATIONS = ('validation', 'unseen', 'held_out')
 
 
 def find_bags(folders):
@@ -66,6 +71,8 @@ def main(argv=None):
     parser = argparse.ArgumentParser(prog='train', description=__doc__.split('\n')[0])
     parser.add_argument('--bags', nargs='+', required=True, help='folders of training bags')
     parser.add_argument('--unseen', nargs='*', default=[], help='folders of unseen-tool bags')
+    parser.add_argument('--held-out', nargs='*', default=[],
+                        help='folders of bags of tools of families that never train a model')
     parser.add_argument('--out', type=Path, required=True, help='output folder')
     parser.add_argument('--autoencoder-epochs', type=int, default=TrainConfig.autoencoder_epochs)
     parser.add_argument('--epochs', type=int, default=TrainConfig.dynamics_epochs)
@@ -92,8 +99,9 @@ def main(argv=None):
         settings = settings_from_arguments(args)
         data = {task: load_transitions(bags, settings=settings)
                 for task, bags in find_bags(args.bags).items()}
-        unseen = {task: load_transitions(bags, settings=settings)
-                  for task, bags in find_bags(args.unseen).items()} if args.unseen else {}
+        tests = {name: {task: load_transitions(bags, settings=settings)
+                        for task, bags in find_bags(folders).items()}
+                 for name, folders in (('unseen', args.unseen), ('held_out', args.held_out))}
     except (DatasetError, BagError, ValueError) as err:
         print(f'error: {err}', file=sys.stderr)
         return 1
@@ -102,9 +110,10 @@ def main(argv=None):
         return 1
     splits = {task: d.split(0.2, config.seed) for task, d in data.items()}
     for task, (train, validation) in splits.items():
+        counts = {name: len(test[task]) if task in test else 0 for name, test in tests.items()}
         print(f'{task}: {len(train)} training, {len(validation)} validation, '
-              f'{len(unseen[task]) if task in unseen else 0} unseen-tool transitions '
-              f'({time.monotonic() - start:.0f} s to load)', flush=True)
+              f'{counts["unseen"]} unseen-tool, {counts["held_out"]} held-out-family '
+              f'transitions ({time.monotonic() - start:.0f} s to load)', flush=True)
 
     out, progress = args.out, not args.no_progress
     every_train = Transitions.concatenate([s[0] for s in splits.values()])
@@ -138,8 +147,9 @@ def main(argv=None):
             else:
                 model = make_model(kind, encoder, normalization)
             row = {'validation': metrics(evaluate(model, validation.models, validation))}
-            if task in unseen:
-                row['unseen'] = metrics(evaluate(model, unseen[task].models, unseen[task]))
+            for name, test in tests.items():
+                if task in test:
+                    row[name] = metrics(evaluate(model, test[task].models, test[task]))
             save_checkpoint(out / f'{task}_{kind}.pt', model, task, config_dict(config), row)
             rows[kind] = row
             print(f'{task} {kind}: {json.dumps(row)}', flush=True)
@@ -153,16 +163,18 @@ def main(argv=None):
 def print_report(report):
     """Print the validation errors of every model, and the membrane model's margins."""
     for task, rows in report['tasks'].items():
-        print(f'\n{task}: RMS error of the next state (validation | unseen tools)')
-        print(f'{"model":12s} {"tactile mm":>19s} {"wrench N":>19s} {"tool pose mm":>19s} '
-              f'{"grasp mm":>19s} {"grasp deg":>19s}')
+        sets = [s for s in EVALUATIONS if any(s in row for row in rows.values())]
+        print(f'\n{task}: RMS error of the next state ({" | ".join(sets)})')
+        width = 9 * len(sets) + 1  # '0.1234 | ' per set
+        print(f'{"model":12s} ' + ' '.join(f'{h:>{width}s}' for h in (
+            'tactile mm', 'wrench N', 'tool pose mm', 'grasp mm', 'grasp deg')))
         for kind, row in rows.items():
             cells = []
             for key in ('tactile_rms_mm', 'wrench_rms_n', 'tool_pose_rms_mm',
                         'grasp_position_rms_mm', 'grasp_rotation_rms_deg'):
-                values = [row[s].get(key) for s in ('validation', 'unseen') if s in row]
+                values = [row[s].get(key) if s in row else None for s in sets]
                 cells.append(' | '.join('-' if v is None else f'{v:.4f}' for v in values))
-            print(f'{kind:12s} ' + ' '.join(f'{c:>19s}' for c in cells))
+            print(f'{kind:12s} ' + ' '.join(f'{c:>{width}s}' for c in cells))
         if 'membrane' not in rows:
             continue
         membrane = rows['membrane']['validation']

@@ -1,17 +1,22 @@
 """The dynamics models' evidence: collect transitions from the simulated cell, train, report.
 
-    dynamics_experiment [--transitions 4000] [--out data] [--smoke]
+    dynamics_experiment [--transitions 4000] [--procedural 100] [--held-out 30] [--out data]
+                        [--smoke]
 
 Per task, the collector node drives a simulated cell (separate processes over DDS, like on
-the cell) for each training tool in turn, `transitions` in all, plus `unseen` transitions
-per unseen tool for the generalisation check; then `train` fits the tactile autoencoder on
-both tasks and every model of each task, and prints their validation errors. Bags that
+the cell) for each of the paper's training tools in turn, `transitions` in all, plus
+`unseen` transitions per unseen tool for the generalisation check; for the tasks of
+`--procedural-tasks` (pivoting), also `procedural` transitions per procedural training tool
+and `held-out` per tool of the held-out families (bubble_sim.procedural). Then `train`
+fits the tactile autoencoder on both tasks and every model of each task on all the training
+bags, and prints their validation errors. Bags that
 already exist are kept (delete them to collect again), so a stopped run resumes. A
 progress bar on stderr counts the transitions collected of those planned, with the elapsed
 and remaining time; the training prints a line per model done of those planned.
 
 `--smoke` is the same code path at its smallest: 20 transitions of one training tool per
-task, no unseen tools, one epoch of each training, into a fresh temporary folder (unless
+task, 10 of one procedural and one held-out tool for pivoting, no unseen tools, one epoch
+of each training, into a fresh temporary folder (unless
 given --out); the models it trains are not fit to ship.
 """
 
@@ -28,10 +33,16 @@ from bubble_dynamics.models import MODEL_KINDS
 from bubble_experiments.cli import parse_args
 from bubble_experiments.sim_collection import collector_command, sim_cell_command
 from bubble_msgs_py.process_group import ProcessGroup
+from bubble_sim.procedural import PROCEDURAL_HELD_OUT_TOOLS, PROCEDURAL_TRAINING_TOOLS
 from bubble_sim.tools import TRAINING_TOOLS, UNSEEN_TOOLS
 from tqdm import tqdm
 
-SMOKE = {'transitions': 20, 'unseen': 0, 'tools': list(TRAINING_TOOLS[:1]), 'epochs': 1}
+SMOKE = {'transitions': 20, 'unseen': 0, 'tools': list(TRAINING_TOOLS[:1]), 'epochs': 1,
+         'procedural': 10, 'procedural_tools': list(PROCEDURAL_TRAINING_TOOLS[:1]),
+         'held_out': 10, 'held_out_tools': list(PROCEDURAL_HELD_OUT_TOOLS[:1])}
+# a collected tool's seed: 10 i + 1 for the i-th training tool (the paper's, then the
+# procedural ones: the paper's keep theirs), 10 i + 5 for the i-th unseen or held-out one
+ALL_TRAINING = TRAINING_TOOLS + PROCEDURAL_TRAINING_TOOLS
 PROGRESS = re.compile(r'collector: (\d+)/\d+ transitions')
 
 
@@ -96,33 +107,61 @@ def main(argv=None):
     parser.add_argument('--out', type=Path, default=Path('data'))
     parser.add_argument('--tasks', nargs='+', default=['pivoting', 'drawing'])
     parser.add_argument('--tools', nargs='+', default=list(TRAINING_TOOLS),
-                        choices=TRAINING_TOOLS, help='training tools to collect')
+                        choices=TRAINING_TOOLS, help="the paper's training tools to collect")
+    parser.add_argument('--procedural', type=int, default=100,
+                        help='per procedural training tool (bubble_sim.procedural) and task '
+                        'of --procedural-tasks; 0: none')
+    parser.add_argument('--procedural-tools', nargs='*', default=list(PROCEDURAL_TRAINING_TOOLS),
+                        choices=PROCEDURAL_TRAINING_TOOLS)
+    parser.add_argument('--procedural-tasks', nargs='*', default=['pivoting'])
+    parser.add_argument('--held-out', type=int, default=30,
+                        help='per tool of the held-out procedural families and task of '
+                        '--procedural-tasks, for the generalisation check; 0: none')
+    parser.add_argument('--held-out-tools', nargs='*', default=list(PROCEDURAL_HELD_OUT_TOOLS),
+                        choices=PROCEDURAL_HELD_OUT_TOOLS)
     parser.add_argument('--epochs', type=int,
                         help="epochs of the autoencoder and of each model (train's defaults)")
     parser.add_argument('--collect-only', action='store_true')
     args = parse_args(parser, argv, SMOKE, 'dynamics')
     unseen_tools = UNSEEN_TOOLS if args.unseen > 0 else ()
     per_tool = -(-args.transitions // len(args.tools))
-    planned = len(args.tasks) * (per_tool * len(args.tools) + args.unseen * len(unseen_tools))
+    procedural_tasks = [t for t in args.procedural_tasks if t in args.tasks]
+    procedural = args.procedural_tools if args.procedural > 0 else ()
+    held_out = args.held_out_tools if args.held_out > 0 else ()
+    planned = (len(args.tasks) * (per_tool * len(args.tools) + args.unseen * len(unseen_tools))
+               + len(procedural_tasks) * (args.procedural * len(procedural)
+                                          + args.held_out * len(held_out)))
     bar = tqdm(total=planned, unit='transition', desc='collection', file=sys.stderr,
                dynamic_ncols=True)
     seconds = 0.0
     for task in args.tasks:
         for tool in args.tools:
-            i = TRAINING_TOOLS.index(tool)  # a tool's seed does not depend on the others
             seconds += collect(args.out / 'train' / f'{task}_{tool}', task, tool, per_tool,
-                               10 * i + 1, bar)
+                               10 * ALL_TRAINING.index(tool) + 1, bar)
         for i, tool in enumerate(unseen_tools):
             seconds += collect(args.out / 'unseen' / f'{task}_{tool}', task, tool,
                                args.unseen, 10 * i + 5, bar)
+        if task not in procedural_tasks:
+            continue
+        for tool in procedural:
+            seconds += collect(args.out / 'procedural' / f'{task}_{tool}', task, tool,
+                               args.procedural, 10 * ALL_TRAINING.index(tool) + 1, bar)
+        for tool in held_out:
+            i = len(UNSEEN_TOOLS) + PROCEDURAL_HELD_OUT_TOOLS.index(tool)
+            seconds += collect(args.out / 'held_out' / f'{task}_{tool}', task, tool,
+                               args.held_out, 10 * i + 5, bar)
     bar.close()
     print(f'collection: {seconds / 60:.1f} min', flush=True)
     if args.collect_only:
         return 0
-    command = [sys.executable, '-m', 'bubble_dynamics.train', '--bags',
-               str(args.out / 'train'), '--out', str(args.out / 'models')]
+    bags = [args.out / 'train'] + ([args.out / 'procedural'] if procedural and
+                                   procedural_tasks else [])
+    command = [sys.executable, '-m', 'bubble_dynamics.train', '--bags', *map(str, bags),
+               '--out', str(args.out / 'models')]
     if unseen_tools:
         command += ['--unseen', str(args.out / 'unseen')]
+    if held_out and procedural_tasks:
+        command += ['--held-out', str(args.out / 'held_out')]
     if args.epochs is not None:
         command += ['--autoencoder-epochs', str(args.epochs), '--epochs', str(args.epochs)]
     return train(command, len(args.tasks) * len(MODEL_KINDS))
