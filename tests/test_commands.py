@@ -8,6 +8,7 @@ its smallest size; the checks are on what it wrote and printed, never on its tim
 import json
 from pathlib import Path
 import re
+import shutil
 import subprocess
 import sys
 
@@ -110,6 +111,29 @@ def test_two_processes_give_the_results_of_one(experiment, pivoting, drawing, tm
     run('-m', f'bubble_experiments.{experiment}', '--smoke', '--jobs', '2', '--out', tmp_path)
     one = json.loads((out / 'results.json').read_text())['results']
     assert json.loads((tmp_path / 'results.json').read_text())['results'] == one
+
+
+@pytest.mark.slow
+def test_an_experiment_evaluates_the_checkpoints_of_a_folder(pivoting, tmp_path):
+    out, _ = pivoting
+    shipped = json.loads((out / 'results.json').read_text())
+    assert set(shipped['checkpoints']) == {'membrane', 'jacobian'}
+    folder = tmp_path / 'models'
+    folder.mkdir()
+    missing = subprocess.run([sys.executable, '-m', 'bubble_experiments.pivoting', '--smoke',
+                              '--checkpoints', folder], cwd=REPO, capture_output=True,
+                             text=True, timeout=TIMEOUT_S)
+    assert missing.returncode != 0
+    assert f'no checkpoint {folder}/pivoting_membrane.pt' in missing.stderr
+    for method in ('membrane', 'jacobian'):
+        shutil.copy(shipped['checkpoints'][method]['path'], folder)
+    run('-m', 'bubble_experiments.pivoting', '--smoke', '--checkpoints', folder,
+        '--out', tmp_path / 'out')
+    data = json.loads((tmp_path / 'out' / 'results.json').read_text())
+    assert data['results'] == shipped['results']  # the same checkpoints, the same runs
+    for method, record in data['checkpoints'].items():
+        assert record['path'] == str(folder / f'pivoting_{method}.pt')
+        assert record['sha256'] == shipped['checkpoints'][method]['sha256']
 
 
 @pytest.mark.slow

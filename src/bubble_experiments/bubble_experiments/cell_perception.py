@@ -4,12 +4,13 @@ What the `deformation` and `pose_estimator` nodes do on the cell, done in proces
 `bubble_sim.cell.SimulatedCell`: the reference from ten empty-membrane frames, then per
 observation the membrane signature and the ICP pose estimate, its prior axis the latest
 valid estimate's (pose_estimation.AxisPrior); and the MPPI controller of a shipped
-checkpoint on that perception. A cell with a lens model renders distorted depth; it is
-undistorted by its camera_info's model, as the `deformation` node does (`undistort=False`
-feeds the distorted images on, to show what undistortion is worth).
+checkpoint (or one of a folder's) on that perception. A cell with a lens model renders
+distorted depth; it is undistorted by its camera_info's model, as the `deformation` node
+does (`undistort=False` feeds the distorted images on, to show what undistortion is worth).
 """
 
 import dataclasses
+from pathlib import Path
 
 from bubble_dynamics.checkpoint import load_checkpoint, shipped_checkpoint
 from bubble_mppi.controller import MembraneController
@@ -18,6 +19,13 @@ from bubble_perception.pose_estimation import AxisPrior, PoseEstimator
 from bubble_perception.signature import MembraneSignature
 from bubble_perception.undistortion import Undistorter
 import torch
+
+
+def checkpoint_path(task, method, checkpoints=None):
+    """Return the path of `<task>_<method>.pt` in the folder `checkpoints`, or the shipped one."""
+    if checkpoints is None:
+        return shipped_checkpoint(task, method)
+    return Path(checkpoints) / f'{task}_{method}.pt'
 
 
 class CellPerception:
@@ -35,12 +43,13 @@ class CellPerception:
         self.estimator = PoseEstimator(self.model_points, seed=seed)
         self.prior = AxisPrior()
 
-    def controller(self, method, goal, params):
-        """Return a `MembraneController` with the shipped `<task>_<method>.pt` checkpoint.
+    def controller(self, method, goal, params, checkpoints=None):
+        """Return a `MembraneController` with the `<task>_<method>.pt` checkpoint.
 
-        Its goal a costs.*Goal, its params `ControllerParams` (seeded with this seed).
+        Its goal a costs.*Goal, its params `ControllerParams` (seeded with this seed); the
+        checkpoint from the folder `checkpoints`, or the shipped one if None.
         """
-        model, _ = load_checkpoint(shipped_checkpoint(self.cell.config.task, method))
+        model, _ = load_checkpoint(checkpoint_path(self.cell.config.task, method, checkpoints))
         return MembraneController(model, self.model_points, self.cell.space, goal,
                                   self.signature, dataclasses.replace(params, seed=self.seed))
 

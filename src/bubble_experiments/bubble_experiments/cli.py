@@ -2,11 +2,13 @@
 
 from concurrent.futures import ProcessPoolExecutor
 import dataclasses
+import hashlib
 import multiprocessing
 from pathlib import Path
 import sys
 import tempfile
 
+from bubble_experiments.cell_perception import checkpoint_path
 from bubble_mppi.controller import ControllerParams
 from bubble_mppi.costs import GOALS
 import torch
@@ -74,6 +76,30 @@ def add_goal_arguments(parser, task):
 def goal_settings(args):
     """Return the goal fields {name: value} that `add_goal_arguments`' options set."""
     return {'force': args.press_force, 'lift_weight': args.lift_weight}
+
+
+def add_checkpoints_argument(parser):
+    """Add `--checkpoints DIR`: the methods' checkpoints from DIR instead of the shipped ones."""
+    parser.add_argument('--checkpoints', type=Path, metavar='DIR',
+                        help="take each method's <task>_<method>.pt from DIR (e.g. the "
+                        'data/models of make dynamics) instead of the shipped checkpoints')
+
+
+def checkpoint_record(task, methods, checkpoints=None):
+    """Return {method: {'path', 'sha256'}} of the checkpoints a run will load.
+
+    Exits with one line if one is missing, before any run starts.
+    """
+    record = {}
+    for method in methods:
+        if method == 'pseudo_random':
+            continue
+        path = checkpoint_path(task, method, checkpoints)
+        if not Path(path).is_file():
+            sys.exit(f'error: no checkpoint {path} for the {method} method')
+        record[method] = {'path': str(path),
+                          'sha256': hashlib.sha256(Path(path).read_bytes()).hexdigest()}
+    return record
 
 
 def _start_worker(threads):

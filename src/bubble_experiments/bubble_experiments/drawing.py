@@ -1,20 +1,22 @@
 """The paper's drawing experiment (appendix B.2) against the simulated cell, in process.
 
-    drawing_experiment [--runs 5] [--tools ...] [--methods ...] [--jobs 2] [--smoke]
+    drawing_experiment [--runs 5] [--tools ...] [--methods ...] [--checkpoints DIR]
+                       [--jobs 2] [--smoke]
 
 For every method, tool and run: the simulated cell (seeded) holds the marker-like tool
-touching the board; the controller (the shipped drawing checkpoint of each method, or the
-pseudo-random policy) acts on the live perception for `--actions` actions, the marker
-drawing where it presses; then the board camera's image is scored as B.2 does
-(bubble_mppi.drawing_evaluation: AprilTags, unwarp to 565x860 at 1 px/mm, adaptive
-threshold, |D_meas AND D_goal| / |D_meas|) against the evaluation line, and the line's
-coverage is reported beside it. Our choices where the paper is silent: the evaluation line
-runs along +y from the tip's start for `--line` metres (15 actions at the action space's
-mean of 10 mm); each run starts from its seed's sensor noise. Writes results.json and a
-figure like C.1 into --out, and how each drawing ended (`DRAWING_BREAKDOWN`: drawn, slip,
-lift-off: the nib off the board after more than 2 actions, nothing drawn). Same seed, same
-numbers, with any `--jobs` (the runs split over processes). A progress bar on stderr
-counts the drawings done of those planned, with the elapsed and remaining time.
+touching the board; the controller (the shipped drawing checkpoint of each method, or those
+of `--checkpoints`, or the pseudo-random policy) acts on the live perception for
+`--actions` actions, the marker drawing where it presses; then the board camera's image is
+scored as B.2 does (bubble_mppi.drawing_evaluation: AprilTags, unwarp to 565x860 at 1
+px/mm, adaptive threshold, |D_meas AND D_goal| / |D_meas|) against the evaluation line, and
+the line's coverage is reported beside it. Our choices where the paper is silent: the
+evaluation line runs along +y from the tip's start for `--line` metres (15 actions at the
+action space's mean of 10 mm); each run starts from its seed's sensor noise. Writes
+results.json and a figure like C.1 into --out, and how each drawing ended
+(`DRAWING_BREAKDOWN`: drawn, slip, lift-off: the nib off the board after more than 2
+actions, nothing drawn). Same seed, same numbers, with any `--jobs` (the runs split over
+processes). A progress bar on stderr counts the drawings done of those planned, with the
+elapsed and remaining time.
 
 `--smoke` is the same code path at its smallest: 1 run of 1 training and 1 unseen tool,
 2 methods, 2 actions of 10 MPPI samples, into a fresh temporary folder (unless given
@@ -29,9 +31,10 @@ from pathlib import Path
 import time
 
 from bubble_experiments.cell_perception import CellPerception
-from bubble_experiments.cli import (add_goal_arguments, add_jobs_argument,
-                                    add_sampling_arguments, goal_settings, parse_args,
-                                    run_all, sampling_params)
+from bubble_experiments.cli import (add_checkpoints_argument, add_goal_arguments,
+                                    add_jobs_argument, add_sampling_arguments,
+                                    checkpoint_record, goal_settings, parse_args, run_all,
+                                    sampling_params)
 from bubble_experiments.report import breakdown, figure, print_breakdown, print_table, summary
 from bubble_mppi.costs import make_goal
 from bubble_mppi.drawing_evaluation import DrawingEvaluationError, evaluate_drawing
@@ -47,15 +50,19 @@ SMOKE = {'runs': 1, 'tools': ['marker_15', 'spatula'], 'methods': ['membrane', '
          'samples': 10, 'actions': 2}
 
 
-def run_trial(method, tool_id, seed, params, actions, line, goal=None):
-    """Return the result dict of one drawing; `goal`: the goal's settings (`goal_settings`)."""
+def run_trial(method, tool_id, seed, params, actions, line, goal=None, checkpoints=None):
+    """Return the result dict of one drawing.
+
+    `goal`: the goal's settings (`goal_settings`); `checkpoints`: the folder of the methods'
+    checkpoints, None for the shipped ones.
+    """
     cell = SimulatedCell(CellConfig(task='drawing', tool_id=tool_id), seed=seed)
     perception = CellPerception(cell, seed)
     if method == 'pseudo_random':
         policy = PseudoRandomPolicy(cell.space, 'drawing', seed)
     else:
         controller = perception.controller(method, make_goal('drawing', **(goal or {})),
-                                           params)
+                                           params, checkpoints)
     cell.run_until_settled()
     tip = cell.mechanics.lowest_point(cell.state, cell.result.deflection)
     start, end = (float(tip[0]), float(tip[1])), (float(tip[0]), float(tip[1]) + line)
@@ -84,9 +91,9 @@ def run_trial(method, tool_id, seed, params, actions, line, goal=None):
             'breakdown': drawing_breakdown(cell.state.in_grasp, lifted, coverage)}
 
 
-def run_planned(method, tool_id, run, seed, params, actions, line, goal):
+def run_planned(method, tool_id, run, seed, params, actions, line, goal, checkpoints):
     """Return `run_trial`'s result of run `run` of a tool (its seed)."""
-    return run_trial(method, tool_id, seed + run, params, actions, line, goal)
+    return run_trial(method, tool_id, seed + run, params, actions, line, goal, checkpoints)
 
 
 def main(argv=None):
@@ -100,21 +107,24 @@ def main(argv=None):
     parser.add_argument('--seed', type=int, default=0)
     parser.add_argument('--out', type=Path, default=Path('data/drawing'))
     add_goal_arguments(parser, 'drawing')
+    add_checkpoints_argument(parser)
     add_jobs_argument(parser)
     args = parse_args(parser, argv, SMOKE, 'drawing')
     torch.set_grad_enabled(False)
     params = sampling_params(args)
+    checkpoints = checkpoint_record('drawing', args.methods, args.checkpoints)
     start = time.monotonic()
     goal = goal_settings(args)
     run = partial(run_planned, seed=args.seed, params=params, actions=args.actions,
-                  line=args.line, goal=goal)
+                  line=args.line, goal=goal, checkpoints=args.checkpoints)
     results = run_all('drawing', run, args.methods, args.tools, args.runs, args.jobs)
     args.out.mkdir(parents=True, exist_ok=True)
     scores, coverage = summary(results, 'score'), summary(results, 'coverage')
     ended = breakdown(results, DRAWING_BREAKDOWN)
     (args.out / 'results.json').write_text(json.dumps(
         {'args': {k: str(v) for k, v in vars(args).items()},
-         'params': dataclasses.asdict(params), 'goal': goal, 'score': scores,
+         'params': dataclasses.asdict(params), 'goal': goal, 'checkpoints': checkpoints,
+         'score': scores,
          'coverage': coverage,
          'breakdown': ended, 'results': results}, indent=2))
     figure(args.out / 'drawing.png', results, 'score', 'drawing score (B.2)')

@@ -1,11 +1,12 @@
 """The paper's pivoting experiment (appendix B.3) against the simulated cell, in process.
 
-    pivoting_experiment [--runs 10] [--tools ...] [--methods ...] [--jobs 2] [--smoke]
+    pivoting_experiment [--runs 10] [--tools ...] [--methods ...] [--checkpoints DIR]
+                        [--jobs 2] [--smoke]
 
 For every method, tool and run: the simulated cell (seeded) holds the tool at its feed
 angle, the grasp turned so the tool meets the table at +-45 degrees toward a goal drawn in
-[-150, 150] degrees; the controller (the shipped
-checkpoint of each method, or the pseudo-random policy) acts on the live perception
+[-150, 150] degrees; the controller (the shipped checkpoint of each method, or those of
+`--checkpoints`, or the pseudo-random policy) acts on the live perception
 (membrane signature, ICP pose estimate) for at most 10 actions, stopping on success (4
 degrees), slip or overshoot. The score is |goal - achieved| with the true final angle
 (ground truth; the last stable one if the tool was lost). Prints the mean and std per
@@ -29,9 +30,10 @@ from pathlib import Path
 import time
 
 from bubble_experiments.cell_perception import CellPerception
-from bubble_experiments.cli import (add_goal_arguments, add_jobs_argument,
-                                    add_sampling_arguments, goal_settings, parse_args,
-                                    run_all, sampling_params)
+from bubble_experiments.cli import (add_checkpoints_argument, add_goal_arguments,
+                                    add_jobs_argument, add_sampling_arguments,
+                                    checkpoint_record, goal_settings, parse_args, run_all,
+                                    sampling_params)
 from bubble_experiments.report import breakdown, figure, print_breakdown, print_table, summary
 from bubble_mppi.costs import make_goal
 from bubble_mppi.evaluation import (MAX_ACTIONS, PIVOTING_BREAKDOWN, pivoting_breakdown,
@@ -47,10 +49,12 @@ SMOKE = {'runs': 1, 'tools': ['marker_20', 'spatula'], 'methods': ['membrane', '
          'samples': 10, 'max_actions': 2}
 
 
-def run_trial(method, tool_id, trial, seed, params, max_actions=MAX_ACTIONS, goal=None):
+def run_trial(method, tool_id, trial, seed, params, max_actions=MAX_ACTIONS, goal=None,
+              checkpoints=None):
     """Return the result dict of one execution (at most `max_actions` actions).
 
-    `goal`: the goal's settings other than the angle (`goal_settings`), defaults if None.
+    `goal`: the goal's settings other than the angle (`goal_settings`), defaults if None;
+    `checkpoints`: the folder of the methods' checkpoints, None for the shipped ones.
     """
     cell = SimulatedCell(CellConfig(task='pivoting', tool_id=tool_id,
                                     initial_angle=math.radians(trial.start_deg),
@@ -62,7 +66,7 @@ def run_trial(method, tool_id, trial, seed, params, max_actions=MAX_ACTIONS, goa
     else:
         controller = perception.controller(
             method, make_goal('pivoting', math.radians(trial.goal_deg), **(goal or {})),
-            params)
+            params, checkpoints)
     cell.run_until_settled()
     stable, actions = math.degrees(cell.tool_angle), 0
     trace = []  # per action: the action, the estimated angle before it, the true one after
@@ -92,10 +96,10 @@ def run_trial(method, tool_id, trial, seed, params, max_actions=MAX_ACTIONS, goa
                                             bool(cell.result.in_contact))}
 
 
-def run_planned(method, tool_id, run, trials, seed, params, max_actions, goal):
+def run_planned(method, tool_id, run, trials, seed, params, max_actions, goal, checkpoints):
     """Return `run_trial`'s result of run `run` of a tool (its trial, its seed)."""
     return run_trial(method, tool_id, trials[tool_id][run], seed + run, params, max_actions,
-                     goal)
+                     goal, checkpoints)
 
 
 def main(argv=None):
@@ -109,22 +113,24 @@ def main(argv=None):
     parser.add_argument('--seed', type=int, default=0)
     parser.add_argument('--out', type=Path, default=Path('data/pivoting'))
     add_goal_arguments(parser, 'pivoting')
+    add_checkpoints_argument(parser)
     add_jobs_argument(parser)
     args = parse_args(parser, argv, SMOKE, 'pivoting')
     torch.set_grad_enabled(False)
     start = time.monotonic()
     params = sampling_params(args)
+    checkpoints = checkpoint_record('pivoting', args.methods, args.checkpoints)
     trials = {tool_id: pivoting_trials(args.runs, args.seed + sorted(TOOLS).index(tool_id))
               for tool_id in args.tools}  # the same trials for every method
     goal = goal_settings(args)
     run = partial(run_planned, trials=trials, seed=args.seed, params=params,
-                  max_actions=args.max_actions, goal=goal)
+                  max_actions=args.max_actions, goal=goal, checkpoints=args.checkpoints)
     results = run_all('pivoting', run, args.methods, args.tools, args.runs, args.jobs)
     args.out.mkdir(parents=True, exist_ok=True)
     table, ended = summary(results), breakdown(results, PIVOTING_BREAKDOWN)
     (args.out / 'results.json').write_text(json.dumps(
         {'runs': args.runs, 'tools': args.tools, 'seed': args.seed,
-         'params': dataclasses.asdict(params), 'goal': goal,
+         'params': dataclasses.asdict(params), 'goal': goal, 'checkpoints': checkpoints,
          'max_actions': args.max_actions,
          'smoke': args.smoke, 'summary': table,
          'breakdown': ended, 'results': results}, indent=2))
