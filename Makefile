@@ -102,9 +102,10 @@ accuracy: $(INSTALLED)
 
 # The dynamics models' evidence: collect 4000 transitions per task from the simulated cell,
 # train every model, print their errors; `cp data/models/*.pt src/bubble_dynamics/config/checkpoints/`
-# ships them.
+# ships them. DYNAMICS_ARGS='--procedural 100' trains on the procedural tools too.
+DYNAMICS_ARGS ?=
 dynamics: $(INSTALLED)
-	$(PY) -m bubble_experiments.dynamics --out data
+	$(PY) -m bubble_experiments.dynamics --out data $(DYNAMICS_ARGS)
 
 # docs/nodes.md: every node's parameters, from their declarations (a test checks it).
 docs: $(INSTALLED)

@@ -1,23 +1,24 @@
 """The dynamics models' evidence: collect transitions from the simulated cell, train, report.
 
-    dynamics_experiment [--transitions 4000] [--procedural 100] [--held-out 30] [--out data]
+    dynamics_experiment [--transitions 4000] [--procedural 0] [--held-out 30] [--out data]
                         [--smoke]
 
 Per task, the collector node drives a simulated cell (separate processes over DDS, like on
 the cell) for each of the paper's training tools in turn, `transitions` in all, plus
 `unseen` transitions per unseen tool for the generalisation check; for the tasks of
-`--procedural-tasks` (pivoting), also `procedural` transitions per procedural training tool
-and `held-out` per tool of the held-out families (bubble_sim.procedural). Then `train`
-fits the tactile autoencoder on both tasks and every model of each task on all the training
-bags, and prints their validation errors. Bags that
-already exist are kept (delete them to collect again), so a stopped run resumes. A
-progress bar on stderr counts the transitions collected of those planned, with the elapsed
-and remaining time; the training prints a line per model done of those planned.
+`--procedural-tasks` (pivoting), also `held-out` transitions per tool of the held-out
+families (bubble_sim.procedural) for a second check, and, with `--procedural N`, N per
+procedural training tool to train on besides the paper's tools. Then `train` fits the
+tactile autoencoder on both tasks and every model of each task on all the training bags,
+and prints their validation errors. Bags that already exist are kept (delete them to
+collect again), so a stopped run resumes. A progress bar on stderr counts the transitions
+collected of those planned, with the elapsed and remaining time; the training prints a line
+per model done of those planned.
 
 `--smoke` is the same code path at its smallest: 20 transitions of one training tool per
 task, 10 of one procedural and one held-out tool for pivoting, no unseen tools, one epoch
-of each training, into a fresh temporary folder (unless
-given --out); the models it trains are not fit to ship.
+of each training, into a fresh temporary folder (unless given --out); the models it trains
+are not fit to ship.
 """
 
 import argparse
@@ -108,9 +109,10 @@ def main(argv=None):
     parser.add_argument('--tasks', nargs='+', default=['pivoting', 'drawing'])
     parser.add_argument('--tools', nargs='+', default=list(TRAINING_TOOLS),
                         choices=TRAINING_TOOLS, help="the paper's training tools to collect")
-    parser.add_argument('--procedural', type=int, default=100,
+    parser.add_argument('--procedural', type=int, default=0,
                         help='per procedural training tool (bubble_sim.procedural) and task '
-                        'of --procedural-tasks; 0: none')
+                        'of --procedural-tasks (default 0: none, as the shipped checkpoints; '
+                        '100 gives 3000 more pivoting transitions)')
     parser.add_argument('--procedural-tools', nargs='*', default=list(PROCEDURAL_TRAINING_TOOLS),
                         choices=PROCEDURAL_TRAINING_TOOLS)
     parser.add_argument('--procedural-tasks', nargs='*', default=['pivoting'])
