@@ -62,9 +62,8 @@ class Watcher(Node):
     `commands`: (monotonic arrival s, action (4,)) per command pair; `steps`: the step
     records with 'arrival_s' and 'true_angle_deg_before' added; `diagnostics`: the latest
     {key: value} per status name (`hold()`: the controller's reason to hold, if any);
-    `reporting`: who has reported; `in_grasp`: whether the
-    simulated tool is in the grasp (False too before it is fed), `dropped`: whether a
-    tool that was held has left it.
+    `reporting`: who has reported; `in_grasp`: whether the simulated tool is in the grasp
+    (False too before it is fed), `dropped`: whether a tool that was held has left it.
     """
 
     def __init__(self):
