@@ -49,6 +49,7 @@ def test_the_controller_holds_at_the_goal_says_why_and_acts_on_a_new_goal():
         assert loop.switch_on_controller(), output()
         assert loop.spin_until(watcher.hold, TIMEOUT), (watcher.diagnostics, output())
         assert 'within 10 deg of the goal 20.0 deg' in watcher.hold()
+        assert watcher.hold(FEED_DEG) and not watcher.hold(70.0)  # the report names its goal
         loop.spin(3.0)  # three more reports: still holding, nothing sent
         assert watcher.hold() and not deltas and not watcher.steps, output()
         assert 'holding, at goal' in output()

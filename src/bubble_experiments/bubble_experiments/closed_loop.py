@@ -36,6 +36,8 @@ from rclpy.node import Node
 from std_msgs.msg import Bool, Float64, String
 from std_srvs.srv import Trigger
 
+# a diagnostics report's goal (6 significant digits) is the one asked for within this
+GOAL_MATCH_DEG = 0.01
 NODES = ('sim_cell', 'deformation', 'pose_estimator', 'controller')
 INTERFACES = ('contract', 'driver')
 
@@ -94,10 +96,18 @@ class Watcher(Node):
             self.reporting.add(status.name)
             self.diagnostics[status.name] = {kv.key: kv.value for kv in status.values}
 
-    def hold(self):
-        """Return why the controller holds after its latest step ('' while it does not)."""
+    def hold(self, goal_deg=None):
+        """Return why the controller holds after its latest step ('' while it does not).
+
+        `goal_deg`: only a hold at this goal counts (a report from before a new goal does not).
+        """
         report = self.diagnostics.get('controller', {})
-        return report.get('hold', '') if report.get('steps') == str(len(self.steps)) else ''
+        if report.get('steps') != str(len(self.steps)):
+            return ''
+        if goal_deg is not None and not abs(float(report.get('goal_deg', 'nan'))
+                                            - goal_deg) <= GOAL_MATCH_DEG:
+            return ''
+        return report.get('hold', '')
 
     def _on_in_grasp(self, msg):
         self.in_grasp = bool(msg.data)
@@ -331,7 +341,7 @@ def run_closed_loop(task='pivoting', tool='marker_20', goal_deg=0.0, steps=8,
                 if on_step is not None:
                     on_step(watcher.steps[seen], watcher)
                 seen += 1
-            result.hold = watcher.hold()
+            result.hold = watcher.hold(goal_deg)
             if result.hold or not loop.alive()['controller']:
                 break
         loop.spin(3.0)  # the last action's motion

@@ -38,7 +38,6 @@ from geometry_msgs.msg import PoseStamped
 import numpy as np
 from tqdm import tqdm
 
-HOLD_REPORT_S = 2.0  # two of the controller's /diagnostics periods
 RECORDED = [contract.WRENCH, contract.GRASP_POSE, contract.GRIPPER_WIDTH, contract.TACTILE,
             contract.IMPRINT, contract.TOOL_POSE, contract.GRIPPER_WIDTH_CMD,
             contract.CARTESIAN_DELTA_CMD, contract.DIAGNOSTICS, contract.SIM_TOOL_POSE]
@@ -105,10 +104,7 @@ class Soak:
                 while time.monotonic() < window_end:
                     loop.spin(0.5)
                     done = len(watcher.steps) - self.episode_start >= self.args.actions
-                    # a hold reported before this episode's goal arrived is the last one's
-                    held = (watcher.hold() and
-                            time.monotonic() - self.episode_time > HOLD_REPORT_S)
-                    if done or held or watcher.dropped:
+                    if done or watcher.hold(self.goal_deg) or watcher.dropped:
                         self._new_episode()
                 self._close_window(start, watcher.steps[steps_before:], truth_before,
                                    published_before)
@@ -127,10 +123,10 @@ class Soak:
     def _new_episode(self, reset=True):
         if reset:
             self.loop.refeed()
-        self.goal_pub.publish(goal_message(float(self.rng.uniform(-90.0, 90.0))))
+        self.goal_deg = float(self.rng.uniform(-90.0, 90.0))
+        self.goal_pub.publish(goal_message(self.goal_deg))
         self.episodes += 1
         self.episode_start = len(self.loop.watcher.steps)
-        self.episode_time = time.monotonic()
 
     def _close_window(self, start, steps, truth_before, published_before):
         latency = [s['total_ms'] for s in steps if 'total_ms' in s]

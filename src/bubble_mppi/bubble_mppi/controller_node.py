@@ -441,7 +441,8 @@ class ControllerNode(ManagedNode):
             message = (('stale input: ' + ', '.join(stale)) if stale else
                        f'holding, {self.holding}' if self.holding else 'running')
         values = {'state': state, 'steps': self.steps, 'model': self.kind,
-                  'hold': self.holding or '', **self.timings, **self.health.values()}
+                  'goal_deg': math.degrees(self.goal_angle), 'hold': self.holding or '',
+                  **self.timings, **self.health.values()}
         self.pub[contract.DIAGNOSTICS.name].publish(diagnostic_array(
             [diagnostic_status('controller', level, message, values, 'controller')],
             self.get_clock().now().nanoseconds))
