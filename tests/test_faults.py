@@ -131,8 +131,11 @@ def test_a_lossy_link_and_a_blackout_stop_the_controller_and_it_recovers():
                                          to_rclpy(CARTESIAN_DELTA_CMD.qos))
         assert loop.start_with_empty_membranes(), loop.watcher.reporting
         ended = lambda: [t for t, state in changes if state == 'flowing'][1:]  # noqa: E731
-        assert loop.spin_until(lambda: ended() and steps_since(loop, ended()[0]), 180), (
-            changes, loop.processes['controller'].output[-3000:])
+        loop.refeeds = 0  # a tool that slipped out in the blackout leaves nothing to estimate
+        assert loop.spin_until(
+            lambda: ended() and (refed(loop) or steps_since(loop, ended()[0])), 180), (
+                changes, loop.refeeds, loop.processes['pose_estimator'].output[-2000:],
+                loop.processes['controller'].output[-3000:])
         began = [t for t, state in changes if state == 'blackout'][0]
         # From the controller's first report of stale input in the blackout (it reports every
         # second, stale until the flow resumes) to the flow's end it must send nothing.

@@ -26,6 +26,7 @@ from bubble_msgs_py.action import commands_to_action
 from bubble_msgs_py.pose import pose_stamped_to_matrix, tool_angle
 from bubble_msgs_py.process_group import module_command, ProcessGroup, ros_args
 from bubble_msgs_py.qos import to_rclpy
+from bubble_msgs_py.stamp import time_to_ns
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PoseStamped, TransformStamped
 from lifecycle_msgs.msg import Transition
@@ -33,6 +34,7 @@ from lifecycle_msgs.srv import ChangeState
 import rclpy
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
+from sensor_msgs.msg import Image
 from std_msgs.msg import Bool, Float64, String
 from std_srvs.srv import Trigger
 
@@ -66,6 +68,9 @@ class Watcher(Node):
     {key: value} per status name (`hold()`: the controller's reason to hold, if any);
     `reporting`: who has reported; `in_grasp`: whether the simulated tool is in the grasp
     (False too before it is fed), `dropped`: whether a tool that was held has left it.
+    Stamps (ns, the simulated cell's clock): `truth_stamp` of the latest ground truth,
+    `reference_stamps` {side: latest reference depth}, `estimate_stamp` of the latest
+    tool pose estimate.
     """
 
     def __init__(self):
@@ -73,8 +78,17 @@ class Watcher(Node):
         self.angle, self.steps, self.reporting = None, [], set()
         self.commands, self.diagnostics, self._width = [], {}, None
         self.in_grasp, self.held = None, False
+        self.truth_stamp, self.estimate_stamp = None, None
+        self.reference_stamps = dict.fromkeys(contract.SIDES)
         self.create_subscription(PoseStamped, contract.SIM_TOOL_POSE.name, self._on_truth,
                                  to_rclpy(contract.SIM_TOOL_POSE.qos))
+        self.create_subscription(PoseStamped, contract.TOOL_POSE.name, self._on_estimate,
+                                 to_rclpy(contract.TOOL_POSE.qos))
+        for side in contract.SIDES:
+            self.create_subscription(
+                Image, contract.REFERENCE_DEPTH[side].name,
+                lambda msg, side=side: self._on_reference(side, msg),
+                to_rclpy(contract.REFERENCE_DEPTH[side].qos))
         self.create_subscription(Bool, contract.SIM_TOOL_IN_GRASP.name, self._on_in_grasp,
                                  to_rclpy(contract.SIM_TOOL_IN_GRASP.qos))
         self.create_subscription(String, contract.CONTROLLER_STEP.name, self._on_step,
@@ -120,6 +134,19 @@ class Watcher(Node):
 
     def _on_truth(self, msg):
         self.angle = math.degrees(tool_angle(pose_stamped_to_matrix(msg)))
+        self.truth_stamp = time_to_ns(msg.header.stamp)
+
+    def _on_estimate(self, msg):
+        self.estimate_stamp = time_to_ns(msg.header.stamp)
+
+    def _on_reference(self, side, msg):
+        self.reference_stamps[side] = time_to_ns(msg.header.stamp)
+
+    def perceives_since(self, stamp):
+        """Return True once both references are newer than `stamp` (ns), an estimate newer yet."""
+        references = list(self.reference_stamps.values())
+        return (stamp is not None and None not in references and min(references) > stamp
+                and self.estimate_stamp is not None and self.estimate_stamp > max(references))
 
     def _on_step(self, msg):
         record = json.loads(msg.data)
@@ -218,20 +245,30 @@ class ClosedLoop:
         publishers as well as its reports: the controller may act as soon as the tool is
         back in hand, and a step published before the watcher's subscription matched it
         would be lost. `commanding` false: the controller is left unconfigured, without
-        command publishers yet. Returns True if every node reported.
+        command publishers yet.
+
+        Then it waits for the new reference and for a tool pose estimate made against it,
+        once the tool is fed again: until then, the latest estimate may be one measured
+        against the reference taken at start-up, which under load may have been taken
+        with the tool already in hand. Returns True if every node reported and the
+        estimate came.
         """
         deadline = time.monotonic() + timeout
+        remaining = lambda: max(deadline - time.monotonic(), 1.0)  # noqa: E731
         watched = (contract.CONTROLLER_STEP.name,) + (
             (contract.GRIPPER_WIDTH_CMD.name, contract.CARTESIAN_DELTA_CMD.name)
             if commanding else ())
         reported = self.spin_until(
             lambda: set(self.nodes) <= self.watcher.reporting
             and all(self.watcher.count_publishers(topic) > 0 for topic in watched), timeout)
+        captured_after = None
         for client in (self.watcher.reset, self.watcher.capture):
             if client.wait_for_service(timeout_sec=10.0):
+                captured_after = self.watcher.truth_stamp  # after the reset, before capture
                 future = client.call_async(Trigger.Request())
-                self.spin_until(future.done, max(deadline - time.monotonic(), 1.0))
-        return reported
+                self.spin_until(future.done, remaining())
+        return reported and self.spin_until(
+            lambda: self.watcher.perceives_since(captured_after), remaining())
 
     def refeed(self, timeout=20.0):
         """Reset the simulated cell (the tool fed again, as the user would); True if done.
