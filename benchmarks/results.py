@@ -127,6 +127,7 @@ def pivoting_section(folder, docs):
         lines.append(f'| {method} | {cell(row, "train", "{:.1f}")} | '
                      f'{cell(row, "unseen", "{:.1f}")} | {wins[0]} | {wins[1]} |')
     lines += breakdown_lines(data, 'How the runs ended')
+    lines += turn_lines(data)
     lines += figure_lines(folder / 'pivoting.png', docs, 'results_pivoting.png',
                           'pivoting score per method')
     return lines
@@ -146,6 +147,25 @@ def breakdown_lines(data, title):
              '|---|' + '---|' * len(categories)]
     for method, row in table.items():
         cells = [' / '.join(str(row[c][split]) for split in SPLITS) for c in categories]
+        lines.append(f'| {method} | ' + ' | '.join(cells) + ' |')
+    return lines
+
+
+def turn_lines(data):
+    """Return the table of predicted against true turns per action (report.turns)."""
+    if not data.get('turns'):
+        return []  # runs written before the experiment recorded predictions
+    lines = ['', "Turn per action (training / unseen tools): the model's predicted turn "
+             '(its predicted angle less the estimate it started from) against the true one; '
+             'the gain k fits turn = k predicted turn over the actions predicted to turn 2 '
+             'degrees or more (above 1: the model under-predicts how far the tool turns).', '',
+             '| method | actions | gain k | RMS error (deg) | mean predicted turn (deg) | '
+             'mean true turn (deg) |', '|---|---|---|---|---|---|']
+    for method, row in data['turns'].items():
+        cells = [' / '.join('-' if split not in row else str(row[split][key]) if key == 'actions'
+                            else f'{row[split][key]:.2f}' for split in SPLITS)
+                 for key in ('actions', 'gain', 'rms_deg', 'mean_predicted_deg',
+                             'mean_turn_deg')]
         lines.append(f'| {method} | ' + ' | '.join(cells) + ' |')
     return lines
 
@@ -182,6 +202,9 @@ def drawing_section(folder, docs):
 def settings_label(data):
     """Return a row label from a results.json's sampling and goal settings."""
     sigma = f'sigma {data["params"]["sigma_fraction"]:g}'
+    iterations = data['params'].get('iterations', 1)
+    if iterations != 1:
+        sigma += f', {iterations} MPPI iterations'
     goal = data.get('goal')
     if goal is None:
         return f'{sigma}, goal settings not recorded'

@@ -8,7 +8,8 @@ The controller runs the shipped pivoting checkpoint of the membrane dynamics, on
 per settled observation, from appendix B.3's start (the tool fed at 20 degrees, the grasp
 turned so it meets the table at 45 degrees toward the goal). It must act every time until
 it holds at the goal, every command must be finite and inside the action space, and the
-tool must pivot toward the goal of 70 degrees: at least halfway there in 6 actions.
+tool must pivot toward the goal of 70 degrees: at least halfway there in 6 actions. Each
+step record names the angle the model predicts the action to reach.
 """
 
 from bubble_experiments.closed_loop import run_closed_loop
@@ -31,6 +32,9 @@ def test_the_controller_pivots_the_tool_toward_the_goal_with_valid_commands(inte
     assert len(result.steps) == 6 or (result.steps and 'at goal' in result.hold), \
         result.output[-3000:]
     assert all(r['total_ms'] > 0 and r['pose_estimation_ms'] > 0 for r in result.steps)
+    # each step names the angle the model predicts it to reach: a pivot toward the goal
+    assert all(abs(r['predicted_angle_deg']) <= 180.0 for r in result.steps)
+    assert result.steps[0]['predicted_angle_deg'] > result.steps[0]['estimated_angle_deg']
     assert abs(result.start_angle - FEED_DEG) < 1.0
     space = pivoting_space()
     for record in result.steps:

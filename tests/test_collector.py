@@ -181,7 +181,9 @@ def test_a_killed_collector_keeps_every_flushed_transition(tmp_path, signum):
     bag = tmp_path / 'killed'
     with ProcessGroup() as group:
         group.start('sim_cell', sim_cell_command('pivoting', 'marker_20', 3))
-        collector = group.start('collector', collector_command('pivoting', bag, 1000, 3))
+        # pressed on the table: every action lifts 2 mm at most (collection.PivotingPolicy)
+        collector = group.start('collector', collector_command('pivoting', bag, 1000, 3,
+                                                               max_lift=0.002))
         line = collector.wait_for_line(r'collector: 1[05]/1000 transitions', 180)
         assert line is not None, collector.output
         reported = int(re.search(r'(\d+)/1000', line).group(1))
@@ -192,6 +194,7 @@ def test_a_killed_collector_keeps_every_flushed_transition(tmp_path, signum):
         assert collector.wait(10) is not None
     data = transitions_from_bag(bag)
     assert len(data) >= reported
+    assert float(data.action[:, 2].max()) <= 0.002 + 1e-9 and float(data.action[:, 2].min()) < 0
 
 
 def test_a_run_goes_into_a_new_bag_inside_an_existing_one(tmp_path):

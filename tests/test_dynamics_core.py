@@ -195,6 +195,19 @@ def test_pivoting_policy_keeps_the_width_band_and_the_space():
     assert np.all(actions[:, 0] >= 0.008 - 1e-12) and np.all(actions[:, 0] <= 0.013 + 1e-12)
     assert all(space.contains(a) for a in actions)
     assert actions[:, 1].std() > 0.01  # dy spans the space
+    assert actions[:, 2].max() > 0.015  # and dz, lifts included
+
+
+def test_a_pressed_pivoting_policy_lifts_no_more_than_its_max_lift():
+    space = pivoting_space()
+    policy = PivotingPolicy(space, np.random.default_rng(0), max_lift=0.002)
+    policy.start_sequence(0.010)
+    actions = np.array([policy.act()[0] for _ in range(200)])
+    assert actions[:, 2].max() <= 0.002 and actions[:, 2].min() < -0.012
+    assert all(space.contains(a) for a in actions)
+    below = PivotingPolicy(space, np.random.default_rng(0), max_lift=-1.0)  # below the box
+    below.start_sequence(0.010)
+    assert below.act()[0][2] == pytest.approx(space.low[2])
 
 
 def test_settle_detector_waits_for_the_motion_to_stop():

@@ -3,6 +3,7 @@
 import math
 
 from bubble_mppi.mppi import MPPI
+import pytest
 import torch
 
 DT, G, MASS, LENGTH = 0.05, 10.0, 1.0, 1.0
@@ -64,6 +65,20 @@ def test_mppi_moves_the_nominal_sequence_to_the_cheapest_samples_and_shifts():
     again = MPPI(lambda s, a: s, lambda s, a, t: (a[:, 0] - 0.3) ** 2 * 100, [-1.0], [1.0],
                  [0.5], num_samples=2000, horizon=3, lambda_=0.1, seed=1)
     assert torch.equal(again.command(torch.zeros(1)), action)  # same seed, same action
+
+
+def test_more_iterations_reach_a_target_beyond_one_round_of_noise():
+    # the target 0.8 lies 8 sigma from the nominal 0: one round of samples falls short of
+    # it, each further round resamples around the moved nominal and gets closer
+    def reached(iterations):
+        controller = MPPI(lambda s, a: s, lambda s, a, t: (a[:, 0] - 0.8) ** 2 * 100,
+                          [-1.0], [1.0], [0.1], num_samples=200, horizon=1, lambda_=0.01,
+                          seed=3, iterations=iterations)
+        return float(controller.command(torch.zeros(1))[0])
+    once, thrice, many = reached(1), reached(3), reached(20)
+    assert once < 0.5 and abs(thrice - 0.8) < 0.1 and abs(many - 0.8) < 0.02
+    with pytest.raises(ValueError, match='at least one iteration'):
+        MPPI(lambda s, a: s, lambda s, a, t: a[:, 0], [-1.0], [1.0], [0.1], iterations=0)
 
 
 def test_mppi_survives_rollouts_that_fail():

@@ -41,7 +41,8 @@ HOT = {
     'bubble_perception/bubble_perception/se3_torch.py': [
         'axis_angle_to_rotation', 'rotation_to_axis_angle', 'rotation_x', 'pose6_to_matrix',
         'matrix_to_pose6'],
-    'bubble_mppi/bubble_mppi/mppi.py': ['MPPI.sample', 'MPPI._stepped_cost', 'MPPI.command'],
+    'bubble_mppi/bubble_mppi/mppi.py': [
+        'MPPI.sample', 'MPPI._stepped_cost', 'MPPI.command', 'MPPI._update'],
     'bubble_mppi/bubble_mppi/controller.py': [
         'repeat_state', 'MembraneController._rollout_cost',
         'MembraneController._observe_predicted'],

@@ -9,6 +9,7 @@
     transitions: 100                # kept transitions to record (whole sequences)
     sequence_length: 5              # actions per pivoting sequence / drawing episode
     epsilon: 0.15                   # drawing: probability of a random action
+    max_lift: 0.02                  # pivoting: m, the largest upward move of a random action
     random_line_fraction: 0.3333333333333333  # drawing: share of random-line episodes
     seed: 0                         # seeds the policies
     reference_frames: 10            # empty-membrane depth pairs recorded first (0: none)

@@ -54,18 +54,30 @@ def run_bag_path(bag):
     return bag / f'{RUN_PREFIX}{max(runs, default=0) + 1:03d}'
 
 
-def random_action(space, rng, start_width, width_band=GRASP_WIDTH_BAND):
-    """Return a uniform random action (4,) of the space, its width near `start_width`."""
+def random_action(space, rng, start_width, width_band=GRASP_WIDTH_BAND, max_lift=None):
+    """Return a uniform random action (4,) of the space, its width near `start_width`.
+
+    `max_lift` (m): the largest upward grasp move dz drawn (None: the space's).
+    """
     low, high = space.low.copy(), space.high.copy()
     low[0], high[0] = width_band_limits(space, start_width, width_band)
+    if max_lift is not None:
+        high[2] = min(high[2], max(low[2], max_lift))
     return rng.uniform(low, high)
 
 
 class PivotingPolicy:
-    """Random pivoting actions (m, m, m, rad) within the action space (appendix B.1)."""
+    """Random pivoting actions (m, m, m, rad) within the action space (appendix B.1).
 
-    def __init__(self, space, rng, width_band=GRASP_WIDTH_BAND):
+    `max_lift` (m): the largest upward grasp move dz drawn; None, the paper's, draws it
+    over the whole action space (-15 to +20 mm), 2.5 mm of lift per action on average, so
+    that much of the data shows a tool lifted off the table. A small one (say 2 mm) keeps
+    the tool pressed on the table, as the controller keeps it (bubble_mppi.costs).
+    """
+
+    def __init__(self, space, rng, width_band=GRASP_WIDTH_BAND, max_lift=None):
         self.space, self.rng, self.width_band = space, rng, width_band
+        self.max_lift = max_lift
         self.start_width = None
 
     def start_sequence(self, width):
@@ -74,7 +86,8 @@ class PivotingPolicy:
 
     def act(self, grasp_pose=None, tool_pose=None, model=None):
         """Return (action (4,), source) for the next step of the sequence."""
-        return random_action(self.space, self.rng, self.start_width, self.width_band), 'random'
+        return random_action(self.space, self.rng, self.start_width, self.width_band,
+                             self.max_lift), 'random'
 
 
 @dataclass(frozen=True)

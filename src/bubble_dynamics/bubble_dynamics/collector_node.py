@@ -52,7 +52,7 @@ from bubble_dynamics.collection import (bridge_report, BridgeSettle, DrawingPoli
                                         SETTLED_SOURCES, SettleDetector)
 from bubble_msgs_py import contract, decoders
 from bubble_msgs_py.action import action_to_commands
-from bubble_msgs_py.action_space import action_space, TASKS
+from bubble_msgs_py.action_space import action_space, pivoting_space, TASKS
 from bubble_msgs_py.bag import BagWriter
 from bubble_msgs_py.contract import ContractError
 from bubble_msgs_py.health import diagnostic_array, diagnostic_status, InputHealth, OK
@@ -72,6 +72,7 @@ from std_msgs.msg import Float64, String
 from std_srvs.srv import Trigger
 
 MARKER = contract.COLLECTOR_MARKER
+PIVOTING_SPACE = pivoting_space()
 # Those read as the collection goes (the sequence settings and the timeouts) may change
 # at run time; the rest set the bag and the policy up once.
 PARAMETERS = [
@@ -83,6 +84,10 @@ PARAMETERS = [
     ParameterSpec('sequence_length', 5, 'actions per pivoting sequence / drawing episode',
                   (1, 10_000), read_only=False),
     ParameterSpec('epsilon', 0.15, 'drawing: probability of a random action', (0.0, 1.0)),
+    ParameterSpec('max_lift', float(PIVOTING_SPACE.high[2]),
+                  'pivoting: the largest upward grasp move dz of a random action (m; the '
+                  "default is the action space's, as the paper; collection.PivotingPolicy)",
+                  (float(PIVOTING_SPACE.low[2]), float(PIVOTING_SPACE.high[2]))),
     ParameterSpec('random_line_fraction', 1.0 / 3.0, 'drawing: share of random-line episodes',
                   (0.0, 1.0), read_only=False),
     ParameterSpec('seed', 0, 'seeds the policies', SEED_RANGE),
@@ -149,7 +154,8 @@ class Collector(Node):
         self.bag_path = path
         rng = np.random.default_rng(param('seed'))
         self.rng = rng
-        self.policy = (PivotingPolicy(self.space, rng) if self.task == 'pivoting'
+        self.policy = (PivotingPolicy(self.space, rng, max_lift=param('max_lift'))
+                       if self.task == 'pivoting'
                        else DrawingPolicy(self.space, rng, param('epsilon')))
         self.target = int(param('transitions'))
         self.settle = SettleDetector()

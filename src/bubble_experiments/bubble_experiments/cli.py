@@ -41,7 +41,7 @@ def add_jobs_argument(parser):
 
 
 def add_sampling_arguments(parser):
-    """Add MPPI's settings (`--samples`, `--lambda`, `--horizon`, `--sigma-fraction`)."""
+    """Add MPPI's settings: --samples, --lambda, --horizon, --sigma-fraction, --iterations."""
     defaults = ControllerParams()
     parser.add_argument('--samples', type=int, default=defaults.num_samples,
                         help='MPPI samples')
@@ -50,12 +50,15 @@ def add_sampling_arguments(parser):
     parser.add_argument('--horizon', type=int, default=defaults.horizon)
     parser.add_argument('--sigma-fraction', type=float, default=defaults.sigma_fraction,
                         help='MPPI noise as a fraction of each action range')
+    parser.add_argument('--iterations', type=int, default=defaults.iterations,
+                        help='MPPI rounds of sampling per action, for every method')
 
 
 def sampling_params(args):
     """Return the `ControllerParams` of `add_sampling_arguments`' options."""
     return ControllerParams(num_samples=args.samples, horizon=args.horizon,
-                            lambda_=args.lambda_, sigma_fraction=args.sigma_fraction)
+                            lambda_=args.lambda_, sigma_fraction=args.sigma_fraction,
+                            iterations=args.iterations)
 
 
 def add_goal_arguments(parser, task):

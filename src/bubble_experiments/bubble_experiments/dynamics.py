@@ -47,9 +47,10 @@ ALL_TRAINING = TRAINING_TOOLS + PROCEDURAL_TRAINING_TOOLS
 PROGRESS = re.compile(r'collector: (\d+)/\d+ transitions')
 
 
-def collect(bag, task, tool, transitions, seed, bar):
+def collect(bag, task, tool, transitions, seed, bar, max_lift=None):
     """Run sim_cell and the collector until `transitions` are in `bag`; return seconds.
 
+    `max_lift` (m): the pivoting policy's (collection.PivotingPolicy; None: the paper's).
     Moves the progress bar `bar` on by the transitions collected (all of them at once for
     a bag kept from an earlier run).
     """
@@ -65,8 +66,10 @@ def collect(bag, task, tool, transitions, seed, bar):
     counted = 0
     with ProcessGroup() as group:
         group.start('sim_cell', sim_cell_command(task, tool, seed))
+        overrides = {'max_lift': max_lift} if max_lift is not None and task == 'pivoting' \
+            else {}
         collector = group.start('collector', collector_command(task, partial, transitions,
-                                                               seed, tool=tool))
+                                                               seed, tool=tool, **overrides))
         deadline = start + 4 * 3600
         status = None
         while status is None and time.monotonic() < deadline:
@@ -123,6 +126,10 @@ def main(argv=None):
                         choices=PROCEDURAL_HELD_OUT_TOOLS)
     parser.add_argument('--epochs', type=int,
                         help="epochs of the autoencoder and of each model (train's defaults)")
+    parser.add_argument('--max-lift-mm', type=float,
+                        help='pivoting: the largest upward grasp move of a random action '
+                        "(collection.PivotingPolicy; default: the action space's, as the "
+                        'paper)')
     parser.add_argument('--collect-only', action='store_true')
     args = parse_args(parser, argv, SMOKE, 'dynamics')
     unseen_tools = UNSEEN_TOOLS if args.unseen > 0 else ()
@@ -136,22 +143,23 @@ def main(argv=None):
     bar = tqdm(total=planned, unit='transition', desc='collection', file=sys.stderr,
                dynamic_ncols=True)
     seconds = 0.0
+    lift = {'max_lift': None if args.max_lift_mm is None else args.max_lift_mm / 1e3}
     for task in args.tasks:
         for tool in args.tools:
             seconds += collect(args.out / 'train' / f'{task}_{tool}', task, tool, per_tool,
-                               10 * ALL_TRAINING.index(tool) + 1, bar)
+                               10 * ALL_TRAINING.index(tool) + 1, bar, **lift)
         for i, tool in enumerate(unseen_tools):
             seconds += collect(args.out / 'unseen' / f'{task}_{tool}', task, tool,
-                               args.unseen, 10 * i + 5, bar)
+                               args.unseen, 10 * i + 5, bar, **lift)
         if task not in procedural_tasks:
             continue
         for tool in procedural:
             seconds += collect(args.out / 'procedural' / f'{task}_{tool}', task, tool,
-                               args.procedural, 10 * ALL_TRAINING.index(tool) + 1, bar)
+                               args.procedural, 10 * ALL_TRAINING.index(tool) + 1, bar, **lift)
         for tool in held_out:
             i = len(UNSEEN_TOOLS) + PROCEDURAL_HELD_OUT_TOOLS.index(tool)
             seconds += collect(args.out / 'held_out' / f'{task}_{tool}', task, tool,
-                               args.held_out, 10 * i + 5, bar)
+                               args.held_out, 10 * i + 5, bar, **lift)
     bar.close()
     print(f'collection: {seconds / 60:.1f} min', flush=True)
     if args.collect_only:

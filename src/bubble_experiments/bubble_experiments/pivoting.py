@@ -34,7 +34,8 @@ from bubble_experiments.cli import (add_checkpoints_argument, add_goal_arguments
                                     add_jobs_argument, add_sampling_arguments,
                                     checkpoint_record, goal_settings, parse_args, run_all,
                                     sampling_params)
-from bubble_experiments.report import breakdown, figure, print_breakdown, print_table, summary
+from bubble_experiments.report import (breakdown, figure, print_breakdown, print_table,
+                                       print_turns, summary, turns)
 from bubble_mppi.costs import make_goal
 from bubble_mppi.evaluation import (MAX_ACTIONS, PIVOTING_BREAKDOWN, pivoting_breakdown,
                                     pivoting_outcome, pivoting_score, pivoting_trials)
@@ -69,22 +70,29 @@ def run_trial(method, tool_id, trial, seed, params, max_actions=MAX_ACTIONS, goa
             params, checkpoints)
     cell.run_until_settled()
     stable, actions = math.degrees(cell.tool_angle), 0
-    trace = []  # per action: the action, the estimated angle before it, the true one after
+    # per action: the action, the estimated angle before it, the model's prediction after
+    # it (None for the pseudo-random policy), the true angles before and after it
+    trace = []
     outcome = pivoting_outcome(trial.start_deg, trial.goal_deg, stable, True)
     while outcome is None and actions < max_actions:
         frame, observation, pose = perception.observe()
+        predicted = None
         if method == 'pseudo_random':
             action = policy.act(observation.width, tool_angle(pose))
         else:
             action = controller.command(frame.tactile.numpy(), observation.wrench,
                                         observation.grasp_pose, pose, observation.width)
+            predicted = math.degrees(controller.predicted_angle)
+        before = stable
         cell.command(action)
         cell.run_until_settled()
         actions += 1
         if cell.state.in_grasp:
             stable = math.degrees(cell.tool_angle)
         trace.append({'action': [float(v) for v in action],
-                      'estimated_deg': math.degrees(tool_angle(pose)), 'true_deg': stable,
+                      'estimated_deg': math.degrees(tool_angle(pose)), 'predicted_deg': predicted,
+                      'true_before_deg': before, 'true_deg': stable,
+                      'in_grasp': bool(cell.state.in_grasp),
                       'on_table': bool(cell.result.in_contact)})
         outcome = pivoting_outcome(trial.start_deg, trial.goal_deg, stable, cell.state.in_grasp)
     return {'method': method, 'tool': tool_id, 'split': TOOLS[tool_id].split,
@@ -128,15 +136,18 @@ def main(argv=None):
     results = run_all('pivoting', run, args.methods, args.tools, args.runs, args.jobs)
     args.out.mkdir(parents=True, exist_ok=True)
     table, ended = summary(results), breakdown(results, PIVOTING_BREAKDOWN)
+    turned = turns(results)
     (args.out / 'results.json').write_text(json.dumps(
         {'runs': args.runs, 'tools': args.tools, 'seed': args.seed,
          'params': dataclasses.asdict(params), 'goal': goal, 'checkpoints': checkpoints,
          'max_actions': args.max_actions,
          'smoke': args.smoke, 'summary': table,
-         'breakdown': ended, 'results': results}, indent=2))
+         'breakdown': ended, 'turns': turned, 'results': results}, indent=2))
     figure(args.out / 'pivoting.png', results, ylabel='pivoting score |goal - achieved| (deg)')
     print_table(table, f'pivoting score (deg), mean +- std over {args.runs} runs per tool')
     print_breakdown(ended, 'how the runs ended')
+    print_turns(turned, 'turn per action, predicted and true (deg; k above 1: the model '
+                'under-predicts it)')
     print(f'({time.monotonic() - start:.0f} s; results.json and pivoting.png in {args.out})')
 
 

@@ -51,6 +51,58 @@ def breakdown(results, categories):
             for method in dict.fromkeys(r['method'] for r in results)}
 
 
+def wrapped_deg(angle):
+    """Return an angle difference (deg) in [-180, 180)."""
+    return (angle + 180.0) % 360.0 - 180.0
+
+
+def turns(results, least_deg=2.0):
+    """Return {method: {split: turn stats}}: the predicted turn per action against the cell's.
+
+    Per action kept in the grasp, of a method that predicts (a trace's 'predicted_deg'):
+    the predicted turn is the prediction less the estimate it started from, the turn is
+    the true angle's change. Stats: 'actions'; 'gain', the least-squares k of turn = k
+    predicted turn over the actions predicted to turn at least `least_deg` (above 1: the
+    model under-predicts how far the tool turns); 'rms_deg' of turn - predicted turn;
+    'mean_predicted_deg' and 'mean_turn_deg' of their magnitudes.
+    """
+    table = {}
+    for method in dict.fromkeys(r['method'] for r in results):
+        for split in SPLITS:
+            pairs = np.array([
+                (wrapped_deg(step['predicted_deg'] - step['estimated_deg']),
+                 wrapped_deg(step['true_deg'] - step['true_before_deg']))
+                for r in results if r['method'] == method and r['split'] == split
+                for step in r['trace']
+                if step.get('predicted_deg') is not None and step.get('in_grasp')
+                and np.isfinite(step['predicted_deg'])]).reshape(-1, 2)
+            if not len(pairs):
+                continue
+            predicted, turn = pairs.T
+            large = np.abs(predicted) >= least_deg
+            gain = (float(predicted[large] @ turn[large] / (predicted[large] @ predicted[large]))
+                    if large.any() else float('nan'))
+            table.setdefault(method, {})[split] = {
+                'actions': len(pairs), 'gain': gain,
+                'rms_deg': float(np.sqrt(np.mean((turn - predicted) ** 2))),
+                'mean_predicted_deg': float(np.mean(np.abs(predicted))),
+                'mean_turn_deg': float(np.mean(np.abs(turn)))}
+    return table
+
+
+def print_turns(table, title):
+    """Print a `turns` table: per method, training / unseen tools."""
+    print(f'\n{title} (training / unseen tools)')
+    columns = {'actions': 'actions', 'gain': 'gain k', 'rms_deg': 'RMS error',
+               'mean_predicted_deg': '|predicted|', 'mean_turn_deg': '|turn|'}
+    print(f'{"method":14s}' + ''.join(f'{c:>16s}' for c in columns.values()))
+    for method, row in table.items():
+        cells = ['/'.join('-' if split not in row else
+                          str(row[split][c]) if c == 'actions' else f'{row[split][c]:.2f}'
+                          for split in SPLITS) for c in columns]
+        print(f'{method:14s}' + ''.join(f'{cell:>16s}' for cell in cells))
+
+
 def figure(path, results, key='score_deg', ylabel='score', title=''):
     """Scores per method, training and unseen tools side by side, mean and std marked."""
     import matplotlib

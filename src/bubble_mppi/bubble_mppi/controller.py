@@ -62,6 +62,10 @@ class ControllerParams:
     from drifting open by half a millimetre per action; the paper's 5-40 mm range,
     centred at 22.5 mm, would open the gripper off most of our tools. None: the paper's.
 
+    `iterations` (ours; the paper's is 1): rounds of sampling and update per action, each
+    around the nominal sequence the one before moved, so one action can go further than
+    one round of 10 % noise reaches.
+
     The fields but `width_band` are the controller node's ROS parameters of the same
     names (`lambda_`: `lambda`), with these defaults.
     """
@@ -73,6 +77,8 @@ class ControllerParams:
         name='lambda'))
     sigma_fraction: float = field(default=0.1, metadata=parameter(
         'sampling noise sigma as a fraction of each action range', (0.0, 1.0)))
+    iterations: int = field(default=1, metadata=parameter(
+        'MPPI rounds of sampling per action (1: the paper)', (1, 100)))
     icp_mode: str = field(default='fast', metadata=parameter(
         "'fast' or 'exact' correspondences for predicted states", choices=ICP_MODES))
     seed: int = field(default=0, metadata=parameter('seeds the MPPI sampling', SEED_RANGE))
@@ -125,7 +131,7 @@ class MembraneController:
         self.mppi = MPPI(None, None, space.low, space.high,
                          params.sigma_fraction * space.span, params.num_samples,
                          params.horizon, params.lambda_, seed=params.seed, device=device,
-                         trajectory_cost=self._rollout_cost)
+                         trajectory_cost=self._rollout_cost, iterations=params.iterations)
         self.space = space
         self.timings = {}
         self.state = None  # the model's State of the last commanded observation
@@ -133,6 +139,8 @@ class MembraneController:
         self.start_width = None  # m, the anchor of the width band
         self._width = 0.0  # m, the measured width of the current observation
         self._width_tensor = torch.zeros(1, device=self.device)  # the same, on the device
+        self._first_angles = None  # (N,) the last round's predicted angles after one action
+        self.predicted_angle = None  # rad, the prediction behind the action sent
 
     def observe(self, tactile, wrench, grasp_pose, tool_pose):
         """Return the model's batch-1 `State` from one observation (numpy or torch).
@@ -183,7 +191,11 @@ class MembraneController:
     def command(self, tactile, wrench, grasp_pose, tool_pose, width=None):
         """Return the action (4,) numpy for one observation; timings in `self.timings`.
 
-        The observation's batch-1 `State` is kept in `self.state`.
+        The observation's batch-1 `State` is kept in `self.state`, and in
+        `self.predicted_angle` (rad) the tool angle in hand that the model predicts after
+        the action: the circular mean of the last round's samples' predictions one action
+        ahead, with their MPPI weights (the action sent is their weighted mean), so that
+        a predicted turn can be set against the cell's.
 
         `width` (m): the measured grasp width; the first one anchors
         `ControllerParams.width_band`.
@@ -201,6 +213,7 @@ class MembraneController:
         with torch.no_grad():
             state = self.observe(tactile, wrench, grasp_pose, tool_pose)
             action = self.mppi.command(state)
+            self.predicted_angle = self._weighted_angle(self.mppi.last['weights'])
         self.state = state  # for callers that also predict from this observation
         self.timings['total_s'] = time.perf_counter() - start
         return action.cpu().numpy().astype(np.float64)
@@ -224,6 +237,8 @@ class MembraneController:
             penalty = torch.where(valid, penalty, torch.full_like(penalty, NO_IMPRINT_COST))
         else:
             tool = pose6_to_matrix(torch.cat([s.tool_pose for s in states]))
+        first = tool[:count]  # step-major: one action ahead
+        self._first_angles = torch.atan2(first[:, 1, 2], -first[:, 2, 2])  # pose.tool_angle
         estimated = time.perf_counter()
         cost = self.goal.cost(tool, wrench, grasp, self._current_tool, self.points) + penalty
         cost = cost.view(horizon, count).sum(0)
@@ -232,6 +247,14 @@ class MembraneController:
         self.timings['pose_estimation_s'] += estimated - dynamics_done
         self.timings['cost_s'] += done - estimated
         return cost
+
+    def _weighted_angle(self, weights):
+        """Return the circular mean (rad) of `_first_angles` with `weights` (N,); NaN if none."""
+        weights = torch.nan_to_num(weights) * torch.isfinite(self._first_angles)
+        angles = torch.nan_to_num(self._first_angles)
+        if not float(weights.sum()) > 0.0:
+            return float('nan')
+        return float(torch.atan2((weights * angles.sin()).sum(), (weights * angles.cos()).sum()))
 
     def _observe_predicted(self, current, states, actions, wrench, grasp):
         """Return tool poses (N*T, 4, 4) and validity (N*T,) of predicted states.

@@ -7,8 +7,11 @@ Inputs: the tactile signature, wrench, grasp pose, width and tool pose estimate 
 perception nodes and the arm, the tool model, the deformation node's reference depth and
 camera_info (to turn predicted tactile maps into imprints), and /controller/goal (pivoting
 reads its angle; the `goal_angle_deg` parameter until one arrives). Outputs
-/gripper/width_cmd and /arm/cartesian_delta_cmd, and /diagnostics with the stage timings of
-the paper's table 4.
+/gripper/width_cmd and /arm/cartesian_delta_cmd, /diagnostics with the stage timings of
+the paper's table 4, and per action a JSON record on /controller/step: the action, the
+estimated tool angle it started from, the angle the model predicts after it
+(`predicted_angle_deg`, the MPPI methods; MembraneController.predicted_angle) and the
+timings.
 
 A managed node: it starts unconfigured and commands only while active. `configure` loads
 the model, the calibration and the episode (failing with one line when something is
@@ -402,6 +405,7 @@ class ControllerNode(ManagedNode):
     def _act(self):
         latest = self.latest
         estimate = latest['tool_pose']
+        predicted = math.nan
         if self.kind == 'pseudo_random':
             action, timings = self.random.act(latest['width'], tool_angle(estimate)), {}
         else:
@@ -411,6 +415,7 @@ class ControllerNode(ManagedNode):
                 self.start_width = self.core.start_width
                 self._save_episode()
             timings = self.core.timings
+            predicted = self.core.predicted_angle
         if not np.all(np.isfinite(action)):
             self.health.report('non-finite action not sent')
             return
@@ -425,6 +430,8 @@ class ControllerNode(ManagedNode):
         angle = math.degrees(tool_angle(estimate))
         record = {'step': self.steps, 'action': [round(float(a), 5) for a in action],
                   'estimated_angle_deg': round(angle, 2), **self.timings}
+        if math.isfinite(predicted):  # JSON has no NaN
+            record['predicted_angle_deg'] = round(math.degrees(predicted), 2)
         self.step_pub.publish(String(data=json.dumps(record)))
         self.get_logger().info(
             f'step {self.steps}: action {np.round(action, 4).tolist()}, estimated angle '

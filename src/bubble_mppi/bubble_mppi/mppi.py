@@ -5,7 +5,10 @@ noise, sigma per action dimension), clamp them into the action space, roll every
 forward through the dynamics at once (one batch of N states per time step, no loop over
 samples), sum the running costs, weight each sample by exp(-(cost - min cost) / lambda),
 move U to the weighted mean of the samples, send U's first action, and shift U by one step
-(the new last action is the action-space mean, where U starts).
+(the new last action is the action-space mean, where U starts). With `iterations` above 1
+(ours; the paper samples once per step), the sampling and the update are repeated around
+the updated U before its first action is sent: the step may then move further from the
+nominal than one round of noise reaches.
 
 Names as in the paper: lambda (the temperature), horizon T, num_samples N, noise_sigma.
 The paper's action cost is R = 0, so the update uses the sampled sequences' costs only.
@@ -28,6 +31,7 @@ class MPPI:
         repeat_state: g(state, N) -> the state repeated for N samples (default: expand a
             (1, ...) or (...) tensor).
         seed: seeds the sampling noise (same seed, same actions).
+        iterations: rounds of sampling and update per command (1: the paper's).
         trajectory_cost: h(state, actions (N, T, A)) -> (N,) total costs, instead of
             stepping `dynamics` and summing `running_cost` (for a model that evaluates
             all N x T states in one batch); dynamics and running_cost are then unused.
@@ -35,7 +39,7 @@ class MPPI:
 
     def __init__(self, dynamics, running_cost, action_low, action_high, noise_sigma,
                  num_samples=100, horizon=2, lambda_=0.01, repeat_state=None, seed=0,
-                 device='cpu', dtype=torch.float32, trajectory_cost=None):
+                 device='cpu', dtype=torch.float32, trajectory_cost=None, iterations=1):
         self.dynamics, self.running_cost = dynamics, running_cost
         self.trajectory_cost = trajectory_cost or self._stepped_cost
         self.device, self.dtype = resolve_device(device), dtype
@@ -43,6 +47,9 @@ class MPPI:
         self.low, self.high = as_tensor(action_low), as_tensor(action_high)
         self.sigma = as_tensor(noise_sigma)
         self.N, self.T, self.lambda_ = int(num_samples), int(horizon), float(lambda_)
+        if int(iterations) < 1:
+            raise ValueError(f'MPPI needs at least one iteration per command, got {iterations}')
+        self.iterations = int(iterations)
         self.repeat_state = repeat_state or _repeat_tensor
         self.generator = torch.Generator(device=self.device).manual_seed(seed)
         self.u_init = (self.low + self.high) / 2  # the action-space mean (appendix A.4)
@@ -70,6 +77,14 @@ class MPPI:
 
     def command(self, state):
         """Return the action (A,) to send from `state`, and update and shift U."""
+        for _ in range(self.iterations):
+            self._update(state)
+        action = self.U[0].clone()
+        self.U = torch.cat([self.U[1:], self.u_init[None]])
+        return action
+
+    def _update(self, state):
+        """Sample around U, and move U to the samples' cost-weighted mean."""
         actions = self.sample()
         cost = self.trajectory_cost(state, actions)
         cost = torch.nan_to_num(cost, nan=float('inf'))  # a failed rollout gets no weight
@@ -85,10 +100,7 @@ class MPPI:
                               torch.full_like(cost, 1.0 / len(cost)))
         actions = torch.where(any_finite, actions, self.U.expand_as(actions))
         self.U = (weights[:, None, None] * actions).sum(0)
-        action = self.U[0].clone()
-        self.U = torch.cat([self.U[1:], self.u_init[None]])
         self.last = {'cost': cost, 'weights': weights, 'min_cost': cost.min()}
-        return action
 
 
 def _repeat_tensor(state, count):

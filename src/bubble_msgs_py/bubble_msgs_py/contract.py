@@ -161,7 +161,7 @@ CONTROLLER_GOAL = Topic(
     'goal tool pose in grasp_frame')
 CONTROLLER_STEP = Topic(
     '/controller/step', 'std_msgs/msg/String', DEFAULT_QOS, '-',
-    'one JSON object per action sent: action, estimate, timings')
+    'one JSON object per action sent: action, estimate, the predicted angle, timings')
 COLLECTOR_MARKER = Topic(
     '/collector/marker', 'std_msgs/msg/String', DEFAULT_QOS, '-',
     'collection markers, one JSON object each')
