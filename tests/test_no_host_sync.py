@@ -44,7 +44,7 @@ HOT = {
     'bubble_mppi/bubble_mppi/mppi.py': [
         'MPPI.sample', 'MPPI._stepped_cost', 'MPPI.command', 'MPPI._update'],
     'bubble_mppi/bubble_mppi/controller.py': [
-        'repeat_state', 'MembraneController._rollout_cost',
+        'repeat_state', '_tool_angles', '_wrapped', 'MembraneController._rollout_cost',
         'MembraneController._observe_predicted'],
     'bubble_mppi/bubble_mppi/costs.py': ['PivotingGoal.cost', 'DrawingGoal.cost'],
     'bubble_dynamics/bubble_dynamics/models.py': [

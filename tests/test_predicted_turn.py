@@ -13,7 +13,9 @@ from bubble_dynamics.checkpoint import load_checkpoint, shipped_checkpoint
 from bubble_experiments.report import turns, wrapped_deg
 from bubble_mppi.controller import ControllerParams, MembraneController
 from bubble_mppi.costs import make_goal
+from bubble_mppi.turn_gain import GAIN_LIMITS, TurnGain
 from bubble_msgs_py.pose import tool_angle
+from bubble_msgs_py.se3 import rotation_x
 from bubble_perception.se3_torch import pose6_to_matrix
 from bubble_sim.cell import CellConfig, SimulatedCell
 import numpy as np
@@ -67,3 +69,50 @@ def test_turns_measure_how_far_the_tool_turns_against_the_prediction():
     assert table['membrane']['unseen']['gain'] == pytest.approx(1.0)
     seam = turns([run('jacobian', 'train', [(10.0, 10.0)] * 20)])  # across +-180 degrees
     assert seam['jacobian']['train']['rms_deg'] == pytest.approx(0.0, abs=1e-9)
+
+
+def test_the_turn_gain_is_the_least_squares_ratio_shrunk_toward_one():
+    gain = TurnGain()
+    assert gain.gain == 1.0
+    gain.update(math.radians(10.0), math.radians(20.0))
+    # one pair of 10 and 20 degrees against the prior of 5 degrees at gain 1
+    assert gain.gain == pytest.approx((25 + 200) / (25 + 100))
+    for _ in range(50):
+        gain.update(math.radians(10.0), math.radians(20.0))
+    assert gain.gain == pytest.approx(2.0, abs=0.01)
+    gain.update(math.nan, 1.0)  # a lost estimate teaches nothing
+    assert gain.gain == pytest.approx(2.0, abs=0.01)
+    for _ in range(200):
+        gain.update(math.radians(10.0), math.radians(-10.0))  # turned the other way
+    assert gain.gain == GAIN_LIMITS[0]
+    gain.reset()
+    assert gain.gain == 1.0
+
+
+def test_the_controller_learns_the_turn_gain_and_predicts_with_it():
+    # the cell turned the tool twice as far as predicted: with turn_gain the next step's
+    # predicted turns are doubled, so toward the same goal it asks for a smaller turn
+    cell = SimulatedCell(CellConfig(task='pivoting', tool_id='marker_20',
+                                    initial_angle=math.radians(10.0),
+                                    initial_grasp_angle=math.radians(35.0)), seed=0)
+    cell.run_until_settled()
+    now = cell.observe()
+    model, _ = load_checkpoint(shipped_checkpoint('pivoting', 'jacobian'))
+    goal = make_goal('pivoting', math.radians(30.0))
+
+    def second_action(turn_gain):
+        controller = MembraneController(model, cell.tool.model_points(512), cell.space, goal,
+                                        params=ControllerParams(num_samples=200,
+                                                                turn_gain=turn_gain))
+        controller.command(None, now.wrench, now.grasp_pose, now.tool_pose, now.width)
+        predicted = controller.predicted_angle - tool_angle(now.tool_pose)
+        turned = now.tool_pose.copy()
+        turned[:3, :3] = rotation_x(2 * predicted) @ turned[:3, :3]  # twice the prediction
+        action = controller.command(None, now.wrench, now.grasp_pose, turned, now.width)
+        return controller, action, predicted
+
+    plain, plain_action, predicted = second_action(False)
+    learnt, learnt_action, _ = second_action(True)
+    assert plain.turn_gain.gain == 1.0 and learnt.turn_gain.gain > 1.5
+    assert predicted > math.radians(2.0)
+    assert abs(learnt_action[3]) < abs(plain_action[3])  # dtheta: less push for the same turn

@@ -24,5 +24,6 @@
     lambda: 0.0001            # the paper's 0.01 weighs our m^2 costs all the same
     sigma_fraction: 0.1       # noise sigma, fraction of each action's range (paper: 0.3)
     iterations: 1             # MPPI rounds of sampling per action
+    turn_gain: false          # pivoting: scale predicted turns by the episode's observed ones
     icp_mode: fast            # or exact
     seed: 0                   # seeds the MPPI sampling

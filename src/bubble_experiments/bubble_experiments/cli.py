@@ -1,5 +1,6 @@
 """The experiment drivers' shared command line (`--smoke`, the smallest honest run) and loop."""
 
+import argparse
 from concurrent.futures import ProcessPoolExecutor
 import dataclasses
 import hashlib
@@ -41,7 +42,7 @@ def add_jobs_argument(parser):
 
 
 def add_sampling_arguments(parser):
-    """Add MPPI's settings: --samples, --lambda, --horizon, --sigma-fraction, --iterations."""
+    """Add the controller's settings: MPPI's, and --turn-gain (`ControllerParams`)."""
     defaults = ControllerParams()
     parser.add_argument('--samples', type=int, default=defaults.num_samples,
                         help='MPPI samples')
@@ -52,13 +53,17 @@ def add_sampling_arguments(parser):
                         help='MPPI noise as a fraction of each action range')
     parser.add_argument('--iterations', type=int, default=defaults.iterations,
                         help='MPPI rounds of sampling per action, for every method')
+    parser.add_argument('--turn-gain', action=argparse.BooleanOptionalAction,
+                        default=defaults.turn_gain,
+                        help="scale each predicted pivoting turn by the episode's observed / "
+                        'predicted turns, for every method (bubble_mppi.turn_gain)')
 
 
 def sampling_params(args):
     """Return the `ControllerParams` of `add_sampling_arguments`' options."""
     return ControllerParams(num_samples=args.samples, horizon=args.horizon,
                             lambda_=args.lambda_, sigma_fraction=args.sigma_fraction,
-                            iterations=args.iterations)
+                            iterations=args.iterations, turn_gain=args.turn_gain)
 
 
 def add_goal_arguments(parser, task):

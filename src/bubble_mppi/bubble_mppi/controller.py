@@ -12,6 +12,10 @@ upsampled, imprinted, ICP), and the rotation that takes its pose to the live est
 corrects every predicted pose: the cost sees the predicted change from the live estimate
 rather than the path's offset.
 
+With `ControllerParams.turn_gain`, every predicted pivoting turn (the predicted angle in
+hand less the live estimate's) is scaled by the episode's turn gain (bubble_mppi.turn_gain),
+learnt from the turns that followed the actions sent so far.
+
 The grasp pose follows the robot action model inside every model (plus the learned
 correction of a model whose correction was trained, bubble_dynamics.models). Stage timings
 are kept as the paper's table 4 reports them: dynamics queries, pose estimation, cost,
@@ -19,18 +23,22 @@ total.
 """
 
 from dataclasses import dataclass, field
+import math
 import time
 
 from bubble_dynamics.models import State
+from bubble_mppi.costs import PivotingGoal
 from bubble_mppi.mppi import MPPI
+from bubble_mppi.turn_gain import TurnGain
 from bubble_msgs_py.action_space import GRASP_WIDTH_BAND, width_band_limits
 from bubble_msgs_py.parameters import parameter, SEED_RANGE
+from bubble_msgs_py.pose import tool_angle
 from bubble_perception.device import resolve_device
 from bubble_perception.icp import IcpParams
 from bubble_perception.pose_estimation import (MODES as ICP_MODES, PoseEstimator,
                                                PoseEstimatorParams)
 from bubble_perception.predicted import PredictedObservation
-from bubble_perception.se3_torch import matrix_to_pose6, pose6_to_matrix
+from bubble_perception.se3_torch import matrix_to_pose6, pose6_to_matrix, rotation_x
 import numpy as np
 import torch
 
@@ -62,6 +70,9 @@ class ControllerParams:
     from drifting open by half a millimetre per action; the paper's 5-40 mm range,
     centred at 22.5 mm, would open the gripper off most of our tools. None: the paper's.
 
+    `turn_gain` (ours): scale each predicted pivoting turn by the episode's turn gain
+    (bubble_mppi.turn_gain), for every method.
+
     `iterations` (ours; the paper's is 1): rounds of sampling and update per action, each
     around the nominal sequence the one before moved, so one action can go further than
     one round of 10 % noise reaches.
@@ -79,10 +90,25 @@ class ControllerParams:
         'sampling noise sigma as a fraction of each action range', (0.0, 1.0)))
     iterations: int = field(default=1, metadata=parameter(
         'MPPI rounds of sampling per action (1: the paper)', (1, 100)))
+    turn_gain: bool = field(default=False, metadata=parameter(
+        "pivoting: scale each predicted turn by the episode's observed / predicted turns"))
     icp_mode: str = field(default='fast', metadata=parameter(
         "'fast' or 'exact' correspondences for predicted states", choices=ICP_MODES))
     seed: int = field(default=0, metadata=parameter('seeds the MPPI sampling', SEED_RANGE))
     width_band: tuple = GRASP_WIDTH_BAND
+
+
+def _tool_angles(transform):
+    """Return tool angles in hand (rad) of T_grasp_tool tensors (..., 4, 4).
+
+    bubble_msgs_py.pose.tool_angle's convention, on the tensors' device.
+    """
+    return torch.atan2(transform[..., 1, 2], -transform[..., 2, 2])
+
+
+def _wrapped(angle):
+    """Return angles (rad, tensor) wrapped into [-pi, pi)."""
+    return torch.remainder(angle + math.pi, 2 * math.pi) - math.pi
 
 
 def repeat_state(state, count):
@@ -141,6 +167,9 @@ class MembraneController:
         self._width_tensor = torch.zeros(1, device=self.device)  # the same, on the device
         self._first_angles = None  # (N,) the last round's predicted angles after one action
         self.predicted_angle = None  # rad, the prediction behind the action sent
+        self.turn_gain = TurnGain()
+        self._gain = 1.0  # the turn gain of this step's rollouts
+        self._last_turn = None  # (estimated, predicted) angles (rad) of the last action
 
     def observe(self, tactile, wrench, grasp_pose, tool_pose):
         """Return the model's batch-1 `State` from one observation (numpy or torch).
@@ -166,10 +195,13 @@ class MembraneController:
         self.goal = goal
         self.mppi.reset()
         self.start_width = None
+        self.turn_gain.reset()
+        self._last_turn = None
 
     def reset_plan(self):
         """Drop the nominal sequence planned from past observations; the width band stays."""
         self.mppi.reset()
+        self._last_turn = None  # the cell may have moved since: no turn to learn from
 
     def anchor_width(self, width):
         """Anchor the width band (`ControllerParams.width_band`) at `width` (m)."""
@@ -195,7 +227,8 @@ class MembraneController:
         `self.predicted_angle` (rad) the tool angle in hand that the model predicts after
         the action: the circular mean of the last round's samples' predictions one action
         ahead, with their MPPI weights (the action sent is their weighted mean), so that
-        a predicted turn can be set against the cell's.
+        a predicted turn can be set against the cell's. It is the model's own prediction,
+        before any turn gain.
 
         `width` (m): the measured grasp width; the first one anchors
         `ControllerParams.width_band`.
@@ -210,10 +243,13 @@ class MembraneController:
         # copied to the device here, before the rollouts queue work: a copy from the host
         # inside them would wait for what is queued
         self._width_tensor = torch.tensor([self._width], device=self.device)
+        estimated = float(tool_angle(tool_pose))
+        self._gain = self._learn_turn_gain(estimated)
         with torch.no_grad():
             state = self.observe(tactile, wrench, grasp_pose, tool_pose)
             action = self.mppi.command(state)
             self.predicted_angle = self._weighted_angle(self.mppi.last['weights'])
+        self._last_turn = (estimated, self.predicted_angle)
         self.state = state  # for callers that also predict from this observation
         self.timings['total_s'] = time.perf_counter() - start
         return action.cpu().numpy().astype(np.float64)
@@ -238,7 +274,10 @@ class MembraneController:
         else:
             tool = pose6_to_matrix(torch.cat([s.tool_pose for s in states]))
         first = tool[:count]  # step-major: one action ahead
-        self._first_angles = torch.atan2(first[:, 1, 2], -first[:, 2, 2])  # pose.tool_angle
+        self._first_angles = _tool_angles(first)
+        if self._gain != 1.0:  # a host float: no wait for the rollouts
+            turn = _wrapped(_tool_angles(tool) - _tool_angles(self._current_tool))
+            tool[:, :3, :3] = rotation_x((self._gain - 1.0) * turn) @ tool[:, :3, :3]
         estimated = time.perf_counter()
         cost = self.goal.cost(tool, wrench, grasp, self._current_tool, self.points) + penalty
         cost = cost.view(horizon, count).sum(0)
@@ -247,6 +286,16 @@ class MembraneController:
         self.timings['pose_estimation_s'] += estimated - dynamics_done
         self.timings['cost_s'] += done - estimated
         return cost
+
+    def _learn_turn_gain(self, estimated):
+        """Return this step's turn gain, after learning from the last action's turn."""
+        if not self.params.turn_gain or not isinstance(self.goal, PivotingGoal):
+            return 1.0
+        if self._last_turn is not None:
+            before, predicted = self._last_turn
+            self.turn_gain.update(math.remainder(predicted - before, 2 * math.pi),
+                                  math.remainder(estimated - before, 2 * math.pi))
+        return self.turn_gain.gain
 
     def _weighted_angle(self, weights):
         """Return the circular mean (rad) of `_first_angles` with `weights` (N,); NaN if none."""
