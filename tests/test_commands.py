@@ -160,6 +160,10 @@ def test_pivoting_cost_check_runs_at_smoke_size():
     done = run('-m', 'bubble_experiments.pivoting_cost_check', '--smoke')
     assert '12 random actions' in done.stdout and 'correlation' in done.stdout
     assert done.stdout.count('the ten best-ranked actions reach') == 2
+    assert 'membrane: ' in done.stdout and 'gain k' in done.stdout
+    jacobian = run('-m', 'bubble_experiments.pivoting_cost_check', '--smoke', '--method',
+                   'jacobian', '--tool', 'spatula', '--icp-iterations', '5')
+    assert 'jacobian: ' in jacobian.stdout and 'turn (from the start)' in jacobian.stdout
 
 
 @pytest.mark.slow

@@ -26,4 +26,5 @@
     iterations: 1             # MPPI rounds of sampling per action
     turn_gain: false          # pivoting: scale predicted turns by the episode's observed ones
     icp_mode: fast            # or exact
+    icp_iterations: 20        # ICP iterations for predicted states
     seed: 0                   # seeds the MPPI sampling

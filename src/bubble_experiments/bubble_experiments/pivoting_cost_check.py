@@ -1,12 +1,14 @@
 """Check that the controller's rollout ranks pivoting actions as the simulated cell does.
 
-    pivoting_cost_check [--goal 70] [--actions 300] [--smoke]
+    pivoting_cost_check [--goal 70] [--actions 300] [--method membrane] [--tool marker_20]
+                        [--smoke]
 
-From the settled start (marker_20 at 45 degrees in hand, straight grasp), draws random
+From the settled start (the tool at 45 degrees in hand, straight grasp), draws random
 actions (widths in the controller's band), simulates each from a copy of the cell for the
 true tool angle after it, and scores the same actions with the controller's one-step
-rollout (membrane dynamics -> predicted maps -> ICP -> cost). Prints how well the
-predicted angles follow the true ones, and the true angles reached by the ten actions each
+rollout (the method's dynamics -> predicted maps -> ICP -> cost, or the predicted tool
+pose of object_pose and jacobian). Prints how well the predicted angles and turns follow
+the true ones, and the true angles reached by the ten actions each
 cost ranks best: the controller's orientation-only goal, and the goal that also keeps the
 tool's position in hand as well. `--smoke`: 12 actions (a check that it runs; too few for
 the correlation to mean anything).
@@ -46,23 +48,29 @@ def main(argv=None):
     parser.add_argument('--goal', type=float, default=70.0, help='goal tool angle (deg)')
     parser.add_argument('--actions', type=int, default=300)
     parser.add_argument('--seed', type=int, default=0)
+    parser.add_argument('--method', default='membrane',
+                        choices=('membrane', 'linear', 'object_pose', 'fixed', 'jacobian'))
+    parser.add_argument('--tool', default='marker_20')
+    parser.add_argument('--icp-iterations', type=int, default=ControllerParams.icp_iterations,
+                        help='ICP iterations for predicted states')
     parser.add_argument('--smoke', action='store_true', help='12 actions (unless --actions)')
     if parser.parse_known_args(argv)[0].smoke:
         parser.set_defaults(actions=12)
     args = parser.parse_args(argv)
     torch.set_grad_enabled(False)
-    cell = SimulatedCell(CellConfig(task='pivoting', tool_id='marker_20',
+    cell = SimulatedCell(CellConfig(task='pivoting', tool_id=args.tool,
                                     initial_angle=math.radians(45.0)), seed=args.seed)
     signature = MembraneSignature({s: cell.intrinsics for s in SIDES}, cell.calibration)
     empty = np.zeros((cell.intrinsics.height, cell.intrinsics.width))
     signature.set_reference({s: [cell.cameras[s].depth_image(empty, cell.rng)
                                  for _ in range(10)] for s in SIDES})
     points = cell.tool.model_points(2048)
-    model, _ = load_checkpoint(shipped_checkpoint('pivoting', 'membrane'))
+    model, _ = load_checkpoint(shipped_checkpoint('pivoting', args.method))
     goal = make_goal('pivoting', math.radians(args.goal))
     spy = Spy(goal)
     controller = MembraneController(model, points, cell.space, spy, signature,
-                                    ControllerParams(num_samples=args.actions, horizon=1))
+                                    ControllerParams(num_samples=args.actions, horizon=1,
+                                                     icp_iterations=args.icp_iterations))
     cell.run_until_settled()
     frames = cell.render_depth()
     frame = signature.process({s: frames[s][0] for s in SIDES}, cell.state.width)
@@ -100,9 +108,13 @@ def main(argv=None):
                 + goal.wrench_weight * ((spy.wrench - wrench_goal) ** 2).mean(-1)).numpy()
     print(f'start {math.degrees(cell.tool_angle):.1f} deg, goal {args.goal:.1f} deg, '
           f'{args.actions} random actions')
-    print(f'predicted against true angle after the action: correlation '
+    start = math.degrees(tool_angle(pose))
+    turn, predicted_turn = true - math.degrees(cell.tool_angle), predicted - start
+    print(f'{args.method}: predicted against true angle after the action: correlation '
           f'{np.corrcoef(predicted, true)[0, 1]:.2f}, median error '
-          f'{np.median(np.abs(predicted - true)):.2f} deg')
+          f'{np.median(np.abs(predicted - true)):.2f} deg; turn (from the start), RMS error '
+          f'{np.sqrt(np.mean((predicted_turn - turn) ** 2)):.2f} deg, gain k '
+          f'{predicted_turn @ turn / (predicted_turn @ predicted_turn):.2f}')
     near = np.argsort(np.abs(true - args.goal))[:5]
     for name, values in (('orientation-only goal (ours)', cost),
                          ('goal keeping the position in hand', old_cost)):

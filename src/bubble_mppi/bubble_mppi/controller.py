@@ -94,6 +94,8 @@ class ControllerParams:
         "pivoting: scale each predicted turn by the episode's observed / predicted turns"))
     icp_mode: str = field(default='fast', metadata=parameter(
         "'fast' or 'exact' correspondences for predicted states", choices=ICP_MODES))
+    icp_iterations: int = field(default=IcpParams.iterations, metadata=parameter(
+        'ICP iterations for predicted states', (1, 1000)))
     seed: int = field(default=0, metadata=parameter('seeds the MPPI sampling', SEED_RANGE))
     width_band: tuple = GRASP_WIDTH_BAND
 
@@ -146,8 +148,9 @@ class MembraneController:
             # between the samples' predictions that the cost must rank
             self.estimator = PoseEstimator(
                 tool_points, PoseEstimatorParams(
-                    mode=params.icp_mode, icp=IcpParams(max_points=CONTROLLER_ICP_POINTS,
-                                                        init_max_angle=0.0)),
+                    mode=params.icp_mode, icp=IcpParams(
+                        iterations=params.icp_iterations, max_points=CONTROLLER_ICP_POINTS,
+                        init_max_angle=0.0)),
                 cache_dir=cache_dir, device=device, seed=params.seed)
         with torch.no_grad():
             subsample = self.points[torch.randperm(
