@@ -71,7 +71,7 @@ def run_trial(method, tool_id, trial, seed, params, max_actions=MAX_ACTIONS, goa
     cell.run_until_settled()
     stable, actions = math.degrees(cell.tool_angle), 0
     # per action: the action, the estimated angle before it, the model's prediction after
-    # it (None for the pseudo-random policy), the true angles before and after it
+    # it (None for the pseudo-random policy), the true angles before and after it (deg)
     trace = []
     outcome = pivoting_outcome(trial.start_deg, trial.goal_deg, stable, True)
     while outcome is None and actions < max_actions:
@@ -82,7 +82,8 @@ def run_trial(method, tool_id, trial, seed, params, max_actions=MAX_ACTIONS, goa
         else:
             action = controller.command(frame.tactile.numpy(), observation.wrench,
                                         observation.grasp_pose, pose, observation.width)
-            predicted = math.degrees(controller.predicted_angle)
+            if math.isfinite(controller.predicted_angle):  # NaN: no finite rollout
+                predicted = math.degrees(controller.predicted_angle)
         before = stable
         cell.command(action)
         cell.run_until_settled()
