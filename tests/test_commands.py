@@ -224,10 +224,12 @@ def test_results_are_written_from_existing_runs(tmp_path, benchmarks, pivoting, 
     assert f'Commit {commit}' in text
     for heading in ('## Pivoting', '## Drawing', '## Benchmarks', '### perception'):
         assert heading in text
-    # a row in each experiment's results table and in its breakdown of how runs ended
+    # a row in each experiment's results table and in its breakdown of how runs ended, and
+    # in pivoting's table of predicted turns
     for method in ('membrane', 'jacobian'):
-        assert len(re.findall(rf'^\| {method} \|', text, re.MULTILINE)) == 4
+        assert len(re.findall(rf'^\| {method} \|', text, re.MULTILINE)) == 5
     assert 'How the runs ended' in text and 'How the drawings ended' in text
+    assert 'Turn per action' in text
     # the ablations' tables: each experiment's row, then one per ablation, labelled with the
     # settings each run recorded
     assert text.count('What each change') == 2
