@@ -66,8 +66,8 @@ def collect(bag, task, tool, transitions, seed, bar, max_lift=None):
     counted = 0
     with ProcessGroup() as group:
         group.start('sim_cell', sim_cell_command(task, tool, seed))
-        overrides = {'max_lift': max_lift} if max_lift is not None and task == 'pivoting' \
-            else {}
+        overrides = ({'max_lift': max_lift} if max_lift is not None and task == 'pivoting'
+                     else {})
         collector = group.start('collector', collector_command(task, partial, transitions,
                                                                seed, tool=tool, **overrides))
         deadline = start + 4 * 3600
@@ -143,23 +143,23 @@ def main(argv=None):
     bar = tqdm(total=planned, unit='transition', desc='collection', file=sys.stderr,
                dynamic_ncols=True)
     seconds = 0.0
-    lift = {'max_lift': None if args.max_lift_mm is None else args.max_lift_mm / 1e3}
+    max_lift = None if args.max_lift_mm is None else args.max_lift_mm / 1e3  # m
     for task in args.tasks:
         for tool in args.tools:
             seconds += collect(args.out / 'train' / f'{task}_{tool}', task, tool, per_tool,
-                               10 * ALL_TRAINING.index(tool) + 1, bar, **lift)
+                               10 * ALL_TRAINING.index(tool) + 1, bar, max_lift)
         for i, tool in enumerate(unseen_tools):
             seconds += collect(args.out / 'unseen' / f'{task}_{tool}', task, tool,
-                               args.unseen, 10 * i + 5, bar, **lift)
+                               args.unseen, 10 * i + 5, bar, max_lift)
         if task not in procedural_tasks:
             continue
         for tool in procedural:
             seconds += collect(args.out / 'procedural' / f'{task}_{tool}', task, tool,
-                               args.procedural, 10 * ALL_TRAINING.index(tool) + 1, bar, **lift)
+                               args.procedural, 10 * ALL_TRAINING.index(tool) + 1, bar, max_lift)
         for tool in held_out:
             i = len(UNSEEN_TOOLS) + PROCEDURAL_HELD_OUT_TOOLS.index(tool)
             seconds += collect(args.out / 'held_out' / f'{task}_{tool}', task, tool,
-                               args.held_out, 10 * i + 5, bar, **lift)
+                               args.held_out, 10 * i + 5, bar, max_lift)
     bar.close()
     print(f'collection: {seconds / 60:.1f} min', flush=True)
     if args.collect_only:
