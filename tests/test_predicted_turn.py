@@ -23,13 +23,19 @@ import pytest
 import torch
 
 
-def test_the_predicted_angle_is_the_jacobian_prediction_of_the_action_sent():
+@pytest.fixture(scope='module')
+def settled():
+    """Return a settled pivoting cell, its observation and the shipped Jacobian model."""
     cell = SimulatedCell(CellConfig(task='pivoting', tool_id='marker_20',
                                     initial_angle=math.radians(10.0),
                                     initial_grasp_angle=math.radians(35.0)), seed=0)
     cell.run_until_settled()
-    now = cell.observe()
     model, _ = load_checkpoint(shipped_checkpoint('pivoting', 'jacobian'))
+    return cell, cell.observe(), model
+
+
+def test_the_predicted_angle_is_the_jacobian_prediction_of_the_action_sent(settled):
+    cell, now, model = settled
     controller = MembraneController(model, cell.tool.model_points(512), cell.space,
                                     make_goal('pivoting', math.radians(80.0)),
                                     params=ControllerParams(num_samples=50))
@@ -89,15 +95,10 @@ def test_the_turn_gain_is_the_least_squares_ratio_shrunk_toward_one():
     assert gain.gain == 1.0
 
 
-def test_the_controller_learns_the_turn_gain_and_predicts_with_it():
+def test_the_controller_learns_the_turn_gain_and_predicts_with_it(settled):
     # the cell turned the tool twice as far as predicted: with turn_gain the next step's
     # predicted turns are doubled, so toward the same goal it asks for a smaller turn
-    cell = SimulatedCell(CellConfig(task='pivoting', tool_id='marker_20',
-                                    initial_angle=math.radians(10.0),
-                                    initial_grasp_angle=math.radians(35.0)), seed=0)
-    cell.run_until_settled()
-    now = cell.observe()
-    model, _ = load_checkpoint(shipped_checkpoint('pivoting', 'jacobian'))
+    cell, now, model = settled
     goal = make_goal('pivoting', math.radians(30.0))
 
     def second_action(turn_gain):

@@ -20,6 +20,7 @@ import math
 
 from bubble_dynamics.checkpoint import load_checkpoint, shipped_checkpoint
 from bubble_dynamics.poses import transform_error
+from bubble_experiments.report import turn_gain
 from bubble_mppi.controller import ControllerParams, MembraneController
 from bubble_mppi.costs import make_goal, pressing_wrench
 from bubble_msgs_py.contract import SIDES
@@ -114,7 +115,7 @@ def main(argv=None):
           f'{np.corrcoef(predicted, true)[0, 1]:.2f}, median error '
           f'{np.median(np.abs(predicted - true)):.2f} deg; turn (from the start), RMS error '
           f'{np.sqrt(np.mean((predicted_turn - turn) ** 2)):.2f} deg, gain k '
-          f'{predicted_turn @ turn / (predicted_turn @ predicted_turn):.2f}')
+          f'{turn_gain(predicted_turn, turn):.2f}')
     near = np.argsort(np.abs(true - args.goal))[:5]
     for name, values in (('orientation-only goal (ours)', cost),
                          ('goal keeping the position in hand', old_cost)):

@@ -56,6 +56,13 @@ def wrapped_deg(angle):
     return (angle + 180.0) % 360.0 - 180.0
 
 
+def turn_gain(predicted, turn):
+    """Return the least-squares k of turn = k predicted (arrays of turns); NaN if none."""
+    predicted, turn = np.asarray(predicted, float), np.asarray(turn, float)
+    squares = float(predicted @ predicted)
+    return float(predicted @ turn) / squares if squares > 0 else float('nan')
+
+
 def turns(results, least_deg=2.0):
     """Return {method: {split: turn stats}}: the predicted turn per action against the cell's.
 
@@ -80,10 +87,8 @@ def turns(results, least_deg=2.0):
                 continue
             predicted, turn = pairs.T
             large = np.abs(predicted) >= least_deg
-            gain = (float(predicted[large] @ turn[large] / (predicted[large] @ predicted[large]))
-                    if large.any() else float('nan'))
             table.setdefault(method, {})[split] = {
-                'actions': len(pairs), 'gain': gain,
+                'actions': len(pairs), 'gain': turn_gain(predicted[large], turn[large]),
                 'rms_deg': float(np.sqrt(np.mean((turn - predicted) ** 2))),
                 'mean_predicted_deg': float(np.mean(np.abs(predicted))),
                 'mean_turn_deg': float(np.mean(np.abs(turn)))}
