@@ -150,8 +150,8 @@ def test_training_lowers_the_loss_and_a_reloaded_checkpoint_is_identical(
 
     monkeypatch.setenv('BUBBLE_CELL_CACHE', str(transitions_cache))  # the bag decoded once
     status = train_main(['--bags', str(pivoting_bag), '--out', str(tmp_path / 'models'),
-                         '--autoencoder-epochs', '2', '--epochs', '2', '--batch-size', '64',
-                         '--no-progress', '--devices', '1'])
+                         '--autoencoder-epochs', '2', '--epochs', '2', '--readout-epochs', '2',
+                         '--batch-size', '64', '--no-progress', '--devices', '1'])
     assert status == 0
     report = json.loads((tmp_path / 'models' / 'report.json').read_text())
     assert set(report['tasks']['pivoting']) == {'membrane', 'linear', 'object_pose', 'fixed',
@@ -164,6 +164,20 @@ def test_training_lowers_the_loss_and_a_reloaded_checkpoint_is_identical(
                           z, data.action[:16]) for m in (model, again)]
     assert torch.equal(model.decode(outputs[0]), again.decode(outputs[1]))
     assert content['metrics'] == report['tasks']['pivoting']['membrane']
+    assert model.readout is not None and content['metrics']['validation'][
+        'readout_angle_rms_deg'] > 0
+    assert load_checkpoint(tmp_path / 'models' / 'pivoting_object_pose.pt')[0].readout is None
+
+    # the readout alone, on the dynamics of existing checkpoints: the dynamics stay as they were
+    status = train_main(['--bags', str(pivoting_bag), '--out', str(tmp_path / 'readout'),
+                         '--dynamics-from', str(tmp_path / 'models'), '--autoencoder',
+                         str(tmp_path / 'models' / 'pivoting_membrane.pt'), '--models',
+                         'membrane', '--readout-epochs', '3', '--no-progress', '--devices', '1'])
+    assert status == 0
+    refitted, content = load_checkpoint(tmp_path / 'readout' / 'pivoting_membrane.pt')
+    kept = {k: v for k, v in model.state_dict().items() if not k.startswith('readout.')}
+    assert all(torch.equal(v, refitted.state_dict()[k]) for k, v in kept.items())
+    assert content['config']['readout_epochs'] == 3 and content['config']['dynamics_epochs'] == 2
 
 
 @pytest.mark.ros

@@ -8,8 +8,8 @@ from bubble_dynamics.collection import (DrawingLine, jacobian_drawing_action, Pi
                                         SettleDetector)
 from bubble_dynamics.models import (LinearDynamics, make_model, MembraneDynamics,
                                     MODEL_KINDS, Normalization, PointNet, TactileAutoencoder)
-from bubble_dynamics.poses import pose_error, robot_action
-from bubble_dynamics.training import DynamicsModule, TrainConfig
+from bubble_dynamics.poses import pose_error, robot_action, tool_angles
+from bubble_dynamics.training import DynamicsModule, readout_losses, ReadoutModule, TrainConfig
 from bubble_msgs_py.action import action_to_delta_matrix
 from bubble_msgs_py.action_space import pivoting_space
 from bubble_msgs_py.markers import marker, parse_marker
@@ -138,6 +138,54 @@ def test_the_grasp_pose_term_trains_the_correction_only_when_weighted(pose_weigh
     last = module.model.net[-1].weight.grad  # rows: embedding, wrench, grasp correction
     assert last[:-6].abs().sum() > 0
     assert (last[-6:].abs().sum() > 0) == (pose_weight > 0)
+
+
+def test_the_pose_readout_is_kept_only_where_trained(tmp_path):
+    tactile, wrench, grasp, tool, action = random_states()
+    with_readout = make_model('membrane', TactileAutoencoder(), pose_readout=True).eval()
+    path = save_checkpoint(tmp_path / 'readout.pt', with_readout, 'pivoting')
+    loaded = load_checkpoint(path)[0]
+    with torch.no_grad():
+        z = with_readout.embed_objects(torch.randn(1, 64, 3) * 0.05).expand(5, -1)
+        angles = [m.read_angle(m.observe(tactile, wrench), z) for m in (with_readout, loaded)]
+    assert angles[0].shape == (5,) and torch.equal(*angles)
+    content = read_checkpoint(path)
+    del content['pose_readout']  # checkpoints written before the flag: none trained
+    content['state_dict'] = {k: v for k, v in content['state_dict'].items()
+                             if not k.startswith('readout.')}
+    torch.save(content, tmp_path / 'older.pt')
+    older = load_checkpoint(tmp_path / 'older.pt')[0]
+    assert older.readout is None
+    with pytest.raises(ValueError, match='no trained pose readout'):
+        older.read_angle(older.observe(tactile, wrench), z)
+    assert make_model('object_pose', pose_readout=True).readout is None
+
+
+def test_the_readout_learns_tool_angles_with_the_dynamics_frozen():
+    torch.manual_seed(0)
+    count = 128
+    tactile, wrench, grasp, tool, action = random_states(count)
+    angle = torch.atan2(wrench[:, 1], wrench[:, 0])  # a tool angle the wrench tells
+    tool_pose = torch.zeros(count, 6)
+    tool_pose[:, 3] = angle + math.pi  # about x: tool_angles' convention is off by pi
+    assert torch.allclose(torch.cos(tool_angles(pose6_to_matrix(tool_pose)) - angle),
+                          torch.ones(count), atol=1e-6)
+    tool_pose[:8] = float('nan')  # states without a recorded pose do not count
+    data = {'tactile': tactile, 'wrench': wrench, 'tool_pose': tool_pose,
+            'next_tactile': tactile, 'next_wrench': wrench, 'next_tool_pose': tool_pose,
+            'tool': torch.zeros(count, dtype=torch.long)}
+    model = make_model('membrane', TactileAutoencoder()).eval()
+    frozen = {k: v.clone() for k, v in model.state_dict().items()}
+    module = ReadoutModule(model, torch.randn(1, 64, 3) * 0.05)
+    optimizer = module.configure_optimizers()
+    before = readout_losses(model, module.models, data)['angle_rms_deg']
+    for _ in range(200):
+        optimizer.zero_grad()
+        readout_losses(model, module.models, data)['readout'].backward()
+        optimizer.step()
+    after = readout_losses(model, module.models, data)['angle_rms_deg']
+    assert before > 45.0 and after < 10.0, (before, after)
+    assert all(torch.equal(frozen[k], v) for k, v in model.state_dict().items() if k in frozen)
 
 
 def test_checkpoint_round_trip_gives_identical_outputs_and_clear_errors(tmp_path):

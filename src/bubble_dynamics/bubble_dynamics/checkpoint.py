@@ -1,9 +1,9 @@
 """Model checkpoints: one file per model, loadable with torch.load(weights_only=True).
 
 A checkpoint holds only tensors and plain values: the format name and version, the
-package version, the model kind and task, whether its grasp-pose correction was trained
-(absent: it was not), the training configuration, the validation metrics and the state
-dict (weights, normalisation buffers, the frozen autoencoder).
+package version, the model kind and task, whether its grasp-pose correction and its pose
+readout were trained (absent: they were not), the training configuration, the validation
+metrics and the state dict (weights, normalisation buffers, the frozen autoencoder).
 Loading checks each of them and fails with one line that names the file and the mismatch.
 """
 
@@ -31,6 +31,7 @@ def save_checkpoint(path, model, task, config=None, metrics=None):
                'package_version': PACKAGE_VERSION, 'kind': model.kind, 'task': task,
                'has_autoencoder': model.autoencoder is not None,
                'grasp_correction': bool(model.grasp_correction),
+               'pose_readout': model.readout is not None,
                'config': dict(config or {}), 'metrics': dict(metrics or {}),
                'state_dict': {k: v.detach().cpu().clone() for k, v in
                               model.state_dict().items()}}
@@ -70,7 +71,8 @@ def load_checkpoint(path, kind=None, task=None, device='cpu'):
                                   f'{name} {expected!r}')
     autoencoder = TactileAutoencoder() if content['has_autoencoder'] else None
     model = make_model(content['kind'], autoencoder,
-                       grasp_correction=bool(content.get('grasp_correction', False)))
+                       grasp_correction=bool(content.get('grasp_correction', False)),
+                       pose_readout=bool(content.get('pose_readout', False)))
     try:
         model.load_state_dict(content['state_dict'])
     except RuntimeError as err:

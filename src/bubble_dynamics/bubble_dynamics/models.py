@@ -18,6 +18,14 @@ membrane and object-pose models only where that correction was trained (`grasp_c
 set from the training's grasp-pose loss weight and kept in the checkpoint): an untrained
 correction head outputs noise of the grasp pose's whole spread, which the controller's
 rollouts would take as the next grasp.
+
+The pose readout (ours; `PoseReadout`, pivoting membrane and linear models): the tool
+angle in hand read from a membrane state (its embedding, wrench and the tool's embedding)
+by a small MLP, trained after the dynamics on the observed states with their recorded tool
+poses. On predicted states it can stand in for the paper's ICP on decoded maps in the
+controller's predicted turn (bubble_mppi.controller, `predicted_pose`), which is only as
+good as ICP on a 25x20 map and the contact projection at a predicted grasp and wrench allow;
+it knows only the angles its training data reached.
 """
 
 from dataclasses import dataclass, replace
@@ -36,6 +44,7 @@ HIDDEN = 200
 MEMBRANE_INPUT = EMBEDDING_SIZE + WRENCH_SIZE + POSE_SIZE + OBJECT_EMBEDDING_SIZE + ACTION_SIZE
 MEMBRANE_OUTPUT = EMBEDDING_SIZE + WRENCH_SIZE + POSE_SIZE
 MODEL_KINDS = ('membrane', 'linear', 'object_pose', 'fixed', 'jacobian')
+READOUT_INPUT = EMBEDDING_SIZE + WRENCH_SIZE + OBJECT_EMBEDDING_SIZE
 
 
 @dataclass
@@ -212,6 +221,22 @@ def mlp(inputs, outputs, hidden=(HIDDEN, HIDDEN)):
     return nn.Sequential(*layers, nn.Linear(previous, outputs))
 
 
+class PoseReadout(nn.Module):
+    """The tool angle in hand of membrane states: MLP 31 -> 200 -> 200 -> 2 (cos, sin).
+
+    Inputs: embedding (B, 15), normalised wrench (B, 6), object embedding z (B, 10); the
+    angle in bubble_msgs_py.pose.tool_angle's convention.
+    """
+
+    def __init__(self):
+        super().__init__()
+        self.net = mlp(READOUT_INPUT, 2)
+
+    def forward(self, embedding, wrench, z):
+        """Return the unnormalised (cos, sin) (B, 2) of the tool angle."""
+        return self.net(torch.cat([embedding, wrench, z], -1))
+
+
 class DynamicsModel(nn.Module):
     """The interface every model shares; subclasses set `kind` and implement `step`."""
 
@@ -226,6 +251,7 @@ class DynamicsModel(nn.Module):
         self.normalization = normalization or Normalization()
         self.objects = PointNet() if self.uses_objects else None
         self.grasp_correction = False  # see the module docstring; make_model sets it
+        self.readout = None  # a PoseReadout where one was trained; make_model sets it
 
     def observe(self, tactile=None, wrench=None, grasp_pose=None, tool_pose=None):
         """Return the `State` of observations (B, ...) as this model sees them."""
@@ -247,6 +273,17 @@ class DynamicsModel(nn.Module):
     def step(self, state, z, action):
         """Return the next `State` after actions (B, 4) from states, objects z (B, 10)."""
         raise NotImplementedError
+
+    def read_out(self, state, z):
+        """Return the pose readout's (cos, sin) (B, 2) of states' tool angles in hand."""
+        if self.readout is None:
+            raise ValueError(f'this {self.kind} model has no trained pose readout')
+        return self.readout(state.embedding, self.normalization('wrench', state.wrench), z)
+
+    def read_angle(self, state, z):
+        """Return the pose readout's tool angles in hand (B,) rad of states."""
+        direction = self.read_out(state, z)
+        return torch.atan2(direction[..., 1], direction[..., 0])
 
     def _next_grasp(self, state, action, correction):
         """Return the next grasp pose (B, 6): the robot action model's, corrected if trained.
@@ -351,17 +388,25 @@ MODELS = {cls.kind: cls for cls in (MembraneDynamics, LinearDynamics, ObjectPose
                                     FixedModel, JacobianModel)}
 LEARNED = ('membrane', 'linear', 'object_pose')
 CORRECTED = ('membrane', 'object_pose')  # the models with a grasp-pose correction head
+READOUT_KINDS = ('membrane', 'linear')  # the models that predict membrane embeddings
+# the pivoting cost's goal is the angle in hand, which the readout gives; the drawing cost
+# needs the nib's position, which it does not
+READOUT_TASKS = ('pivoting',)
 
 
-def make_model(kind, autoencoder=None, normalization=None, grasp_correction=False):
+def make_model(kind, autoencoder=None, normalization=None, grasp_correction=False,
+               pose_readout=False):
     """Return a model of a kind of MODEL_KINDS.
 
     `grasp_correction`: apply the learned grasp-pose correction (models that have one).
+    `pose_readout`: give it a `PoseReadout` (membrane and linear models).
     """
     if kind not in MODELS:
         raise ValueError(f'unknown model {kind!r}; models: {MODEL_KINDS}')
     model = MODELS[kind](autoencoder, normalization)
     model.grasp_correction = grasp_correction and kind in CORRECTED
+    if pose_readout and kind in READOUT_KINDS:
+        model.readout = PoseReadout()
     return model
 
 

@@ -49,3 +49,11 @@ def transform_error(transform_a, transform_b, points):
     difference = transform_a - transform_b
     moved = points @ difference[..., :3, :3].transpose(-1, -2) + difference[..., None, :3, 3]
     return (moved ** 2).sum(-1).mean(-1)
+
+
+def tool_angles(transform):
+    """Return tool angles in hand (rad) of T_grasp_tool tensors (..., 4, 4).
+
+    bubble_msgs_py.pose.tool_angle's convention, on the tensors' device.
+    """
+    return torch.atan2(transform[..., 1, 2], -transform[..., 2, 2])

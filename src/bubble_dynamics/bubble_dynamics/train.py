@@ -6,10 +6,11 @@
 Bags are found under each given folder (any folder with a metadata.yaml) and grouped by
 their task (the collector writes it into the bag). The tactile autoencoder is trained on
 every task, then frozen; each learned model (membrane, linear, object_pose) is trained per
-task; fixed and jacobian need no training. Every model is written as a checkpoint
-`<out>/<task>_<kind>.pt`, and its validation errors, on held-out transitions, on the
-unseen tools' bags and on the held-out families' bags (bubble_sim.procedural), are printed
-and written to `<out>/report.json`.
+task, then the pose readout of the pivoting membrane and linear models; fixed and jacobian
+need no training (`--dynamics-from DIR` reuses the dynamics of DIR's checkpoints and fits
+only the readouts). Every model is written as a checkpoint `<out>/<task>_<kind>.pt`, and its
+validation errors, on held-out transitions, on the unseen tools' bags and on the held-out
+families' bags (bubble_sim.procedural), are printed and written to `<out>/report.json`.
 """
 
 import argparse
@@ -21,9 +22,11 @@ import time
 
 from bubble_dynamics.checkpoint import CheckpointError, load_checkpoint, save_checkpoint
 from bubble_dynamics.dataset import DatasetError, load_transitions, Transitions
-from bubble_dynamics.models import LEARNED, make_model, MODEL_KINDS
+from bubble_dynamics.models import LEARNED, make_model, MODEL_KINDS, READOUT_KINDS
+from bubble_dynamics.models import READOUT_TASKS
 from bubble_dynamics.training import (AutoencoderModule, config_dict, DynamicsModule,
-                                      evaluate, fit, fit_normalization, TrainConfig)
+                                      evaluate, evaluate_readout, fit, fit_normalization,
+                                      ReadoutModule, TrainConfig)
 from bubble_msgs_py.bag import BagError, BagReader
 from bubble_msgs_py.bag.cell_bag import add_arguments, settings_from_arguments
 import lightning as L
@@ -76,6 +79,8 @@ def main(argv=None):
     parser.add_argument('--out', type=Path, required=True, help='output folder')
     parser.add_argument('--autoencoder-epochs', type=int, default=TrainConfig.autoencoder_epochs)
     parser.add_argument('--epochs', type=int, default=TrainConfig.dynamics_epochs)
+    parser.add_argument('--readout-epochs', type=int, default=TrainConfig.readout_epochs,
+                        help='epochs of the pose readout of the membrane and linear models')
     parser.add_argument('--batch-size', type=int, default=TrainConfig.batch_size)
     parser.add_argument('--seed', type=int, default=0)
     parser.add_argument('--pose-weight', type=float, default=TrainConfig.pose_weight,
@@ -86,12 +91,20 @@ def main(argv=None):
     parser.add_argument('--autoencoder', type=Path,
                         help='reuse the frozen autoencoder of this checkpoint instead of '
                         'training one')
+    parser.add_argument('--dynamics-from', type=Path, metavar='DIR',
+                        help="reuse the learned models' dynamics of DIR's checkpoints "
+                        '(<task>_<kind>.pt) instead of training them: only the pose '
+                        'readouts are fitted')
     parser.add_argument('--models', nargs='+', default=list(MODEL_KINDS),
                         choices=MODEL_KINDS, help='the models to train and report')
     add_arguments(parser)
     args = parser.parse_args(argv)
+    if args.dynamics_from and not args.autoencoder:
+        parser.error('--dynamics-from needs --autoencoder: the autoencoder its checkpoints '
+                     'were trained with')
     config = TrainConfig(autoencoder_epochs=args.autoencoder_epochs,
-                         dynamics_epochs=args.epochs, batch_size=args.batch_size,
+                         dynamics_epochs=args.epochs, readout_epochs=args.readout_epochs,
+                         batch_size=args.batch_size,
                          seed=args.seed, pose_weight=args.pose_weight)
     L.seed_everything(config.seed, workers=True, verbose=False)
     start = time.monotonic()
@@ -138,7 +151,16 @@ def main(argv=None):
         rows = {}
         for kind in args.models:
             encoder = autoencoder if kind in TACTILE_MODELS else None
-            if kind in LEARNED:
+            trained = config_dict(config)
+            if kind in LEARNED and args.dynamics_from:
+                try:
+                    model, content = load_checkpoint(args.dynamics_from / f'{task}_{kind}.pt',
+                                                     kind=kind, task=task)
+                except CheckpointError as err:
+                    print(f'error: {err}', file=sys.stderr)
+                    return 1
+                trained = {**content['config'], 'readout_epochs': config.readout_epochs}
+            elif kind in LEARNED:
                 module = fit(DynamicsModule(kind, normalization, train.models, encoder,
                                             config), train, validation,
                              config.dynamics_epochs, out, f'{task}_{kind}', config,
@@ -146,11 +168,20 @@ def main(argv=None):
                 model = module.model.cpu()
             else:
                 model = make_model(kind, encoder, normalization)
+            if kind in READOUT_KINDS and task in READOUT_TASKS:
+                model = fit(ReadoutModule(model, train.models, config), train, validation,
+                            config.readout_epochs, out, f'{task}_{kind}_readout', config,
+                            args.devices, progress).model.cpu()
             row = {'validation': metrics(evaluate(model, validation.models, validation))}
             for name, test in tests.items():
                 if task in test:
                     row[name] = metrics(evaluate(model, test[task].models, test[task]))
-            save_checkpoint(out / f'{task}_{kind}.pt', model, task, config_dict(config), row)
+            if model.readout is not None:
+                for name, transitions in (('validation', validation), *(
+                        (name, test[task]) for name, test in tests.items() if task in test)):
+                    row[name]['readout_angle_rms_deg'] = evaluate_readout(
+                        model, transitions.models, transitions)
+            save_checkpoint(out / f'{task}_{kind}.pt', model, task, trained, row)
             rows[kind] = row
             print(f'{task} {kind}: {json.dumps(row)}', flush=True)
         report['tasks'][task] = rows

@@ -14,6 +14,10 @@ The grasp-pose term a3 is the paper's 0 (its stiff impedance makes the robot's m
 rigid): the models' grasp-pose correction is then neither trained nor applied, and the grasp
 follows the robot action model. With `pose_weight` > 0 the term is the grasp pose's error in
 mm^2 of position plus deg^2 of rotation (axis-angle), and the trained correction is applied.
+After a pivoting membrane or linear model (models.READOUT_TASKS), its pose readout
+(models.PoseReadout; ours) is fitted with the model frozen: on every observed state with a
+recorded tool pose, current and next, the squared error of the readout's (cos, sin) against
+the recorded tool angle's (rad^2 for small errors). The dynamics train exactly as without it.
 Adam, lr 1e-3, betas (0.9, 0.999); the weights with the lowest validation loss are kept
 (Lightning's ModelCheckpoint). Lightning runs the loops, the progress bar, the CSV logs
 and, for users who have them, several GPUs (`devices`).
@@ -24,8 +28,10 @@ import logging
 import math
 import warnings
 
-from bubble_dynamics.models import make_model, Normalization, TactileAutoencoder
-from bubble_dynamics.models import tool_pose_loss
+from bubble_dynamics.models import make_model, Normalization, PoseReadout, TactileAutoencoder
+from bubble_dynamics.models import State, tool_pose_loss
+from bubble_dynamics.poses import tool_angles
+from bubble_perception.se3_torch import pose6_to_matrix
 import lightning as L
 import torch
 from torch.utils.data import DataLoader, TensorDataset
@@ -56,6 +62,7 @@ class TrainConfig:
     batch_size: int = 256
     autoencoder_epochs: int = 60
     dynamics_epochs: int = 100
+    readout_epochs: int = 60
     seed: int = 0
 
 
@@ -166,6 +173,66 @@ class DynamicsModule(L.LightningModule):
         return torch.optim.Adam(params, lr=self.config.lr, betas=self.config.betas)
 
 
+def readout_losses(model, models, data):
+    """Return {'readout': (cos, sin) squared error, 'angle_rms_deg'} of a batch dict.
+
+    Over the batch's observed states, current and next, that have a recorded tool pose;
+    the object embeddings of the frozen model's PointNet. `model` has a PoseReadout.
+    """
+    with torch.no_grad():
+        z = model.embed_objects(models)[data['tool']]
+    losses, errors = [], []
+    for prefix in ('', 'next_'):
+        pose = data[f'{prefix}tool_pose']
+        known = ~torch.isnan(pose).any(-1)
+        state = model.observe(data[f'{prefix}tactile'], data[f'{prefix}wrench'])
+        state = State(state.wrench[known], None, state.embedding[known])
+        angle = tool_angles(pose6_to_matrix(pose[known]))
+        direction = model.read_out(state, z[known])
+        losses.append(((direction - torch.stack([angle.cos(), angle.sin()], -1)) ** 2)
+                      .sum(-1))
+        error = torch.atan2(direction[:, 1], direction[:, 0]) - angle
+        errors.append(torch.remainder(error + math.pi, 2 * math.pi) - math.pi)
+    loss, error = torch.cat(losses), torch.cat(errors)
+    if not len(loss):  # no tool pose recorded in this batch: nothing to fit
+        return {'readout': torch.zeros((), requires_grad=True), 'angle_rms_deg': 0.0}
+    return {'readout': loss.mean(),
+            'angle_rms_deg': math.degrees(float(error.detach().pow(2).mean().sqrt()))}
+
+
+class ReadoutModule(L.LightningModule):
+    """A trained membrane or linear model's pose readout, fitted with the model frozen.
+
+    `models` (T, P, 3): the tool models the batches' `tool` indices point into.
+    """
+
+    def __init__(self, model, models, config=TrainConfig()):
+        super().__init__()
+        model.requires_grad_(False)
+        model.readout = PoseReadout()
+        self.model, self.config = model, config
+        self.register_buffer('models', models)
+
+    def train(self, mode=True):
+        super().train(mode)
+        self.model.eval()  # frozen: batch norm keeps its statistics
+        self.model.readout.train(mode)
+        return self
+
+    def training_step(self, batch, index):
+        loss = readout_losses(self.model, self.models, batch_dict(batch))['readout']
+        self.log('train_loss', loss, prog_bar=True, on_epoch=True, on_step=False)
+        return loss
+
+    def validation_step(self, batch, index):
+        terms = readout_losses(self.model, self.models, batch_dict(batch))
+        self.log('val_loss', terms['readout'], prog_bar=True)
+
+    def configure_optimizers(self):
+        return torch.optim.Adam(self.model.readout.parameters(), lr=self.config.lr,
+                                betas=self.config.betas)
+
+
 def fit(module, train, validation, epochs, out_dir, name, config, devices='auto',
         progress=True):
     """Train a module with Lightning; load and return its best-validation weights."""
@@ -199,6 +266,20 @@ def evaluate(model, models, transitions, batch_size=1024):
                 sums[name] = sums.get(name, 0.0) + float(value) * len(data['action'])
             count += len(data['action'])
     return {name: value / count for name, value in sums.items()}
+
+
+def evaluate_readout(model, models, transitions, batch_size=1024):
+    """Return the pose readout's RMS angle error (deg) on transitions' observed states."""
+    model.eval()
+    squares, count = 0.0, 0
+    with torch.no_grad():
+        for batch in loader(transitions, batch_size, False):
+            data = batch_dict(batch)
+            known = sum(int((~torch.isnan(data[f'{p}tool_pose']).any(-1)).sum())
+                        for p in ('', 'next_'))
+            squares += readout_losses(model, models, data)['angle_rms_deg'] ** 2 * known
+            count += known
+    return math.sqrt(squares / count) if count else float('nan')
 
 
 def config_dict(config):

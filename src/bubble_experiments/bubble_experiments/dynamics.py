@@ -125,7 +125,8 @@ def main(argv=None):
     parser.add_argument('--held-out-tools', nargs='*', default=list(PROCEDURAL_HELD_OUT_TOOLS),
                         choices=PROCEDURAL_HELD_OUT_TOOLS)
     parser.add_argument('--epochs', type=int,
-                        help="epochs of the autoencoder and of each model (train's defaults)")
+                        help='epochs of the autoencoder, of each model and of each pose '
+                        "readout (train's defaults)")
     parser.add_argument('--max-lift-mm', type=float,
                         help='pivoting: the largest upward grasp move of a random action '
                         "(collection.PivotingPolicy; default: the action space's, as the "
@@ -173,7 +174,8 @@ def main(argv=None):
     if held_out and procedural_tasks:
         command += ['--held-out', str(args.out / 'held_out')]
     if args.epochs is not None:
-        command += ['--autoencoder-epochs', str(args.epochs), '--epochs', str(args.epochs)]
+        command += ['--autoencoder-epochs', str(args.epochs), '--epochs', str(args.epochs),
+                    '--readout-epochs', str(args.epochs)]
     return train(command, len(args.tasks) * len(MODEL_KINDS))
 
 
