@@ -33,7 +33,8 @@ BENCHMARKS = {
     'perception': ('perception.py', True,
                    [r'^membrane signature', r'^one live', r'^ICP']),
     'control step (table 4)': ('control_step.py', True,
-                               [r'^ +\d+ (fast|exact)', r'^ +N ', r'^paper']),
+                               [r'^ +\d+ (fast|exact|readout)', r'^ +N ', r'^readout against',
+                                r'^paper']),
 }
 
 

@@ -3,8 +3,10 @@
 The membrane dynamics model (the shipped pivoting checkpoint, or an untrained one with
 `--untrained`), a settled simulated state of marker_20, N x T predicted states through the
 observation model in one batch. Rows: N = 100 (the paper's), 300 and 1000 with `fast` ICP,
-and N = 100 with `exact` ICP, so that the fast path's gain shows. `--smoke`: N = 10 fast
-and exact, two repeats (a check that it runs; its numbers are not the benchmark's).
+and N = 100 with `exact` ICP, so that the fast path's gain shows; where the checkpoint has a
+pose readout, N = 100 and 1000 by readout (`predicted_pose` 'readout', no ICP), with its
+speed-up over fast ICP at N = 100 in the same run. `--smoke`: N = 10 of each, two repeats
+(a check that it runs; its numbers are not the benchmark's).
 
     .venv/bin/python benchmarks/control_step.py [--device cuda] [--untrained] [--smoke]
 """
@@ -64,19 +66,25 @@ def main():
     cell, signature, tactile, obs = settled_state()
     space = action_space('pivoting')
     goal = make_goal('pivoting', math.radians(20.0))
+    # (N, how predicted poses are read: an ICP mode or 'readout')
     rows = [(100, 'fast'), (300, 'fast'), (1000, 'fast'), (100, 'exact')]
-    repeats = {'fast': REPEATS, 'exact': 3}
+    readout = [(100, 'readout'), (1000, 'readout')] if model.readout is not None else []
+    repeats = {'fast': REPEATS, 'exact': 3, 'readout': REPEATS}
     if args.smoke:
-        rows, repeats = [(10, 'fast'), (10, 'exact')], {'fast': 2, 'exact': 2}
+        rows, readout = [(10, 'fast'), (10, 'exact')], [(10, 'readout')][:len(readout)]
+        repeats = dict.fromkeys(repeats, 2)
+    rows += readout
     print(f'control step on {args.device}, membrane dynamics ({source}), pivoting marker_20, '
           f'T=2, median of {repeats["fast"]} (exact: {repeats["exact"]})'
           + (' (smoke)' if args.smoke else ''))
-    print(f'{"N":>5s} {"ICP":6s} {"dynamics ms":>12s} {"pose est ms":>12s} {"cost ms":>9s} '
+    print(f'{"N":>5s} {"pose":7s} {"dynamics ms":>12s} {"pose est ms":>12s} {"cost ms":>9s} '
           f'{"total ms":>9s} {"vs paper 3.0 s":>15s}')
+    totals = {}
     for samples, mode in rows:
-        controller = MembraneController(
-            model, cell.tool.model_points(2048), space, goal, signature,
-            ControllerParams(num_samples=samples, icp_mode=mode), args.device)
+        params = (ControllerParams(num_samples=samples, predicted_pose='readout')
+                  if mode == 'readout' else ControllerParams(num_samples=samples, icp_mode=mode))
+        controller = MembraneController(model, cell.tool.model_points(2048), space, goal,
+                                        signature, params, args.device)
         controller.command(tactile, obs.wrench, obs.grasp_pose, obs.tool_pose, obs.width)
         runs = []
         for _ in range(repeats[mode]):
@@ -85,9 +93,14 @@ def main():
                 torch.cuda.synchronize()
             runs.append(dict(controller.timings))
         median = {k: float(np.median([r[k] for r in runs])) for k in PAPER_S}
-        print(f'{samples:5d} {mode:6s} {1e3 * median["dynamics_s"]:12.2f} '
+        totals[samples, mode] = median['total_s']
+        print(f'{samples:5d} {mode:7s} {1e3 * median["dynamics_s"]:12.2f} '
               f'{1e3 * median["pose_estimation_s"]:12.2f} {1e3 * median["cost_s"]:9.2f} '
               f'{1e3 * median["total_s"]:9.2f} {PAPER_S["total_s"] / median["total_s"]:13.1f}x')
+    if readout:
+        samples = readout[0][0]
+        print(f'readout against fast ICP at N = {samples}: '
+              f'{totals[samples, "fast"] / totals[samples, "readout"]:.1f}x faster')
     if args.device != 'cpu':
         print('(on CUDA the stage columns time the launch of their kernels; the total, which '
               'ends reading the action back, is the step)')

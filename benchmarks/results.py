@@ -205,6 +205,8 @@ def settings_label(data):
     iterations = data['params'].get('iterations', 1)
     if iterations != 1:
         sigma += f', {iterations} MPPI iterations'
+    if data['params'].get('predicted_pose', 'icp') != 'icp':
+        sigma += f', predicted pose by {data["params"]["predicted_pose"]}'
     goal = data.get('goal')
     if goal is None:
         return f'{sigma}, goal settings not recorded'

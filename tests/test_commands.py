@@ -67,7 +67,8 @@ def test_every_benchmark_runs_at_smoke_size(benchmarks):
     # Open3D is optional: its row, or one line saying why it is missing
     assert 'Open3D' in perception
     control = '\n'.join(report['benchmarks'][3]['rows'])
-    assert ' fast ' in control and ' exact ' in control
+    assert ' fast ' in control and ' exact ' in control and ' readout ' in control
+    assert 'readout against fast ICP' in control
     assert 'x real time' in '\n'.join(report['benchmarks'][4]['rows'])
 
 
@@ -164,6 +165,9 @@ def test_pivoting_cost_check_runs_at_smoke_size():
     jacobian = run('-m', 'bubble_experiments.pivoting_cost_check', '--smoke', '--method',
                    'jacobian', '--tool', 'spatula', '--icp-iterations', '5')
     assert 'jacobian: ' in jacobian.stdout and 'turn (from the start)' in jacobian.stdout
+    readout = run('-m', 'bubble_experiments.pivoting_cost_check', '--smoke',
+                  '--predicted-pose', 'readout')
+    assert 'membrane: ' in readout.stdout and 'lifting the grasp 2 mm or less' in readout.stdout
 
 
 @pytest.mark.slow

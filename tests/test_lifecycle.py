@@ -11,6 +11,7 @@ stamps order what it sent against the transitions whatever the delivery's delays
 from contextlib import contextmanager
 import time
 
+from bubble_dynamics.checkpoint import load_checkpoint, save_checkpoint, shipped_checkpoint
 from bubble_experiments.closed_loop import ClosedLoop
 from bubble_msgs_py.contract import (CARTESIAN_DELTA_CMD, DIAGNOSTICS, GRIPPER_WIDTH_CMD,
                                      TOOL_POSE)
@@ -179,6 +180,21 @@ def test_a_configure_with_a_missing_checkpoint_fails_and_the_controller_stays_un
         line = process.wait_for_line('configure failed', 10.0)
         assert line and str(missing) in line, process.output
         assert not lifecycle.transition('activate')  # not from unconfigured
+
+
+@pytest.mark.ros
+def test_a_readout_asked_of_a_checkpoint_without_one_fails_the_configure_in_one_line(
+        rclpy_context, tmp_path):
+    model, _ = load_checkpoint(shipped_checkpoint('pivoting', 'membrane'))
+    model.readout = None  # as a checkpoint trained before the pose readout
+    path = save_checkpoint(tmp_path / 'no_readout.pt', model, 'pivoting')
+    with lone_lifecycle(rclpy_context, ('model', 'membrane'), ('checkpoint', path),
+                        ('predicted_pose', 'readout')) as (process, lifecycle, _):
+        assert not lifecycle.transition('configure')
+        assert lifecycle.state() == State.PRIMARY_STATE_UNCONFIGURED
+        line = process.wait_for_line('configure failed', 10.0)
+        assert line and 'no trained pose readout' in line and str(path) in line, \
+            process.output
 
 
 @pytest.mark.ros

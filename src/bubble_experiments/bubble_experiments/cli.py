@@ -10,7 +10,7 @@ import sys
 import tempfile
 
 from bubble_experiments.cell_perception import checkpoint_path
-from bubble_mppi.controller import ControllerParams
+from bubble_mppi.controller import ControllerParams, PREDICTED_POSES
 from bubble_mppi.costs import GOALS
 import torch
 from tqdm import tqdm
@@ -42,7 +42,7 @@ def add_jobs_argument(parser):
 
 
 def add_sampling_arguments(parser):
-    """Add the controller's settings: MPPI's, and --turn-gain (`ControllerParams`)."""
+    """Add the controller's settings (`ControllerParams`): MPPI's, the predicted pose's."""
     defaults = ControllerParams()
     parser.add_argument('--samples', type=int, default=defaults.num_samples,
                         help='MPPI samples')
@@ -53,6 +53,10 @@ def add_sampling_arguments(parser):
                         help='MPPI noise as a fraction of each action range')
     parser.add_argument('--iterations', type=int, default=defaults.iterations,
                         help='MPPI rounds of sampling per action, for every method')
+    parser.add_argument('--predicted-pose', choices=PREDICTED_POSES,
+                        default=defaults.predicted_pose,
+                        help="membrane and linear models: a predicted state's tool pose by "
+                        "ICP on its maps (the paper's) or by the model's pose readout")
     parser.add_argument('--turn-gain', action=argparse.BooleanOptionalAction,
                         default=defaults.turn_gain,
                         help="scale each predicted pivoting turn by the episode's observed / "
@@ -63,7 +67,8 @@ def sampling_params(args):
     """Return the `ControllerParams` of `add_sampling_arguments`' options."""
     return ControllerParams(num_samples=args.samples, horizon=args.horizon,
                             lambda_=args.lambda_, sigma_fraction=args.sigma_fraction,
-                            iterations=args.iterations, turn_gain=args.turn_gain)
+                            iterations=args.iterations, turn_gain=args.turn_gain,
+                            predicted_pose=args.predicted_pose)
 
 
 def add_goal_arguments(parser, task):

@@ -1,17 +1,20 @@
 """Check that the controller's rollout ranks pivoting actions as the simulated cell does.
 
     pivoting_cost_check [--goal 70] [--actions 300] [--method membrane] [--tool marker_20]
+                        [--checkpoint PATH] [--predicted-pose readout]
                         [--smoke]
 
 From the settled start (the tool at 45 degrees in hand, straight grasp), draws random
 actions (widths in the controller's band), simulates each from a copy of the cell for the
 true tool angle after it, and scores the same actions with the controller's one-step
-rollout (the method's dynamics -> predicted maps -> ICP -> cost, or the predicted tool
-pose of object_pose and jacobian). Prints how well the predicted angles and turns follow
-the true ones, and the true angles reached by the ten actions each
-cost ranks best: the controller's orientation-only goal, and the goal that also keeps the
-tool's position in hand as well. `--smoke`: 12 actions (a check that it runs; too few for
-the correlation to mean anything).
+rollout (the method's dynamics -> predicted maps -> ICP -> cost, or its pose readout with
+`--predicted-pose readout`, or the predicted tool pose of object_pose and jacobian).
+Prints how well the predicted angles and turns follow the true ones, over every action and
+over those that lift the grasp no more than a pressed closed loop does, and the true angles
+reached by the ten actions each cost ranks best: the controller's orientation-only goal,
+and the goal that also keeps the tool's position in hand as well. `--checkpoint`: a
+checkpoint of one's own. `--smoke`: 12 actions (a check that it runs; too few for the
+correlation to mean anything).
 """
 
 import argparse
@@ -21,7 +24,7 @@ import math
 from bubble_dynamics.checkpoint import load_checkpoint, shipped_checkpoint
 from bubble_dynamics.poses import transform_error
 from bubble_experiments.report import turn_gain
-from bubble_mppi.controller import ControllerParams, MembraneController
+from bubble_mppi.controller import ControllerParams, MembraneController, PREDICTED_POSES
 from bubble_mppi.costs import make_goal, pressing_wrench
 from bubble_msgs_py.contract import SIDES
 from bubble_msgs_py.pose import tool_angle
@@ -31,6 +34,8 @@ from bubble_perception.signature import MembraneSignature
 from bubble_sim.cell import CellConfig, SimulatedCell
 import numpy as np
 import torch
+
+PRESSED_LIFT = 0.002  # m: the actions that keep a pivoting tool pressed lift no more
 
 
 class Spy:
@@ -52,8 +57,14 @@ def main(argv=None):
     parser.add_argument('--method', default='membrane',
                         choices=('membrane', 'linear', 'object_pose', 'fixed', 'jacobian'))
     parser.add_argument('--tool', default='marker_20')
+    parser.add_argument('--checkpoint', metavar='PATH',
+                        help="the method's checkpoint instead of the shipped one")
     parser.add_argument('--icp-iterations', type=int, default=ControllerParams.icp_iterations,
                         help='ICP iterations for predicted states')
+    parser.add_argument('--predicted-pose', choices=PREDICTED_POSES,
+                        default=ControllerParams.predicted_pose,
+                        help='membrane and linear models: ICP on predicted maps or the pose '
+                        'readout')
     parser.add_argument('--smoke', action='store_true', help='12 actions (unless --actions)')
     if parser.parse_known_args(argv)[0].smoke:
         parser.set_defaults(actions=12)
@@ -66,12 +77,14 @@ def main(argv=None):
     signature.set_reference({s: [cell.cameras[s].depth_image(empty, cell.rng)
                                  for _ in range(10)] for s in SIDES})
     points = cell.tool.model_points(2048)
-    model, _ = load_checkpoint(shipped_checkpoint('pivoting', args.method))
+    model, _ = load_checkpoint(args.checkpoint or shipped_checkpoint('pivoting', args.method),
+                               kind=args.method, task='pivoting')
     goal = make_goal('pivoting', math.radians(args.goal))
     spy = Spy(goal)
     controller = MembraneController(model, points, cell.space, spy, signature,
                                     ControllerParams(num_samples=args.actions, horizon=1,
-                                                     icp_iterations=args.icp_iterations))
+                                                     icp_iterations=args.icp_iterations,
+                                                     predicted_pose=args.predicted_pose))
     cell.run_until_settled()
     frames = cell.render_depth()
     frame = signature.process({s: frames[s][0] for s in SIDES}, cell.state.width)
@@ -116,6 +129,13 @@ def main(argv=None):
           f'{np.median(np.abs(predicted - true)):.2f} deg; turn (from the start), RMS error '
           f'{np.sqrt(np.mean((predicted_turn - turn) ** 2)):.2f} deg, gain k '
           f'{turn_gain(predicted_turn, turn):.2f}')
+    pressed = np.array(actions)[:, 2] <= PRESSED_LIFT
+    if pressed.any():  # the actions a pressed closed loop takes (the lift-off penalty)
+        error = predicted_turn[pressed] - turn[pressed]
+        print(f'{args.method}: of these, the {pressed.sum()} actions lifting the grasp '
+              f'{PRESSED_LIFT * 1e3:g} mm or less: turn RMS error '
+              f'{np.sqrt(np.mean(error ** 2)):.2f} deg, gain k '
+              f'{turn_gain(predicted_turn[pressed], turn[pressed]):.2f}')
     near = np.argsort(np.abs(true - args.goal))[:5]
     for name, values in (('orientation-only goal (ours)', cost),
                          ('goal keeping the position in hand', old_cost)):

@@ -12,6 +12,14 @@ upsampled, imprinted, ICP), and the rotation that takes its pose to the live est
 corrects every predicted pose: the cost sees the predicted change from the live estimate
 rather than the path's offset.
 
+With `ControllerParams.predicted_pose` 'readout' (ours), a membrane or linear model's
+predicted states skip ICP too (the Fixed Model keeps it: its membranes do not move). Their
+tool angles in hand come from the model's pose readout (bubble_dynamics.models.PoseReadout)
+of the predicted embedding and wrench, less the readout of the current observed state: the
+tool is predicted to turn by that much from the live estimate about the grasp axis and to
+keep its place in hand. A predicted map whose imprint is too small for ICP is still charged
+NO_IMPRINT_COST.
+
 With `ControllerParams.turn_gain`, every predicted pivoting turn (the predicted angle in
 hand less the live estimate's) is scaled by the episode's turn gain (bubble_mppi.turn_gain),
 learnt from the turns that followed the actions sent so far.
@@ -26,7 +34,8 @@ from dataclasses import dataclass, field
 import math
 import time
 
-from bubble_dynamics.models import State
+from bubble_dynamics.models import READOUT_KINDS, State
+from bubble_dynamics.poses import tool_angles
 from bubble_mppi.costs import PivotingGoal
 from bubble_mppi.mppi import MPPI
 from bubble_mppi.turn_gain import TurnGain
@@ -45,6 +54,7 @@ import torch
 # the cost of a predicted state whose membranes show no imprint: its pose is unknown, so
 # it ranks below every state with one (1 m^2 of equation 1 is far beyond any real error)
 NO_IMPRINT_COST = 1.0
+PREDICTED_POSES = ('icp', 'readout')
 CONTROLLER_ICP_POINTS = 128
 PAPER_SIGMA_FRACTION = 0.3  # table 3's noise sigma, 30 % of each action's range
 
@@ -73,6 +83,9 @@ class ControllerParams:
     `turn_gain` (ours): scale each predicted pivoting turn by the episode's turn gain
     (bubble_mppi.turn_gain), for every method.
 
+    `predicted_pose` (ours): see the module docstring; 'readout' needs a membrane or linear
+    checkpoint with a trained pose readout.
+
     `iterations` (ours; the paper's is 1): rounds of sampling and update per action, each
     around the nominal sequence the one before moved, so one action can go further than
     one round of 10 % noise reaches.
@@ -92,20 +105,15 @@ class ControllerParams:
         'MPPI rounds of sampling per action (1: the paper)', (1, 100)))
     turn_gain: bool = field(default=False, metadata=parameter(
         "pivoting: scale each predicted turn by the episode's observed / predicted turns"))
+    predicted_pose: str = field(default='icp', metadata=parameter(
+        "membrane and linear models: a predicted state's tool pose by 'icp' on its decoded "
+        "maps (the paper) or by the model's pose 'readout'", choices=PREDICTED_POSES))
     icp_mode: str = field(default='fast', metadata=parameter(
         "'fast' or 'exact' correspondences for predicted states", choices=ICP_MODES))
     icp_iterations: int = field(default=IcpParams.iterations, metadata=parameter(
         'ICP iterations for predicted states', (1, 1000)))
     seed: int = field(default=0, metadata=parameter('seeds the MPPI sampling', SEED_RANGE))
     width_band: tuple = GRASP_WIDTH_BAND
-
-
-def _tool_angles(transform):
-    """Return tool angles in hand (rad) of T_grasp_tool tensors (..., 4, 4).
-
-    bubble_msgs_py.pose.tool_angle's convention, on the tensors' device.
-    """
-    return torch.atan2(transform[..., 1, 2], -transform[..., 2, 2])
 
 
 def _wrapped(angle):
@@ -139,9 +147,17 @@ class MembraneController:
                                       device=self.device)
         self.estimator = None
         self.observation = None
+        self.reads_out = False  # predicted poses by the model's pose readout
         if model.uses_tactile:
             if signature is None:
                 raise ValueError(f'the {model.kind} model needs the membrane signature')
+            # the Fixed Model's membranes do not move: its turn is the contact projection's
+            self.reads_out = (params.predicted_pose == 'readout'
+                              and model.kind in READOUT_KINDS)
+            if self.reads_out and model.readout is None:
+                raise ValueError(f"predicted_pose 'readout': this {model.kind} checkpoint has "
+                                 'no trained pose readout (train it with `train`), or use '
+                                 "'icp'")
             self.observation = PredictedObservation(signature, device=device)
             # no random start for predicted states: with it, the ICP's spread (rotation
             # about the grasp axis is weakly observable) would outweigh the differences
@@ -271,15 +287,18 @@ class MembraneController:
         wrench = torch.cat([s.wrench for s in states])
         dynamics_done = time.perf_counter()
         penalty = torch.zeros(count * horizon, device=self.device)
-        if self.observation is not None:
+        if self.reads_out:
+            tool, valid = self._read_predicted(current, states, actions, wrench)
+            penalty = torch.where(valid, penalty, torch.full_like(penalty, NO_IMPRINT_COST))
+        elif self.observation is not None:
             tool, valid = self._observe_predicted(current, states, actions, wrench, grasp)
             penalty = torch.where(valid, penalty, torch.full_like(penalty, NO_IMPRINT_COST))
         else:
             tool = pose6_to_matrix(torch.cat([s.tool_pose for s in states]))
         first = tool[:count]  # step-major: one action ahead
-        self._first_angles = _tool_angles(first)
+        self._first_angles = tool_angles(first)
         if self._gain != 1.0:  # a host float: no wait for the rollouts
-            turn = _wrapped(_tool_angles(tool) - _tool_angles(self._current_tool))
+            turn = _wrapped(tool_angles(tool) - tool_angles(self._current_tool))
             tool[:, :3, :3] = rotation_x((self._gain - 1.0) * turn) @ tool[:, :3, :3]
         estimated = time.perf_counter()
         cost = self.goal.cost(tool, wrench, grasp, self._current_tool, self.points) + penalty
@@ -307,6 +326,25 @@ class MembraneController:
         if not float(weights.sum()) > 0.0:
             return float('nan')
         return float(torch.atan2((weights * angles.sin()).sum(), (weights * angles.cos()).sum()))
+
+    def _read_predicted(self, current, states, actions, wrench):
+        """Return tool poses (N*T, 4, 4) and validity (N*T,) of predicted states by readout.
+
+        The turn from the current state's readout to each predicted state's, applied to
+        the live estimate about the grasp axis; valid where the decoded map's imprint has
+        as many points as the pose estimator needs.
+        """
+        embedding = torch.cat([s.embedding for s in states])
+        predicted = State(wrench, None, embedding)
+        z = self.z.expand(len(embedding), -1)
+        turn = _wrapped(self.model.read_angle(predicted, z)
+                        - self.model.read_angle(current, self.z))
+        tool = self._current_tool.expand(len(embedding), 4, 4).clone()
+        tool[:, :3, :3] = rotation_x(turn) @ tool[:, :3, :3]
+        widths = actions[:, :, 0].T.reshape(-1)  # step-major, as the states
+        imprint = self.observation.imprint(self.model.decode(predicted), widths)
+        valid = imprint.mask.sum(1) >= self.estimator.params.min_imprint_points
+        return tool, valid
 
     def _observe_predicted(self, current, states, actions, wrench, grasp):
         """Return tool poses (N*T, 4, 4) and validity (N*T,) of predicted states.
