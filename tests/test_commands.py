@@ -166,8 +166,13 @@ def test_pivoting_cost_check_runs_at_smoke_size():
                    'jacobian', '--tool', 'spatula', '--icp-iterations', '5')
     assert 'jacobian: ' in jacobian.stdout and 'turn (from the start)' in jacobian.stdout
     readout = run('-m', 'bubble_experiments.pivoting_cost_check', '--smoke',
-                  '--predicted-pose', 'readout')
+                  '--predicted-pose', 'readout', '--sources')
     assert 'membrane: ' in readout.stdout and 'lifting the grasp 2 mm or less' in readout.stdout
+    # the sources' last row is the path the controller took: the same error as its rollout
+    rollout = re.search(r'turn \(from the start\), RMS error ([\d.]+)', readout.stdout)
+    source = re.search(r'readout of the predicted states +([\d.]+)', readout.stdout)
+    assert rollout and source and rollout[1] == source[1], readout.stdout
+    assert "ICP of the cell's next maps, wrench and grasp" in readout.stdout
 
 
 @pytest.mark.slow

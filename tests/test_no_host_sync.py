@@ -44,16 +44,18 @@ HOT = {
     'bubble_mppi/bubble_mppi/mppi.py': [
         'MPPI.sample', 'MPPI._stepped_cost', 'MPPI.command', 'MPPI._update'],
     'bubble_mppi/bubble_mppi/controller.py': [
-        'repeat_state', '_tool_angles', '_wrapped', 'MembraneController._rollout_cost',
-        'MembraneController._observe_predicted'],
+        'repeat_state', '_wrapped', 'MembraneController._rollout_cost',
+        'MembraneController._read_predicted', 'MembraneController._observe_predicted',
+        'MembraneController.observe_maps'],
     'bubble_mppi/bubble_mppi/costs.py': ['PivotingGoal.cost', 'DrawingGoal.cost'],
     'bubble_dynamics/bubble_dynamics/models.py': [
         'DynamicsModel.decode', 'DynamicsModel._next_grasp', 'DynamicsModel._inputs',
         'MembraneDynamics.step', 'LinearDynamics.step', 'ObjectPoseDynamics.step',
         'FixedModel.step', 'JacobianModel.step', 'Normalization.forward',
-        'Normalization.inverse'],
+        'Normalization.inverse', 'PoseReadout.forward', 'DynamicsModel.read_out',
+        'DynamicsModel.read_angle'],
     'bubble_dynamics/bubble_dynamics/poses.py': [
-        'action_delta', 'robot_action', 'transform_error'],
+        'action_delta', 'robot_action', 'transform_error', 'tool_angles'],
 }
 READ_BACK = {'item', 'cpu', 'numpy', 'tolist', 'nonzero'}
 TRUTH = {'any', 'all'}  # a Python truth value of these is a read back

@@ -1,7 +1,7 @@
 """Check that the controller's rollout ranks pivoting actions as the simulated cell does.
 
     pivoting_cost_check [--goal 70] [--actions 300] [--method membrane] [--tool marker_20]
-                        [--checkpoint PATH] [--predicted-pose readout]
+                        [--checkpoint PATH] [--predicted-pose readout] [--sources]
                         [--smoke]
 
 From the settled start (the tool at 45 degrees in hand, straight grasp), draws random
@@ -12,9 +12,10 @@ rollout (the method's dynamics -> predicted maps -> ICP -> cost, or its pose rea
 Prints how well the predicted angles and turns follow the true ones, over every action and
 over those that lift the grasp no more than a pressed closed loop does, and the true angles
 reached by the ten actions each cost ranks best: the controller's orientation-only goal,
-and the goal that also keeps the tool's position in hand as well. `--checkpoint`: a
-checkpoint of one's own. `--smoke`: 12 actions (a check that it runs; too few for the
-correlation to mean anything).
+and the goal that also keeps the tool's position in hand as well. `--sources` separates the
+ICP path's error: the cell's own next maps, wrench and grasp, then each predicted in turn.
+`--checkpoint`: a checkpoint of one's own. `--smoke`: 12 actions (a check that it runs;
+too few for the correlation to mean anything).
 """
 
 import argparse
@@ -22,14 +23,16 @@ import copy
 import math
 
 from bubble_dynamics.checkpoint import load_checkpoint, shipped_checkpoint
-from bubble_dynamics.poses import transform_error
+from bubble_dynamics.models import READOUT_KINDS, State
+from bubble_dynamics.poses import tool_angles, transform_error
 from bubble_experiments.report import turn_gain
-from bubble_mppi.controller import ControllerParams, MembraneController, PREDICTED_POSES
+from bubble_mppi.controller import (ControllerParams, MembraneController, PREDICTED_POSES,
+                                    repeat_state)
 from bubble_mppi.costs import make_goal, pressing_wrench
 from bubble_msgs_py.contract import SIDES
 from bubble_msgs_py.pose import tool_angle
 from bubble_perception.pose_estimation import PoseEstimator
-from bubble_perception.se3_torch import rotation_x
+from bubble_perception.se3_torch import pose6_to_matrix, rotation_x
 from bubble_perception.signature import MembraneSignature
 from bubble_sim.cell import CellConfig, SimulatedCell
 import numpy as np
@@ -49,6 +52,48 @@ class Spy:
         return self.goal.cost(tool_pose, wrench, grasp_pose, current_tool_pose, points)
 
 
+def print_sources(controller, state, actions, reached, turn, start, pressed):
+    """Print the turn error of each source of a predicted state's pose (see --sources).
+
+    actions (A, 4); reached: per action the cell's (tactile (2, 20, 25), wrench (6,),
+    T_base_grasp (4, 4)) after it; turn (A,) the true turns (deg); start the live estimate
+    (deg); pressed (A,) the actions of a pressed closed loop.
+    """
+    model, count = controller.model, len(actions)
+    as_batch = lambda values: torch.as_tensor(np.array(values), dtype=torch.float32)  # noqa
+    maps, wrench, grasp = (as_batch([r[k] for r in reached]) for k in range(3))
+    action = as_batch(actions)
+    predicted = model.step(repeat_state(state, count), controller.z.expand(count, -1), action)
+    decoded = model.decode(State(None, None, predicted.embedding))
+    autoencoded = model.autoencoder.decode(model.autoencoder.encode(maps))
+    icp = {"the cell's next maps, wrench and grasp": (maps, wrench, grasp),
+           'the same maps through the autoencoder': (autoencoded, wrench, grasp),
+           "predicted maps, the cell's wrench and grasp": (decoded, wrench, grasp),
+           "predicted maps and grasp, the cell's wrench": (
+               decoded, wrench, pose6_to_matrix(predicted.grasp_pose)),
+           'predicted maps, wrench and grasp (the controller)': (
+               decoded, predicted.wrench, pose6_to_matrix(predicted.grasp_pose))}
+    angles = {f'ICP of {name}': tool_angles(controller.observe_maps(
+        state, *inputs[:1], action[:, 0], *inputs[1:])[0]) for name, inputs in icp.items()}
+    if model.readout is not None:
+        z = controller.z.expand(count, -1)
+        now = model.read_angle(state, controller.z)
+        for name, embedding, force in (("the cell's next maps", model.autoencoder.encode(maps),
+                                        wrench),
+                                       ('the predicted states', predicted.embedding,
+                                        predicted.wrench)):
+            angles[f'readout of {name}'] = (math.radians(start)
+                                            + model.read_angle(State(force, None, embedding), z)
+                                            - now)
+    print(f'{model.kind}: turn RMS error (deg) by the source of the pose, all actions | '
+          f'those lifting {PRESSED_LIFT * 1e3:g} mm or less')
+    for name, angle in angles.items():
+        error = np.degrees(np.remainder(angle.numpy() - math.radians(start) + math.pi,
+                                        2 * math.pi) - math.pi) - turn
+        print(f'  {name:58s} {np.sqrt(np.mean(error ** 2)):6.2f} | '
+              f'{np.sqrt(np.mean(error[pressed] ** 2)) if pressed.any() else math.nan:6.2f}')
+
+
 def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.split('\n')[0])
     parser.add_argument('--goal', type=float, default=70.0, help='goal tool angle (deg)')
@@ -65,6 +110,10 @@ def main(argv=None):
                         default=ControllerParams.predicted_pose,
                         help='membrane and linear models: ICP on predicted maps or the pose '
                         'readout')
+    parser.add_argument('--sources', action='store_true',
+                        help='membrane and linear models: the turn error of the ICP path on '
+                        "the cell's own next maps, wrench and grasp, then with each of "
+                        "them predicted (and of the pose readout on the cell's maps)")
     parser.add_argument('--smoke', action='store_true', help='12 actions (unless --actions)')
     if parser.parse_known_args(argv)[0].smoke:
         parser.set_defaults(actions=12)
@@ -95,7 +144,8 @@ def main(argv=None):
         torch.as_tensor(observation.grasp_pose, dtype=torch.float32)[None])
     pose = live.transform[0].numpy()
     rng = np.random.default_rng(args.seed)
-    actions, true = [], []
+    actions, true, reached = [], [], []
+    sources = args.sources and args.method in READOUT_KINDS
     for _ in range(args.actions):
         action = rng.uniform(cell.space.low, cell.space.high)
         action[0] = cell.state.width + rng.uniform(*ControllerParams.width_band)
@@ -104,6 +154,12 @@ def main(argv=None):
         trial.run_until_settled()
         actions.append(action)
         true.append(math.degrees(trial.tool_angle))
+        if sources:  # the state reached as the perception sees it
+            frames = trial.render_depth()
+            after = trial.observe()
+            reached.append((signature.process({s: frames[s][0] for s in SIDES},
+                                              trial.state.width).tactile,
+                            after.wrench, after.grasp_pose))
     true = np.array(true)
     # one command sets up the controller's state as in the loop; then score every action
     controller.command(frame.tactile.numpy(), observation.wrench, observation.grasp_pose,
@@ -136,6 +192,8 @@ def main(argv=None):
               f'{PRESSED_LIFT * 1e3:g} mm or less: turn RMS error '
               f'{np.sqrt(np.mean(error ** 2)):.2f} deg, gain k '
               f'{turn_gain(predicted_turn[pressed], turn[pressed]):.2f}')
+    if sources:
+        print_sources(controller, state, np.array(actions), reached, turn, start, pressed)
     near = np.argsort(np.abs(true - args.goal))[:5]
     for name, values in (('orientation-only goal (ours)', cost),
                          ('goal keeping the position in hand', old_cost)):

@@ -354,10 +354,19 @@ class MembraneController:
         """
         # the N x T predicted embeddings, decoded as one batch
         predicted = State(None, None, torch.cat([s.embedding for s in states]))
-        tactile = torch.cat([self.model.decode(predicted), self.model.decode(current)])
-        widths = torch.cat([actions[:, :, 0].T.reshape(-1),  # step-major, as the states
-                            self._width_tensor])
-        imprint = self.observation.imprint(tactile, widths)
+        widths = actions[:, :, 0].T.reshape(-1)  # step-major, as the states
+        return self.observe_maps(current, self.model.decode(predicted), widths, wrench, grasp)
+
+    def observe_maps(self, current, tactile, widths, wrench, grasp):
+        """Return tool poses (B, 4, 4) and validity (B,) of tactile maps by the ICP path.
+
+        tactile (B, 2, 20, 25) m at commanded widths (B,) m, with wrenches (B, 6) and grasp
+        poses T_base_grasp (B, 4, 4): what `_observe_predicted` does with decoded maps, for
+        any maps (pivoting_cost_check feeds it the cell's own, to separate the path's error
+        from the model's). `current`: the batch-1 `State` of the last command's observation.
+        """
+        tactile = torch.cat([tactile, self.model.decode(current)])
+        imprint = self.observation.imprint(tactile, torch.cat([widths, self._width_tensor]))
         estimate = self.estimator.estimate(
             imprint.points, imprint.mask, torch.cat([wrench, current.wrench]),
             torch.cat([grasp, pose6_to_matrix(current.grasp_pose)]),
