@@ -16,7 +16,7 @@ from bubble_msgs_py.pose import (matrix_to_pose_stamped, pose_stamped_to_matrix,
 from bubble_msgs_py.se3 import (axis_angle_to_matrix, is_rotation, matrix_to_pose6,
                                 matrix_to_quaternion, pose6_to_matrix, quaternion_to_matrix)
 from bubble_msgs_py.sync import ApproximateTimeSynchronizer
-from hypothesis import given, HealthCheck, settings, strategies as st
+from hypothesis import example, given, HealthCheck, settings, strategies as st
 from hypothesis.extra.numpy import arrays
 import numpy as np
 import pytest
@@ -94,6 +94,7 @@ events = st.lists(st.tuples(st.integers(0, 2), st.integers(0, 10**9)), max_size=
 
 
 @given(events, st.integers(1, 5), st.integers(0, 10**8))
+@example(added=[(0, 0), (0, 0), (1, 0), (1, 0), (2, 0), (2, 1)], queue=2, slop=1)  # repeats
 def test_the_synchroniser_emits_sets_within_the_slop_in_time_order(added, queue, slop):
     sync = ApproximateTimeSynchronizer(3, queue_size=queue, slop_ns=slop)
     last = [-1] * 3

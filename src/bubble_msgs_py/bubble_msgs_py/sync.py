@@ -3,8 +3,8 @@
 message_filters is not on PyPI, so this stands in for its ApproximateTimeSynchronizer.
 Policy (first acceptable set): each arriving message is a pivot; from every other input's
 queue the message nearest the pivot in time is taken; if all are present and their stamps
-span at most `slop`, the set is emitted at once and it and everything older leave the
-queues. A message older than the last one emitted from its input is dropped (out of
+span at most `slop`, the set is emitted at once and it and everything as old or older
+leave the queues. A message older than the last one emitted from its input is dropped (out of
 order), as is the oldest message of a full queue. Both are counted, for diagnostics.
 
 A clock that jumps back (a restarted cell or bag, or a bogus future stamp that was
@@ -96,8 +96,11 @@ class ApproximateTimeSynchronizer:
         if max(chosen_stamps) - min(chosen_stamps) > self.slop_ns:
             return None
         group = tuple(items[i] for items, i in zip(self._items, chosen))
-        for k, i in enumerate(chosen):
-            self._last_emitted[k] = self._stamps[k][i]
-            del self._stamps[k][:i + 1], self._items[k][:i + 1]
+        for k, emitted in enumerate(chosen_stamps):
+            self._last_emitted[k] = emitted
+            # a message stamped the same as the one emitted leaves too: emitted later it
+            # would repeat that stamp, which an input's sets never do
+            kept = bisect.bisect_right(self._stamps[k], emitted)
+            del self._stamps[k][:kept], self._items[k][:kept]
         self.stats.emitted += 1
         return group
