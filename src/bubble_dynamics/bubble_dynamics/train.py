@@ -168,7 +168,11 @@ def main(argv=None):
                 model = module.model.cpu()
             else:
                 model = make_model(kind, encoder, normalization)
-            if kind in READOUT_KINDS and task in READOUT_TASKS:
+            posed = int((~train.tool_pose.isnan().any(-1)).sum())
+            if kind in READOUT_KINDS and task in READOUT_TASKS and not posed:
+                print(f'{task} {kind}: no tool pose recorded in the training bags, so no pose '
+                      'readout', flush=True)
+            elif kind in READOUT_KINDS and task in READOUT_TASKS:
                 model = fit(ReadoutModule(model, train.models, config), train, validation,
                             config.readout_epochs, out, f'{task}_{kind}_readout', config,
                             args.devices, progress).model.cpu()

@@ -194,6 +194,9 @@ def main(argv=None):
               f'{turn_gain(predicted_turn[pressed], turn[pressed]):.2f}')
     if sources:
         print_sources(controller, state, np.array(actions), reached, turn, start, pressed)
+    elif args.sources:
+        print(f'--sources: {args.method} predicts no membranes; only '
+              f'{" and ".join(READOUT_KINDS)} do')
     near = np.argsort(np.abs(true - args.goal))[:5]
     for name, values in (('orientation-only goal (ours)', cost),
                          ('goal keeping the position in hand', old_cost)):
