@@ -132,10 +132,12 @@ def test_a_lossy_link_and_a_blackout_stop_the_controller_and_it_recovers():
         assert loop.start_with_empty_membranes(), loop.watcher.reporting
         ended = lambda: [t for t, state in changes if state == 'flowing'][1:]  # noqa: E731
         loop.refeeds = 0  # a tool that slipped out in the blackout leaves nothing to estimate
-        assert loop.spin_until(
-            lambda: ended() and (refed(loop) or steps_since(loop, ended()[0])), 180), (
-                changes, loop.refeeds, loop.processes['pose_estimator'].output[-2000:],
-                loop.processes['controller'].output[-3000:])
+        recovered = loop.spin_until(
+            lambda: ended() and (refed(loop) or steps_since(loop, ended()[0])), 180)
+        if not recovered:  # printed whole: an assertion's message is shortened in the report
+            for name in ('fault_injector', 'pose_estimator', 'controller'):
+                print(f'--- {name} ---\n{loop.processes[name].output[-6000:]}')
+        assert recovered, (changes, loop.refeeds)
         began = [t for t, state in changes if state == 'blackout'][0]
         # From the controller's first report of stale input in the blackout (it reports every
         # second, stale until the flow resumes) to the flow's end it must send nothing.
