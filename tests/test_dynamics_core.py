@@ -178,12 +178,16 @@ def test_the_readout_learns_tool_angles_with_the_dynamics_frozen():
     frozen = {k: v.clone() for k, v in model.state_dict().items()}
     module = ReadoutModule(model, torch.randn(1, 64, 3) * 0.05)
     optimizer = module.configure_optimizers()
-    before = readout_losses(model, module.models, data)['angle_rms_deg']
+
+    def rms_deg():
+        error = readout_losses(model, module.models, data)['angle_error']
+        return math.degrees(float(error.pow(2).mean().sqrt()))
+    before = rms_deg()
     for _ in range(200):
         optimizer.zero_grad()
         readout_losses(model, module.models, data)['readout'].backward()
         optimizer.step()
-    after = readout_losses(model, module.models, data)['angle_rms_deg']
+    after = rms_deg()
     assert before > 45.0 and after < 10.0, (before, after)
     assert all(torch.equal(frozen[k], v) for k, v in model.state_dict().items() if k in frozen)
 

@@ -148,6 +148,7 @@ def main(argv=None):
     report = {'config': config_dict(config), 'tasks': {}}
     for task, (train, validation) in splits.items():
         normalization = fit_normalization(train)
+        posed = int((~train.tool_pose.isnan().any(-1)).sum())  # states with a tool pose
         rows = {}
         for kind in args.models:
             encoder = autoencoder if kind in TACTILE_MODELS else None
@@ -168,7 +169,6 @@ def main(argv=None):
                 model = module.model.cpu()
             else:
                 model = make_model(kind, encoder, normalization)
-            posed = int((~train.tool_pose.isnan().any(-1)).sum())
             if kind in READOUT_KINDS and task in READOUT_TASKS and not posed:
                 print(f'{task} {kind}: no tool pose recorded in the training bags, so no pose '
                       'readout', flush=True)

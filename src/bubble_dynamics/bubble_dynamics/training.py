@@ -174,9 +174,9 @@ class DynamicsModule(L.LightningModule):
 
 
 def readout_losses(model, models, data):
-    """Return {'readout': (cos, sin) squared error, 'angle_rms_deg'} of a batch dict.
+    """Return {'readout': (cos, sin) squared error, 'angle_error': (S,) rad} of a batch dict.
 
-    Over the batch's observed states, current and next, that have a recorded tool pose;
+    Over the batch's S observed states, current and next, that have a recorded tool pose;
     the object embeddings of the frozen model's PointNet. `model` has a PoseReadout.
     """
     with torch.no_grad():
@@ -193,11 +193,10 @@ def readout_losses(model, models, data):
                       .sum(-1))
         error = torch.atan2(direction[:, 1], direction[:, 0]) - angle
         errors.append(torch.remainder(error + math.pi, 2 * math.pi) - math.pi)
-    loss, error = torch.cat(losses), torch.cat(errors)
+    loss, error = torch.cat(losses), torch.cat(errors).detach()
     if not len(loss):  # no tool pose recorded in this batch: nothing to fit
-        return {'readout': torch.zeros((), requires_grad=True), 'angle_rms_deg': 0.0}
-    return {'readout': loss.mean(),
-            'angle_rms_deg': math.degrees(float(error.detach().pow(2).mean().sqrt()))}
+        return {'readout': torch.zeros((), requires_grad=True), 'angle_error': error}
+    return {'readout': loss.mean(), 'angle_error': error}
 
 
 class ReadoutModule(L.LightningModule):
@@ -271,15 +270,10 @@ def evaluate(model, models, transitions, batch_size=1024):
 def evaluate_readout(model, models, transitions, batch_size=1024):
     """Return the pose readout's RMS angle error (deg) on transitions' observed states."""
     model.eval()
-    squares, count = 0.0, 0
     with torch.no_grad():
-        for batch in loader(transitions, batch_size, False):
-            data = batch_dict(batch)
-            known = sum(int((~torch.isnan(data[f'{p}tool_pose']).any(-1)).sum())
-                        for p in ('', 'next_'))
-            squares += readout_losses(model, models, data)['angle_rms_deg'] ** 2 * known
-            count += known
-    return math.sqrt(squares / count) if count else float('nan')
+        errors = torch.cat([readout_losses(model, models, batch_dict(batch))['angle_error']
+                            for batch in loader(transitions, batch_size, False)])
+    return math.degrees(float(errors.pow(2).mean().sqrt())) if len(errors) else float('nan')
 
 
 def config_dict(config):

@@ -116,6 +116,15 @@ class ControllerParams:
     width_band: tuple = GRASP_WIDTH_BAND
 
 
+def reads_out(model, params):
+    """Return whether `params` (ControllerParams) read `model`'s predicted poses out.
+
+    Only models that predict membrane embeddings do: the Fixed Model's membranes do not
+    move, so its turn is the contact projection's and it keeps ICP.
+    """
+    return params.predicted_pose == 'readout' and model.kind in READOUT_KINDS
+
+
 def _wrapped(angle):
     """Return angles (rad, tensor) wrapped into [-pi, pi)."""
     return torch.remainder(angle + math.pi, 2 * math.pi) - math.pi
@@ -151,9 +160,7 @@ class MembraneController:
         if model.uses_tactile:
             if signature is None:
                 raise ValueError(f'the {model.kind} model needs the membrane signature')
-            # the Fixed Model's membranes do not move: its turn is the contact projection's
-            self.reads_out = (params.predicted_pose == 'readout'
-                              and model.kind in READOUT_KINDS)
+            self.reads_out = reads_out(model, params)
             if self.reads_out and model.readout is None:
                 raise ValueError(f"predicted_pose 'readout': this {model.kind} checkpoint has "
                                  'no trained pose readout (train it with `train`), or use '
@@ -287,11 +294,9 @@ class MembraneController:
         wrench = torch.cat([s.wrench for s in states])
         dynamics_done = time.perf_counter()
         penalty = torch.zeros(count * horizon, device=self.device)
-        if self.reads_out:
-            tool, valid = self._read_predicted(current, states, actions, wrench)
-            penalty = torch.where(valid, penalty, torch.full_like(penalty, NO_IMPRINT_COST))
-        elif self.observation is not None:
-            tool, valid = self._observe_predicted(current, states, actions, wrench, grasp)
+        if self.observation is not None:
+            observe = self._read_predicted if self.reads_out else self._observe_predicted
+            tool, valid = observe(current, states, actions, wrench, grasp)
             penalty = torch.where(valid, penalty, torch.full_like(penalty, NO_IMPRINT_COST))
         else:
             tool = pose6_to_matrix(torch.cat([s.tool_pose for s in states]))
@@ -327,12 +332,13 @@ class MembraneController:
             return float('nan')
         return float(torch.atan2((weights * angles.sin()).sum(), (weights * angles.cos()).sum()))
 
-    def _read_predicted(self, current, states, actions, wrench):
+    def _read_predicted(self, current, states, actions, wrench, grasp=None):
         """Return tool poses (N*T, 4, 4) and validity (N*T,) of predicted states by readout.
 
         The turn from the current state's readout to each predicted state's, applied to
         the live estimate about the grasp axis; valid where the decoded map's imprint has
-        as many points as the pose estimator needs.
+        as many points as the pose estimator needs. `grasp` is unused: the arguments are
+        `_observe_predicted`'s, so that the rollout calls either.
         """
         embedding = torch.cat([s.embedding for s in states])
         predicted = State(wrench, None, embedding)
@@ -343,8 +349,7 @@ class MembraneController:
         tool[:, :3, :3] = rotation_x(turn) @ tool[:, :3, :3]
         widths = actions[:, :, 0].T.reshape(-1)  # step-major, as the states
         imprint = self.observation.imprint(self.model.decode(predicted), widths)
-        valid = imprint.mask.sum(1) >= self.estimator.params.min_imprint_points
-        return tool, valid
+        return tool, self.estimator.enough_imprint(imprint.mask)
 
     def _observe_predicted(self, current, states, actions, wrench, grasp):
         """Return tool poses (N*T, 4, 4) and validity (N*T,) of predicted states.

@@ -38,8 +38,7 @@ import time
 
 from bubble_dynamics.checkpoint import CheckpointError, load_checkpoint, shipped_checkpoint
 from bubble_dynamics.collection import SettleDetector
-from bubble_dynamics.models import READOUT_KINDS
-from bubble_mppi.controller import ControllerParams, MembraneController
+from bubble_mppi.controller import ControllerParams, MembraneController, reads_out
 from bubble_mppi.costs import make_goal
 from bubble_mppi.goal_hold import DEFAULT_TOLERANCE_DEG, goal_hold
 from bubble_mppi.pseudo_random import PseudoRandomPolicy
@@ -200,8 +199,7 @@ class ControllerNode(ManagedNode):
             raise StartupError(str(err)) from None
         self.space, self.model, self.calibration = space, model, loaded
         self.params = dataclass_from_parameters(ControllerParams, self.param)
-        if (self.params.predicted_pose == 'readout' and model is not None
-                and model.kind in READOUT_KINDS and model.readout is None):
+        if model is not None and reads_out(model, self.params) and model.readout is None:
             raise StartupError(f"predicted_pose 'readout': {path} has no trained pose "
                                "readout; retrain it with `train` or set predicted_pose 'icp'")
         self.random = PseudoRandomPolicy(self.space, self.task, self.param('seed'))

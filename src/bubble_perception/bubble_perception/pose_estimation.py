@@ -85,8 +85,11 @@ class PoseEstimator:
         pivot = (points * weights).sum(1) / weights.sum(1).clamp(min=1)
         transform = project_to_surface(result.transform, self.model, point, normal, contact,
                                        pivot)
-        valid = mask.sum(1) >= self.params.min_imprint_points
-        return PoseEstimate(transform, contact, result.rmse, valid)
+        return PoseEstimate(transform, contact, result.rmse, self.enough_imprint(mask))
+
+    def enough_imprint(self, mask):
+        """Return (B,) bool: the imprints of masks (B, M) have enough points for a pose."""
+        return mask.sum(1) >= self.params.min_imprint_points
 
 
 class AxisPrior:
