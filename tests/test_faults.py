@@ -51,11 +51,22 @@ def steps_since(loop, t):
     return [s for s in loop.watcher.steps if s['arrival_s'] > t]
 
 
+# simulated seconds without a tool pose estimate after which the tool has left the
+# membranes' view: slid across them off their edge, a tool still counts as in the
+# simulated cell's grasp (it loses one that slides out along its axis), the pose
+# estimator finds too small an imprint, and a person would feed it again
+UNSEEN_S = 5.0
+
+
 def refed(loop):
-    """Feed the tool again if the controller let it slip out (as the user would)."""
-    if loop.watcher.dropped:
+    """Feed the tool again if it left the grasp or the membranes' view (as the user would)."""
+    watcher = loop.watcher
+    unseen = (watcher.estimate_stamp is not None and watcher.truth_stamp is not None
+              and watcher.truth_stamp - watcher.estimate_stamp > UNSEEN_S * 1e9)
+    if watcher.dropped or unseen:
         loop.refeeds += 1
         assert loop.refeed()
+        watcher.estimate_stamp = None  # the reset restarts the simulated clock
     return False
 
 
@@ -135,8 +146,9 @@ def test_a_lossy_link_and_a_blackout_stop_the_controller_and_it_recovers():
         recovered = loop.spin_until(
             lambda: ended() and (refed(loop) or steps_since(loop, ended()[0])), 180)
         if not recovered:  # printed whole: an assertion's message is shortened in the report
-            for name in ('fault_injector', 'pose_estimator', 'controller'):
-                print(f'--- {name} ---\n{loop.processes[name].output[-6000:]}')
+            print(f'in grasp {loop.watcher.in_grasp}, held {loop.watcher.held}')
+            for name, process in loop.processes.items():
+                print(f'--- {name} ---\n{process.output[-6000:]}')
         assert recovered, (changes, loop.refeeds)
         began = [t for t, state in changes if state == 'blackout'][0]
         # From the controller's first report of stale input in the blackout (it reports every
