@@ -6,15 +6,19 @@ its smallest size; the checks are on what it wrote and printed, never on its tim
 """
 
 import json
+import math
 from pathlib import Path
 import re
 import shutil
 import subprocess
 import sys
 
+from bubble_dynamics.dataset import transitions_from_bag
 from bubble_mppi.controller import ControllerParams, PAPER_SIGMA_FRACTION
 from bubble_mppi.costs import DrawingGoal, LIFT_OFF_WEIGHT, PIVOTING_PRESS_FORCE
 from bubble_mppi.evaluation import DRAWING_BREAKDOWN, PIVOTING_BREAKDOWN
+from bubble_msgs_py.pose import tool_angle
+from bubble_msgs_py.se3 import pose6_to_matrix
 import pytest
 import torch
 
@@ -178,9 +182,15 @@ def test_pivoting_cost_check_runs_at_smoke_size():
 @pytest.mark.slow
 @pytest.mark.ros
 def test_dynamics_collects_and_trains_at_smoke_size(tmp_path):
-    done = run('-m', 'bubble_experiments.dynamics', '--smoke', '--out', tmp_path)
+    done = run('-m', 'bubble_experiments.dynamics', '--smoke', '--out', tmp_path,
+               '--feed-range-deg', '150')
     for task in ('pivoting', 'drawing'):
         assert (tmp_path / 'train' / f'{task}_marker_15' / 'metadata.yaml').exists()
+    # --feed-range-deg: B.1's start, the tool meets the table at 45 degrees either way
+    first = transitions_from_bag(tmp_path / 'train' / 'pivoting_marker_15').subset(
+        torch.tensor([0]))
+    in_hand = tool_angle(pose6_to_matrix(first.tool_pose[0].numpy()))
+    assert abs(math.degrees(abs(in_hand + float(first.grasp_pose[0, 3]))) - 45.0) < 5.0
     assert not (tmp_path / 'unseen').exists()
     assert (tmp_path / 'procedural' / 'pivoting_capsule_0' / 'metadata.yaml').exists()
     assert (tmp_path / 'held_out' / 'pivoting_ellipsoid_0' / 'metadata.yaml').exists()

@@ -1,5 +1,6 @@
 """The simulated cell's behaviour: in-hand mechanics, membranes, board, determinism."""
 
+from bubble_msgs_py.action_space import PIVOTING_CONTACT_ANGLE_DEG, PIVOTING_FEED_RANGE_DEG
 from bubble_msgs_py.pose import tool_angle
 from bubble_sim.cell import CellConfig, SimulatedCell
 from bubble_sim.tools import TOOLS, TRAINING_TOOLS, UNSEEN_TOOLS
@@ -89,6 +90,23 @@ def test_dragging_a_touching_marker_across_the_board_leaves_a_trace():
         cv2.aruco.getPredefinedDictionary(cv2.aruco.DICT_APRILTAG_36h11))
     _, ids, _ = detector.detectMarkers(cv2.cvtColor(image, cv2.COLOR_RGB2GRAY))
     assert ids is not None and sorted(ids.ravel()) == [0, 1, 2]
+
+
+@pytest.mark.parametrize('feed_range_deg', [PIVOTING_FEED_RANGE_DEG, 150.0])
+def test_the_b1_start_feeds_within_the_feed_range_and_meets_the_table_at_45_degrees(
+        feed_range_deg):
+    feeds = []
+    for seed in range(40):
+        cell = SimulatedCell(CellConfig(task='pivoting', feed_range_deg=feed_range_deg),
+                             seed=seed)
+        feed, grasp = np.degrees(cell.state.rest_angle), np.degrees(cell.state.arm_target[2])
+        assert abs(feed) <= feed_range_deg
+        assert abs(feed + grasp) == pytest.approx(PIVOTING_CONTACT_ANGLE_DEG)
+        lowest = cell.mechanics.lowest_point(cell.state, np.zeros(6))
+        assert lowest[2] == pytest.approx(0.0, abs=1e-9)  # just touching the table
+        feeds.append(feed)
+    # the range is used, not only its B.1 part
+    assert max(np.abs(feeds)) > 0.8 * feed_range_deg
 
 
 def test_a_tool_that_leaves_the_grasp_is_reported():

@@ -22,6 +22,8 @@ are not fit to ship.
 """
 
 import argparse
+from dataclasses import dataclass
+import math
 import os
 from pathlib import Path
 import re
@@ -47,12 +49,37 @@ ALL_TRAINING = TRAINING_TOOLS + PROCEDURAL_TRAINING_TOOLS
 PROGRESS = re.compile(r'collector: (\d+)/\d+ transitions')
 
 
-def collect(bag, task, tool, transitions, seed, bar, max_lift=None):
+@dataclass(frozen=True)
+class PivotingCollection:
+    """How pivoting is collected where it departs from B.1 (None: B.1's).
+
+    max_lift: the random actions' largest upward grasp move (m, collection.PivotingPolicy);
+    feed_range_deg: the tool's random feed angle in hand is within +- this (deg, CellConfig),
+    and the grasp turns it to meet the table at +-45 degrees (B.1's start; by default the
+    simulated cell's grasp is not turned, so the tool meets the table at its feed angle,
+    which at a feed beyond 90 degrees would point it away from the table).
+    """
+
+    max_lift: float = None
+    feed_range_deg: float = None
+
+    def cell(self):
+        """Return the simulated cell's parameter overrides."""
+        if self.feed_range_deg is None:
+            return {}
+        return {'feed_range_deg': self.feed_range_deg, 'initial_grasp_angle_deg': math.nan}
+
+    def collector(self):
+        """Return the collector's parameter overrides."""
+        return {} if self.max_lift is None else {'max_lift': self.max_lift}
+
+
+def collect(bag, task, tool, transitions, seed, bar, pivoting=PivotingCollection()):
     """Run sim_cell and the collector until `transitions` are in `bag`; return seconds.
 
-    `max_lift` (m): the pivoting policy's (collection.PivotingPolicy; None: the paper's).
-    Moves the progress bar `bar` on by the transitions collected (all of them at once for
-    a bag kept from an earlier run).
+    `pivoting`: a `PivotingCollection`, for the pivoting task only. Moves the progress bar
+    `bar` on by the transitions collected (all of them at once for a bag kept from an
+    earlier run).
     """
     if bag.exists():
         bar.write(f'{bag}: kept from an earlier run', file=sys.stdout)
@@ -65,11 +92,11 @@ def collect(bag, task, tool, transitions, seed, bar, max_lift=None):
     bar.set_postfix_str(f'{task}, {tool}')
     counted = 0
     with ProcessGroup() as group:
-        group.start('sim_cell', sim_cell_command(task, tool, seed))
-        overrides = ({'max_lift': max_lift} if max_lift is not None and task == 'pivoting'
-                     else {})
-        collector = group.start('collector', collector_command(task, partial, transitions,
-                                                               seed, tool=tool, **overrides))
+        if task != 'pivoting':
+            pivoting = PivotingCollection()
+        group.start('sim_cell', sim_cell_command(task, tool, seed, **pivoting.cell()))
+        collector = group.start('collector', collector_command(
+            task, partial, transitions, seed, tool=tool, **pivoting.collector()))
         deadline = start + 4 * 3600
         status = None
         while status is None and time.monotonic() < deadline:
@@ -131,6 +158,9 @@ def main(argv=None):
                         help='pivoting: the largest upward grasp move of a random action '
                         "(collection.PivotingPolicy; default: the action space's, as the "
                         'paper)')
+    parser.add_argument('--feed-range-deg', type=float,
+                        help="pivoting: the tool's random feed angle in hand is within +- "
+                        "this (default: B.1's 45; B.3's goals reach 150)")
     parser.add_argument('--collect-only', action='store_true')
     args = parse_args(parser, argv, SMOKE, 'dynamics')
     unseen_tools = UNSEEN_TOOLS if args.unseen > 0 else ()
@@ -144,23 +174,24 @@ def main(argv=None):
     bar = tqdm(total=planned, unit='transition', desc='collection', file=sys.stderr,
                dynamic_ncols=True)
     seconds = 0.0
-    max_lift = None if args.max_lift_mm is None else args.max_lift_mm / 1e3  # m
+    pivoting = PivotingCollection(
+        None if args.max_lift_mm is None else args.max_lift_mm / 1e3, args.feed_range_deg)
     for task in args.tasks:
         for tool in args.tools:
             seconds += collect(args.out / 'train' / f'{task}_{tool}', task, tool, per_tool,
-                               10 * ALL_TRAINING.index(tool) + 1, bar, max_lift)
+                               10 * ALL_TRAINING.index(tool) + 1, bar, pivoting)
         for i, tool in enumerate(unseen_tools):
             seconds += collect(args.out / 'unseen' / f'{task}_{tool}', task, tool,
-                               args.unseen, 10 * i + 5, bar, max_lift)
+                               args.unseen, 10 * i + 5, bar, pivoting)
         if task not in procedural_tasks:
             continue
         for tool in procedural:
             seconds += collect(args.out / 'procedural' / f'{task}_{tool}', task, tool,
-                               args.procedural, 10 * ALL_TRAINING.index(tool) + 1, bar, max_lift)
+                               args.procedural, 10 * ALL_TRAINING.index(tool) + 1, bar, pivoting)
         for tool in held_out:
             i = len(UNSEEN_TOOLS) + PROCEDURAL_HELD_OUT_TOOLS.index(tool)
             seconds += collect(args.out / 'held_out' / f'{task}_{tool}', task, tool,
-                               args.held_out, 10 * i + 5, bar, max_lift)
+                               args.held_out, 10 * i + 5, bar, pivoting)
     bar.close()
     print(f'collection: {seconds / 60:.1f} min', flush=True)
     if args.collect_only:

@@ -36,6 +36,9 @@ class CellConfig:
         the task's default: for pivoting, appendix B.1's start (fed at a random angle in
         [-45, 45] degrees, then turned to meet the table at +-45 degrees, random sign);
         0 for drawing.
+    feed_range_deg: the random feed angle's half range (deg) where initial_angle is None
+        (pivoting): B.1's 45 by default; a wider one gives training data at the angles in
+        hand that B.3's goals (+-150 degrees) reach.
     initial_grasp_angle: the grasp's rotation about its axis at the start (rad, world x);
         the tool meets the table at initial_grasp_angle + initial_angle. None: 0, or the
         B.1 turn when initial_angle is None too.
@@ -52,6 +55,7 @@ class CellConfig:
     task: str = 'pivoting'
     tool_id: str = 'marker_20'
     initial_angle: float = None
+    feed_range_deg: float = PIVOTING_FEED_RANGE_DEG
     initial_grasp_angle: float = None
     initial_squeeze: float = 0.005
     drawing_start_y: float = -0.15
@@ -119,7 +123,7 @@ class SimulatedCell:
         angle = initial_angle if initial_angle is not None else config.initial_angle
         grasp_angle = config.initial_grasp_angle or 0.0
         if angle is None and config.task == 'pivoting':
-            angle = np.radians(self.rng.uniform(-PIVOTING_FEED_RANGE_DEG, PIVOTING_FEED_RANGE_DEG))
+            angle = np.radians(self.rng.uniform(-config.feed_range_deg, config.feed_range_deg))
             if config.initial_grasp_angle is None:
                 contact = np.radians(PIVOTING_CONTACT_ANGLE_DEG) * self.rng.choice([-1.0, 1.0])
                 grasp_angle = contact - angle

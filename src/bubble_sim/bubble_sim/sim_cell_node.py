@@ -44,7 +44,7 @@ import time
 
 from bubble_msgs_py import contract
 from bubble_msgs_py.action import delta_to_motion, width_to_grasp_width
-from bubble_msgs_py.action_space import TASKS
+from bubble_msgs_py.action_space import PIVOTING_FEED_RANGE_DEG, TASKS
 from bubble_msgs_py.calibration import load_arm_mounting
 from bubble_msgs_py.contract import ContractError
 from bubble_msgs_py.gripper_joints import FINGER_JOINTS
@@ -76,9 +76,13 @@ PARAMETERS = [
     ParameterSpec('seed', 0, 'seeds the sensor noise and the random start', SEED_RANGE),
     ParameterSpec('initial_angle_deg', math.nan,
                   'tool angle in hand at the start; NaN: the task default'),
+    ParameterSpec('feed_range_deg', PIVOTING_FEED_RANGE_DEG,
+                  "pivoting's random feed angle in hand, within +- this where "
+                  'initial_angle_deg is NaN (B.1: 45)', (1.0, 180.0)),
     ParameterSpec('initial_grasp_angle_deg', 0.0,
                   'the grasp turned about its axis at the start: the tool meets the table at '
-                  'this plus its angle in hand', (-180.0, 180.0)),
+                  "this plus its angle in hand; NaN: B.1's turn to meet it at +-45 where "
+                  'initial_angle_deg is NaN too (pivoting), else 0'),
     ParameterSpec('tool_fed_after', 0.0,
                   'simulated seconds of empty membranes before the tool is fed (time for '
                   'perception to capture its reference)', (0.0, 60.0)),
@@ -123,13 +127,15 @@ class SimCellNode(Node):
         super().__init__('sim_cell')
         value = self._value = declare_parameters(self, PARAMETERS)
         task, tool, angle = value('task'), value('tool'), value('initial_angle_deg')
+        grasp_angle = value('initial_grasp_angle_deg')
         calibration = value('calibration_file') or None
         self.driver = None
         try:
             self.cell = SimulatedCell(CellConfig(
                 task=task, tool_id=tool,
                 initial_angle=None if math.isnan(angle) else math.radians(angle),
-                initial_grasp_angle=math.radians(value('initial_grasp_angle_deg')),
+                feed_range_deg=value('feed_range_deg'),
+                initial_grasp_angle=None if math.isnan(grasp_angle) else math.radians(grasp_angle),
                 tool_fed_at=value('tool_fed_after'), calibration_file=calibration,
                 distortion_model=value('distortion_model'),
                 distortion=tuple(value('distortion'))), seed=value('seed'))
