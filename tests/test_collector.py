@@ -133,7 +133,7 @@ def test_collector_records_kept_transitions_and_the_dataset_pairs_them(
 @pytest.mark.ros
 @pytest.mark.slow
 def test_training_lowers_the_loss_and_a_reloaded_checkpoint_is_identical(
-        pivoting_bag, pivoting_data, transitions_cache, tmp_path, monkeypatch):
+        pivoting_bag, pivoting_data, transitions_cache, tmp_path, monkeypatch, capsys):
     data = pivoting_data
     train, validation = data.split(0.2, seed=0)
     config = TrainConfig(autoencoder_epochs=3, dynamics_epochs=25, batch_size=32)
@@ -168,12 +168,16 @@ def test_training_lowers_the_loss_and_a_reloaded_checkpoint_is_identical(
         'readout_angle_rms_deg'] > 0
     assert load_checkpoint(tmp_path / 'models' / 'pivoting_object_pose.pt')[0].readout is None
 
-    # the readout alone, on the dynamics of existing checkpoints: the dynamics stay as they were
+    # the readout alone, on the dynamics of existing checkpoints, with bags of its own: the
+    # dynamics stay as they were
+    capsys.readouterr()
     status = train_main(['--bags', str(pivoting_bag), '--out', str(tmp_path / 'readout'),
                          '--dynamics-from', str(tmp_path / 'models'), '--autoencoder',
                          str(tmp_path / 'models' / 'pivoting_membrane.pt'), '--models',
-                         'membrane', '--readout-epochs', '3', '--no-progress', '--devices', '1'])
+                         'membrane', '--readout-epochs', '3', '--no-progress', '--devices', '1',
+                         '--readout-bags', str(pivoting_bag)])
     assert status == 0
+    assert f'{len(data)} more for the readouts' in capsys.readouterr().out
     refitted, content = load_checkpoint(tmp_path / 'readout' / 'pivoting_membrane.pt')
     kept = {k: v for k, v in model.state_dict().items() if not k.startswith('readout.')}
     assert all(torch.equal(v, refitted.state_dict()[k]) for k, v in kept.items())

@@ -182,15 +182,15 @@ def test_pivoting_cost_check_runs_at_smoke_size():
 @pytest.mark.slow
 @pytest.mark.ros
 def test_dynamics_collects_and_trains_at_smoke_size(tmp_path):
-    done = run('-m', 'bubble_experiments.dynamics', '--smoke', '--out', tmp_path,
-               '--feed-range-deg', '150')
+    done = run('-m', 'bubble_experiments.dynamics', '--smoke', '--out', tmp_path)
     for task in ('pivoting', 'drawing'):
         assert (tmp_path / 'train' / f'{task}_marker_15' / 'metadata.yaml').exists()
-    # --feed-range-deg: B.1's start, the tool meets the table at 45 degrees either way
-    first = transitions_from_bag(tmp_path / 'train' / 'pivoting_marker_15').subset(
+    # the readouts' bags start as B.1 says, the tool meeting the table at 45 degrees
+    first = transitions_from_bag(tmp_path / 'readout' / 'pivoting_marker_15').subset(
         torch.tensor([0]))
     in_hand = tool_angle(pose6_to_matrix(first.tool_pose[0].numpy()))
     assert abs(math.degrees(abs(in_hand + float(first.grasp_pose[0, 3]))) - 45.0) < 5.0
+    assert not (tmp_path / 'readout' / 'drawing_marker_15').exists()
     assert not (tmp_path / 'unseen').exists()
     assert (tmp_path / 'procedural' / 'pivoting_capsule_0' / 'metadata.yaml').exists()
     assert (tmp_path / 'held_out' / 'pivoting_ellipsoid_0' / 'metadata.yaml').exists()
@@ -203,7 +203,8 @@ def test_dynamics_collects_and_trains_at_smoke_size(tmp_path):
         assert set(report['tasks'][task]) == {'membrane', 'linear', 'object_pose', 'fixed',
                                               'jacobian'}
         assert (tmp_path / 'models' / f'{task}_membrane.pt').exists()
-    assert '60/60' in done.stderr  # collection: transitions done of planned
+    assert '70/70' in done.stderr  # collection: transitions done of planned
+    assert 'more for the readouts' in done.stdout
     assert 'trained 10/10 models' in done.stderr
 
 

@@ -6,7 +6,7 @@ from bubble_dynamics.checkpoint import (CheckpointError, load_checkpoint, read_c
                                         save_checkpoint)
 from bubble_dynamics.collection import (DrawingLine, jacobian_drawing_action, PivotingPolicy,
                                         SettleDetector)
-from bubble_dynamics.models import (LinearDynamics, make_model, MembraneDynamics,
+from bubble_dynamics.models import (axis_difference, LinearDynamics, make_model, MembraneDynamics,
                                     MODEL_KINDS, Normalization, PointNet, TactileAutoencoder)
 from bubble_dynamics.poses import pose_error, robot_action, tool_angles
 from bubble_dynamics.training import DynamicsModule, readout_losses, ReadoutModule, TrainConfig
@@ -159,6 +159,30 @@ def test_the_pose_readout_is_kept_only_where_trained(tmp_path):
     with pytest.raises(ValueError, match='no trained pose readout'):
         older.read_angle(older.observe(tactile, wrench), z)
     assert make_model('object_pose', pose_readout=True).readout is None
+    content = read_checkpoint(path)
+    content['pose_readout'] = True  # a readout of the angle, not of the axis: refit
+    torch.save(content, tmp_path / 'angle.pt')
+    with pytest.raises(CheckpointError, match="reads the tool's axis; refit it"):
+        load_checkpoint(tmp_path / 'angle.pt')
+
+
+def test_a_readout_turn_is_taken_within_a_quarter_turn_either_way():
+    axes = torch.tensor([0.1, 1.5, -1.5, 3.0])  # 3.0 rad is the axis of 3.0 - pi
+    turn = axis_difference(axes[1:] - axes[0])
+    assert torch.allclose(turn, torch.tensor([1.4, math.pi - 1.6, 2.9 - math.pi]))
+    tactile, wrench, *_ = random_states()
+    model = make_model('membrane', TactileAutoencoder(), pose_readout=True).eval()
+    with torch.no_grad():
+        z = model.embed_objects(torch.randn(1, 64, 3) * 0.05)
+        states = model.observe(tactile, wrench)
+        now = model.observe(tactile[:1], wrench[:1])
+        turns = model.read_turn(now, z, states, z.expand(len(tactile), -1))
+        angles = model.read_angle(states, z.expand(len(tactile), -1))
+    assert bool(((turns >= -math.pi / 2) & (turns < math.pi / 2)).all())
+    assert abs(float(turns[0])) < 1e-5
+    # the axis angle: the tool's angle modulo half a turn
+    assert bool(((angles >= -math.pi / 2) & (angles < math.pi / 2)).all())
+    assert float(torch.sin(angles - angles[0] - turns).abs().max()) < 1e-5  # k pi apart
 
 
 def test_the_readout_learns_tool_angles_with_the_dynamics_frozen():

@@ -48,10 +48,11 @@ def test_predicted_poses_turn_the_live_estimate_by_the_readout():
     axis_x = spy.tool[:, :3, :3] @ live[:3, :3].T  # a rotation about the grasp axis
     assert torch.allclose(axis_x[:, :, 0], torch.tensor([1.0, 0.0, 0.0]).expand(16, 3),
                           atol=1e-5)
-    expected = tool_angle(pose) + turn
-    assert torch.allclose(torch.cos(tool_angles(spy.tool) - expected), torch.ones(16),
-                          atol=1e-5)
-    assert float(turn.abs().max()) > math.radians(1.0)  # the actions differ in their turn
+    # turned by the readout's difference of axes, taken within a quarter turn either way
+    turned = tool_angles(spy.tool) - tool_angle(pose)
+    assert torch.allclose(torch.cos(2 * (turned - turn)), torch.ones(16), atol=1e-5)
+    assert bool((torch.cos(turned) > 0).all())
+    assert float(torch.sin(turn).abs().max()) > math.sin(math.radians(1.0))  # turns differ
 
 
 def test_a_model_without_a_readout_is_refused_with_the_fix():

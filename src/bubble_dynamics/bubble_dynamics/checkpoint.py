@@ -1,10 +1,11 @@
 """Model checkpoints: one file per model, loadable with torch.load(weights_only=True).
 
-A checkpoint holds only tensors and plain values: the format name and version, the
-package version, the model kind and task, whether its grasp-pose correction and its pose
-readout were trained (absent: they were not), the training configuration, the validation
-metrics and the state dict (weights, normalisation buffers, the frozen autoencoder).
-Loading checks each of them and fails with one line that names the file and the mismatch.
+A checkpoint holds only tensors and plain values: the format name and version, the package
+version, the model kind and task, whether its grasp-pose correction was trained and what
+its pose readout reads (absent or False: neither was trained), the training configuration,
+the validation metrics and the state dict (weights, normalisation buffers, the frozen
+autoencoder). Loading checks each of them and fails with one line that names the file and
+the mismatch.
 """
 
 from pathlib import Path
@@ -17,6 +18,8 @@ import torch
 FORMAT = 'bubble_dynamics/checkpoint'
 CHECKPOINT_VERSION = 1
 PACKAGE_VERSION = '0.1.0'
+# what a checkpoint's pose readout reads (models.PoseReadout); False: it has none
+READOUT_TARGET = 'axis'
 
 
 class CheckpointError(ValueError):
@@ -31,7 +34,7 @@ def save_checkpoint(path, model, task, config=None, metrics=None):
                'package_version': PACKAGE_VERSION, 'kind': model.kind, 'task': task,
                'has_autoencoder': model.autoencoder is not None,
                'grasp_correction': bool(model.grasp_correction),
-               'pose_readout': model.readout is not None,
+               'pose_readout': READOUT_TARGET if model.readout is not None else False,
                'config': dict(config or {}), 'metrics': dict(metrics or {}),
                'state_dict': {k: v.detach().cpu().clone() for k, v in
                               model.state_dict().items()}}
@@ -62,19 +65,33 @@ def read_checkpoint(path):
     return content
 
 
-def load_checkpoint(path, kind=None, task=None, device='cpu'):
-    """Return (model in eval mode, content) of a checkpoint; check kind and task if given."""
+def load_checkpoint(path, kind=None, task=None, device='cpu', readout=True):
+    """Return (model in eval mode, content) of a checkpoint; check kind and task if given.
+
+    `readout` False: the model without its pose readout, if it has one (its dynamics, for
+    a readout to be fitted again).
+    """
+    path = Path(path)
     content = read_checkpoint(path)
     for name, expected in (('kind', kind), ('task', task)):
         if expected is not None and content[name] != expected:
             raise CheckpointError(f'{path}: a {content[name]!r} checkpoint, expected '
                                   f'{name} {expected!r}')
+    state_dict = content['state_dict']
+    if not readout:
+        state_dict = {k: v for k, v in state_dict.items() if not k.startswith('readout.')}
+    readout = content.get('pose_readout', False) if readout else False
+    if readout not in (False, READOUT_TARGET):
+        raise CheckpointError(f'{path}: its pose readout reads the tool angle, this software '
+                              "reads the tool's axis; refit it: train --dynamics-from "
+                              f'{path.parent} --autoencoder {path} --models {content["kind"]} '
+                              '--bags ...')
     autoencoder = TactileAutoencoder() if content['has_autoencoder'] else None
     model = make_model(content['kind'], autoencoder,
                        grasp_correction=bool(content.get('grasp_correction', False)),
-                       pose_readout=bool(content.get('pose_readout', False)))
+                       pose_readout=readout == READOUT_TARGET)
     try:
-        model.load_state_dict(content['state_dict'])
+        model.load_state_dict(state_dict)
     except RuntimeError as err:
         first = str(err).splitlines()[1:2] or [str(err)]
         raise CheckpointError(f'{path}: weights do not fit the {content["kind"]} model '

@@ -19,16 +19,20 @@ set from the training's grasp-pose loss weight and kept in the checkpoint): an u
 correction head outputs noise of the grasp pose's whole spread, which the controller's
 rollouts would take as the next grasp.
 
-The pose readout (ours; `PoseReadout`, pivoting membrane and linear models): the tool
-angle in hand read from a membrane state (its embedding, wrench and the tool's embedding)
-by a small MLP, trained after the dynamics on the observed states with their recorded tool
-poses. On predicted states it can stand in for the paper's ICP on decoded maps in the
-controller's predicted turn (bubble_mppi.controller, `predicted_pose`), which is only as
-good as ICP on a 25x20 map and the contact projection at a predicted grasp and wrench allow;
-it knows only the angles its training data reached.
+The pose readout (ours; `PoseReadout`, pivoting membrane and linear models): the angle of
+the tool's axis in hand, read from a membrane state (its embedding, wrench and the tool's
+embedding) by a small MLP, trained after the dynamics on the observed states with their
+recorded tool poses. The membranes see the axis as a line: an imprint does not tell the
+tool's two ends apart, so the readout gives the angle modulo 180 degrees, and a turn
+between two readouts (`read_turn`) is taken within +-90 degrees. On predicted states it can
+stand in for the paper's ICP on decoded maps in the controller's predicted turn
+(bubble_mppi.controller, `predicted_pose`), which is only as good as ICP on a 25x20 map and
+the contact projection at a predicted grasp and wrench allow; it knows only the angles its
+training data reached.
 """
 
 from dataclasses import dataclass, replace
+import math
 
 from bubble_dynamics.poses import action_delta, pose_error, robot_action
 from bubble_perception.se3_torch import matrix_to_pose6, pose6_to_matrix
@@ -221,11 +225,17 @@ def mlp(inputs, outputs, hidden=(HIDDEN, HIDDEN)):
     return nn.Sequential(*layers, nn.Linear(previous, outputs))
 
 
-class PoseReadout(nn.Module):
-    """The tool angle in hand of membrane states: MLP 31 -> 200 -> 200 -> 2 (cos, sin).
+def axis_difference(angle):
+    """Return differences of axis angles (rad, tensor) wrapped into [-pi/2, pi/2)."""
+    return torch.remainder(angle + math.pi / 2, math.pi) - math.pi / 2
 
-    Inputs: embedding (B, 15), normalised wrench (B, 6), object embedding z (B, 10); the
-    angle in bubble_msgs_py.pose.tool_angle's convention.
+
+class PoseReadout(nn.Module):
+    """The tool axis's angle in hand of membrane states: MLP 31 -> 200 -> 200 -> 2.
+
+    Inputs: embedding (B, 15), normalised wrench (B, 6), object embedding z (B, 10).
+    Output: (cos 2a, sin 2a) of the angle a in bubble_msgs_py.pose.tool_angle's
+    convention, which is a's axis whichever way the tool points (see the module).
     """
 
     def __init__(self):
@@ -233,7 +243,7 @@ class PoseReadout(nn.Module):
         self.net = mlp(READOUT_INPUT, 2)
 
     def forward(self, embedding, wrench, z):
-        """Return the unnormalised (cos, sin) (B, 2) of the tool angle."""
+        """Return the unnormalised (cos 2a, sin 2a) (B, 2) of the tool angle a."""
         return self.net(torch.cat([embedding, wrench, z], -1))
 
 
@@ -275,15 +285,23 @@ class DynamicsModel(nn.Module):
         raise NotImplementedError
 
     def read_out(self, state, z):
-        """Return the pose readout's (cos, sin) (B, 2) of states' tool angles in hand."""
+        """Return the pose readout's (cos 2a, sin 2a) (B, 2) of states' tool angles a."""
         if self.readout is None:
             raise ValueError(f'this {self.kind} model has no trained pose readout')
         return self.readout(state.embedding, self.normalization('wrench', state.wrench), z)
 
     def read_angle(self, state, z):
-        """Return the pose readout's tool angles in hand (B,) rad of states."""
+        """Return the pose readout's tool axis angles in hand (B,) rad, in [-pi/2, pi/2)."""
         direction = self.read_out(state, z)
-        return torch.atan2(direction[..., 1], direction[..., 0])
+        return torch.atan2(direction[..., 1], direction[..., 0]) / 2
+
+    def read_turn(self, state, z, states, zs):
+        """Return the readout's turns (B,) rad from `state` (batch 1) to `states` (B).
+
+        Within [-pi/2, pi/2): the readout gives the axis, and no action turns a tool in
+        hand by half a turn. `z` (1, 10) and `zs` (B, 10): their object embeddings.
+        """
+        return axis_difference(self.read_angle(states, zs) - self.read_angle(state, z))
 
     def _next_grasp(self, state, action, correction):
         """Return the next grasp pose (B, 6): the robot action model's, corrected if trained.

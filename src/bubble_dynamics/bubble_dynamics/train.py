@@ -8,9 +8,12 @@ their task (the collector writes it into the bag). The tactile autoencoder is tr
 every task, then frozen; each learned model (membrane, linear, object_pose) is trained per
 task, then the pose readout of the pivoting membrane and linear models; fixed and jacobian
 need no training (`--dynamics-from DIR` reuses the dynamics of DIR's checkpoints and fits
-only the readouts). Every model is written as a checkpoint `<out>/<task>_<kind>.pt`, and its
-validation errors, on held-out transitions, on the unseen tools' bags and on the held-out
-families' bags (bubble_sim.procedural), are printed and written to `<out>/report.json`.
+only the readouts). `--readout-bags` adds bags that fit and validate the readouts only
+(80/20 as the rest), such as pivoting from wider angles in hand (`dynamics_experiment
+--readout-transitions`): the dynamics train on `--bags` alone, as the paper's. Every model
+is written as a checkpoint `<out>/<task>_<kind>.pt`, and its validation errors, on held-out
+transitions, on the unseen tools' bags and on the held-out families' bags
+(bubble_sim.procedural), are printed and written to `<out>/report.json`.
 """
 
 import argparse
@@ -73,6 +76,9 @@ def metrics(errors):
 def main(argv=None):
     parser = argparse.ArgumentParser(prog='train', description=__doc__.split('\n')[0])
     parser.add_argument('--bags', nargs='+', required=True, help='folders of training bags')
+    parser.add_argument('--readout-bags', nargs='*', default=[],
+                        help='folders of bags that fit the pose readouts besides --bags, '
+                        'and no dynamics')
     parser.add_argument('--unseen', nargs='*', default=[], help='folders of unseen-tool bags')
     parser.add_argument('--held-out', nargs='*', default=[],
                         help='folders of bags of tools of families that never train a model')
@@ -112,6 +118,8 @@ def main(argv=None):
         settings = settings_from_arguments(args)
         data = {task: load_transitions(bags, settings=settings)
                 for task, bags in find_bags(args.bags).items()}
+        readout_data = {task: load_transitions(bags, settings=settings)
+                        for task, bags in find_bags(args.readout_bags).items()}
         tests = {name: {task: load_transitions(bags, settings=settings)
                         for task, bags in find_bags(folders).items()}
                  for name, folders in (('unseen', args.unseen), ('held_out', args.held_out))}
@@ -122,18 +130,22 @@ def main(argv=None):
         print('error: no collector bags found', file=sys.stderr)
         return 1
     splits = {task: d.split(0.2, config.seed) for task, d in data.items()}
+    readout_splits = {task: d.split(0.2, config.seed) for task, d in readout_data.items()
+                      if task in data}
     for task, (train, validation) in splits.items():
         counts = {name: len(test[task]) if task in test else 0 for name, test in tests.items()}
+        extra = (f', {len(readout_data[task])} more for the readouts' if task in readout_splits
+                 else '')
         print(f'{task}: {len(train)} training, {len(validation)} validation, '
               f'{counts["unseen"]} unseen-tool, {counts["held_out"]} held-out-family '
-              f'transitions ({time.monotonic() - start:.0f} s to load)', flush=True)
+              f'transitions{extra} ({time.monotonic() - start:.0f} s to load)', flush=True)
 
     out, progress = args.out, not args.no_progress
     every_train = Transitions.concatenate([s[0] for s in splits.values()])
     every_val = Transitions.concatenate([s[1] for s in splits.values()])
     if args.autoencoder:
         try:
-            autoencoder = load_checkpoint(args.autoencoder)[0].autoencoder
+            autoencoder = load_checkpoint(args.autoencoder, readout=False)[0].autoencoder
         except CheckpointError as err:
             print(f'error: {err}', file=sys.stderr)
             return 1
@@ -156,7 +168,7 @@ def main(argv=None):
             if kind in LEARNED and args.dynamics_from:
                 try:
                     model, content = load_checkpoint(args.dynamics_from / f'{task}_{kind}.pt',
-                                                     kind=kind, task=task)
+                                                     kind=kind, task=task, readout=False)
                 except CheckpointError as err:
                     print(f'error: {err}', file=sys.stderr)
                     return 1
@@ -173,15 +185,17 @@ def main(argv=None):
                 print(f'{task} {kind}: no tool pose recorded in the training bags, so no pose '
                       'readout', flush=True)
             elif kind in READOUT_KINDS and task in READOUT_TASKS:
-                model = fit(ReadoutModule(model, train.models, config), train, validation,
-                            config.readout_epochs, out, f'{task}_{kind}_readout', config,
-                            args.devices, progress).model.cpu()
+                model = fit_readout(model, splits[task], readout_splits.get(task), config,
+                                    out, f'{task}_{kind}_readout', args.devices, progress)
             row = {'validation': metrics(evaluate(model, validation.models, validation))}
             for name, test in tests.items():
                 if task in test:
                     row[name] = metrics(evaluate(model, test[task].models, test[task]))
             if model.readout is not None:
-                for name, transitions in (('validation', validation), *(
+                readout_validation = (validation if task not in readout_splits else
+                                      Transitions.concatenate([validation,
+                                                               readout_splits[task][1]]))
+                for name, transitions in (('validation', readout_validation), *(
                         (name, test[task]) for name, test in tests.items() if task in test)):
                     row[name]['readout_angle_rms_deg'] = evaluate_readout(
                         model, transitions.models, transitions)
@@ -193,6 +207,17 @@ def main(argv=None):
     (out / 'report.json').write_text(json.dumps(report, indent=2))
     print_report(report)
     return 0
+
+
+def fit_readout(model, split, extra, config, out, name, devices, progress):
+    """Return the model with its pose readout fitted on the (train, validation) `split`.
+
+    `extra`: another (train, validation) split that fits the readout too, or None.
+    """
+    train, validation = (split if extra is None else
+                         [Transitions.concatenate(pair) for pair in zip(split, extra)])
+    return fit(ReadoutModule(model, train.models, config), train, validation,
+               config.readout_epochs, out, name, config, devices, progress).model.cpu()
 
 
 def print_report(report):

@@ -16,8 +16,9 @@ follows the robot action model. With `pose_weight` > 0 the term is the grasp pos
 mm^2 of position plus deg^2 of rotation (axis-angle), and the trained correction is applied.
 After a pivoting membrane or linear model (models.READOUT_TASKS), its pose readout
 (models.PoseReadout; ours) is fitted with the model frozen: on every observed state with a
-recorded tool pose, current and next, the squared error of the readout's (cos, sin) against
-the recorded tool angle's (rad^2 for small errors). The dynamics train exactly as without it.
+recorded tool pose, current and next, the squared error of the readout's (cos 2a, sin 2a)
+against the recorded tool angle a's (4 rad^2 for small errors of the axis). The dynamics
+train exactly as without it.
 Adam, lr 1e-3, betas (0.9, 0.999); the weights with the lowest validation loss are kept
 (Lightning's ModelCheckpoint). Lightning runs the loops, the progress bar, the CSV logs
 and, for users who have them, several GPUs (`devices`).
@@ -28,8 +29,8 @@ import logging
 import math
 import warnings
 
-from bubble_dynamics.models import make_model, Normalization, PoseReadout, TactileAutoencoder
-from bubble_dynamics.models import State, tool_pose_loss
+from bubble_dynamics.models import axis_difference, make_model, Normalization, PoseReadout
+from bubble_dynamics.models import State, TactileAutoencoder, tool_pose_loss
 from bubble_dynamics.poses import tool_angles
 from bubble_perception.se3_torch import pose6_to_matrix
 import lightning as L
@@ -174,9 +175,10 @@ class DynamicsModule(L.LightningModule):
 
 
 def readout_losses(model, models, data):
-    """Return {'readout': (cos, sin) squared error, 'angle_error': (S,) rad} of a batch dict.
+    """Return {'readout': squared error, 'angle_error': (S,) rad} of a batch dict.
 
-    Over the batch's S observed states, current and next, that have a recorded tool pose;
+    The error of the readout's (cos 2a, sin 2a) and of its axis angle (models.PoseReadout),
+    over the batch's S observed states, current and next, that have a recorded tool pose;
     the object embeddings of the frozen model's PointNet. `model` has a PoseReadout.
     """
     with torch.no_grad():
@@ -189,10 +191,10 @@ def readout_losses(model, models, data):
         state = State(state.wrench[known], None, state.embedding[known])
         angle = tool_angles(pose6_to_matrix(pose[known]))
         direction = model.read_out(state, z[known])
-        losses.append(((direction - torch.stack([angle.cos(), angle.sin()], -1)) ** 2)
-                      .sum(-1))
-        error = torch.atan2(direction[:, 1], direction[:, 0]) - angle
-        errors.append(torch.remainder(error + math.pi, 2 * math.pi) - math.pi)
+        losses.append(((direction - torch.stack([(2 * angle).cos(), (2 * angle).sin()], -1))
+                       ** 2).sum(-1))
+        errors.append(axis_difference(torch.atan2(direction[:, 1], direction[:, 0]) / 2
+                                      - angle))
     loss, error = torch.cat(losses), torch.cat(errors).detach()
     if not len(loss):  # no tool pose recorded in this batch: nothing to fit
         return {'readout': torch.zeros((), requires_grad=True), 'angle_error': error}

@@ -1,11 +1,13 @@
 """The dynamics models' evidence: collect transitions from the simulated cell, train, report.
 
-    dynamics_experiment [--transitions 4000] [--procedural 0] [--held-out 30] [--out data]
-                        [--smoke]
+    dynamics_experiment [--transitions 4000] [--readout-transitions 1500] [--procedural 0]
+                        [--held-out 30] [--out data] [--smoke]
 
 Per task, the collector node drives a simulated cell (separate processes over DDS, like on
 the cell) for each of the paper's training tools in turn, `transitions` in all, plus
-`unseen` transitions per unseen tool for the generalisation check; for the tasks of
+`unseen` transitions per unseen tool for the generalisation check; for pivoting, also
+`readout-transitions` more of the training tools fed at up to 150 degrees in hand, which
+fit the pose readouts only (`train --readout-bags`); for the tasks of
 `--procedural-tasks` (pivoting), also `held-out` transitions per tool of the held-out
 families (bubble_sim.procedural) for a second check, and, with `--procedural N`, N per
 procedural training tool to train on besides the paper's tools. Then `train` fits the
@@ -16,9 +18,9 @@ collected of those planned, with the elapsed and remaining time; the training pr
 per model done of those planned.
 
 `--smoke` is the same code path at its smallest: 20 transitions of one training tool per
-task, 10 of one procedural and one held-out tool for pivoting, no unseen tools, one epoch
-of each training, into a fresh temporary folder (unless given --out); the models it trains
-are not fit to ship.
+task, 10 of it for the readouts and 10 of one procedural and one held-out tool for
+pivoting, no unseen tools, one epoch of each training, into a fresh temporary folder
+(unless given --out); the models it trains are not fit to ship.
 """
 
 import argparse
@@ -35,17 +37,21 @@ import time
 from bubble_dynamics.models import MODEL_KINDS
 from bubble_experiments.cli import parse_args
 from bubble_experiments.sim_collection import collector_command, sim_cell_command
+from bubble_mppi.evaluation import GOAL_RANGE_DEG
 from bubble_msgs_py.process_group import ProcessGroup
 from bubble_sim.procedural import PROCEDURAL_HELD_OUT_TOOLS, PROCEDURAL_TRAINING_TOOLS
 from bubble_sim.tools import TRAINING_TOOLS, UNSEEN_TOOLS
 from tqdm import tqdm
 
-SMOKE = {'transitions': 20, 'unseen': 0, 'tools': list(TRAINING_TOOLS[:1]), 'epochs': 1,
+SMOKE = {'transitions': 20, 'readout_transitions': 10, 'unseen': 0,
+         'tools': list(TRAINING_TOOLS[:1]), 'epochs': 1,
          'procedural': 10, 'procedural_tools': list(PROCEDURAL_TRAINING_TOOLS[:1]),
          'held_out': 10, 'held_out_tools': list(PROCEDURAL_HELD_OUT_TOOLS[:1])}
 # a collected tool's seed: 10 i + 1 for the i-th training tool (the paper's, then the
 # procedural ones: the paper's keep theirs), 10 i + 5 for the i-th unseen or held-out one
 ALL_TRAINING = TRAINING_TOOLS + PROCEDURAL_TRAINING_TOOLS
+# the readouts' data is fed as far as B.3's goals reach in hand
+READOUT_FEED_RANGE_DEG = GOAL_RANGE_DEG
 PROGRESS = re.compile(r'collector: (\d+)/\d+ transitions')
 
 
@@ -134,6 +140,10 @@ def train(command, models):
 def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.split('\n')[0])
     parser.add_argument('--transitions', type=int, default=4000, help='per task')
+    parser.add_argument('--readout-transitions', type=int, default=1500,
+                        help='pivoting, for the pose readouts only: fed within '
+                        f'+-{READOUT_FEED_RANGE_DEG:g} degrees in hand (as far as B.3 turns '
+                        'tools), into <out>/readout; 0: none')
     parser.add_argument('--unseen', type=int, default=150, help='per unseen tool and task')
     parser.add_argument('--out', type=Path, default=Path('data'))
     parser.add_argument('--tasks', nargs='+', default=['pivoting', 'drawing'])
@@ -165,10 +175,13 @@ def main(argv=None):
     args = parse_args(parser, argv, SMOKE, 'dynamics')
     unseen_tools = UNSEEN_TOOLS if args.unseen > 0 else ()
     per_tool = -(-args.transitions // len(args.tools))
+    per_readout = -(-args.readout_transitions // len(args.tools))
+    readout_planned = per_readout * len(args.tools) * ('pivoting' in args.tasks)
     procedural_tasks = [t for t in args.procedural_tasks if t in args.tasks]
     procedural = args.procedural_tools if args.procedural > 0 else ()
     held_out = args.held_out_tools if args.held_out > 0 else ()
-    planned = (len(args.tasks) * (per_tool * len(args.tools) + args.unseen * len(unseen_tools))
+    planned = (readout_planned
+               + len(args.tasks) * (per_tool * len(args.tools) + args.unseen * len(unseen_tools))
                + len(procedural_tasks) * (args.procedural * len(procedural)
                                           + args.held_out * len(held_out)))
     bar = tqdm(total=planned, unit='transition', desc='collection', file=sys.stderr,
@@ -180,6 +193,11 @@ def main(argv=None):
         for tool in args.tools:
             seconds += collect(args.out / 'train' / f'{task}_{tool}', task, tool, per_tool,
                                10 * ALL_TRAINING.index(tool) + 1, bar, pivoting)
+        if task == 'pivoting' and args.readout_transitions > 0:
+            wide = PivotingCollection(pivoting.max_lift, READOUT_FEED_RANGE_DEG)
+            for tool in args.tools:
+                seconds += collect(args.out / 'readout' / f'{task}_{tool}', task, tool,
+                                   per_readout, 10 * ALL_TRAINING.index(tool) + 1, bar, wide)
         for i, tool in enumerate(unseen_tools):
             seconds += collect(args.out / 'unseen' / f'{task}_{tool}', task, tool,
                                args.unseen, 10 * i + 5, bar, pivoting)
@@ -200,6 +218,8 @@ def main(argv=None):
                                    procedural_tasks else [])
     command = [sys.executable, '-m', 'bubble_dynamics.train', '--bags', *map(str, bags),
                '--out', str(args.out / 'models')]
+    if readout_planned:
+        command += ['--readout-bags', str(args.out / 'readout')]
     if unseen_tools:
         command += ['--unseen', str(args.out / 'unseen')]
     if held_out and procedural_tasks:

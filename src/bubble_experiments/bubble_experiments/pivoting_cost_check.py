@@ -77,14 +77,12 @@ def print_sources(controller, state, actions, reached, turn, start, pressed):
         state, *inputs[:1], action[:, 0], *inputs[1:])[0]) for name, inputs in icp.items()}
     if model.readout is not None:
         z = controller.z.expand(count, -1)
-        now = model.read_angle(state, controller.z)
         for name, embedding, force in (("the cell's next maps", model.autoencoder.encode(maps),
                                         wrench),
                                        ('the predicted states', predicted.embedding,
                                         predicted.wrench)):
-            angles[f'readout of {name}'] = (math.radians(start)
-                                            + model.read_angle(State(force, None, embedding), z)
-                                            - now)
+            angles[f'readout of {name}'] = math.radians(start) + model.read_turn(
+                state, controller.z, State(force, None, embedding), z)
     print(f'{model.kind}: turn RMS error (deg) by the source of the pose, all actions | '
           f'those lifting {PRESSED_LIFT * 1e3:g} mm or less')
     for name, angle in angles.items():

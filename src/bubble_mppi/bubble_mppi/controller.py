@@ -15,10 +15,10 @@ rather than the path's offset.
 With `ControllerParams.predicted_pose` 'readout' (ours), a membrane or linear model's
 predicted states skip ICP too (the Fixed Model keeps it: its membranes do not move). Their
 tool angles in hand come from the model's pose readout (bubble_dynamics.models.PoseReadout)
-of the predicted embedding and wrench, less the readout of the current observed state: the
-tool is predicted to turn by that much from the live estimate about the grasp axis and to
-keep its place in hand. A predicted map whose imprint is too small for ICP is still charged
-NO_IMPRINT_COST.
+of the predicted embedding and wrench: its turn from the readout of the current observed
+state (`read_turn`, within +-90 degrees: the readout gives the tool's axis) turns the live
+estimate about the grasp axis, and the tool keeps its place in hand. A predicted map whose
+imprint is too small for ICP is still charged NO_IMPRINT_COST.
 
 With `ControllerParams.turn_gain`, every predicted pivoting turn (the predicted angle in
 hand less the live estimate's) is scaled by the episode's turn gain (bubble_mppi.turn_gain),
@@ -343,8 +343,7 @@ class MembraneController:
         embedding = torch.cat([s.embedding for s in states])
         predicted = State(wrench, None, embedding)
         z = self.z.expand(len(embedding), -1)
-        turn = _wrapped(self.model.read_angle(predicted, z)
-                        - self.model.read_angle(current, self.z))
+        turn = self.model.read_turn(current, self.z, predicted, z)
         tool = self._current_tool.expand(len(embedding), 4, 4).clone()
         tool[:, :3, :3] = rotation_x(turn) @ tool[:, :3, :3]
         widths = actions[:, :, 0].T.reshape(-1)  # step-major, as the states
