@@ -80,8 +80,8 @@ def load_checkpoint(path, kind=None, task=None, device='cpu', readout=True):
     state_dict = content['state_dict']
     if not readout:
         state_dict = {k: v for k, v in state_dict.items() if not k.startswith('readout.')}
-    readout = content.get('pose_readout', False) if readout else False
-    if readout not in (False, READOUT_TARGET):
+    target = content.get('pose_readout', False) if readout else False
+    if target not in (False, READOUT_TARGET):
         raise CheckpointError(f'{path}: its pose readout reads the tool angle, this software '
                               "reads the tool's axis; refit it: train --dynamics-from "
                               f'{path.parent} --autoencoder {path} --models {content["kind"]} '
@@ -89,7 +89,7 @@ def load_checkpoint(path, kind=None, task=None, device='cpu', readout=True):
     autoencoder = TactileAutoencoder() if content['has_autoencoder'] else None
     model = make_model(content['kind'], autoencoder,
                        grasp_correction=bool(content.get('grasp_correction', False)),
-                       pose_readout=readout == READOUT_TARGET)
+                       pose_readout=target == READOUT_TARGET)
     try:
         model.load_state_dict(state_dict)
     except RuntimeError as err:

@@ -160,7 +160,12 @@ def main(argv=None):
     report = {'config': config_dict(config), 'tasks': {}}
     for task, (train, validation) in splits.items():
         normalization = fit_normalization(train)
-        posed = int((~train.tool_pose.isnan().any(-1)).sum())  # states with a tool pose
+        # the readouts' (train, validation): the dynamics' and the readout bags'
+        readout_train, readout_validation = (
+            (train, validation) if task not in readout_splits else
+            [Transitions.concatenate(pair) for pair in zip((train, validation),
+                                                           readout_splits[task])])
+        posed = int((~readout_train.tool_pose.isnan().any(-1)).sum())  # with a tool pose
         rows = {}
         for kind in args.models:
             encoder = autoencoder if kind in TACTILE_MODELS else None
@@ -185,16 +190,14 @@ def main(argv=None):
                 print(f'{task} {kind}: no tool pose recorded in the training bags, so no pose '
                       'readout', flush=True)
             elif kind in READOUT_KINDS and task in READOUT_TASKS:
-                model = fit_readout(model, splits[task], readout_splits.get(task), config,
-                                    out, f'{task}_{kind}_readout', args.devices, progress)
+                model = fit(ReadoutModule(model, readout_train.models, config), readout_train,
+                            readout_validation, config.readout_epochs, out,
+                            f'{task}_{kind}_readout', config, args.devices, progress).model.cpu()
             row = {'validation': metrics(evaluate(model, validation.models, validation))}
             for name, test in tests.items():
                 if task in test:
                     row[name] = metrics(evaluate(model, test[task].models, test[task]))
             if model.readout is not None:
-                readout_validation = (validation if task not in readout_splits else
-                                      Transitions.concatenate([validation,
-                                                               readout_splits[task][1]]))
                 for name, transitions in (('validation', readout_validation), *(
                         (name, test[task]) for name, test in tests.items() if task in test)):
                     row[name]['readout_angle_rms_deg'] = evaluate_readout(
@@ -207,17 +210,6 @@ def main(argv=None):
     (out / 'report.json').write_text(json.dumps(report, indent=2))
     print_report(report)
     return 0
-
-
-def fit_readout(model, split, extra, config, out, name, devices, progress):
-    """Return the model with its pose readout fitted on the (train, validation) `split`.
-
-    `extra`: another (train, validation) split that fits the readout too, or None.
-    """
-    train, validation = (split if extra is None else
-                         [Transitions.concatenate(pair) for pair in zip(split, extra)])
-    return fit(ReadoutModule(model, train.models, config), train, validation,
-               config.readout_epochs, out, name, config, devices, progress).model.cpu()
 
 
 def print_report(report):

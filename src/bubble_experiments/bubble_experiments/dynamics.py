@@ -24,7 +24,7 @@ pivoting, no unseen tools, one epoch of each training, into a fresh temporary fo
 """
 
 import argparse
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 import math
 import os
 from pathlib import Path
@@ -194,7 +194,7 @@ def main(argv=None):
             seconds += collect(args.out / 'train' / f'{task}_{tool}', task, tool, per_tool,
                                10 * ALL_TRAINING.index(tool) + 1, bar, pivoting)
         if task == 'pivoting' and args.readout_transitions > 0:
-            wide = PivotingCollection(pivoting.max_lift, READOUT_FEED_RANGE_DEG)
+            wide = replace(pivoting, feed_range_deg=READOUT_FEED_RANGE_DEG)
             for tool in args.tools:
                 seconds += collect(args.out / 'readout' / f'{task}_{tool}', task, tool,
                                    per_readout, 10 * ALL_TRAINING.index(tool) + 1, bar, wide)
