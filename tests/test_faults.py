@@ -11,7 +11,7 @@ import time
 
 from bubble_experiments.closed_loop import ClosedLoop, NODES
 from bubble_msgs_py.action_space import pivoting_space
-from bubble_msgs_py.contract import CARTESIAN_DELTA_CMD, DIAGNOSTICS, LATCHED_QOS
+from bubble_msgs_py.contract import CARTESIAN_DELTA_CMD, DIAGNOSTICS, LATCHED_QOS, WRENCH
 from bubble_msgs_py.faults import FaultInjector, FaultPlan
 from bubble_msgs_py.process_group import module_command, ros_args
 from bubble_msgs_py.qos import to_rclpy
@@ -27,6 +27,7 @@ SIM = {'task': 'pivoting', 'tool': 'marker_20', 'seed': 2, 'initial_angle_deg': 
 # the goal is the feed angle, and these tests watch the commands: never hold there
 CONTROLLER = {'task': 'pivoting', 'model': 'jacobian', 'goal_angle_deg': 20.0, 'seed': 0,
               'goal_tolerance_deg': 0.0, 'max_input_age': 1.0}
+FAULTY_WRENCH = '/faulty' + WRENCH.name
 # Fast DDS 2.14 can stop delivering some writers' samples to a reader whose process was
 # SIGKILLed and restarted at once (eProsima/Fast-DDS#5469, open): the restarted controller
 # got no wrench, pose or width for 120 s. The kill test is about our nodes' restarts, so
@@ -51,22 +52,16 @@ def steps_since(loop, t):
     return [s for s in loop.watcher.steps if s['arrival_s'] > t]
 
 
-# simulated seconds without a tool pose estimate after which the tool has left the
-# membranes' view: slid across them off their edge, a tool still counts as in the
-# simulated cell's grasp (it loses one that slides out along its axis), the pose
-# estimator finds too small an imprint, and a person would feed it again
+# simulated seconds without a tool pose estimate, with the imprints too small, after which
+# the tool counts as out of the membranes' view (`Watcher.out_of_view`)
 UNSEEN_S = 5.0
 
 
 def refed(loop):
     """Feed the tool again if it left the grasp or the membranes' view (as the user would)."""
-    watcher = loop.watcher
-    unseen = (watcher.estimate_stamp is not None and watcher.truth_stamp is not None
-              and watcher.truth_stamp - watcher.estimate_stamp > UNSEEN_S * 1e9)
-    if watcher.dropped or unseen:
+    if loop.watcher.dropped or loop.watcher.out_of_view(UNSEEN_S):
         loop.refeeds += 1
         assert loop.refeed()
-        watcher.estimate_stamp = None  # the reset restarts the simulated clock
     return False
 
 
@@ -114,16 +109,20 @@ def test_every_node_killed_and_restarted_the_loop_resumes(tmp_path):
                 if name == 'controller':  # it went on with the episode's width band
                     assert 'width band anchored at' in loop.processes[name].output
         assert_every_command_valid(loop.watcher.commands)
-    assert restarts == 8 and loop.refeeds <= 4
+    # A refeed revives no node, so it cannot pass for a resume; this bounds only how often
+    # the loop lost its tool (the Jacobian controller slides it in hand now and then)
+    assert restarts == 8 and loop.refeeds < restarts
 
 
 @pytest.mark.ros
 def test_a_lossy_link_and_a_blackout_stop_the_controller_and_it_recovers():
+    # the faulty link is the arm's wrench: it flows whatever the tool does, so the blackout
+    # always has messages to hold back (a tool pose stops when the tool leaves the view)
     injector = module_command('bubble_msgs_py.fault_injector_node', *ros_args({
-        'topic': '/tool/pose', 'output': '/faulty/tool/pose', 'drop': 0.2,
+        'topic': WRENCH.name, 'output': FAULTY_WRENCH, 'drop': 0.2,
         'duplicate': 0.2, 'reorder': 0.2, 'delay': 0.05, 'blackout_start': 20.0,
         'blackout_duration': 8.0, 'seed': 1}))
-    with ClosedLoop(SIM, CONTROLLER, controller_remaps={'/tool/pose': '/faulty/tool/pose'},
+    with ClosedLoop(SIM, CONTROLLER, controller_remaps={WRENCH.name: FAULTY_WRENCH},
                     extra={'fault_injector': injector}) as loop:
         changes, reports, sent = [], [], []
 

@@ -27,6 +27,7 @@ from bubble_msgs_py.pose import pose_stamped_to_matrix, tool_angle
 from bubble_msgs_py.process_group import module_command, ProcessGroup, ros_args
 from bubble_msgs_py.qos import to_rclpy
 from bubble_msgs_py.stamp import time_to_ns
+from bubble_perception.pose_estimator_node import IMPRINT_TOO_SMALL
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PoseStamped, TransformStamped
 from lifecycle_msgs.msg import Transition
@@ -70,7 +71,8 @@ class Watcher(Node):
     (False too before it is fed), `dropped`: whether a tool that was held has left it.
     Stamps (ns, the simulated cell's clock): `truth_stamp` of the latest ground truth,
     `reference_stamps` {side: latest reference depth}, `estimate_stamp` of the latest
-    tool pose estimate.
+    tool pose estimate, `too_small_stamp` of the latest report in which the pose estimator
+    had dropped more imprints as too small than in its report before (None: none yet).
     """
 
     def __init__(self):
@@ -79,6 +81,7 @@ class Watcher(Node):
         self.commands, self.diagnostics, self._width = [], {}, None
         self.in_grasp, self.held = None, False
         self.truth_stamp, self.estimate_stamp = None, None
+        self.too_small_stamp, self._too_small = None, 0
         self.reference_stamps = dict.fromkeys(contract.SIDES)
         self.create_subscription(PoseStamped, contract.SIM_TOOL_POSE.name, self._on_truth,
                                  to_rclpy(contract.SIM_TOOL_POSE.qos))
@@ -109,6 +112,15 @@ class Watcher(Node):
         for status in msg.status:
             self.reporting.add(status.name)
             self.diagnostics[status.name] = {kv.key: kv.value for kv in status.values}
+            if status.name == 'pose_estimator':
+                self._on_estimator_report(self.diagnostics[status.name])
+
+    def _on_estimator_report(self, values):
+        count = int(values.get(f'count {IMPRINT_TOO_SMALL}', 0))
+        # a restarted estimator counts from 0 again
+        if count > self._too_small or 0 < count < self._too_small:
+            self.too_small_stamp = self.truth_stamp
+        self._too_small = count
 
     def hold(self, goal_deg=None):
         """Return why the controller holds after its latest step ('' while it does not).
@@ -131,6 +143,18 @@ class Watcher(Node):
     def dropped(self):
         """True once a tool that was held has left the grasp."""
         return self.held and self.in_grasp is False
+
+    def out_of_view(self, seconds):
+        """Return True if no pose estimate came for `seconds` (simulated) of too small imprints.
+
+        A tool can slide across the membranes off their edge and still count as in the
+        simulated cell's grasp (it loses one that slides out along its axis); the pose
+        estimator then drops every imprint as too small, and a person would feed it again.
+        A pose estimator that is down drops nothing, so its silence does not count.
+        """
+        return (self.estimate_stamp is not None and self.too_small_stamp is not None
+                and self.too_small_stamp > self.estimate_stamp
+                and self.truth_stamp - self.estimate_stamp > seconds * 1e9)
 
     def _on_truth(self, msg):
         self.angle = math.degrees(tool_angle(pose_stamped_to_matrix(msg)))
@@ -282,6 +306,8 @@ class ClosedLoop:
         if self.driver and not self.transition('arm_bridge', 'deactivate', timeout):
             return False
         self.watcher.in_grasp, self.watcher.held = None, False
+        # the reset restarts the simulated clock
+        self.watcher.estimate_stamp = self.watcher.too_small_stamp = None
         future = self.watcher.reset.call_async(Trigger.Request())
         if not self.spin_until(future.done, timeout):
             return False

@@ -52,6 +52,8 @@ PARAMETERS = [
     ParameterSpec('seed', 0, 'seeds the random ICP initialisation', SEED_RANGE),
 ]
 MAX_POINTS = ImprintParams().max_points  # a longer cloud is thinned to the imprint's size
+# the drop cause of an imprint with too few points for ICP, counted on /diagnostics
+IMPRINT_TOO_SMALL = 'imprint too small (no contact with the membranes?)'
 BUFFER = 200  # wrench and grasp-pose messages kept, to match imprints by stamp
 
 
@@ -133,7 +135,7 @@ class PoseEstimatorNode(Node):
                 return self._drop(f'no {key} within max_input_age of the imprint', f'{gap:.3f} s')
             inputs.append(value)
         if len(points) < self.estimator.params.min_imprint_points:
-            return self._drop('imprint too small (no contact with the membranes?)')
+            return self._drop(IMPRINT_TOO_SMALL)
         start = time.perf_counter()
         estimate = self._estimate(points, *inputs)
         # read back inside the timing: on CUDA the estimate is queued work until then
