@@ -120,6 +120,27 @@ def test_a_tool_that_leaves_the_grasp_is_reported():
         assert deformation.max() == 0.0
 
 
+def test_a_tool_resting_off_the_domes_apex_is_squeezed_less_and_let_go_off_their_edge():
+    cell = pivoting_cell(0.004, angle_deg=0.0)
+    mechanics, state = cell.mechanics, cell.state
+    at_apex = mechanics.grip(state)
+    assert mechanics.dome_fall(state) == 0.0 and at_apex.squeeze == pytest.approx(0.004)
+    semi_axes, height = mechanics.params.dome_semi_axes, mechanics.params.dome_height
+    # pointing straight down, the tool's axis is grasp -z: only its offset across (y) counts
+    state.rest_offset = np.array([0.3 * semi_axes[0], 0.01])
+    assert mechanics.dome_fall(state) == pytest.approx(height * 0.09)
+    assert mechanics.grip(state).squeeze == pytest.approx(0.004 - height * 0.09)
+    assert mechanics.grip(state).max_force < at_apex.max_force
+    state.rest_offset = np.array([0.7 * semi_axes[0], 0.0])  # the domes have fallen 5.9 mm
+    cell.step()
+    assert not state.in_grasp and state.loss_reason == 'the tool slid off the membranes'
+    # turned a quarter turn in hand, its axis runs along y: an offset along it is held alike
+    cell.reset()
+    state = cell.state
+    state.rest_angle, state.rest_offset = np.pi / 2, np.array([0.02, 0.0])
+    assert cell.mechanics.dome_fall(state) == pytest.approx(0.0, abs=1e-12)
+
+
 def test_a_dropped_tool_stays_out_of_the_grasp_until_the_reset():
     cell = pivoting_cell(0.002)
     cell.run_until_settled()

@@ -8,6 +8,9 @@ spring: the arm's impedance, the membranes' shear and their twist. The membranes
 tool by friction: when the force or torque they must carry exceeds what the grip can hold,
 the tool slips in hand, so its rest pose moves (plastic flow). A tighter grasp squeezes
 the membranes more, which raises the grip force, the friction limits and the stiffness.
+Each membrane is a dome (bubble_sim.membrane): where the tool rests off its apex, the dome
+has fallen away by its height times (y/a)^2 + (z/b)^2 at the tool's nearest held point,
+and squeezes the tool that much less; a tool that slides off the domes is let go.
 
 The environment is the plane z = 0 (the table, or the board lying on it). Contact is a
 unilateral constraint on the tool's lowest point with Coulomb friction; each solve finds
@@ -17,6 +20,7 @@ the deflections of least elastic energy that keep the tool out of the plane.
 from dataclasses import dataclass, field
 
 from bubble_msgs_py.se3 import rotation_x
+from bubble_sim.membrane import DomeParams
 import numpy as np
 
 GRAVITY = 9.81
@@ -36,6 +40,8 @@ class MechanicsParams:
     patch_radius: tuple = (0.004, 0.6)     # m = a + b * squeeze: torsional friction radius
     environment_friction: float = 0.8      # tool tip on the table (the board: see cell)
     contact_tolerance: float = 1e-6        # m
+    dome_semi_axes: tuple = DomeParams.semi_axes  # m, the membranes' rim along grasp y, z
+    dome_height: float = DomeParams.height        # m, apex above the rim
 
 
 @dataclass
@@ -50,8 +56,12 @@ class Grip:
     max_torque: float    # N m, torque about the grasp axis before slipping
 
     @classmethod
-    def of(cls, thickness, width, params):
-        squeeze = max(0.0, (thickness - width) / 2)
+    def of(cls, thickness, width, params, fall=0.0):
+        """Return the grip of a tool `thickness` (m) at `width` (m), the domes `fall` (m) lower.
+
+        `fall`: how far the domes have fallen away from their apex where they hold the tool.
+        """
+        squeeze = max(0.0, (thickness - width) / 2 - fall)
         normal = params.membrane_normal_stiffness * squeeze * (
             1.0 + squeeze / params.membrane_stiffening)
         mu = params.membrane_friction
@@ -94,8 +104,28 @@ class InHandMechanics:
         self.tool, self.params = tool, params
 
     def grip(self, state):
-        """Return the `Grip` of the state's width on this tool."""
-        return Grip.of(self.tool.grip_thickness, state.width, self.params)
+        """Return the `Grip` of the state's width on this tool, where it rests in hand."""
+        return Grip.of(self.tool.grip_thickness, state.width, self.params,
+                       self.dome_fall(state))
+
+    def dome_fall(self, state):
+        """Return how far (m) the domes fall away from their apex at the tool's held part.
+
+        The held part is the tool's axis over its grasp range, at its rest pose in hand;
+        the fall is the dome's (paraboloid) at the part's point nearest the apex, in the
+        rim's elliptical measure.
+        """
+        a, b = self.params.dome_semi_axes
+        angle = state.rest_angle
+        axis = np.array([np.sin(angle), -np.cos(angle)])  # tool z in the grasp's (y, z)
+        origin = np.asarray(state.rest_offset, dtype=float)
+        scale = np.array([1.0 / a ** 2, 1.0 / b ** 2])
+        low, high = self.tool.grasp_range
+        # tool z of the held point nearest the apex: the ellipse measure's minimum on the axis
+        along = float(np.clip(-(origin * axis * scale).sum() / (axis * axis * scale).sum(),
+                              low, high))
+        point = origin + along * axis
+        return self.params.dome_height * float((point * point * scale).sum())
 
     def stiffness(self, grip):
         """Return the (6,) diagonal stiffness of the deflections."""
@@ -208,6 +238,8 @@ class InHandMechanics:
             state.last = ContactResult(np.zeros(6), False, np.zeros(2), np.zeros(3))
             return state.last
         grip = self.grip(state)
+        if grip.squeeze <= 0.0 < self.tool.grip_thickness - state.width:
+            return self.lose(state, 'the tool slid off the membranes')
         if grip.max_force < self.tool.mass * GRAVITY:
             return self.lose(state, 'the grip is too loose to hold the tool')
         result = self.solve(state)
