@@ -147,9 +147,9 @@ class Watcher(Node):
     def out_of_view(self, seconds):
         """Return True if no pose estimate came for `seconds` (simulated) of too small imprints.
 
-        A tool can slide across the membranes off their edge and still count as in the
-        simulated cell's grasp (it loses one that slides out along its axis); the pose
-        estimator then drops every imprint as too small, and a person would feed it again.
+        The pose estimator can drop every imprint as too small while the simulated cell
+        still counts the tool as held (a shallow hold, far across the membranes), and a
+        person would feed it again.
         A pose estimator that is down drops nothing, so its silence does not count.
         """
         return (self.estimate_stamp is not None and self.too_small_stamp is not None
