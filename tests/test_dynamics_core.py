@@ -6,10 +6,12 @@ from bubble_dynamics.checkpoint import (CheckpointError, load_checkpoint, read_c
                                         save_checkpoint)
 from bubble_dynamics.collection import (DrawingLine, jacobian_drawing_action, PivotingPolicy,
                                         SettleDetector)
+from bubble_dynamics.dataset import Transitions
 from bubble_dynamics.models import (axis_difference, LinearDynamics, make_model, MembraneDynamics,
                                     MODEL_KINDS, Normalization, PointNet, TactileAutoencoder)
 from bubble_dynamics.poses import pose_error, robot_action, tool_angles
-from bubble_dynamics.training import DynamicsModule, readout_losses, ReadoutModule, TrainConfig
+from bubble_dynamics.training import (DynamicsModule, evaluate_turns, predicts_turns,
+                                      readout_losses, ReadoutModule, TrainConfig)
 from bubble_msgs_py.action import action_to_delta_matrix
 from bubble_msgs_py.action_space import pivoting_space
 from bubble_msgs_py.markers import marker, parse_marker
@@ -214,6 +216,36 @@ def test_the_readout_learns_tool_angles_with_the_dynamics_frozen():
     after = rms_deg()
     assert before > 45.0 and after < 10.0, (before, after)
     assert all(torch.equal(frozen[k], v) for k, v in model.state_dict().items() if k in frozen)
+
+
+def test_turns_are_scored_against_the_recorded_ones_by_error_and_slope():
+    count = 64
+    g = torch.Generator().manual_seed(1)
+    action = torch.zeros(count, 4)
+    action[:, 0] = 0.02
+    action[:, 3] = (torch.rand(count, generator=g) - 0.5) * 0.6  # dphi
+    tool_pose = torch.zeros(count, 6)
+    tool_pose[:, 3] = math.pi + 0.3  # 0.3 rad in hand
+    tool_pose[:8] = float('nan')  # no recorded pose: not scored
+    model = make_model('jacobian')
+    assert predicts_turns(model) and not predicts_turns(make_model('fixed'))
+    predicted = model.step(model.observe(None, torch.zeros(count, 6), torch.zeros(count, 6),
+                                         tool_pose), None, action).tool_pose
+
+    def scored(next_tool_pose):
+        transitions = Transitions(
+            torch.zeros(count, 2, 20, 25), torch.zeros(count, 6), torch.zeros(count, 6),
+            tool_pose, action, torch.zeros(count, 2, 20, 25), torch.zeros(count, 6),
+            torch.zeros(count, 6), next_tool_pose, torch.zeros(count, dtype=torch.long),
+            torch.zeros(1, 8, 3), ['tool'])
+        return evaluate_turns(model, transitions.models, transitions)
+    exact = scored(predicted)
+    assert exact['turn_rms_deg'] == pytest.approx(0.0, abs=1e-3)
+    assert exact['turn_slope'] == pytest.approx(1.0, abs=1e-4)
+    # the tool turned twice as far as the Jacobian model says: its turns are half-size
+    doubled = predicted.clone()
+    doubled[:, 3] = tool_pose[:, 3] + 2 * (predicted[:, 3] - tool_pose[:, 3])
+    assert scored(doubled)['turn_slope'] == pytest.approx(0.5, abs=1e-3)
 
 
 def test_checkpoint_round_trip_gives_identical_outputs_and_clear_errors(tmp_path):

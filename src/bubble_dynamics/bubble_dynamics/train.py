@@ -13,7 +13,9 @@ only the readouts). `--readout-bags` adds bags that fit and validate the readout
 --readout-transitions`): the dynamics train on `--bags` alone, as the paper's. Every model
 is written as a checkpoint `<out>/<task>_<kind>.pt`, and its validation errors, on held-out
 transitions, on the unseen tools' bags and on the held-out families' bags
-(bubble_sim.procedural), are printed and written to `<out>/report.json`.
+(bubble_sim.procedural), are printed and written to `<out>/report.json`; for pivoting, so
+are the one-step turns in hand of the models that predict them without ICP
+(training.evaluate_turns: RMS error, and the slope of the predicted on the recorded turn).
 """
 
 import argparse
@@ -28,8 +30,9 @@ from bubble_dynamics.dataset import DatasetError, load_transitions, Transitions
 from bubble_dynamics.models import LEARNED, make_model, MODEL_KINDS, READOUT_KINDS
 from bubble_dynamics.models import READOUT_TASKS
 from bubble_dynamics.training import (AutoencoderModule, config_dict, DynamicsModule,
-                                      evaluate, evaluate_readout, fit, fit_normalization,
-                                      ReadoutModule, TrainConfig)
+                                      evaluate, evaluate_readout, evaluate_turns, fit,
+                                      fit_normalization, predicts_turns, ReadoutModule,
+                                      TrainConfig)
 from bubble_msgs_py.bag import BagError, BagReader
 from bubble_msgs_py.bag.cell_bag import add_arguments, settings_from_arguments
 import lightning as L
@@ -197,11 +200,14 @@ def main(argv=None):
             for name, test in tests.items():
                 if task in test:
                     row[name] = metrics(evaluate(model, test[task].models, test[task]))
+            tested = [(name, test[task]) for name, test in tests.items() if task in test]
             if model.readout is not None:
-                for name, transitions in (('validation', readout_validation), *(
-                        (name, test[task]) for name, test in tests.items() if task in test)):
+                for name, transitions in [('validation', readout_validation), *tested]:
                     row[name]['readout_angle_rms_deg'] = evaluate_readout(
                         model, transitions.models, transitions)
+            if task in READOUT_TASKS and predicts_turns(model):
+                for name, transitions in [('validation', validation), *tested]:
+                    row[name].update(evaluate_turns(model, transitions.models, transitions))
             save_checkpoint(out / f'{task}_{kind}.pt', model, task, trained, row)
             rows[kind] = row
             print(f'{task} {kind}: {json.dumps(row)}', flush=True)
@@ -227,6 +233,16 @@ def print_report(report):
                 values = [row[s].get(key) if s in row else None for s in sets]
                 cells.append(' | '.join('-' if v is None else f'{v:.4f}' for v in values))
             print(f'{kind:12s} ' + ' '.join(f'{c:>{width}s}' for c in cells))
+        turning = {kind: row for kind, row in rows.items()
+                   if 'turn_rms_deg' in row.get('validation', {})}
+        if turning:
+            print(f'\n{task}: one-step turn in hand, RMS error (deg) and slope of the '
+                  f'predicted on the recorded turn ({" | ".join(sets)})')
+            for kind, row in turning.items():
+                cells = [' | '.join('-' if s not in row else f'{row[s][key]:.{digits}f}'
+                                    for s in sets)
+                         for key, digits in (('turn_rms_deg', 2), ('turn_slope', 2))]
+                print(f'{kind:12s} ' + ' '.join(f'{c:>{width}s}' for c in cells))
         if 'membrane' not in rows:
             continue
         membrane = rows['membrane']['validation']

@@ -278,6 +278,50 @@ def evaluate_readout(model, models, transitions, batch_size=1024):
     return math.degrees(float(errors.pow(2).mean().sqrt())) if len(errors) else float('nan')
 
 
+def predicts_turns(model):
+    """Return whether a model predicts the tool's turn in hand without ICP.
+
+    Models with the tool pose in their state do, and those with a pose readout.
+    """
+    return model.uses_tool_pose or model.readout is not None
+
+
+def evaluate_turns(model, models, transitions, batch_size=1024):
+    """Return a model's one-step turns of the tool in hand against the recorded ones.
+
+    {'turn_rms_deg': RMS error, 'turn_slope': the least-squares slope of the predicted
+    turn on the recorded one (1: turns predicted at their size; below 1: shrunk toward
+    none)} over the transitions with a recorded tool pose before and after; NaNs if none.
+    Turns are about the grasp axis, within +-90 degrees: the readout gives the tool's axis.
+    `model` predicts turns (`predicts_turns`).
+    """
+    model.eval()
+    predicted, recorded = [], []
+    with torch.no_grad():
+        for batch in loader(transitions, batch_size, False):
+            data = batch_dict(batch)
+            known = ~(data['tool_pose'].isnan().any(-1) | data['next_tool_pose'].isnan().any(-1))
+            data = {k: v[known] for k, v in data.items()}
+            z = model.embed_objects(models)
+            z = z[data['tool']] if z is not None else None
+            state = model.observe(data['tactile'], data['wrench'], data['grasp_pose'],
+                                  data['tool_pose'])
+            after = model.step(state, z, data['action'])
+            before = tool_angles(pose6_to_matrix(data['tool_pose']))
+            if model.uses_tool_pose:
+                turn = axis_difference(tool_angles(pose6_to_matrix(after.tool_pose)) - before)
+            else:
+                turn = axis_difference(model.read_angle(after, z) - model.read_angle(state, z))
+            predicted.append(turn)
+            recorded.append(axis_difference(
+                tool_angles(pose6_to_matrix(data['next_tool_pose'])) - before))
+    predicted, recorded = torch.cat(predicted), torch.cat(recorded)
+    if not len(recorded):
+        return {'turn_rms_deg': float('nan'), 'turn_slope': float('nan')}
+    return {'turn_rms_deg': math.degrees(float((predicted - recorded).pow(2).mean().sqrt())),
+            'turn_slope': float((predicted * recorded).sum() / recorded.pow(2).sum())}
+
+
 def config_dict(config):
     """Return a TrainConfig as plain values (for checkpoints)."""
     values = asdict(config)
