@@ -157,9 +157,9 @@ def test_the_force_grows_with_the_push_up_to_the_grips_friction_limit():
     # up to the force the membranes hold by friction; beyond it the tool slides up in hand
     driver = DriverInterface(NOMINAL)
     cell = SimulatedCell(CellConfig(tool_id='stick_22', initial_angle=0.0))
-    limit = cell.mechanics.grip(cell.state).max_force
+    start_limit = cell.mechanics.grip(cell.state).max_force
     start = driver.flange_pose(grasp_matrix(cell.motion.goal))
-    forces = []
+    forces, limits = [], []
     for depth_mm in range(5, 45, 5):
         target = start.copy()
         target[2, 3] -= depth_mm / 1e3
@@ -168,9 +168,15 @@ def test_the_force_grows_with_the_push_up_to_the_grips_friction_limit():
         cell.run_until_settled(timeout_s=2.0)
         assert cell.motion.done
         forces.append(np.linalg.norm(cell.mechanics.wrench(cell.state, cell.result)[:3]))
-    assert all(b >= a - 1e-6 for a, b in zip(forces, forces[1:])), forces
+        limits.append(cell.mechanics.grip(cell.state).max_force)
+    at_limit = [f == pytest.approx(limit, rel=1e-3) for f, limit in zip(forces, limits)]
+    slid = at_limit.index(True)
+    assert slid > 0 and all(at_limit[slid:]), (forces, limits)
+    assert all(b >= a - 1e-6 for a, b in zip(forces[:slid + 1], forces[1:slid + 1])), forces
     assert 1.2 < forces[0] / 5 < 2.0 and cell.state.in_grasp
-    assert forces[-1] == pytest.approx(limit, rel=1e-3), forces
+    # the slide carries the tool a little across the domes, off their apex: a grip a
+    # little weaker than where it started
+    assert start_limit * 0.99 < limits[-1] < start_limit, (limits, start_limit)
 
 
 def test_a_target_turn_takes_the_short_way_round():
