@@ -205,6 +205,7 @@ def main(argv=None):
                 for name, transitions in [('validation', readout_validation), *tested]:
                     row[name]['readout_angle_rms_deg'] = evaluate_readout(
                         model, transitions.models, transitions)
+            # on the dynamics' own validation set, like their errors above, for every model
             if task in READOUT_TASKS and predicts_turns(model):
                 for name, transitions in [('validation', validation), *tested]:
                     row[name].update(evaluate_turns(model, transitions.models, transitions))
@@ -239,9 +240,8 @@ def print_report(report):
             print(f'\n{task}: one-step turn in hand, RMS error (deg) and slope of the '
                   f'predicted on the recorded turn ({" | ".join(sets)})')
             for kind, row in turning.items():
-                cells = [' | '.join('-' if s not in row else f'{row[s][key]:.{digits}f}'
-                                    for s in sets)
-                         for key, digits in (('turn_rms_deg', 2), ('turn_slope', 2))]
+                cells = [' | '.join('-' if s not in row else f'{row[s][key]:.2f}' for s in sets)
+                         for key in ('turn_rms_deg', 'turn_slope')]
                 print(f'{kind:12s} ' + ' '.join(f'{c:>{width}s}' for c in cells))
         if 'membrane' not in rows:
             continue

@@ -298,12 +298,12 @@ def evaluate_turns(model, models, transitions, batch_size=1024):
     model.eval()
     predicted, recorded = [], []
     with torch.no_grad():
+        embeddings = model.embed_objects(models)
         for batch in loader(transitions, batch_size, False):
             data = batch_dict(batch)
             known = ~(data['tool_pose'].isnan().any(-1) | data['next_tool_pose'].isnan().any(-1))
             data = {k: v[known] for k, v in data.items()}
-            z = model.embed_objects(models)
-            z = z[data['tool']] if z is not None else None
+            z = embeddings[data['tool']] if embeddings is not None else None
             state = model.observe(data['tactile'], data['wrench'], data['grasp_pose'],
                                   data['tool_pose'])
             after = model.step(state, z, data['action'])
