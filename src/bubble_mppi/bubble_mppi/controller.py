@@ -242,9 +242,14 @@ class MembraneController:
         low, high = width_band_limits(self.space, width, band)
         mppi = self.mppi
         mppi.low[0], mppi.high[0] = low, high
-        mppi.u_init[0] = (low + high) / 2
+        # the band's own middle, cut into the space: where the space cuts the band off
+        # (the drawing space's 10 mm floor under a thin tool's start), the cut band's
+        # middle would open the grip further than the band says
+        mppi.u_init[0] = min(max(width + sum(band) / 2, low), high)
         mppi.sigma[0] = self.params.sigma_fraction * (high - low)
-        mppi.U[:, 0] = mppi.U[:, 0].clamp(low, high)
+        # the nominal widths start there too: kept from before the anchor, they would be
+        # the action space's mean cut to the band, its top
+        mppi.U[:, 0] = mppi.u_init[0]
 
     def command(self, tactile, wrench, grasp_pose, tool_pose, width=None):
         """Return the action (4,) numpy for one observation; timings in `self.timings`.

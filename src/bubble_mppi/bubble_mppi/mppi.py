@@ -57,7 +57,7 @@ class MPPI:
         self.last = {}
 
     def reset(self):
-        """Start again from the nominal sequence at the action-space mean."""
+        """Start again from the nominal sequence at `u_init` (the action-space mean unless set)."""
         self.U = self.u_init.expand(self.T, -1).clone()
 
     def sample(self):
