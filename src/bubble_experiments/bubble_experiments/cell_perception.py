@@ -3,7 +3,9 @@
 What the `deformation` and `pose_estimator` nodes do on the cell, done in process on a
 `bubble_sim.cell.SimulatedCell`: the reference from ten empty-membrane frames, then per
 observation the membrane signature and the ICP pose estimate, its prior axis the latest
-valid estimate's (pose_estimation.AxisPrior); and the MPPI controller of a shipped
+valid estimate's (pose_estimation.AxisPrior), where an imprint too small for a pose leaves
+the latest valid estimate standing, as the `pose_estimator` node publishes none for it and
+the controller keeps the last it received; and the MPPI controller of a shipped
 checkpoint (or one of a folder's) on that perception. A cell with a lens model renders
 distorted depth; it is undistorted by its camera_info's model, as the `deformation` node
 does (`undistort=False` feeds the distorted images on, to show what undistortion is worth).
@@ -42,6 +44,7 @@ class CellPerception:
         self.seed = seed
         self.estimator = PoseEstimator(self.model_points, seed=seed)
         self.prior = AxisPrior()
+        self.pose = None  # the latest valid estimate, T_grasp_tool (4, 4)
 
     def controller(self, method, goal, params, checkpoints=None):
         """Return a `MembraneController` with the `<task>_<method>.pt` checkpoint.
@@ -60,7 +63,11 @@ class CellPerception:
         return self.undistorter.undistort(depth, self.cell.intrinsics)
 
     def observe(self):
-        """Return (signature frame, cell observation, estimated T_grasp_tool (4, 4))."""
+        """Return (signature frame, cell observation, estimated T_grasp_tool (4, 4)).
+
+        The estimate is the latest valid one (the first observation's, valid or not, until
+        there is one).
+        """
         cell = self.cell
         frames = cell.render_depth()
         frame = self.signature.process({s: self.undistorted(frames[s][0]) for s in SIDES},
@@ -70,4 +77,6 @@ class CellPerception:
             self.estimator, frame.imprint.points, frame.imprint.mask,
             torch.as_tensor(observation.wrench, dtype=torch.float32)[None],
             torch.as_tensor(observation.grasp_pose, dtype=torch.float32)[None])
-        return frame, observation, estimate.transform[0].numpy()
+        if bool(estimate.valid[0]) or self.pose is None:
+            self.pose = estimate.transform[0].numpy()
+        return frame, observation, self.pose
