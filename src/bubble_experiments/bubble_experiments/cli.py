@@ -61,6 +61,10 @@ def add_sampling_arguments(parser):
                         default=defaults.turn_gain,
                         help="scale each predicted pivoting turn by the episode's observed / "
                         'predicted turns, for every method (bubble_mppi.turn_gain)')
+    parser.add_argument('--wrench-offset', action=argparse.BooleanOptionalAction,
+                        default=defaults.wrench_offset,
+                        help="take each model's offset from the measured wrench at a null "
+                        'action off its predicted wrenches, for every method')
 
 
 def sampling_params(args):
@@ -68,7 +72,8 @@ def sampling_params(args):
     return ControllerParams(num_samples=args.samples, horizon=args.horizon,
                             lambda_=args.lambda_, sigma_fraction=args.sigma_fraction,
                             iterations=args.iterations, turn_gain=args.turn_gain,
-                            predicted_pose=args.predicted_pose)
+                            predicted_pose=args.predicted_pose,
+                            wrench_offset=args.wrench_offset)
 
 
 def add_goal_arguments(parser, task):

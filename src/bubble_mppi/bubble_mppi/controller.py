@@ -86,6 +86,13 @@ class ControllerParams:
     `predicted_pose` (ours): see the module docstring; 'readout' needs a membrane or linear
     checkpoint with a trained pose readout.
 
+    `wrench_offset` (ours): every predicted wrench less the model's offset at the current
+    state, its prediction for the null action (the measured width, no motion) less the
+    measured wrench, so that the cost, the contact projection and the readout see the
+    predicted change from the measurement (as the predicted poses do, see the module)
+    rather than the model's offset, which on an unseen tool can be several newtons. Models
+    that keep the wrench (fixed, jacobian) have none.
+
     `iterations` (ours; the paper's is 1): rounds of sampling and update per action, each
     around the nominal sequence the one before moved, so one action can go further than
     one round of 10 % noise reaches.
@@ -105,6 +112,8 @@ class ControllerParams:
         'MPPI rounds of sampling per action (1: the paper)', (1, 100)))
     turn_gain: bool = field(default=False, metadata=parameter(
         "pivoting: scale each predicted turn by the episode's observed / predicted turns"))
+    wrench_offset: bool = field(default=False, metadata=parameter(
+        "predicted wrenches less the model's offset from the measured one at a null action"))
     predicted_pose: str = field(default='icp', metadata=parameter(
         "membrane and linear models: a predicted state's tool pose by 'icp' on its decoded "
         "maps (the paper) or by the model's pose 'readout'", choices=PREDICTED_POSES))
@@ -297,6 +306,8 @@ class MembraneController:
             states.append(state)
         grasp = pose6_to_matrix(torch.cat([s.grasp_pose for s in states]))
         wrench = torch.cat([s.wrench for s in states])
+        if self.params.wrench_offset:
+            wrench = wrench - self.wrench_offset(current)
         dynamics_done = time.perf_counter()
         penalty = torch.zeros(count * horizon, device=self.device)
         if self.observation is not None:
@@ -318,6 +329,16 @@ class MembraneController:
         self.timings['pose_estimation_s'] += estimated - dynamics_done
         self.timings['cost_s'] += done - estimated
         return cost
+
+    def wrench_offset(self, current):
+        """Return (1, 6) the model's wrench offset at the batch-1 `State` `current`.
+
+        Its predicted wrench after the null action (the measured width, no motion) less
+        the measured wrench (see ControllerParams.wrench_offset).
+        """
+        null = torch.zeros(1, 4, device=self.device)
+        null[0, 0] = self._width_tensor[0]
+        return self.model.step(current, self.z, null).wrench - current.wrench
 
     def _learn_turn_gain(self, estimated):
         """Return this step's turn gain, after learning from the last action's turn."""
