@@ -8,10 +8,10 @@ rosbag2_bagfile_information:
     task: pivoting
     tool: marker_20
   duration:
-    nanoseconds: 7550000000
+    nanoseconds: 7570000000
   files:
   - duration:
-      nanoseconds: 7550000000
+      nanoseconds: 7570000000
     message_count: 890
     path: pivoting_marker_20.mcap
     starting_time:
