@@ -1,7 +1,7 @@
 """`make results`: the benchmarks and the paper's two experiments, written to docs/results.md.
 
     .venv/bin/python benchmarks/results.py [--smoke] [--device cuda]
-        [--pivoting DIR] [--drawing DIR] [--ablations DIR | --no-ablations]
+        [--pivoting DIR] [--drawing DIR] [--ablations DIR] [--existing-ablations | --no-ablations]
         [--benchmarks JSON] [--out data] [--docs docs]
 
 Runs benchmarks/all.py (`--json`), the pivoting experiment at `--pivoting-runs` (10, as
@@ -13,10 +13,10 @@ results.json and figure) or a benchmark JSON of all.py is used as it is instead 
 the full experiments take 10 to 25 minutes each.
 
 The ablations rerun both experiments with our changes to the paper's controller switched
-off one more at a time (`ABLATIONS`: the sampling noise, the lift-off penalty, the pivoting
-goal wrench's pressing force), into `<task>_<name>` folders beside the experiments' (or of
-`--ablations DIR`, where those that exist are used as they are), and table what each
-change does to every method.
+off one more at a time (`ABLATIONS`: the wrench offset, the sampling noise, the lift-off
+penalty, the pivoting goal wrench's pressing force), into `<task>_<name>` folders beside the
+experiments' (or of `--ablations DIR`, where those that exist are used as they are), and
+table what each change does to every method.
 
 docs/results.md holds: the commit (`+dirty` when the tree had changes), the date, the CPU
 model and core count, the torch version; every benchmark's output (absolute times on that
@@ -45,12 +45,15 @@ SPLIT_NAMES = {'train': 'training tools', 'unseen': 'unseen tools'}
 # first: {task: ((name, options), ...)}; the last pivoting row is the paper's cost and
 # sampling (its goal wrench, which the paper leaves open, zero). Drawing's goal wrench
 # pressed from the start.
-_PAPER_SIGMA = ('--sigma-fraction', str(PAPER_SIGMA_FRACTION))
+_NO_OFFSET = ('--no-wrench-offset',)
+_PAPER_SIGMA = (*_NO_OFFSET, '--sigma-fraction', str(PAPER_SIGMA_FRACTION))
 ABLATIONS = {
-    'pivoting': (('paper_sigma', _PAPER_SIGMA),
+    'pivoting': (('no_wrench_offset', _NO_OFFSET),
+                 ('paper_sigma', _PAPER_SIGMA),
                  ('paper_sigma_no_lift', (*_PAPER_SIGMA, '--lift-weight', '0')),
                  ('paper', (*_PAPER_SIGMA, '--lift-weight', '0', '--press-force', '0'))),
-    'drawing': (('paper_sigma', _PAPER_SIGMA),
+    'drawing': (('no_wrench_offset', _NO_OFFSET),
+                ('paper_sigma', _PAPER_SIGMA),
                 ('paper_sigma_no_lift', (*_PAPER_SIGMA, '--lift-weight', '0'))),
 }
 
@@ -207,6 +210,8 @@ def settings_label(data):
         sigma += f', {iterations} MPPI iterations'
     if data['params'].get('predicted_pose', 'icp') != 'icp':
         sigma += f', predicted pose by {data["params"]["predicted_pose"]}'
+    if not data['params'].get('wrench_offset', False):
+        sigma += ', no wrench offset'
     goal = data.get('goal')
     if goal is None:
         return f'{sigma}, goal settings not recorded'
@@ -297,6 +302,8 @@ def main(argv=None):
                         help='folder of existing ablation runs (<task>_<name>; default: '
                         "beside the experiments')")
     parser.add_argument('--no-ablations', action='store_true', help='leave the ablations out')
+    parser.add_argument('--existing-ablations', action='store_true',
+                        help='table the ablation runs that exist, run none of the missing')
     parser.add_argument('--benchmarks', type=Path, help='existing JSON of benchmarks/all.py')
     parser.add_argument('--out', type=Path,
                         help='folder of the runs (default: data, or a temporary one with '
@@ -329,7 +336,7 @@ def main(argv=None):
         root = args.ablations or folders[task][0].parent
         for name, options in ABLATIONS[task]:
             folder = root / f'{task}_{name}'
-            if not (folder / 'results.json').exists():
+            if not (folder / 'results.json').exists() and not args.existing_ablations:
                 run_experiment(task, [*sized, *options], args.jobs, folder)
             folders[task].append(folder)
     args.docs.mkdir(parents=True, exist_ok=True)

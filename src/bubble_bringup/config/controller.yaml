@@ -25,7 +25,7 @@
     sigma_fraction: 0.1       # noise sigma, fraction of each action's range (paper: 0.3)
     iterations: 1             # MPPI rounds of sampling per action
     turn_gain: false          # pivoting: scale predicted turns by the episode's observed ones
-    wrench_offset: false      # true: predicted wrenches less the model's offset at a null action
+    wrench_offset: true       # predicted wrenches less the model's offset at a null action
     predicted_pose: icp       # or readout: membrane / linear models' pose readout, not ICP
     icp_mode: fast            # or exact
     icp_iterations: 20        # ICP iterations for predicted states

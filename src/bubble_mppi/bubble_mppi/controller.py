@@ -112,7 +112,7 @@ class ControllerParams:
         'MPPI rounds of sampling per action (1: the paper)', (1, 100)))
     turn_gain: bool = field(default=False, metadata=parameter(
         "pivoting: scale each predicted turn by the episode's observed / predicted turns"))
-    wrench_offset: bool = field(default=False, metadata=parameter(
+    wrench_offset: bool = field(default=True, metadata=parameter(
         "predicted wrenches less the model's offset from the measured one at a null action"))
     predicted_pose: str = field(default='icp', metadata=parameter(
         "membrane and linear models: a predicted state's tool pose by 'icp' on its decoded "
