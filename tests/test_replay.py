@@ -3,7 +3,7 @@
 import json
 from pathlib import Path
 
-from bubble_mppi.replay import COMMAND_TOPICS, main as replay_main
+from bubble_mppi.replay import acted_on_estimates, COMMAND_TOPICS, main as replay_main
 from bubble_msgs_py.action_space import pivoting_space
 from bubble_msgs_py.bag import BagMessage, BagReader
 from bubble_perception.bag_replay import replay as perceive
@@ -47,6 +47,23 @@ def test_perception_passes_the_commands_through_in_the_same_pass():
     passed = [(m.topic, m.timestamp_ns) for m in items if isinstance(m, BagMessage)]
     assert passed == expected and len(passed) == 20
     assert len(items) - len(passed) == 37  # the depth pairs after the reference
+
+
+def test_the_replayed_controller_acts_on_the_latest_valid_estimate():
+    # The drawing bag loses its imprint at a few depth pairs mid-run: there the controller
+    # must see the estimate before, as on the cell, not the empty imprint's ICP answer.
+    steps = list(perceive(BAGS / 'drawing_marker_15'))
+    valid = [bool(step.estimate.valid[0]) for step in steps]
+    first = valid.index(True)
+    assert not valid[0] and not all(valid[first:])
+    acted_on = acted_on_estimates(steps)
+    latest = steps[0].estimate.transform[0].numpy()
+    for step, ok in zip(steps, valid):
+        if ok:
+            latest = step.estimate.transform[0].numpy()
+        assert np.array_equal(acted_on[id(step)], latest)
+    lost = [step for step, ok in zip(steps[first:], valid[first:]) if not ok]
+    assert not any(np.allclose(acted_on[id(s)], s.estimate.transform[0].numpy()) for s in lost)
 
 
 @pytest.mark.parametrize('bag', ['pivoting_marker_20', 'drawing_marker_15'])

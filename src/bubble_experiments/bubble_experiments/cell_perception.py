@@ -4,8 +4,8 @@ What the `deformation` and `pose_estimator` nodes do on the cell, done in proces
 `bubble_sim.cell.SimulatedCell`: the reference from ten empty-membrane frames, then per
 observation the membrane signature and the ICP pose estimate, its prior axis the latest
 valid estimate's (pose_estimation.AxisPrior), where an imprint too small for a pose leaves
-the latest valid estimate standing, as the `pose_estimator` node publishes none for it and
-the controller keeps the last it received; and the MPPI controller of a shipped
+the latest valid estimate standing (pose_estimation.LatestEstimate, as on the cell); and
+the MPPI controller of a shipped
 checkpoint (or one of a folder's) on that perception. A cell with a lens model renders
 distorted depth; it is undistorted by its camera_info's model, as the `deformation` node
 does (`undistort=False` feeds the distorted images on, to show what undistortion is worth).
@@ -17,7 +17,7 @@ from pathlib import Path
 from bubble_dynamics.checkpoint import load_checkpoint, shipped_checkpoint
 from bubble_mppi.controller import MembraneController
 from bubble_msgs_py.contract import SIDES
-from bubble_perception.pose_estimation import AxisPrior, PoseEstimator
+from bubble_perception.pose_estimation import AxisPrior, LatestEstimate, PoseEstimator
 from bubble_perception.signature import MembraneSignature
 from bubble_perception.undistortion import Undistorter
 import torch
@@ -44,7 +44,7 @@ class CellPerception:
         self.seed = seed
         self.estimator = PoseEstimator(self.model_points, seed=seed)
         self.prior = AxisPrior()
-        self.pose = None  # the latest valid estimate, T_grasp_tool (4, 4)
+        self.latest = LatestEstimate()
 
     def controller(self, method, goal, params, checkpoints=None):
         """Return a `MembraneController` with the `<task>_<method>.pt` checkpoint.
@@ -65,8 +65,7 @@ class CellPerception:
     def observe(self):
         """Return (signature frame, cell observation, estimated T_grasp_tool (4, 4)).
 
-        The estimate is the latest valid one (the first observation's, valid or not, until
-        there is one).
+        The estimate is the latest valid one (`LatestEstimate`).
         """
         cell = self.cell
         frames = cell.render_depth()
@@ -77,6 +76,4 @@ class CellPerception:
             self.estimator, frame.imprint.points, frame.imprint.mask,
             torch.as_tensor(observation.wrench, dtype=torch.float32)[None],
             torch.as_tensor(observation.grasp_pose, dtype=torch.float32)[None])
-        if bool(estimate.valid[0]) or self.pose is None:
-            self.pose = estimate.transform[0].numpy()
-        return frame, observation, self.pose
+        return frame, observation, self.latest.update(estimate)

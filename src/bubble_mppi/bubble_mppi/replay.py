@@ -10,7 +10,9 @@ s_t+1 the replay reports:
 - the model's prediction of s_t+1 from (s_t, a_t) against the recorded s_t+1: tactile map
   (RMS, mm), wrench (RMS, N) and grasp pose (position mm, rotation deg), the last beside
   the robot action model's alone;
-- the action the controller would have taken at s_t.
+- the action the controller would have taken at s_t, on the latest valid estimate up to
+  s_t (pose_estimation.LatestEstimate: a depth pair whose imprint gave no pose leaves the
+  one before standing, as the controller on the cell keeps the last estimate it received).
 
 Without ground truth (a bag recorded on a cell) the report says so and gives, for every
 depth pair, the live estimate instead (tool angle, position, valid), with its spread
@@ -46,6 +48,7 @@ from bubble_msgs_py.contract import ContractError
 from bubble_msgs_py.point_cloud import point_cloud_to_xyz
 from bubble_msgs_py.pose import tool_angle
 from bubble_perception.bag_replay import replay as perceive
+from bubble_perception.pose_estimation import LatestEstimate
 from bubble_perception.se3_torch import pose6_to_matrix
 import numpy as np
 import torch
@@ -85,6 +88,15 @@ def settled_states(steps, actions):
         states.append(steps[index - 1] if index > start else None)
     states.append(steps[-1] if steps else None)
     return states
+
+
+def acted_on_estimates(steps):
+    """Return {id(step): T_grasp_tool (4, 4)}: the estimate a controller acts on at each step.
+
+    The latest valid estimate up to and including the step (`LatestEstimate`).
+    """
+    latest = LatestEstimate()
+    return {id(step): latest.update(step.estimate) for step in steps}
 
 
 def task_of(reader, actions):
@@ -212,6 +224,7 @@ def replay_report(args, task, steps, actions, model, duration_s, tool_points):
     `tool_points` (P, 3): the bag's tool model, tool frame (m).
     """
     states = settled_states(steps, actions)
+    acted_on = acted_on_estimates(steps)
     space = action_space(task)
     goal = make_goal(task, math.radians(args.goal_deg))
     controller = MembraneController(model, tool_points, space, goal,
@@ -222,13 +235,14 @@ def replay_report(args, task, steps, actions, model, duration_s, tool_points):
         before, after = states[i], states[i + 1]
         if before is None or after is None or after is before:
             continue
-        inputs = _inputs(before)
-        decision = controller.command(*inputs, width=before.width)
+        decision = controller.command(before.signature.tactile.numpy(), before.wrench,
+                                      before.grasp_pose, acted_on[id(before)],
+                                      width=before.width)
         z = controller.z.expand(1, -1) if controller.z is not None else None
         predicted = model.step(controller.state, z,
                                torch.as_tensor(action, dtype=torch.float32)[None])
         row = {'step': i, 'stamp_s': stamp / 1e9, 'action': action.tolist(),
-               'wrench_error_n': _rms(predicted.wrench[0].numpy() - _inputs(after)[1])}
+               'wrench_error_n': _rms(predicted.wrench[0].numpy() - after.wrench)}
         recorded = after.grasp_pose
         row['grasp_error_mm'], row['grasp_error_deg'] = grasp_error(
             predicted.grasp_pose[0], recorded)
@@ -273,11 +287,6 @@ def _tool_model(reader):
     if contract.TOOL_MODEL.name not in reader.topics:
         raise BagError(f'{reader.path}: no {contract.TOOL_MODEL.name} in the bag')
     return point_cloud_to_xyz(next(reader.messages([contract.TOOL_MODEL.name])).data)
-
-
-def _inputs(step):
-    return (step.signature.tactile.numpy(), step.wrench, step.grasp_pose,
-            step.estimate.transform[0].numpy())
 
 
 def grasp_error(predicted, recorded):

@@ -119,3 +119,23 @@ class AxisPrior:
         estimate = estimator.estimate(points, mask, wrench, grasp_pose, prior_axis=self.axis)
         self.update(estimate)
         return estimate
+
+
+class LatestEstimate:
+    """The estimate a controller acts on: the latest valid estimate's T_grasp_tool (4, 4).
+
+    The `pose_estimator` node publishes no estimate for an imprint too small for a pose
+    (its ICP answer then is that of an empty imprint, as much as 180 degrees off), and the
+    controller keeps the last estimate it received; the experiments' perception and the
+    replay follow the same rule. `pose` None before any estimate; until one is valid, the
+    first estimate stands, the only one there is.
+    """
+
+    def __init__(self):
+        self.pose = None
+
+    def update(self, estimate, index=0):
+        """Take row `index` of a `PoseEstimate` where it is valid; return `pose` (4, 4)."""
+        if self.pose is None or bool(estimate.valid[index]):
+            self.pose = estimate.transform[index].cpu().numpy()
+        return self.pose
