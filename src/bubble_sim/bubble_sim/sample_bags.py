@@ -7,8 +7,8 @@ Each episode runs the simulated cell offline, in simulated time, and records the
 contract (depth, camera_info and IR of both bubbles, wrench, grasp pose, width, tool
 model, the commands sent) plus ground truth (/sim/tool_pose, /sim/tool_in_grasp, the
 board camera) into a rosbag2 MCAP bag. Everything is seeded and stamped in simulated time
-from a fixed epoch, so the same command on the same software versions rewrites the bags
-byte for byte.
+from a fixed epoch, so the same command on the same software versions and CPU rewrites
+the bags byte for byte; on another CPU, torch's float kernels can differ in the last bits.
 
 An episode of the style `cell` is recorded as `ros2 bag record --preset cell` would on a
 real cell: the PicoFlexx drivers' topics and frames with distorted depth, the arm as /tf
