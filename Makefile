@@ -45,17 +45,17 @@ $(CELL_INSTALLED): requirements-cell.txt requirements.txt $(SOURCES)
 
 # With the cell's numpy 1.26: the fast subset (the ROS message conversions and bags included),
 # then the simulated cell, the deformation node and the bag tools over DDS (about 3 minutes
-# once .venv-cell exists, 4 from nothing). Left out: regenerating the sample bags byte for
-# byte, since OpenCV 4.11 warps the drawing board's camera image a few grey levels off
-# OpenCV 5's (everything else in them comes out the same).
+# once .venv-cell exists, 4 from nothing). Left out: regenerating the sample bags, since
+# OpenCV 4.11 warps the drawing board's camera image a few grey levels off OpenCV 5's
+# (everything else in them comes out the same).
 CELL_ROS_TESTS := tests/test_sim_node.py tests/test_ros_processes.py \
 	tests/test_perception_nodes.py::test_the_deformation_node_drops_bad_depth_and_says_so
 
 test-cell-pins: $(CELL_INSTALLED)
 	$(CELL_PY) -c 'import numpy; assert numpy.__version__.startswith("1.26"), numpy.__version__'
 	-@$(CELL_VENV)/bin/fastdds shm clean >/dev/null 2>&1
-	$(CELL_PY) -m pytest -m "not ros and not slow" \
-		--deselect tests/test_sample_bags.py::test_one_command_regenerates_the_bags_byte_for_byte
+	$(CELL_PY) -m pytest -n $(TEST_JOBS) --dist loadfile -m "not ros and not slow" \
+		--deselect tests/test_sample_bags.py::test_one_command_regenerates_the_bags
 	$(CELL_PY) -m pytest -m "ros and not slow" $(CELL_ROS_TESTS)
 
 demo: $(INSTALLED)
