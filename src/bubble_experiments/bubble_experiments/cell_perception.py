@@ -5,10 +5,10 @@ What the `deformation` and `pose_estimator` nodes do on the cell, done in proces
 observation the membrane signature and the ICP pose estimate, its prior axis the latest
 valid estimate's (pose_estimation.AxisPrior), where an imprint too small for a pose leaves
 the latest valid estimate standing (pose_estimation.LatestEstimate, as on the cell); and
-the MPPI controller of a shipped
-checkpoint (or one of a folder's) on that perception. A cell with a lens model renders
-distorted depth; it is undistorted by its camera_info's model, as the `deformation` node
-does (`undistort=False` feeds the distorted images on, to show what undistortion is worth).
+the MPPI controller of a shipped checkpoint (or one of a folder's) on that perception. A
+cell with a lens model renders distorted depth; it is undistorted by its camera_info's
+model, as the `deformation` node does (`undistort=False` feeds the distorted images on, to
+show what undistortion is worth).
 """
 
 import dataclasses
