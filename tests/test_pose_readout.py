@@ -5,6 +5,7 @@ the grasp axis by the readout's turn, from the current observed state to the pre
 one, and keeps its place in hand; a checkpoint without a trained readout is refused.
 """
 
+import dataclasses
 import math
 
 from bubble_dynamics.checkpoint import load_checkpoint, shipped_checkpoint
@@ -42,6 +43,9 @@ def test_predicted_poses_turn_the_live_estimate_by_the_readout():
         controller._rollout_cost(state, actions[:, None])
         model, z = controller.model, controller.z
         predicted = model.step(repeat_state(state, 16), z.expand(16, -1), actions)
+        # the readout reads the wrench as the cost does, less the model's offset
+        predicted = dataclasses.replace(
+            predicted, wrench=predicted.wrench - controller.wrench_offset(state))
         turn = model.read_angle(predicted, z.expand(16, -1)) - model.read_angle(state, z)
     live = torch.as_tensor(pose, dtype=torch.float32)
     assert torch.allclose(spy.tool[:, :3, 3], live[:3, 3].expand(16, 3))  # kept in hand
