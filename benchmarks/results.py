@@ -1,7 +1,8 @@
 """`make results`: the benchmarks and the paper's two experiments, written to docs/results.md.
 
     .venv/bin/python benchmarks/results.py [--smoke] [--device cuda]
-        [--pivoting DIR] [--drawing DIR] [--ablations DIR] [--existing-ablations | --no-ablations]
+        [--pivoting DIR] [--drawing DIR] [--ablations DIR] [--ablation TASK_NAME ...]
+        [--existing-ablations | --no-ablations]
         [--benchmarks JSON] [--out data] [--docs docs]
 
 Runs benchmarks/all.py (`--json`), the pivoting experiment at `--pivoting-runs` (10, as
@@ -16,7 +17,8 @@ The ablations rerun both experiments with our changes to the paper's controller 
 off one more at a time (`ABLATIONS`: the wrench offset, the sampling noise, the lift-off
 penalty, the pivoting goal wrench's pressing force), into `<task>_<name>` folders beside the
 experiments' (or of `--ablations DIR`, where those that exist are used as they are), and
-table what each change does to every method.
+table what each change does to every method; `--ablation TASK_NAME` (repeated, e.g.
+pivoting_paper) takes only those.
 
 docs/results.md holds: the commit (`+dirty` when the tree had changes), the date, the CPU
 model and core count, the torch version; every benchmark's output (absolute times on that
@@ -302,6 +304,11 @@ def main(argv=None):
                         help='folder of existing ablation runs (<task>_<name>; default: '
                         "beside the experiments')")
     parser.add_argument('--no-ablations', action='store_true', help='leave the ablations out')
+    parser.add_argument('--ablation', action='append', metavar='TASK_NAME',
+                        choices=[f'{task}_{name}' for task, rows in ABLATIONS.items()
+                                 for name, _ in rows],
+                        help='only this ablation, <task>_<name> of ABLATIONS (repeat for more; '
+                        'default: all)')
     parser.add_argument('--existing-ablations', action='store_true',
                         help='table the ablation runs that exist, run none of the missing')
     parser.add_argument('--benchmarks', type=Path, help='existing JSON of benchmarks/all.py')
@@ -336,6 +343,8 @@ def main(argv=None):
         root = args.ablations or folders[task][0].parent
         for name, options in ABLATIONS[task]:
             folder = root / f'{task}_{name}'
+            if args.ablation and folder.name not in args.ablation:
+                continue
             if not (folder / 'results.json').exists() and not args.existing_ablations:
                 run_experiment(task, [*sized, *options], args.jobs, folder)
             folders[task].append(folder)

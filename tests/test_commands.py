@@ -230,9 +230,11 @@ def test_demo_runs_at_smoke_size():
 @pytest.mark.slow
 def test_results_are_written_from_existing_runs(tmp_path, benchmarks, pivoting, drawing):
     docs = tmp_path / 'docs'
-    # --smoke: the ablations, which are not given, run at their smallest
+    # --smoke: the ablations, which are not given, run at their smallest; the last of each
+    # task, with every change switched off, names every option of ABLATIONS
     run('benchmarks/results.py', '--smoke', '--benchmarks', benchmarks[0], '--pivoting',
         pivoting[0], '--drawing', drawing[0], '--ablations', tmp_path / 'ablations',
+        '--ablation', 'pivoting_paper', '--ablation', 'drawing_paper_sigma_no_lift',
         '--docs', docs)
     text = (docs / 'results.md').read_text()
     cpu = next(line.split(':', 1)[1].strip() for line in
@@ -250,22 +252,20 @@ def test_results_are_written_from_existing_runs(tmp_path, benchmarks, pivoting, 
         assert len(re.findall(rf'^\| {method} \|', text, re.MULTILINE)) == 5
     assert 'How the runs ended' in text and 'How the drawings ended' in text
     assert 'Turn per action' in text
-    # the ablations' tables: each experiment's row, then one per ablation, labelled with the
+    # the ablations' tables: each experiment's row, then the ablation's, labelled with the
     # settings each run recorded
     assert text.count('What each change') == 2
-    ours = ControllerParams().sigma_fraction
+    assert ControllerParams().wrench_offset
+    ours, paper = f'sigma {ControllerParams().sigma_fraction:g}', f'sigma {PAPER_SIGMA_FRACTION:g}'
     lifting, unlifted = f'lift-off penalty {LIFT_OFF_WEIGHT:g} / m^2', 'no lift-off penalty'
-    paper = PAPER_SIGMA_FRACTION
-    rows = [(ours, PIVOTING_PRESS_FORCE, lifting), (paper, PIVOTING_PRESS_FORCE, lifting),
-            (paper, PIVOTING_PRESS_FORCE, unlifted), (paper, 0.0, unlifted),
-            (ours, DrawingGoal.force, lifting), (paper, DrawingGoal.force, lifting),
-            (paper, DrawingGoal.force, unlifted)]
-    for sigma, force, lift in rows:
-        assert text.count(f'| sigma {sigma:g}, goal force {force:g} N, {lift} |') == 1, (
-            sigma, force, lift)
+    rows = [(ours, PIVOTING_PRESS_FORCE, lifting), (f'{paper}, no wrench offset', 0.0, unlifted),
+            (ours, DrawingGoal.force, lifting),
+            (f'{paper}, no wrench offset', DrawingGoal.force, unlifted)]
+    for sampling, force, lift in rows:
+        assert text.count(f'| {sampling}, goal force {force:g} N, {lift} |') == 1, (
+            sampling, force, lift)
     assert sorted(p.name for p in (tmp_path / 'ablations').iterdir()) == [
-        'drawing_paper_sigma', 'drawing_paper_sigma_no_lift', 'pivoting_paper',
-        'pivoting_paper_sigma', 'pivoting_paper_sigma_no_lift']
+        'drawing_paper_sigma_no_lift', 'pivoting_paper']
     for figure in ('results_pivoting.png', 'results_drawing.png'):
         assert f']({figure})' in text and (docs / figure).stat().st_size > 10_000
 
