@@ -1,9 +1,7 @@
 # bubble-cell: two commands do all set-up on a fresh machine.
 #   make demo   the main job against the simulated cell
 #   make test   the whole test suite, lint included
-# Both create .venv when missing and install requirements.txt and the packages of src/
-# (--no-compile: Python compiles the modules it imports when it first imports them, rather
-# than pip every module of every wheel, most of them never imported here).
+# Both create .venv when missing and install requirements.txt and the packages of src/.
 # `make test-cell-pins` does the same in .venv-cell with the cell's pins (requirements-cell.txt).
 
 PYTHON ?= python3
@@ -20,7 +18,7 @@ export ROS_AUTOMATIC_DISCOVERY_RANGE ?= LOCALHOST
 
 $(INSTALLED): requirements.txt $(SOURCES)
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)
-	$(PY) -m pip install --disable-pip-version-check -q --no-compile -r requirements.txt
+	$(PY) -m pip install --disable-pip-version-check -q -r requirements.txt
 	$(PY) -m pip install --disable-pip-version-check -q --no-deps \
 		$(foreach p,$(PACKAGES),-e src/$(p))
 	touch $@
@@ -39,7 +37,7 @@ $(CELL_INSTALLED): requirements-cell.txt requirements.txt $(SOURCES)
 	awk '$(PIN_NAME) FNR == NR { cell[pin($$0)] = 1; next } \
 		pin($$0) != "" && !(pin($$0) in cell)' requirements-cell.txt requirements.txt \
 		> $(CELL_VENV)/requirements-rest.txt
-	$(CELL_PY) -m pip install --disable-pip-version-check -q --no-compile -r requirements-cell.txt \
+	$(CELL_PY) -m pip install --disable-pip-version-check -q -r requirements-cell.txt \
 		-r $(CELL_VENV)/requirements-rest.txt
 	$(CELL_PY) -m pip install --disable-pip-version-check -q --no-deps \
 		$(foreach p,$(PACKAGES),-e src/$(p))
