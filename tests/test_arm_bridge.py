@@ -155,6 +155,10 @@ def test_the_pose_backend_is_gated_by_the_lifecycle_and_the_wrench_limit(rclpy_c
 
         # the tool pushed into the table: held at once, at the measured pose, for good
         driver.flange = make_transform(FLANGE[:3, :3], [0.5, 0.0, 0.395])
+        # the new pose measured before the wrench trips the limit: the pose and the wrench
+        # are two topics, and a wrench that came first would hold the pose measured before
+        assert spin_until(driver, lambda: abs(pose_stamped_to_matrix(
+            driver.grasp[-1], contract.BASE_FRAME)[2, 3] - 0.195) < 1e-9, 20)
         driver.wrench = np.array([0.0, 0.0, 60.0, 0.0, 0.0, 0.0])
         assert spin_until(driver, lambda: driver.status.get('state') == 'held', 20)
         assert driver.status['message'].startswith('held: wrench limit: force 60.0 N > 25 N')
