@@ -58,8 +58,9 @@ def flatten(message):
 
     def walk(value, dtype=None):
         if dataclasses.is_dataclass(value):
+            own = data_type(value)
             for field in dataclasses.fields(value):
-                walk(getattr(value, field.name), data_type(value))
+                walk(getattr(value, field.name), own)
         elif isinstance(value, np.ndarray):
             if value.dtype == np.uint8 and dtype is not None:
                 value = value.view(dtype)
