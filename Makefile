@@ -14,7 +14,7 @@ SOURCES := $(foreach p,$(PACKAGES),src/$(p)/setup.py src/$(p)/setup.cfg src/$(p)
 # Off the cell the demo and tests talk over loopback only.
 export ROS_AUTOMATIC_DISCOVERY_RANGE ?= LOCALHOST
 
-.PHONY: demo test test-cell-pins check lint bench bench-all bags docs accuracy dynamics pivoting drawing soak clean
+.PHONY: demo test test-cell-pins environments check lint bench bench-all bags docs accuracy dynamics pivoting drawing soak clean
 
 $(INSTALLED): requirements.txt $(SOURCES)
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)
@@ -60,6 +60,10 @@ test-cell-pins: $(CELL_INSTALLED)
 
 demo: $(INSTALLED)
 	$(PY) -m bubble_experiments.demo
+
+# Both virtual environments; `make -j2 environments` installs them side by side, since each
+# install is one pip process on one core.
+environments: $(INSTALLED) $(CELL_INSTALLED)
 
 # The test files split over TEST_JOBS processes (pytest-xdist), each file whole in one so
 # that its fixtures are built once; each process reserves a ROS domain of its own (conftest).
