@@ -14,11 +14,11 @@ results.json and figure) or a benchmark JSON of all.py is used as it is instead 
 the full experiments take 10 to 25 minutes each.
 
 The ablations rerun both experiments with our changes to the paper's controller switched
-off one more at a time (`ABLATIONS`: the wrench offset, the sampling noise, the lift-off
-penalty, the pivoting goal wrench's pressing force), into `<task>_<name>` folders beside the
-experiments' (or of `--ablations DIR`, where those that exist are used as they are), and
-table what each change does to every method; `--ablation TASK_NAME` (repeated, e.g.
-pivoting_paper) takes only those.
+off one more at a time (`ABLATIONS`: the maps' imprint floor, the wrench offset, the
+sampling noise, the lift-off penalty, the pivoting goal wrench's pressing force), into
+`<task>_<name>` folders beside the experiments' (or of `--ablations DIR`, where those that
+exist are used as they are), and table what each change does to every method;
+`--ablation TASK_NAME` (repeated, e.g. pivoting_paper) takes only those.
 
 docs/results.md holds: the commit (`+dirty` when the tree had changes), the date, the CPU
 model and core count, the torch version; every benchmark's output (absolute times on that
@@ -30,6 +30,7 @@ copied into docs/, and the ablations' table.
 import argparse
 import datetime
 import json
+import math
 import os
 from pathlib import Path
 import shutil
@@ -39,6 +40,8 @@ import tempfile
 
 from bubble_experiments.report import SPLITS, summary
 from bubble_mppi.controller import PAPER_SIGMA_FRACTION
+from bubble_perception.icp import IcpParams
+from bubble_perception.imprint import ImprintParams
 
 HERE = Path(__file__).resolve().parent
 REPO = HERE.parent
@@ -47,14 +50,17 @@ SPLIT_NAMES = {'train': 'training tools', 'unseen': 'unseen tools'}
 # first: {task: ((name, options), ...)}; the last pivoting row is the paper's cost and
 # sampling (its goal wrench, which the paper leaves open, zero). Drawing's goal wrench
 # pressed from the start.
-_NO_OFFSET = ('--no-wrench-offset',)
+_PAPER_FLOOR = ('--map-imprint-floor', f'{ImprintParams.min_deformation * 1e3:g}')
+_NO_OFFSET = (*_PAPER_FLOOR, '--no-wrench-offset')
 _PAPER_SIGMA = (*_NO_OFFSET, '--sigma-fraction', str(PAPER_SIGMA_FRACTION))
 ABLATIONS = {
-    'pivoting': (('no_wrench_offset', _NO_OFFSET),
+    'pivoting': (('paper_map_floor', _PAPER_FLOOR),
+                 ('no_wrench_offset', _NO_OFFSET),
                  ('paper_sigma', _PAPER_SIGMA),
                  ('paper_sigma_no_lift', (*_PAPER_SIGMA, '--lift-weight', '0')),
                  ('paper', (*_PAPER_SIGMA, '--lift-weight', '0', '--press-force', '0'))),
-    'drawing': (('no_wrench_offset', _NO_OFFSET),
+    'drawing': (('paper_map_floor', _PAPER_FLOOR),
+                ('no_wrench_offset', _NO_OFFSET),
                 ('paper_sigma', _PAPER_SIGMA),
                 ('paper_sigma_no_lift', (*_PAPER_SIGMA, '--lift-weight', '0'))),
 }
@@ -214,6 +220,14 @@ def settings_label(data):
         sigma += f', predicted pose by {data["params"]["predicted_pose"]}'
     if not data['params'].get('wrench_offset', False):
         sigma += ', no wrench offset'
+    # runs from before these settings existed had the paper's values
+    floor = data['params'].get('map_imprint_floor', ImprintParams.min_deformation)
+    sigma += f', map imprint floor {floor * 1e3:g} mm'
+    if data['params'].get('width_nominal', 'middle') != 'middle':
+        sigma += f', nominal width at the {data["params"]["width_nominal"]}'
+    noise = data.get('perception', {}).get('icp_start_noise', IcpParams.init_max_angle)
+    if noise != IcpParams.init_max_angle:
+        sigma += f', live ICP start within {math.degrees(noise):g} deg'
     goal = data.get('goal')
     if goal is None:
         return f'{sigma}, goal settings not recorded'
@@ -303,14 +317,15 @@ def main(argv=None):
     parser.add_argument('--ablations', type=Path,
                         help='folder of existing ablation runs (<task>_<name>; default: '
                         "beside the experiments')")
-    parser.add_argument('--no-ablations', action='store_true', help='leave the ablations out')
+    which = parser.add_mutually_exclusive_group()
+    which.add_argument('--no-ablations', action='store_true', help='leave the ablations out')
     parser.add_argument('--ablation', action='append', metavar='TASK_NAME',
                         choices=[f'{task}_{name}' for task, rows in ABLATIONS.items()
                                  for name, _ in rows],
                         help='only this ablation, <task>_<name> of ABLATIONS (repeat for more; '
                         'default: all)')
-    parser.add_argument('--existing-ablations', action='store_true',
-                        help='table the ablation runs that exist, run none of the missing')
+    which.add_argument('--existing-ablations', action='store_true',
+                       help='table the ablation runs that exist, run none of the missing')
     parser.add_argument('--benchmarks', type=Path, help='existing JSON of benchmarks/all.py')
     parser.add_argument('--out', type=Path,
                         help='folder of the runs (default: data, or a temporary one with '

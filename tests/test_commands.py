@@ -19,6 +19,8 @@ from bubble_mppi.costs import DrawingGoal, LIFT_OFF_WEIGHT, PIVOTING_PRESS_FORCE
 from bubble_mppi.evaluation import DRAWING_BREAKDOWN, PIVOTING_BREAKDOWN
 from bubble_msgs_py.pose import tool_angle
 from bubble_msgs_py.se3 import pose6_to_matrix
+from bubble_perception.icp import IcpParams
+from bubble_perception.imprint import ImprintParams
 import pytest
 import torch
 
@@ -93,6 +95,7 @@ def test_pivoting_runs_at_smoke_size(pivoting):
     data = json.loads((out / 'results.json').read_text())
     assert data['smoke'] and data['runs'] == 1 and data['max_actions'] == 2
     assert data['goal'] == {'force': PIVOTING_PRESS_FORCE, 'lift_weight': LIFT_OFF_WEIGHT}
+    assert data['perception'] == {'icp_start_noise': IcpParams.init_max_angle}
     results = data['results']
     assert len(results) == 4  # 2 methods x (1 training + 1 unseen tool) x 1 run
     assert {(r['method'], r['split']) for r in results} == {
@@ -147,6 +150,7 @@ def test_drawing_runs_at_smoke_size(drawing):
     data = json.loads((out / 'results.json').read_text())
     assert data['args']['smoke'] == 'True' and data['args']['actions'] == '2'
     assert data['goal'] == {'force': DrawingGoal.force, 'lift_weight': LIFT_OFF_WEIGHT}
+    assert data['perception'] == {'icp_start_noise': IcpParams.init_max_angle}
     results = data['results']
     assert len(results) == 4
     assert {(r['method'], r['split']) for r in results} == {
@@ -255,12 +259,16 @@ def test_results_are_written_from_existing_runs(tmp_path, benchmarks, pivoting, 
     # the ablations' tables: each experiment's row, then the ablation's, labelled with the
     # settings each run recorded
     assert text.count('What each change') == 2
-    assert ControllerParams().wrench_offset
-    ours, paper = f'sigma {ControllerParams().sigma_fraction:g}', f'sigma {PAPER_SIGMA_FRACTION:g}'
+    defaults = ControllerParams()  # ours, which the last ablations switch off
+    assert defaults.wrench_offset
+    assert defaults.map_imprint_floor != ImprintParams.min_deformation
+    ours = (f'sigma {defaults.sigma_fraction:g}, '
+            f'map imprint floor {defaults.map_imprint_floor * 1e3:g} mm')
+    paper = (f'sigma {PAPER_SIGMA_FRACTION:g}, no wrench offset, '
+             f'map imprint floor {ImprintParams.min_deformation * 1e3:g} mm')
     lifting, unlifted = f'lift-off penalty {LIFT_OFF_WEIGHT:g} / m^2', 'no lift-off penalty'
-    rows = [(ours, PIVOTING_PRESS_FORCE, lifting), (f'{paper}, no wrench offset', 0.0, unlifted),
-            (ours, DrawingGoal.force, lifting),
-            (f'{paper}, no wrench offset', DrawingGoal.force, unlifted)]
+    rows = [(ours, PIVOTING_PRESS_FORCE, lifting), (paper, 0.0, unlifted),
+            (ours, DrawingGoal.force, lifting), (paper, DrawingGoal.force, unlifted)]
     for sampling, force, lift in rows:
         assert text.count(f'| {sampling}, goal force {force:g} N, {lift} |') == 1, (
             sampling, force, lift)

@@ -1,14 +1,19 @@
 """The observation model on predicted tactile maps (bubble_perception.predicted)."""
 
+import dataclasses
 import math
 
+from bubble_experiments.cell_perception import CellPerception
+from bubble_mppi.controller import ControllerParams
 from bubble_msgs_py.contract import SIDES
 from bubble_msgs_py.pose import tool_angle
 from bubble_perception.depth_processing import membrane_points, upsample
+from bubble_perception.imprint import ImprintParams
 from bubble_perception.pose_estimation import PoseEstimator
-from bubble_perception.predicted import PredictedObservation
+from bubble_perception.predicted import PREDICTED_IMPRINT, PredictedObservation
 from bubble_perception.signature import MembraneSignature
 from bubble_sim.cell import CellConfig, SimulatedCell
+from bubble_sim.tools import TOOLS
 import numpy as np
 import torch
 
@@ -60,3 +65,29 @@ def test_pose_from_a_predicted_map_matches_the_truth_like_the_live_estimate(fiel
     errors = [abs(math.degrees(tool_angle(t)) - truth) for t in estimate.transform.numpy()]
     assert estimate.valid.all()
     assert np.median(errors) < 5.0, (errors, truth)
+
+
+def test_at_the_drawing_grasp_every_tools_map_has_an_imprint_at_the_controllers_floor():
+    # the maps are average-pooled: a thin tool's imprint passes the live 3 mm at full
+    # resolution but not in its map; at the controller's floor each map gives a pose
+    floor = ControllerParams().map_imprint_floor
+    errors, paper = {}, {}
+    for tool_id in sorted(TOOLS):
+        cell = SimulatedCell(CellConfig(task='drawing', tool_id=tool_id), seed=0)
+        perception = CellPerception(cell, icp_start_noise=0.0)
+        cell.run_until_settled()
+        frame, observation, _ = perception.observe()
+        estimator = perception.estimator  # ICP from the main axis, as for predicted maps
+        width = torch.tensor([observation.width], dtype=torch.float32)
+        for key, min_deformation in ((errors, floor),
+                                     (paper, ImprintParams.min_deformation)):
+            imprint = PredictedObservation(perception.signature, dataclasses.replace(
+                PREDICTED_IMPRINT, min_deformation=min_deformation)).imprint(
+                    frame.tactile[None], width)
+            estimate = estimator.estimate(imprint.points, imprint.mask, torch.zeros(1, 6),
+                                          torch.eye(4)[None])
+            turn = tool_angle(estimate.transform[0].numpy()) - tool_angle(cell.tool_pose)
+            key[tool_id] = (abs(math.degrees(math.remainder(turn, 2 * math.pi)))
+                            if bool(estimate.valid[0]) else None)
+    assert None in paper.values(), paper
+    assert all(error is not None and error < 10.0 for error in errors.values()), errors

@@ -24,6 +24,8 @@
     lambda: 0.0001            # the paper's 0.01 weighs our m^2 costs all the same
     sigma_fraction: 0.1       # noise sigma, fraction of each action's range (paper: 0.3)
     iterations: 1             # MPPI rounds of sampling per action
+    map_imprint_floor: 0.0015 # m, least deformation of a map's imprint point (paper: 0.003)
+    width_nominal: middle     # the nominal grasp width: the width band's middle, or start
     turn_gain: false          # pivoting: scale predicted turns by the episode's observed ones
     wrench_offset: true       # predicted wrenches less the model's offset at a null action
     predicted_pose: icp       # or readout: membrane / linear models' pose readout, not ICP

@@ -17,7 +17,9 @@ from pathlib import Path
 from bubble_dynamics.checkpoint import load_checkpoint, shipped_checkpoint
 from bubble_mppi.controller import MembraneController
 from bubble_msgs_py.contract import SIDES
-from bubble_perception.pose_estimation import AxisPrior, LatestEstimate, PoseEstimator
+from bubble_perception.icp import IcpParams
+from bubble_perception.pose_estimation import (AxisPrior, LatestEstimate, PoseEstimator,
+                                               PoseEstimatorParams)
 from bubble_perception.signature import MembraneSignature
 from bubble_perception.undistortion import Undistorter
 import torch
@@ -33,7 +35,8 @@ def checkpoint_path(task, method, checkpoints=None):
 class CellPerception:
     """Membrane signature and pose estimate of a simulated cell's observations."""
 
-    def __init__(self, cell, seed=0, reference_frames=10, undistort=True):
+    def __init__(self, cell, seed=0, reference_frames=10, undistort=True,
+                 icp_start_noise=IcpParams.init_max_angle):
         self.cell = cell
         self.undistorter = Undistorter() if undistort else None
         self.signature = MembraneSignature({s: cell.intrinsics for s in SIDES},
@@ -42,7 +45,9 @@ class CellPerception:
                                           for _ in range(reference_frames)] for s in SIDES})
         self.model_points = cell.tool.model_points(2048)
         self.seed = seed
-        self.estimator = PoseEstimator(self.model_points, seed=seed)
+        # rad: the live ICP's random start about the imprint's main axis (IcpParams)
+        params = PoseEstimatorParams(icp=IcpParams(init_max_angle=icp_start_noise))
+        self.estimator = PoseEstimator(self.model_points, params, seed=seed)
         self.prior = AxisPrior()
         self.latest = LatestEstimate()
 

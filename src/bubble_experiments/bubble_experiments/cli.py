@@ -4,14 +4,16 @@ import argparse
 from concurrent.futures import ProcessPoolExecutor
 import dataclasses
 import hashlib
+import math
 import multiprocessing
 from pathlib import Path
 import sys
 import tempfile
 
 from bubble_experiments.cell_perception import checkpoint_path
-from bubble_mppi.controller import ControllerParams, PREDICTED_POSES
+from bubble_mppi.controller import ControllerParams, PREDICTED_POSES, WIDTH_NOMINALS
 from bubble_mppi.costs import GOALS
+from bubble_perception.icp import IcpParams
 import torch
 from tqdm import tqdm
 
@@ -57,6 +59,14 @@ def add_sampling_arguments(parser):
                         default=defaults.predicted_pose,
                         help="membrane and linear models: a predicted state's tool pose by "
                         "ICP on its maps (the paper's) or by the model's pose readout")
+    floor_mm = defaults.map_imprint_floor * 1e3
+    parser.add_argument('--map-imprint-floor', type=float, default=floor_mm, metavar='MM',
+                        help="least deformation (mm) of a map's imprint point, for every "
+                        f'method that observes maps (default {floor_mm:g})')
+    parser.add_argument('--width-nominal', choices=WIDTH_NOMINALS,
+                        default=defaults.width_nominal,
+                        help="the nominal grasp width: the width band's middle or the "
+                        "episode's start width, for every method")
     parser.add_argument('--turn-gain', action=argparse.BooleanOptionalAction,
                         default=defaults.turn_gain,
                         help="scale each predicted pivoting turn by the episode's observed / "
@@ -73,7 +83,23 @@ def sampling_params(args):
                             lambda_=args.lambda_, sigma_fraction=args.sigma_fraction,
                             iterations=args.iterations, turn_gain=args.turn_gain,
                             predicted_pose=args.predicted_pose,
-                            wrench_offset=args.wrench_offset)
+                            wrench_offset=args.wrench_offset,
+                            width_nominal=args.width_nominal,
+                            map_imprint_floor=args.map_imprint_floor * 1e-3)
+
+
+def add_perception_arguments(parser):
+    """Add the live pose estimate's settings: `--icp-start-noise DEG`, ICP's random start."""
+    default = math.degrees(IcpParams.init_max_angle)
+    parser.add_argument('--icp-start-noise', type=float, default=default, metavar='DEG',
+                        help="the live estimate's ICP start: the imprint's main axis turned "
+                             f'by a uniform angle up to this (deg; default {default:g}, the '
+                             "paper's A.3), for every method")
+
+
+def perception_settings(args):
+    """Return `CellPerception`'s settings {name: value} of `add_perception_arguments`."""
+    return {'icp_start_noise': math.radians(args.icp_start_noise)}
 
 
 def add_goal_arguments(parser, task):

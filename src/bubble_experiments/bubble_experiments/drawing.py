@@ -32,8 +32,9 @@ import time
 
 from bubble_experiments.cell_perception import CellPerception
 from bubble_experiments.cli import (add_checkpoints_argument, add_goal_arguments,
-                                    add_jobs_argument, add_sampling_arguments,
-                                    checkpoint_record, goal_settings, parse_args, run_all,
+                                    add_jobs_argument, add_perception_arguments,
+                                    add_sampling_arguments, checkpoint_record, goal_settings,
+                                    parse_args, perception_settings, run_all,
                                     sampling_params)
 from bubble_experiments.report import breakdown, figure, print_breakdown, print_table, summary
 from bubble_mppi.costs import make_goal
@@ -50,14 +51,16 @@ SMOKE = {'runs': 1, 'tools': ['marker_15', 'spatula'], 'methods': ['membrane', '
          'samples': 10, 'actions': 2}
 
 
-def run_trial(method, tool_id, seed, params, actions, line, goal=None, checkpoints=None):
+def run_trial(method, tool_id, seed, params, actions, line, goal=None, checkpoints=None,
+              perception=None):
     """Return the result dict of one drawing.
 
     `goal`: the goal's settings (`goal_settings`); `checkpoints`: the folder of the methods'
-    checkpoints, None for the shipped ones.
+    checkpoints, None for the shipped ones; `perception`: `CellPerception`'s settings
+    (`perception_settings`), defaults if None.
     """
     cell = SimulatedCell(CellConfig(task='drawing', tool_id=tool_id), seed=seed)
-    perception = CellPerception(cell, seed)
+    perception = CellPerception(cell, seed, **(perception or {}))
     if method == 'pseudo_random':
         policy = PseudoRandomPolicy(cell.space, 'drawing', seed)
     else:
@@ -91,9 +94,11 @@ def run_trial(method, tool_id, seed, params, actions, line, goal=None, checkpoin
             'breakdown': drawing_breakdown(cell.state.in_grasp, lifted, coverage)}
 
 
-def run_planned(method, tool_id, run, seed, params, actions, line, goal, checkpoints):
+def run_planned(method, tool_id, run, seed, params, actions, line, goal, checkpoints,
+                perception):
     """Return `run_trial`'s result of run `run` of a tool (its seed)."""
-    return run_trial(method, tool_id, seed + run, params, actions, line, goal, checkpoints)
+    return run_trial(method, tool_id, seed + run, params, actions, line, goal, checkpoints,
+                     perception)
 
 
 def main(argv=None):
@@ -104,6 +109,7 @@ def main(argv=None):
     parser.add_argument('--actions', type=int, default=15)
     parser.add_argument('--line', type=float, default=0.15, help='evaluation line (m)')
     add_sampling_arguments(parser)
+    add_perception_arguments(parser)
     parser.add_argument('--seed', type=int, default=0)
     parser.add_argument('--out', type=Path, default=Path('data/drawing'))
     add_goal_arguments(parser, 'drawing')
@@ -116,14 +122,16 @@ def main(argv=None):
     start = time.monotonic()
     goal = goal_settings(args)
     run = partial(run_planned, seed=args.seed, params=params, actions=args.actions,
-                  line=args.line, goal=goal, checkpoints=args.checkpoints)
+                  line=args.line, goal=goal, checkpoints=args.checkpoints,
+                  perception=perception_settings(args))
     results = run_all('drawing', run, args.methods, args.tools, args.runs, args.jobs)
     args.out.mkdir(parents=True, exist_ok=True)
     scores, coverage = summary(results, 'score'), summary(results, 'coverage')
     ended = breakdown(results, DRAWING_BREAKDOWN)
     (args.out / 'results.json').write_text(json.dumps(
         {'args': {k: str(v) for k, v in vars(args).items()},
-         'params': dataclasses.asdict(params), 'goal': goal, 'checkpoints': checkpoints,
+         'params': dataclasses.asdict(params), 'goal': goal,
+         'perception': perception_settings(args), 'checkpoints': checkpoints,
          'score': scores,
          'coverage': coverage,
          'breakdown': ended, 'results': results}, indent=2))

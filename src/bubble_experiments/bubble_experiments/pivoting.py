@@ -31,8 +31,9 @@ import time
 
 from bubble_experiments.cell_perception import CellPerception
 from bubble_experiments.cli import (add_checkpoints_argument, add_goal_arguments,
-                                    add_jobs_argument, add_sampling_arguments,
-                                    checkpoint_record, goal_settings, parse_args, run_all,
+                                    add_jobs_argument, add_perception_arguments,
+                                    add_sampling_arguments, checkpoint_record, goal_settings,
+                                    parse_args, perception_settings, run_all,
                                     sampling_params)
 from bubble_experiments.report import (breakdown, figure, print_breakdown, print_table,
                                        print_turns, summary, turns)
@@ -51,17 +52,18 @@ SMOKE = {'runs': 1, 'tools': ['marker_20', 'spatula'], 'methods': ['membrane', '
 
 
 def run_trial(method, tool_id, trial, seed, params, max_actions=MAX_ACTIONS, goal=None,
-              checkpoints=None):
+              checkpoints=None, perception=None):
     """Return the result dict of one execution (at most `max_actions` actions).
 
     `goal`: the goal's settings other than the angle (`goal_settings`), defaults if None;
-    `checkpoints`: the folder of the methods' checkpoints, None for the shipped ones.
+    `checkpoints`: the folder of the methods' checkpoints, None for the shipped ones;
+    `perception`: `CellPerception`'s settings (`perception_settings`), defaults if None.
     """
     cell = SimulatedCell(CellConfig(task='pivoting', tool_id=tool_id,
                                     initial_angle=math.radians(trial.start_deg),
                                     initial_grasp_angle=math.radians(trial.grasp_deg)),
                          seed=seed)
-    perception = CellPerception(cell, seed)
+    perception = CellPerception(cell, seed, **(perception or {}))
     if method == 'pseudo_random':
         policy = PseudoRandomPolicy(cell.space, 'pivoting', seed)
     else:
@@ -105,10 +107,11 @@ def run_trial(method, tool_id, trial, seed, params, max_actions=MAX_ACTIONS, goa
                                             bool(cell.result.in_contact))}
 
 
-def run_planned(method, tool_id, run, trials, seed, params, max_actions, goal, checkpoints):
+def run_planned(method, tool_id, run, trials, seed, params, max_actions, goal, checkpoints,
+                perception):
     """Return `run_trial`'s result of run `run` of a tool (its trial, its seed)."""
     return run_trial(method, tool_id, trials[tool_id][run], seed + run, params, max_actions,
-                     goal, checkpoints)
+                     goal, checkpoints, perception)
 
 
 def main(argv=None):
@@ -117,6 +120,7 @@ def main(argv=None):
     parser.add_argument('--tools', nargs='+', default=sorted(TOOLS))
     parser.add_argument('--methods', nargs='+', default=list(METHODS), choices=METHODS)
     add_sampling_arguments(parser)
+    add_perception_arguments(parser)
     parser.add_argument('--max-actions', type=int, default=MAX_ACTIONS,
                         help='actions per execution at most')
     parser.add_argument('--seed', type=int, default=0)
@@ -133,14 +137,16 @@ def main(argv=None):
               for tool_id in args.tools}  # the same trials for every method
     goal = goal_settings(args)
     run = partial(run_planned, trials=trials, seed=args.seed, params=params,
-                  max_actions=args.max_actions, goal=goal, checkpoints=args.checkpoints)
+                  max_actions=args.max_actions, goal=goal, checkpoints=args.checkpoints,
+                  perception=perception_settings(args))
     results = run_all('pivoting', run, args.methods, args.tools, args.runs, args.jobs)
     args.out.mkdir(parents=True, exist_ok=True)
     table, ended = summary(results), breakdown(results, PIVOTING_BREAKDOWN)
     turned = turns(results)
     (args.out / 'results.json').write_text(json.dumps(
         {'runs': args.runs, 'tools': args.tools, 'seed': args.seed,
-         'params': dataclasses.asdict(params), 'goal': goal, 'checkpoints': checkpoints,
+         'params': dataclasses.asdict(params), 'goal': goal,
+         'perception': perception_settings(args), 'checkpoints': checkpoints,
          'max_actions': args.max_actions,
          'smoke': args.smoke, 'summary': table,
          'breakdown': ended, 'turns': turned, 'results': results}, indent=2))

@@ -30,6 +30,7 @@ are kept as the paper's table 4 reports them: dynamics queries, pose estimation,
 total.
 """
 
+import dataclasses
 from dataclasses import dataclass, field
 import math
 import time
@@ -46,7 +47,7 @@ from bubble_perception.device import resolve_device
 from bubble_perception.icp import IcpParams
 from bubble_perception.pose_estimation import (MODES as ICP_MODES, PoseEstimator,
                                                PoseEstimatorParams)
-from bubble_perception.predicted import PredictedObservation
+from bubble_perception.predicted import PREDICTED_IMPRINT, PredictedObservation
 from bubble_perception.se3_torch import matrix_to_pose6, pose6_to_matrix, rotation_x
 import numpy as np
 import torch
@@ -55,6 +56,7 @@ import torch
 # it ranks below every state with one (1 m^2 of equation 1 is far beyond any real error)
 NO_IMPRINT_COST = 1.0
 PREDICTED_POSES = ('icp', 'readout')
+WIDTH_NOMINALS = ('middle', 'start')
 CONTROLLER_ICP_POINTS = 128
 PAPER_SIGMA_FRACTION = 0.3  # table 3's noise sigma, 30 % of each action's range
 
@@ -79,6 +81,19 @@ class ControllerParams:
     the width's noise. Anchoring at the start, not at each measured width, keeps the grip
     from drifting open by half a millimetre per action; the paper's 5-40 mm range,
     centred at 22.5 mm, would open the gripper off most of our tools. None: the paper's.
+
+    `map_imprint_floor` (m, ours): the deformation an imprint's point of a map (predicted,
+    or the current observation's, see the module) must reach. The paper takes the live
+    imprint's 3 mm, at full resolution; but the maps are the deformation average-pooled to
+    25x20 (A.5 D), which spreads a thin tool's imprint over its blocks: at the drawing
+    grasp the maps of the thinner tools peak under 3 mm while their live imprints pass it,
+    and then no sample's state has an imprint, or a random few do and outrank the rest by
+    NO_IMPRINT_COST. Ours is half the live floor (`PREDICTED_IMPRINT`).
+
+    `width_nominal` (ours): the nominal grasp width, where MPPI's sampling starts and where
+    it settles when the costs are flat: the width band's 'middle' (0.5 mm over the start)
+    or the episode's 'start' width itself, which keeps a thin tool's imprint at the size
+    it was fed with.
 
     `turn_gain` (ours): scale each predicted pivoting turn by the episode's turn gain
     (bubble_mppi.turn_gain), for every method.
@@ -110,6 +125,14 @@ class ControllerParams:
         'sampling noise sigma as a fraction of each action range', (0.0, 1.0)))
     iterations: int = field(default=1, metadata=parameter(
         'MPPI rounds of sampling per action (1: the paper)', (1, 100)))
+    map_imprint_floor: float = field(
+        default=PREDICTED_IMPRINT.min_deformation, metadata=parameter(
+            "least deformation (m) of a map's imprint point (the paper's: 0.003, the live "
+            "imprint's)",
+            (0.0, 0.05)))
+    width_nominal: str = field(default='middle', metadata=parameter(
+        "the nominal grasp width: the width band's 'middle' or the episode's 'start' width",
+        choices=WIDTH_NOMINALS))
     turn_gain: bool = field(default=False, metadata=parameter(
         "pivoting: scale each predicted turn by the episode's observed / predicted turns"))
     wrench_offset: bool = field(default=True, metadata=parameter(
@@ -174,7 +197,10 @@ class MembraneController:
                 raise ValueError(f"predicted_pose 'readout': this {model.kind} checkpoint has "
                                  'no trained pose readout (train it with `train`), or use '
                                  "'icp'")
-            self.observation = PredictedObservation(signature, device=device)
+            self.observation = PredictedObservation(
+                signature, dataclasses.replace(PREDICTED_IMPRINT,
+                                               min_deformation=params.map_imprint_floor),
+                device=device)
             # no random start for predicted states: with it, the ICP's spread (rotation
             # about the grasp axis is weakly observable) would outweigh the differences
             # between the samples' predictions that the cost must rank
@@ -254,7 +280,8 @@ class MembraneController:
         # the band's own middle, cut into the space: where the space cuts the band off
         # (the drawing space's 10 mm floor under a thin tool's start), the cut band's
         # middle would open the grip further than the band says
-        mppi.u_init[0] = min(max(width + sum(band) / 2, low), high)
+        offset = sum(band) / 2 if self.params.width_nominal == 'middle' else 0.0
+        mppi.u_init[0] = min(max(width + offset, low), high)
         mppi.sigma[0] = self.params.sigma_fraction * (high - low)
         # the nominal widths start there too: kept from before the anchor, they would be
         # the action space's mean cut to the band, its top

@@ -41,6 +41,9 @@ PARAMETERS = [
     ParameterSpec('mode', 'fast', "ICP correspondences: 'fast' (closest-point field) or "
                   "'exact'", choices=MODES),
     ParameterSpec('iterations', 20, 'ICP iterations', (1, 1000)),
+    ParameterSpec('start_noise_deg', math.degrees(IcpParams.init_max_angle),
+                  "ICP's start: the imprint's main axis turned by a uniform random angle up "
+                  "to this (deg; the paper's A.3: 20)", (0.0, 90.0)),
     ParameterSpec('contact_threshold', 1.5,
                   'force along the surface normal that means contact (N)', (0.0, 1000.0)),
     ParameterSpec('surface_height', 0.0,
@@ -107,7 +110,9 @@ class PoseEstimatorNode(Node):
     def _on_model(self, msg, model):
         start = time.perf_counter()
         params = PoseEstimatorParams(
-            mode=self._value('mode'), icp=IcpParams(iterations=self._value('iterations')),
+            mode=self._value('mode'), icp=IcpParams(
+                iterations=self._value('iterations'),
+                init_max_angle=math.radians(self._value('start_noise_deg'))),
             contact_threshold=self._value('contact_threshold'),
             plane_point=(0.0, 0.0, self._value('surface_height')))
         self.estimator = PoseEstimator(model, params, device=self.device,

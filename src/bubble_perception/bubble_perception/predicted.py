@@ -18,8 +18,10 @@ from bubble_perception.imprint import (first_members, Imprint, imprint_threshold
 import torch
 import torch.nn.functional as F
 
-# the controller's imprints: 128 points each, enough for a planar fit (benchmarks/perception)
-PREDICTED_IMPRINT = ImprintParams(max_points=128)
+# the controller's imprints: 128 points each, enough for a planar fit (benchmarks/perception);
+# their floor half the live one's, since the maps are average-pooled (see the controller's
+# `ControllerParams.map_imprint_floor`)
+PREDICTED_IMPRINT = ImprintParams(max_points=128, min_deformation=0.0015)
 # the top-10 % threshold of a smooth upsampled map, from every 4th of the pixels evaluated
 QUANTILE_STRIDE = 4
 TACTILE_WIDTH = TACTILE_SIZE[0]
