@@ -26,9 +26,13 @@ from lifecycle_msgs.srv import GetState
 import pytest
 from rcl_interfaces.srv import GetParameters
 import rclpy
+from rclpy.impl.implementation_singleton import rclpy_implementation
 from rclpy.node import Node
 from rclpy.parameter import parameter_value_to_python
 import yaml
+
+# what a graph query raises for a node that the graph does not know (yet)
+NODE_NOT_IN_GRAPH = rclpy_implementation.NodeNameNonExistentError
 
 REPO = Path(__file__).resolve().parents[1]
 SRC = REPO / 'src'
@@ -390,8 +394,13 @@ def test_a_node_starts_with_its_file_and_the_default_camera_remaps(node, rclpy_c
         remaps = drivers.camera_remaps(drivers.DEFAULT_CAMERA, node.camera_inputs)
 
         def subscribed():
-            return {topic for topic, _ in probe.get_subscriber_names_and_types_by_node(
-                node.name, '/')}
+            # the node's parameters and reports can reach the probe before its entry in the
+            # probe's graph does: until then, it subscribes to nothing the probe can see
+            try:
+                return {topic for topic, _ in probe.get_subscriber_names_and_types_by_node(
+                    node.name, '/')}
+            except NODE_NOT_IN_GRAPH:
+                return set()
         assert spin_until(probe, lambda: set(remaps.values()) <= subscribed(), 30.0), \
             subscribed()
         assert not set(remaps) & subscribed()
