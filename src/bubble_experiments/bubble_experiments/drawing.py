@@ -120,10 +120,10 @@ def main(argv=None):
     params = sampling_params(args)
     checkpoints = checkpoint_record('drawing', args.methods, args.checkpoints)
     start = time.monotonic()
-    goal = goal_settings(args)
+    goal, perception = goal_settings(args), perception_settings(args)
     run = partial(run_planned, seed=args.seed, params=params, actions=args.actions,
                   line=args.line, goal=goal, checkpoints=args.checkpoints,
-                  perception=perception_settings(args))
+                  perception=perception)
     results = run_all('drawing', run, args.methods, args.tools, args.runs, args.jobs)
     args.out.mkdir(parents=True, exist_ok=True)
     scores, coverage = summary(results, 'score'), summary(results, 'coverage')
@@ -131,7 +131,7 @@ def main(argv=None):
     (args.out / 'results.json').write_text(json.dumps(
         {'args': {k: str(v) for k, v in vars(args).items()},
          'params': dataclasses.asdict(params), 'goal': goal,
-         'perception': perception_settings(args), 'checkpoints': checkpoints,
+         'perception': perception, 'checkpoints': checkpoints,
          'score': scores,
          'coverage': coverage,
          'breakdown': ended, 'results': results}, indent=2))

@@ -135,10 +135,10 @@ def main(argv=None):
     checkpoints = checkpoint_record('pivoting', args.methods, args.checkpoints)
     trials = {tool_id: pivoting_trials(args.runs, args.seed + sorted(TOOLS).index(tool_id))
               for tool_id in args.tools}  # the same trials for every method
-    goal = goal_settings(args)
+    goal, perception = goal_settings(args), perception_settings(args)
     run = partial(run_planned, trials=trials, seed=args.seed, params=params,
                   max_actions=args.max_actions, goal=goal, checkpoints=args.checkpoints,
-                  perception=perception_settings(args))
+                  perception=perception)
     results = run_all('pivoting', run, args.methods, args.tools, args.runs, args.jobs)
     args.out.mkdir(parents=True, exist_ok=True)
     table, ended = summary(results), breakdown(results, PIVOTING_BREAKDOWN)
@@ -146,7 +146,7 @@ def main(argv=None):
     (args.out / 'results.json').write_text(json.dumps(
         {'runs': args.runs, 'tools': args.tools, 'seed': args.seed,
          'params': dataclasses.asdict(params), 'goal': goal,
-         'perception': perception_settings(args), 'checkpoints': checkpoints,
+         'perception': perception, 'checkpoints': checkpoints,
          'max_actions': args.max_actions,
          'smoke': args.smoke, 'summary': table,
          'breakdown': ended, 'turns': turned, 'results': results}, indent=2))
