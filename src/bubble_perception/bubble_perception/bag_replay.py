@@ -10,10 +10,11 @@ ground truth.
 The depth pairs are processed in batches: `batch` consecutive pairs go through the
 signature and ICP at once (one ICP of a batch of imprints costs little more than one of a
 single imprint). Each pair's ICP still takes its prior tool axis, which picks the sign of the
-imprint's main axis, from the latest estimate before it, as the `pose_estimator` node
-does: the batch is fitted with the prior from before it, and where a pair's sign would
-have come out otherwise from the estimates before it in the batch (the tool turned by
-more than about 90 degrees within it), the batch is fitted again from that pair on.
+imprint's main axis (and is the start of an imprint with none, `icp.start_axis`), from the
+latest estimate before it, as the `pose_estimator` node does: the batch is fitted with
+the prior from before it, and where a pair's start would have come out otherwise from
+the estimates before it in the batch (the tool turned by more than about 90 degrees
+within it, or an imprint with no main axis), the batch is fitted again from that pair on.
 """
 
 from contextlib import nullcontext
@@ -29,7 +30,7 @@ from bubble_msgs_py.pose import pose_stamped_to_matrix, wrench_stamped_to_vector
 from bubble_msgs_py.resources import config_file
 from bubble_msgs_py.stamp import time_to_ns
 from bubble_msgs_py.sync import ApproximateTimeSynchronizer
-from bubble_perception.icp import DOWN, main_axis, signed_axis
+from bubble_perception.icp import DOWN, start_axis
 from bubble_perception.pose_estimation import (AxisPrior, PoseEstimate, PoseEstimator,
                                                PoseEstimatorParams)
 from bubble_perception.signature import MembraneSignature
@@ -189,7 +190,6 @@ def _estimate(estimator, steps, prior):
     mask = torch.cat([imprint.mask for imprint in imprints])
     wrench = torch.as_tensor(np.stack([s.wrench for s in steps]))
     grasp_pose = torch.as_tensor(np.stack([s.grasp_pose for s in steps]))
-    axes = main_axis(points, mask)[0]
     priors = torch.as_tensor(DOWN if prior.axis is None else prior.axis,
                              dtype=torch.float32).expand(len(steps), 3).clone()
     fields = ('transform', 'in_contact', 'rmse', 'valid')
@@ -200,22 +200,25 @@ def _estimate(estimator, steps, prior):
         estimate = again if estimate is None else PoseEstimate(*(
             torch.cat([getattr(estimate, name)[:start], getattr(again, name)])
             for name in fields))
-        start, prior.axis = _first_wrong_sign(axes, priors, estimate, start)
+        start, prior.axis = _first_wrong_start(points, mask, priors, estimate, start,
+                                               estimator.params.icp.min_axis_ratio)
     for k, step in enumerate(steps):
         step.estimate = PoseEstimate(*(getattr(estimate, name)[k:k + 1] for name in fields))
 
 
-def _first_wrong_sign(axes, priors, estimate, start):
-    """Return the first step from `start` whose axis sign its own prior would flip; the prior.
+def _first_wrong_start(points, mask, priors, estimate, start, min_axis_ratio):
+    """Return the first step from `start` whose own prior would change its start; the prior.
 
-    axes (B, 2): the imprints' main axes; priors (B, 3): the ones the fit used, whose
-    rows from the step found on are set to its own prior (the latest valid estimate's
-    axis). Returns (None, the prior after the batch) when every sign holds.
+    points (B, M, 3), mask (B, M): the imprints; priors (B, 3): the ones the fit used,
+    whose rows from the step found on are set to its own prior (the latest valid
+    estimate's axis); the start: `icp.start_axis`. Returns (None, the prior after the
+    batch) when every start holds.
     """
     current = AxisPrior(priors[start])
-    for k in range(start, len(axes)):
-        if not torch.equal(signed_axis(axes[k:k + 1], current.axis),
-                           signed_axis(axes[k:k + 1], priors[k])):
+    for k in range(start, len(points)):
+        own, used = (start_axis(points[k:k + 1], mask[k:k + 1], axis, min_axis_ratio)[0]
+                     for axis in (current.axis, priors[k]))
+        if not torch.equal(own, used):
             priors[k:] = current.axis
             return k, current.axis
         current.update(estimate, k)

@@ -12,6 +12,9 @@ Choices where the paper is silent, each a parameter:
 - the main axis is taken in the grasp plane, and its sign from a prior direction of the
   tool axis (the previous estimate; straight down by default), since a middle imprint
   cannot tell the tool's two ends apart.
+- an imprint with no main axis, its two variances in the grasp plane within
+  `min_axis_ratio` of each other (the flat faces of a box pressed square into the
+  membranes), says nothing of the tool's axis; its fit starts at the prior axis instead.
 - outliers: pairs farther than `max_correspondence`, or than `outlier_factor` times the
   median pair distance, are dropped.
 - in planar mode, an angle step that keeps the previous step's direction is lengthened
@@ -49,6 +52,9 @@ class IcpParams:
     `max_points`: fit only the first this many points of each imprint (0: all). Imprints
     come randomly ordered with their real points first, so this is a random subsample: a
     speed/accuracy trade for the controller's large batches.
+    `min_axis_ratio`: an imprint whose larger variance in the grasp plane is at most this
+    many times its smaller has no main axis, and its fit starts at the prior axis
+    (`start_axis`).
     """
 
     iterations: int = 20
@@ -62,6 +68,7 @@ class IcpParams:
     surface_iterations: int = 5
     extrapolation: float = 3.0
     extrapolation_max_angle: float = math.radians(10.0)
+    min_axis_ratio: float = 2.0
 
 
 @dataclass
@@ -73,11 +80,11 @@ class IcpResult:
     inlier_fraction: torch.Tensor
 
 
-def main_axis(points, mask):
-    """Return imprints' (B, M, 3) main axes in the grasp plane (B, 2) (y, z) and means (B, 3).
+def principal_axes(points, mask):
+    """Return imprints' (B, M, 3) variances (B, 2), axes (B, 2, 2) and means (B, 3).
 
-    The axis is the largest-variance direction of the valid points (mask (B, M)); its
-    sign is arbitrary (see `signed_axis`).
+    The variances (m^2) of the valid points (mask (B, M)) in the grasp plane, ascending,
+    and their directions (y, z) as columns in the same order.
     """
     weights = mask.float()
     count = weights.sum(1).clamp(min=1)
@@ -85,25 +92,53 @@ def main_axis(points, mask):
     centred = (points - mean[:, None]) * weights[..., None]
     yz = centred[..., 1:]
     covariance = yz.transpose(1, 2) @ yz / count[:, None, None]
-    _, vectors = torch.linalg.eigh(covariance)
+    variances, vectors = torch.linalg.eigh(covariance)
+    return variances, vectors, mean
+
+
+def main_axis(points, mask):
+    """Return imprints' (B, M, 3) main axes in the grasp plane (B, 2) (y, z) and means (B, 3).
+
+    The axis is the largest-variance direction of the valid points (mask (B, M)); its
+    sign is arbitrary (see `signed_axis`).
+    """
+    _, vectors, mean = principal_axes(points, mask)
     return vectors[..., -1], mean
+
+
+def _expanded(prior_axis, batch, like):
+    """Return prior tool axes (B, 3) or (3,) as (B, 3) of `like`'s dtype and device."""
+    return torch.as_tensor(prior_axis, dtype=like.dtype, device=like.device).expand(batch, 3)
 
 
 def signed_axis(axis, prior_axis):
     """Return main axes (B, 2) turned to point along the prior tool axes (B, 3) or (3,)."""
-    prior = torch.as_tensor(prior_axis, dtype=axis.dtype, device=axis.device).expand(
-        len(axis), 3)[:, 1:]
+    prior = _expanded(prior_axis, len(axis), axis)[:, 1:]
     return torch.where(((axis * prior).sum(-1) < 0)[:, None], -axis, axis)
+
+
+def start_axis(points, mask, prior_axis, min_axis_ratio):
+    """Return the directions (B, 2) (y, z) the fit of imprints starts the tool axis along.
+
+    The main axis signed by the prior tool axis (B, 3) or (3,) where the imprint (B, M, 3)
+    with mask (B, M) has one, its larger variance more than `min_axis_ratio` times its
+    smaller; the prior axis where it has none. Also returns the imprints' means (B, 3).
+    """
+    variances, vectors, mean = principal_axes(points, mask)
+    prior = _expanded(prior_axis, len(points), points)[:, 1:]
+    clear = variances[:, 1] > min_axis_ratio * variances[:, 0]
+    return torch.where(clear[:, None], signed_axis(vectors[..., -1], prior_axis), prior), mean
 
 
 def initial_pose(points, mask, params, generator, prior_axis=None):
     """Return initial T_grasp_tool (B, 4, 4) from imprints (B, M, 3) with mask (B, M).
 
     `prior_axis` (B, 3) or (3,): the expected direction of the tool's z axis in the grasp
-    frame, which fixes the sign of the imprint's main axis; default straight down.
+    frame, which fixes the sign of the imprint's main axis, and is the start where the
+    imprint has none (`start_axis`); default straight down.
     """
-    axis, mean = main_axis(points, mask)
-    axis = signed_axis(axis, DOWN if prior_axis is None else prior_axis)
+    axis, mean = start_axis(points, mask, DOWN if prior_axis is None else prior_axis,
+                            params.min_axis_ratio)
     angle = torch.atan2(axis[:, 0], -axis[:, 1])
     batch, device = len(points), points.device
     # drawn and built on the imprints' device (`generator` must be of that device)
