@@ -3,6 +3,7 @@
 import math
 
 from bubble_experiments.cell_perception import CellPerception
+from bubble_msgs_py.pose import tool_angle
 from bubble_sim.cell import CellConfig, SimulatedCell
 import numpy as np
 
@@ -32,3 +33,17 @@ def test_without_start_noise_the_live_estimate_does_not_depend_on_the_icp_seed()
     assert not np.allclose(estimate(0, math.radians(20.0)), estimate(1, math.radians(20.0)),
                            atol=1e-6)
     assert np.array_equal(estimate(0, 0.0), estimate(1, 0.0))
+
+
+def test_a_box_tools_square_imprint_is_fitted_from_the_prior_axis():
+    # double_stick's box faces press imprints with no main axis into the membranes at the
+    # drawing grasp; started along their main axis, the first fits of these seeds were 43
+    # to 91 degrees off, started at the prior axis (straight down, as the tool is fed)
+    # they are within 10
+    for seed in (1, 2, 4):
+        cell = SimulatedCell(CellConfig(task='drawing', tool_id='double_stick'), seed=seed)
+        perception = CellPerception(cell, seed)
+        cell.run_until_settled()
+        pose = perception.observe()[2]
+        error = math.remainder(tool_angle(pose) - tool_angle(cell.tool_pose), 2 * math.pi)
+        assert abs(math.degrees(error)) < 10.0, seed

@@ -322,6 +322,59 @@ def test_a_batch_of_depth_pairs_takes_each_pairs_prior_from_the_estimate_before_
         assert abs((error + 180) % 360 - 180) < 10.0
 
 
+def test_an_imprint_with_no_main_axis_starts_at_the_prior_and_one_with_an_axis_along_it():
+    from bubble_perception.icp import initial_pose
+    # in the grasp plane (y, z): a 30 x 4 mm strip along y, and a 10 x 10 mm square
+    y, z = torch.meshgrid(torch.linspace(-1, 1, 16), torch.linspace(-1, 1, 16), indexing='ij')
+    unit = torch.stack([torch.zeros(256), y.flatten(), z.flatten()], 1)
+    strip, square = unit * torch.tensor([0.0, 0.015, 0.002]), unit * 0.005
+    points = torch.stack([strip, square]) + torch.tensor([0.0, 0.001, -0.02])
+    mask = torch.ones(2, 256, dtype=torch.bool)
+    prior = torch.tensor([0.0, math.sin(math.radians(60.0)), -math.cos(math.radians(60.0))])
+    start = initial_pose(points, mask, IcpParams(init_max_angle=0.0), None, prior)
+    torch.testing.assert_close(start[0, :3, 2], torch.tensor([0.0, 1.0, 0.0]))  # the strip's
+    torch.testing.assert_close(start[1, :3, 2], prior)
+    torch.testing.assert_close(start[:, 1:3, 3], points.mean(1)[:, 1:])
+
+
+def test_imprints_with_no_main_axis_take_each_ones_prior_in_a_batch(replayed, field_cache):
+    # the sample bag's last imprint squeezed along its main axis until it has none, turned
+    # by 0, 10, ... 50 degrees: each fit starts at the estimate before it, so the batch
+    # must come out as the pairs one at a time
+    from types import SimpleNamespace
+    from bubble_perception.bag_replay import _estimate
+    from bubble_perception.icp import principal_axes
+    from bubble_perception.pose_estimation import AxisPrior, PoseEstimator
+    step = replayed[-1]
+    imprint = step.signature.imprint
+    variances, axes, centre = principal_axes(imprint.points, imprint.mask)
+    along = torch.cat([torch.zeros(1), axes[0, :, 1]])
+    offset = imprint.points[0] - centre[0]
+    keep = float((variances[0, 0] / variances[0, 1]).sqrt())  # both variances alike
+    squeezed = centre[0] + offset - (1 - keep) * (offset @ along)[:, None] * along
+    above = np.eye(4)
+    above[2, 3] = 1.0  # the grasp 1 m above the table: no contact to project onto
+    turns = [math.radians(10.0 * k) for k in range(6)]
+
+    def steps():
+        return [SimpleNamespace(
+            signature=SimpleNamespace(imprint=SimpleNamespace(
+                points=((squeezed - centre[0]) @ rotation_x(torch.tensor([turn]))[0].T
+                        + centre[0])[None], mask=imprint.mask)),
+            wrench=np.zeros(6), grasp_pose=above) for turn in turns]
+
+    estimator = PoseEstimator(TOOLS['marker_20'].model_points(2048), cache_dir=field_cache)
+    start = step.estimate.transform[0, :3, 2]
+    batched = steps()
+    _estimate(estimator, batched, AxisPrior(start))
+    estimator.generator.manual_seed(0)  # the random starts drawn again
+    prior = AxisPrior(start)
+    for one, many in zip(steps(), batched):
+        _estimate(estimator, [one], prior)
+        torch.testing.assert_close(one.estimate.transform, many.estimate.transform,
+                                   atol=1e-5, rtol=0)
+
+
 def test_the_bag_replays_estimates_do_not_depend_on_its_batch_size(replayed, field_cache):
     from bubble_perception.bag_replay import replay
     single = list(replay(BAG, cache_dir=field_cache, batch=1))

@@ -14,7 +14,8 @@ imprint's main axis (and is the start of an imprint with none, `icp.start_axis`)
 latest estimate before it, as the `pose_estimator` node does: the batch is fitted with
 the prior from before it, and where a pair's start would have come out otherwise from
 the estimates before it in the batch (the tool turned by more than about 90 degrees
-within it, or an imprint with no main axis), the batch is fitted again from that pair on.
+within it, or an imprint with no main axis), the batch is fitted again from that pair on,
+each pair with the random start it drew the first time: the batch size changes no estimate.
 """
 
 from contextlib import nullcontext
@@ -30,7 +31,7 @@ from bubble_msgs_py.pose import pose_stamped_to_matrix, wrench_stamped_to_vector
 from bubble_msgs_py.resources import config_file
 from bubble_msgs_py.stamp import time_to_ns
 from bubble_msgs_py.sync import ApproximateTimeSynchronizer
-from bubble_perception.icp import DOWN, start_axis
+from bubble_perception.icp import DOWN, start_axis, start_turns
 from bubble_perception.pose_estimation import (AxisPrior, PoseEstimate, PoseEstimator,
                                                PoseEstimatorParams)
 from bubble_perception.signature import MembraneSignature
@@ -194,7 +195,11 @@ def _estimate(estimator, steps, prior):
                              dtype=torch.float32).expand(len(steps), 3).clone()
     fields = ('transform', 'in_contact', 'rmse', 'valid')
     estimate, start = None, 0
+    drawn = estimator.generator.get_state()
     while start is not None:
+        if start:  # a refit: the pairs before it keep the random starts they drew
+            estimator.generator.set_state(drawn)
+            start_turns(start, estimator.params.icp, estimator.generator, estimator.device)
         again = estimator.estimate(points[start:], mask[start:], wrench[start:],
                                    grasp_pose[start:], prior_axis=priors[start:])
         estimate = again if estimate is None else PoseEstimate(*(

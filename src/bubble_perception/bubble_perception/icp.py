@@ -130,6 +130,17 @@ def start_axis(points, mask, prior_axis, min_axis_ratio):
     return torch.where(clear[:, None], signed_axis(vectors[..., -1], prior_axis), prior), mean
 
 
+def start_turns(batch, params, generator, device):
+    """Return `batch` random start turns (B,) rad about the start axes, as `initial_pose` draws.
+
+    Uniform within `init_max_angle`, drawn and built on `device` (`generator` must be of
+    that device); drawing them for B imprints at once advances `generator` as drawing them
+    one at a time does.
+    """
+    noise = torch.rand(batch, generator=generator, device=device) * 2 - 1
+    return noise * params.init_max_angle
+
+
 def initial_pose(points, mask, params, generator, prior_axis=None):
     """Return initial T_grasp_tool (B, 4, 4) from imprints (B, M, 3) with mask (B, M).
 
@@ -141,9 +152,7 @@ def initial_pose(points, mask, params, generator, prior_axis=None):
                             params.min_axis_ratio)
     angle = torch.atan2(axis[:, 0], -axis[:, 1])
     batch, device = len(points), points.device
-    # drawn and built on the imprints' device (`generator` must be of that device)
-    noise = torch.rand(batch, generator=generator, device=device) * 2 - 1
-    noise = noise * params.init_max_angle
+    noise = start_turns(batch, params, generator, device)
     transform = torch.eye(4, device=device).repeat(batch, 1, 1)
     if params.planar:
         transform[:, :3, :3] = rotation_x(angle + noise + math.pi)
