@@ -36,7 +36,8 @@ class CellPerception:
     """Membrane signature and pose estimate of a simulated cell's observations."""
 
     def __init__(self, cell, seed=0, reference_frames=10, undistort=True,
-                 icp_start_noise=IcpParams.init_max_angle):
+                 icp_start_noise=IcpParams.init_max_angle,
+                 icp_min_axis_ratio=IcpParams.min_axis_ratio):
         self.cell = cell
         self.undistorter = Undistorter() if undistort else None
         self.signature = MembraneSignature({s: cell.intrinsics for s in SIDES},
@@ -45,8 +46,10 @@ class CellPerception:
                                           for _ in range(reference_frames)] for s in SIDES})
         self.model_points = cell.tool.model_points(2048)
         self.seed = seed
-        # rad: the live ICP's random start about the imprint's main axis (IcpParams)
-        params = PoseEstimatorParams(icp=IcpParams(init_max_angle=icp_start_noise))
+        # rad: the live ICP's random start about the imprint's main axis, and the least
+        # variance ratio of a main axis (IcpParams)
+        params = PoseEstimatorParams(icp=IcpParams(init_max_angle=icp_start_noise,
+                                                   min_axis_ratio=icp_min_axis_ratio))
         self.estimator = PoseEstimator(self.model_points, params, seed=seed)
         self.prior = AxisPrior()
         self.latest = LatestEstimate()

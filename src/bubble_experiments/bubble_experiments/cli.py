@@ -78,28 +78,44 @@ def add_sampling_arguments(parser):
 
 
 def sampling_params(args):
-    """Return the `ControllerParams` of `add_sampling_arguments`' options."""
+    """Return the `ControllerParams` of `add_sampling_arguments`' options.
+
+    Also of `add_perception_arguments`': the predicted states' ICP takes the live one's
+    main-axis ratio.
+    """
     return ControllerParams(num_samples=args.samples, horizon=args.horizon,
                             lambda_=args.lambda_, sigma_fraction=args.sigma_fraction,
                             iterations=args.iterations, turn_gain=args.turn_gain,
                             predicted_pose=args.predicted_pose,
                             wrench_offset=args.wrench_offset,
                             width_nominal=args.width_nominal,
-                            map_imprint_floor=args.map_imprint_floor * 1e-3)
+                            map_imprint_floor=args.map_imprint_floor * 1e-3,
+                            icp_min_axis_ratio=args.icp_axis_ratio)
 
 
 def add_perception_arguments(parser):
-    """Add the live pose estimate's settings: `--icp-start-noise DEG`, ICP's random start."""
+    """Add the pose estimates' settings, for every method.
+
+    `--icp-start-noise DEG`: the live ICP's random start; `--icp-axis-ratio R`: the least
+    variance ratio of an imprint's main axis, live and on predicted states.
+    """
     default = math.degrees(IcpParams.init_max_angle)
     parser.add_argument('--icp-start-noise', type=float, default=default, metavar='DEG',
                         help="the live estimate's ICP start: the imprint's main axis turned "
                              f'by a uniform angle up to this (deg; default {default:g}, the '
                              "paper's A.3), for every method")
+    parser.add_argument('--icp-axis-ratio', type=float, default=IcpParams.min_axis_ratio,
+                        metavar='R',
+                        help='an imprint whose variances differ by less than this ratio has '
+                             'no main axis, and its ICP starts at the prior tool axis (the '
+                             "latest estimate's), live and on predicted states (default "
+                             f"{IcpParams.min_axis_ratio:g}; 0: never, the paper's A.3)")
 
 
 def perception_settings(args):
     """Return `CellPerception`'s settings {name: value} of `add_perception_arguments`."""
-    return {'icp_start_noise': math.radians(args.icp_start_noise)}
+    return {'icp_start_noise': math.radians(args.icp_start_noise),
+            'icp_min_axis_ratio': args.icp_axis_ratio}
 
 
 def add_goal_arguments(parser, task):

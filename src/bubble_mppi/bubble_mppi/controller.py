@@ -144,6 +144,10 @@ class ControllerParams:
         "'fast' or 'exact' correspondences for predicted states", choices=ICP_MODES))
     icp_iterations: int = field(default=IcpParams.iterations, metadata=parameter(
         'ICP iterations for predicted states', (1, 1000)))
+    icp_min_axis_ratio: float = field(default=IcpParams.min_axis_ratio, metadata=parameter(
+        "predicted states' ICP: an imprint whose variances differ by less than this ratio "
+        "starts at the live estimate's axis, not its own main axis (0: never, the paper)",
+        (0.0, 1000.0)))
     seed: int = field(default=0, metadata=parameter('seeds the MPPI sampling', SEED_RANGE))
     width_band: tuple = GRASP_WIDTH_BAND
 
@@ -208,7 +212,7 @@ class MembraneController:
                 tool_points, PoseEstimatorParams(
                     mode=params.icp_mode, icp=IcpParams(
                         iterations=params.icp_iterations, max_points=CONTROLLER_ICP_POINTS,
-                        init_max_angle=0.0)),
+                        init_max_angle=0.0, min_axis_ratio=params.icp_min_axis_ratio)),
                 cache_dir=cache_dir, device=device, seed=params.seed)
         with torch.no_grad():
             subsample = self.points[torch.randperm(

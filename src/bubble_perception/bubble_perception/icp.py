@@ -12,9 +12,10 @@ Choices where the paper is silent, each a parameter:
 - the main axis is taken in the grasp plane, and its sign from a prior direction of the
   tool axis (the previous estimate; straight down by default), since a middle imprint
   cannot tell the tool's two ends apart.
-- an imprint with no main axis, its two variances in the grasp plane within
-  `min_axis_ratio` of each other (the flat faces of a box pressed square into the
-  membranes), says nothing of the tool's axis; its fit starts at the prior axis instead.
+- an imprint with no main axis, its two variances in the grasp plane less than
+  `min_axis_ratio` apart (the flat faces of a box pressed square into the membranes),
+  says nothing of the tool's axis; its fit starts at the prior axis instead (0: every
+  fit starts at the main axis, the paper's).
 - outliers: pairs farther than `max_correspondence`, or than `outlier_factor` times the
   median pair distance, are dropped.
 - in planar mode, an angle step that keeps the previous step's direction is lengthened
@@ -52,9 +53,9 @@ class IcpParams:
     `max_points`: fit only the first this many points of each imprint (0: all). Imprints
     come randomly ordered with their real points first, so this is a random subsample: a
     speed/accuracy trade for the controller's large batches.
-    `min_axis_ratio`: an imprint whose larger variance in the grasp plane is at most this
+    `min_axis_ratio`: an imprint whose larger variance in the grasp plane is less than this
     many times its smaller has no main axis, and its fit starts at the prior axis
-    (`start_axis`).
+    (`start_axis`; 0: none does, the paper's A.3).
     """
 
     iterations: int = 20
@@ -121,12 +122,12 @@ def start_axis(points, mask, prior_axis, min_axis_ratio):
     """Return the directions (B, 2) (y, z) the fit of imprints starts the tool axis along.
 
     The main axis signed by the prior tool axis (B, 3) or (3,) where the imprint (B, M, 3)
-    with mask (B, M) has one, its larger variance more than `min_axis_ratio` times its
+    with mask (B, M) has one, its larger variance at least `min_axis_ratio` times its
     smaller; the prior axis where it has none. Also returns the imprints' means (B, 3).
     """
     variances, vectors, mean = principal_axes(points, mask)
     prior = _expanded(prior_axis, len(points), points)[:, 1:]
-    clear = variances[:, 1] > min_axis_ratio * variances[:, 0]
+    clear = variances[:, 1] >= min_axis_ratio * variances[:, 0]
     return torch.where(clear[:, None], signed_axis(vectors[..., -1], prior_axis), prior), mean
 
 

@@ -44,6 +44,10 @@ PARAMETERS = [
     ParameterSpec('start_noise_deg', math.degrees(IcpParams.init_max_angle),
                   "ICP's start: the imprint's main axis turned by a uniform random angle up "
                   "to this (deg; the paper's A.3: 20)", (0.0, 90.0)),
+    ParameterSpec('min_axis_ratio', IcpParams.min_axis_ratio,
+                  'an imprint whose variances differ by less than this ratio has no main '
+                  "axis: ICP starts at the previous estimate's axis (0: never, the paper's "
+                  'A.3)', (0.0, 1000.0)),
     ParameterSpec('contact_threshold', 1.5,
                   'force along the surface normal that means contact (N)', (0.0, 1000.0)),
     ParameterSpec('surface_height', 0.0,
@@ -112,7 +116,8 @@ class PoseEstimatorNode(Node):
         params = PoseEstimatorParams(
             mode=self._value('mode'), icp=IcpParams(
                 iterations=self._value('iterations'),
-                init_max_angle=math.radians(self._value('start_noise_deg'))),
+                init_max_angle=math.radians(self._value('start_noise_deg')),
+                min_axis_ratio=self._value('min_axis_ratio')),
             contact_threshold=self._value('contact_threshold'),
             plane_point=(0.0, 0.0, self._value('surface_height')))
         self.estimator = PoseEstimator(model, params, device=self.device,
