@@ -31,5 +31,5 @@
     predicted_pose: icp       # or readout: membrane / linear models' pose readout, not ICP
     icp_mode: fast            # or exact
     icp_iterations: 20        # ICP iterations for predicted states
-    icp_min_axis_ratio: 2.0   # variances closer than this: start at the live axis (0: the paper)
+    icp_min_axis_ratio: 3.0   # variances closer than this: start at the live axis (0: the paper)
     seed: 0                   # seeds the MPPI sampling

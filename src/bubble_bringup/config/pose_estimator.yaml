@@ -7,7 +7,7 @@
     mode: fast                  # ICP correspondences: fast (closest-point field) or exact
     iterations: 20              # ICP iterations
     start_noise_deg: 20.0       # ICP's start: the main axis turned at random up to this (A.3)
-    min_axis_ratio: 2.0         # variances closer than this: no main axis, start at the prior (0: A.3)
+    min_axis_ratio: 3.0         # variances closer than this: no main axis, start at the prior (0: A.3)
     contact_threshold: 1.5      # N along the surface normal that means contact
     surface_height: 0.0         # m, the table or board top in the base frame
     max_input_age: 0.2          # s, the largest stamp gap between imprint and wrench or grasp pose

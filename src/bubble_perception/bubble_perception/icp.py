@@ -69,7 +69,7 @@ class IcpParams:
     surface_iterations: int = 5
     extrapolation: float = 3.0
     extrapolation_max_angle: float = math.radians(10.0)
-    min_axis_ratio: float = 2.0
+    min_axis_ratio: float = 3.0
 
 
 @dataclass
