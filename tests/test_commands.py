@@ -262,10 +262,13 @@ def test_results_are_written_from_existing_runs(tmp_path, benchmarks, pivoting, 
     defaults = ControllerParams()  # ours, which the last ablations switch off
     assert defaults.wrench_offset
     assert defaults.map_imprint_floor != ImprintParams.min_deformation
+    assert defaults.icp_min_axis_ratio
     ours = (f'sigma {defaults.sigma_fraction:g}, '
-            f'map imprint floor {defaults.map_imprint_floor * 1e3:g} mm')
+            f'map imprint floor {defaults.map_imprint_floor * 1e3:g} mm, '
+            f'ICP from the prior axis below a variance ratio of {defaults.icp_min_axis_ratio:g}')
     paper = (f'sigma {PAPER_SIGMA_FRACTION:g}, no wrench offset, '
-             f'map imprint floor {ImprintParams.min_deformation * 1e3:g} mm')
+             f'map imprint floor {ImprintParams.min_deformation * 1e3:g} mm, '
+             'ICP always from the main axis')
     lifting, unlifted = f'lift-off penalty {LIFT_OFF_WEIGHT:g} / m^2', 'no lift-off penalty'
     rows = [(ours, PIVOTING_PRESS_FORCE, lifting), (paper, 0.0, unlifted),
             (ours, DrawingGoal.force, lifting), (paper, DrawingGoal.force, unlifted)]

@@ -21,7 +21,7 @@ SRC = Path(__file__).resolve().parents[1] / 'src'
 HOT = {
     'bubble_perception/bubble_perception/icp.py': [
         'icp', '_median_limit', 'masked_median', '_masked_median_torch',
-        'procrustes_columns', 'initial_pose', 'principal_axes', 'main_axis', '_expanded',
+        'procrustes_columns', 'initial_pose', 'principal_axes', '_expanded',
         'signed_axis', 'start_axis', 'start_turns',
         '_PlanarFit.pairs', '_PlanarFit.update', '_PlanarFit._extrapolate',
         '_PlanarFit.transform', '_Se3Fit.pairs', '_Se3Fit.update'],

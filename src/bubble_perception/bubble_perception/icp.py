@@ -12,10 +12,10 @@ Choices where the paper is silent, each a parameter:
 - the main axis is taken in the grasp plane, and its sign from a prior direction of the
   tool axis (the previous estimate; straight down by default), since a middle imprint
   cannot tell the tool's two ends apart.
-- an imprint with no main axis, its two variances in the grasp plane less than
-  `min_axis_ratio` apart (the flat faces of a box pressed square into the membranes),
-  says nothing of the tool's axis; its fit starts at the prior axis instead (0: every
-  fit starts at the main axis, the paper's).
+- an imprint with no main axis, the larger of its two variances in the grasp plane
+  under `min_axis_ratio` times the smaller (the flat faces of a box pressed square into
+  the membranes), says nothing of the tool's axis; its fit starts at the prior axis
+  instead (0: every fit starts at the main axis, the paper's).
 - outliers: pairs farther than `max_correspondence`, or than `outlier_factor` times the
   median pair distance, are dropped.
 - in planar mode, an angle step that keeps the previous step's direction is lengthened
@@ -95,16 +95,6 @@ def principal_axes(points, mask):
     covariance = yz.transpose(1, 2) @ yz / count[:, None, None]
     variances, vectors = torch.linalg.eigh(covariance)
     return variances, vectors, mean
-
-
-def main_axis(points, mask):
-    """Return imprints' (B, M, 3) main axes in the grasp plane (B, 2) (y, z) and means (B, 3).
-
-    The axis is the largest-variance direction of the valid points (mask (B, M)); its
-    sign is arbitrary (see `signed_axis`).
-    """
-    _, vectors, mean = principal_axes(points, mask)
-    return vectors[..., -1], mean
 
 
 def _expanded(prior_axis, batch, like):
