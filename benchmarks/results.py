@@ -232,7 +232,8 @@ def settings_label(data):
     noise = data.get('perception', {}).get('icp_start_noise', IcpParams.init_max_angle)
     if noise != IcpParams.init_max_angle:
         sigma += f', live ICP start within {math.degrees(noise):g} deg'
-    ratio = data.get('perception', {}).get('icp_min_axis_ratio', 0.0)  # (as the floor's)
+    # runs from before the ratio existed started every fit at the main axis (A.3)
+    ratio = data.get('perception', {}).get('icp_min_axis_ratio', 0.0)
     sigma += (f', ICP from the prior axis below a variance ratio of {ratio:g}' if ratio
               else ', ICP always from the main axis')
     goal = data.get('goal')
