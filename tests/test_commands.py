@@ -95,7 +95,8 @@ def test_pivoting_runs_at_smoke_size(pivoting):
     data = json.loads((out / 'results.json').read_text())
     assert data['smoke'] and data['runs'] == 1 and data['max_actions'] == 2
     assert data['goal'] == {'force': PIVOTING_PRESS_FORCE, 'lift_weight': LIFT_OFF_WEIGHT}
-    assert data['perception'] == {'icp_start_noise': IcpParams.init_max_angle}
+    assert data['perception'] == {'icp_start_noise': IcpParams.init_max_angle,
+                                  'icp_min_axis_ratio': IcpParams.min_axis_ratio}
     results = data['results']
     assert len(results) == 4  # 2 methods x (1 training + 1 unseen tool) x 1 run
     assert {(r['method'], r['split']) for r in results} == {
@@ -150,7 +151,8 @@ def test_drawing_runs_at_smoke_size(drawing):
     data = json.loads((out / 'results.json').read_text())
     assert data['args']['smoke'] == 'True' and data['args']['actions'] == '2'
     assert data['goal'] == {'force': DrawingGoal.force, 'lift_weight': LIFT_OFF_WEIGHT}
-    assert data['perception'] == {'icp_start_noise': IcpParams.init_max_angle}
+    assert data['perception'] == {'icp_start_noise': IcpParams.init_max_angle,
+                                  'icp_min_axis_ratio': IcpParams.min_axis_ratio}
     results = data['results']
     assert len(results) == 4
     assert {(r['method'], r['split']) for r in results} == {
