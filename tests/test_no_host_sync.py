@@ -22,7 +22,7 @@ HOT = {
     'bubble_perception/bubble_perception/icp.py': [
         'icp', '_median_limit', 'masked_median', '_masked_median_torch',
         'procrustes_columns', 'initial_pose', 'principal_axes', '_expanded',
-        'signed_axis', 'start_axis', 'start_turns',
+        'signed_axis', 'start_axis', 'start_of_axes', 'start_turns',
         '_PlanarFit.pairs', '_PlanarFit.update', '_PlanarFit._extrapolate',
         '_PlanarFit.transform', '_Se3Fit.pairs', '_Se3Fit.update'],
     'bubble_perception/bubble_perception/closest_point_field.py': [

@@ -31,7 +31,7 @@ from bubble_msgs_py.pose import pose_stamped_to_matrix, wrench_stamped_to_vector
 from bubble_msgs_py.resources import config_file
 from bubble_msgs_py.stamp import time_to_ns
 from bubble_msgs_py.sync import ApproximateTimeSynchronizer
-from bubble_perception.icp import DOWN, start_axis, start_turns
+from bubble_perception.icp import DOWN, principal_axes, start_of_axes, start_turns
 from bubble_perception.pose_estimation import (AxisPrior, PoseEstimate, PoseEstimator,
                                                PoseEstimatorParams)
 from bubble_perception.signature import MembraneSignature
@@ -193,6 +193,7 @@ def _estimate(estimator, steps, prior):
     grasp_pose = torch.as_tensor(np.stack([s.grasp_pose for s in steps]))
     priors = torch.as_tensor(DOWN if prior.axis is None else prior.axis,
                              dtype=torch.float32).expand(len(steps), 3).clone()
+    variances, vectors, _ = principal_axes(points, mask)  # once: the refits' checks read them
     fields = ('transform', 'in_contact', 'rmse', 'valid')
     estimate, start = None, 0
     drawn = estimator.generator.get_state()
@@ -205,23 +206,24 @@ def _estimate(estimator, steps, prior):
         estimate = again if estimate is None else PoseEstimate(*(
             torch.cat([getattr(estimate, name)[:start], getattr(again, name)])
             for name in fields))
-        start, prior.axis = _first_wrong_start(points, mask, priors, estimate, start,
+        start, prior.axis = _first_wrong_start((variances, vectors), priors, estimate, start,
                                                estimator.params.icp.min_axis_ratio)
     for k, step in enumerate(steps):
         step.estimate = PoseEstimate(*(getattr(estimate, name)[k:k + 1] for name in fields))
 
 
-def _first_wrong_start(points, mask, priors, estimate, start, min_axis_ratio):
+def _first_wrong_start(axes, priors, estimate, start, min_axis_ratio):
     """Return the first step from `start` whose own prior would change its start; the prior.
 
-    points (B, M, 3), mask (B, M): the imprints; priors (B, 3): the ones the fit used,
-    whose rows from the step found on are set to its own prior (the latest valid
-    estimate's axis); the start: `icp.start_axis`. Returns (None, the prior after the
-    batch) when every start holds.
+    axes: the imprints' `icp.principal_axes` (variances (B, 2), directions (B, 2, 2));
+    priors (B, 3): the ones the fit used, whose rows from the step found on are set to its
+    own prior (the latest valid estimate's axis); the start: `icp.start_axis`. Returns
+    (None, the prior after the batch) when every start holds.
     """
     current = AxisPrior(priors[start])
-    for k in range(start, len(points)):
-        own, used = (start_axis(points[k:k + 1], mask[k:k + 1], axis, min_axis_ratio)[0]
+    variances, vectors = axes
+    for k in range(start, len(variances)):
+        own, used = (start_of_axes(variances[k:k + 1], vectors[k:k + 1], axis, min_axis_ratio)
                      for axis in (current.axis, priors[k]))
         if not torch.equal(own, used):
             priors[k:] = current.axis

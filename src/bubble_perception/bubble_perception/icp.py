@@ -116,9 +116,17 @@ def start_axis(points, mask, prior_axis, min_axis_ratio):
     smaller; the prior axis where it has none. Also returns the imprints' means (B, 3).
     """
     variances, vectors, mean = principal_axes(points, mask)
-    prior = _expanded(prior_axis, len(points), points)[:, 1:]
+    return start_of_axes(variances, vectors, prior_axis, min_axis_ratio), mean
+
+
+def start_of_axes(variances, vectors, prior_axis, min_axis_ratio):
+    """Return `start_axis`'s directions (B, 2) from imprints' `principal_axes`.
+
+    variances (B, 2) and directions (B, 2, 2) as `principal_axes` returns them.
+    """
+    prior = _expanded(prior_axis, len(variances), variances)[:, 1:]
     clear = variances[:, 1] >= min_axis_ratio * variances[:, 0]
-    return torch.where(clear[:, None], signed_axis(vectors[..., -1], prior_axis), prior), mean
+    return torch.where(clear[:, None], signed_axis(vectors[..., -1], prior_axis), prior)
 
 
 def start_turns(batch, params, generator, device):
