@@ -38,3 +38,27 @@ def test_every_planned_width_starts_at_the_nominal_cut_into_the_space(
     assert np.allclose(mppi.U[:, 0].numpy(), nominal)
     core.reset_plan()
     assert np.allclose(mppi.U[:, 0].numpy(), nominal)
+
+
+@pytest.mark.parametrize('task, space, start', [
+    ('pivoting', pivoting_space(), 0.017),
+    ('drawing', drawing_space(), 0.0099),  # under the floor: the grip held at the floor
+])
+def test_no_width_over_the_start_is_sent_while_the_imprint_gives_no_pose(task, space, start):
+    core = controller(task, space)
+    core.anchor_width(start)
+    grasp = np.eye(4)
+    grasp[2, 3] = 0.05
+    tool = np.eye(4)
+    tool[:3, :3] = np.diag([1.0, -1.0, -1.0])  # the tool straight down from the grasp
+    args = (None, np.zeros(6), grasp, tool)
+    floor = max(space.low[0], start + GRASP_WIDTH_BAND[0])
+    for _ in range(3):
+        action = core.command(*args, width=start + 0.002, pose_current=False)
+        assert floor - 1e-9 <= action[0] <= max(start, floor) + 1e-9
+        assert float(core.mppi.high[0]) == pytest.approx(max(start, floor))
+    # a pose again: the band, and the nominal width in it, are the anchored ones
+    core.command(*args, width=start, pose_current=True)
+    assert float(core.mppi.high[0]) == pytest.approx(
+        min(space.high[0], start + GRASP_WIDTH_BAND[1]))
+    assert float(core.mppi.u_init[0]) == pytest.approx(max(start + MIDDLE, floor))

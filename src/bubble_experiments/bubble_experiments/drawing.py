@@ -79,7 +79,8 @@ def run_trial(method, tool_id, seed, params, actions, line, goal=None, checkpoin
             action = policy.act(observation.width, tool_angle(pose), float(tip_now[2]))
         else:
             action = controller.command(frame.tactile.numpy(), observation.wrench,
-                                        observation.grasp_pose, pose, observation.width)
+                                        observation.grasp_pose, pose, observation.width,
+                                        pose_current=perception.latest.current)
         cell.command(action)
         cell.run_until_settled()
         lifted += not cell.result.in_contact

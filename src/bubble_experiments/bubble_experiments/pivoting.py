@@ -83,7 +83,8 @@ def run_trial(method, tool_id, trial, seed, params, max_actions=MAX_ACTIONS, goa
             action = policy.act(observation.width, tool_angle(pose))
         else:
             action = controller.command(frame.tactile.numpy(), observation.wrench,
-                                        observation.grasp_pose, pose, observation.width)
+                                        observation.grasp_pose, pose, observation.width,
+                                        pose_current=perception.latest.current)
             if math.isfinite(controller.predicted_angle):  # NaN: no finite rollout
                 predicted = math.degrees(controller.predicted_angle)
         before = stable

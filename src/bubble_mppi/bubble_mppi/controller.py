@@ -95,6 +95,12 @@ class ControllerParams:
     or the episode's 'start' width itself, which keeps a thin tool's imprint at the size
     it was fed with.
 
+    While the tool pose estimate is not the current observation's (`command`'s
+    `pose_current`: its imprint too small for a pose, so the latest valid estimate stands),
+    no grasp width over the episode's start width is sampled (ours): a grip that has opened
+    off a thin tool's imprint no longer sees the tool turn, and opening it further loses the
+    tool; closed back to the start, the imprint, and with it the estimate, returns.
+
     `turn_gain` (ours): scale each predicted pivoting turn by the episode's turn gain
     (bubble_mppi.turn_gain), for every method.
 
@@ -228,6 +234,7 @@ class MembraneController:
         self.state = None  # the model's State of the last commanded observation
         self._current_tool = torch.eye(4)
         self.start_width = None  # m, the anchor of the width band
+        self._width_capped = False  # the band cut at the start width: the imprint lost
         self._width = 0.0  # m, the measured width of the current observation
         self._width_tensor = torch.zeros(1, device=self.device)  # the same, on the device
         self._first_angles = None  # (N,) the last round's predicted angles after one action
@@ -271,7 +278,14 @@ class MembraneController:
     def anchor_width(self, width):
         """Anchor the width band (`ControllerParams.width_band`) at `width` (m)."""
         self.start_width = float(width)
+        self._width_capped = False
         self._set_width_band(self.start_width)
+
+    def _cap_width(self, capped):
+        """Cut the width band at the start width while `capped` (see ControllerParams)."""
+        if capped != self._width_capped and self.start_width is not None:
+            self._width_capped = capped
+            self._set_width_band(self.start_width)
 
     def _set_width_band(self, width):
         """Sample grasp widths around the measured one (see ControllerParams.width_band)."""
@@ -279,6 +293,8 @@ class MembraneController:
         if band is None or width is None:
             return
         low, high = width_band_limits(self.space, width, band)
+        if self._width_capped:
+            high = max(low, min(width, high))
         mppi = self.mppi
         mppi.low[0], mppi.high[0] = low, high
         # the band's own middle, cut into the space: where the space cuts the band off
@@ -291,7 +307,7 @@ class MembraneController:
         # the action space's mean cut to the band, its top
         mppi.U[:, 0] = mppi.u_init[0]
 
-    def command(self, tactile, wrench, grasp_pose, tool_pose, width=None):
+    def command(self, tactile, wrench, grasp_pose, tool_pose, width=None, pose_current=True):
         """Return the action (4,) numpy for one observation; timings in `self.timings`.
 
         The observation's batch-1 `State` is kept in `self.state`, and in
@@ -302,11 +318,14 @@ class MembraneController:
         before any turn gain.
 
         `width` (m): the measured grasp width; the first one anchors
-        `ControllerParams.width_band`.
+        `ControllerParams.width_band`. `pose_current` False: `tool_pose` is an earlier
+        observation's, this one's imprint too small for a pose; the band is then cut at the
+        start width (see ControllerParams).
         """
         start = time.perf_counter()
         if self.start_width is None and width is not None:
             self.anchor_width(width)
+        self._cap_width(not pose_current)
         self.timings = {'dynamics_s': 0.0, 'pose_estimation_s': 0.0, 'cost_s': 0.0}
         self._current_tool = torch.as_tensor(np.asarray(tool_pose), dtype=torch.float32,
                                              device=self.device)

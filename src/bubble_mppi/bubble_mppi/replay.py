@@ -237,7 +237,8 @@ def replay_report(args, task, steps, actions, model, duration_s, tool_points):
             continue
         decision = controller.command(before.signature.tactile.numpy(), before.wrench,
                                       before.grasp_pose, acted_on[id(before)],
-                                      width=before.width)
+                                      width=before.width,
+                                      pose_current=bool(before.estimate.valid[0]))
         z = controller.z.expand(1, -1) if controller.z is not None else None
         predicted = model.step(controller.state, z,
                                torch.as_tensor(action, dtype=torch.float32)[None])

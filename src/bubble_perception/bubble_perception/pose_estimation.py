@@ -128,14 +128,17 @@ class LatestEstimate:
     (its ICP answer then is that of an empty imprint, as much as 180 degrees off), and the
     controller keeps the last estimate it received; the experiments' perception and the
     replay follow the same rule. `pose` None before any estimate; until one is valid, the
-    first estimate stands, the only one there is.
+    first estimate stands, the only one there is. `current`: whether the latest update was
+    valid, so that `pose` is that observation's.
     """
 
     def __init__(self):
         self.pose = None
+        self.current = False
 
     def update(self, estimate, index=0):
         """Take row `index` of a `PoseEstimate` where it is valid; return `pose` (4, 4)."""
-        if self.pose is None or bool(estimate.valid[index]):
+        self.current = bool(estimate.valid[index])
+        if self.pose is None or self.current:
             self.pose = estimate.transform[index].cpu().numpy()
         return self.pose
