@@ -14,9 +14,9 @@ results.json and figure) or a benchmark JSON of all.py is used as it is instead 
 the full experiments take 10 to 25 minutes each.
 
 The ablations rerun both experiments with our changes to the paper's controller switched
-off one more at a time (`ABLATIONS`: the ICP start of imprints with no main axis, the
-maps' imprint floor, the wrench offset, the sampling noise, the lift-off penalty, the
-pivoting goal wrench's pressing force), into
+off one more at a time (`ABLATIONS`: the width cap on a lost imprint, the ICP start of
+imprints with no main axis, the maps' imprint floor, the wrench offset, the sampling noise,
+the lift-off penalty, the pivoting goal wrench's pressing force), into
 `<task>_<name>` folders beside the experiments' (or of `--ablations DIR`, where those that
 exist are used as they are), and table what each change does to every method;
 `--ablation TASK_NAME` (repeated, e.g. pivoting_paper) takes only those.
@@ -51,18 +51,21 @@ SPLIT_NAMES = {'train': 'training tools', 'unseen': 'unseen tools'}
 # first: {task: ((name, options), ...)}; the last pivoting row is the paper's cost and
 # sampling (its goal wrench, which the paper leaves open, zero). Drawing's goal wrench
 # pressed from the start.
-_MAIN_AXIS = ('--icp-axis-ratio', '0')
+_NO_CAP = ('--no-lost-imprint-cap',)
+_MAIN_AXIS = (*_NO_CAP, '--icp-axis-ratio', '0')
 _PAPER_FLOOR = (*_MAIN_AXIS, '--map-imprint-floor', f'{ImprintParams.min_deformation * 1e3:g}')
 _NO_OFFSET = (*_PAPER_FLOOR, '--no-wrench-offset')
 _PAPER_SIGMA = (*_NO_OFFSET, '--sigma-fraction', str(PAPER_SIGMA_FRACTION))
 ABLATIONS = {
-    'pivoting': (('main_axis_start', _MAIN_AXIS),
+    'pivoting': (('no_lost_imprint_cap', _NO_CAP),
+                 ('main_axis_start', _MAIN_AXIS),
                  ('paper_map_floor', _PAPER_FLOOR),
                  ('no_wrench_offset', _NO_OFFSET),
                  ('paper_sigma', _PAPER_SIGMA),
                  ('paper_sigma_no_lift', (*_PAPER_SIGMA, '--lift-weight', '0')),
                  ('paper', (*_PAPER_SIGMA, '--lift-weight', '0', '--press-force', '0'))),
-    'drawing': (('main_axis_start', _MAIN_AXIS),
+    'drawing': (('no_lost_imprint_cap', _NO_CAP),
+                ('main_axis_start', _MAIN_AXIS),
                 ('paper_map_floor', _PAPER_FLOOR),
                 ('no_wrench_offset', _NO_OFFSET),
                 ('paper_sigma', _PAPER_SIGMA),
@@ -236,6 +239,9 @@ def settings_label(data):
     ratio = data.get('perception', {}).get('icp_min_axis_ratio', 0.0)
     sigma += (f', ICP from the prior axis below a variance ratio of {ratio:g}' if ratio
               else ', ICP always from the main axis')
+    # runs from before the cap existed sampled the whole band without a pose too
+    if not data.get('perception', {}).get('lost_imprint_cap', False):
+        sigma += ', no width cap on a lost imprint'
     goal = data.get('goal')
     if goal is None:
         return f'{sigma}, goal settings not recorded'

@@ -96,7 +96,8 @@ def test_pivoting_runs_at_smoke_size(pivoting):
     assert data['smoke'] and data['runs'] == 1 and data['max_actions'] == 2
     assert data['goal'] == {'force': PIVOTING_PRESS_FORCE, 'lift_weight': LIFT_OFF_WEIGHT}
     assert data['perception'] == {'icp_start_noise': IcpParams.init_max_angle,
-                                  'icp_min_axis_ratio': IcpParams.min_axis_ratio}
+                                  'icp_min_axis_ratio': IcpParams.min_axis_ratio,
+                                  'lost_imprint_cap': True}
     results = data['results']
     assert len(results) == 4  # 2 methods x (1 training + 1 unseen tool) x 1 run
     assert {(r['method'], r['split']) for r in results} == {
@@ -152,7 +153,8 @@ def test_drawing_runs_at_smoke_size(drawing):
     assert data['args']['smoke'] == 'True' and data['args']['actions'] == '2'
     assert data['goal'] == {'force': DrawingGoal.force, 'lift_weight': LIFT_OFF_WEIGHT}
     assert data['perception'] == {'icp_start_noise': IcpParams.init_max_angle,
-                                  'icp_min_axis_ratio': IcpParams.min_axis_ratio}
+                                  'icp_min_axis_ratio': IcpParams.min_axis_ratio,
+                                  'lost_imprint_cap': True}
     results = data['results']
     assert len(results) == 4
     assert {(r['method'], r['split']) for r in results} == {
@@ -270,7 +272,7 @@ def test_results_are_written_from_existing_runs(tmp_path, benchmarks, pivoting, 
             f'ICP from the prior axis below a variance ratio of {defaults.icp_min_axis_ratio:g}')
     paper = (f'sigma {PAPER_SIGMA_FRACTION:g}, no wrench offset, '
              f'map imprint floor {ImprintParams.min_deformation * 1e3:g} mm, '
-             'ICP always from the main axis')
+             'ICP always from the main axis, no width cap on a lost imprint')
     lifting, unlifted = f'lift-off penalty {LIFT_OFF_WEIGHT:g} / m^2', 'no lift-off penalty'
     rows = [(ours, PIVOTING_PRESS_FORCE, lifting), (paper, 0.0, unlifted),
             (ours, DrawingGoal.force, lifting), (paper, DrawingGoal.force, unlifted)]

@@ -37,7 +37,7 @@ class CellPerception:
 
     def __init__(self, cell, seed=0, reference_frames=10, undistort=True,
                  icp_start_noise=IcpParams.init_max_angle,
-                 icp_min_axis_ratio=IcpParams.min_axis_ratio):
+                 icp_min_axis_ratio=IcpParams.min_axis_ratio, lost_imprint_cap=True):
         self.cell = cell
         self.undistorter = Undistorter() if undistort else None
         self.signature = MembraneSignature({s: cell.intrinsics for s in SIDES},
@@ -53,6 +53,8 @@ class CellPerception:
         self.estimator = PoseEstimator(self.model_points, params, seed=seed)
         self.prior = AxisPrior()
         self.latest = LatestEstimate()
+        # False: every estimate passed on as the current observation's (`pose_current`)
+        self.lost_imprint_cap = lost_imprint_cap
 
     def controller(self, method, goal, params, checkpoints=None):
         """Return a `MembraneController` with the `<task>_<method>.pt` checkpoint.
@@ -85,3 +87,12 @@ class CellPerception:
             torch.as_tensor(observation.wrench, dtype=torch.float32)[None],
             torch.as_tensor(observation.grasp_pose, dtype=torch.float32)[None])
         return frame, observation, self.latest.update(estimate)
+
+    @property
+    def pose_current(self):
+        """Whether the estimate `observe` returned is that observation's, for the controller.
+
+        False where its imprint was too small for a pose and the latest valid estimate
+        stands (the controller then cuts its width band), unless `lost_imprint_cap` is off.
+        """
+        return self.latest.current or not self.lost_imprint_cap

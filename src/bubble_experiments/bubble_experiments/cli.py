@@ -97,7 +97,9 @@ def add_perception_arguments(parser):
     """Add the pose estimates' settings, for every method.
 
     `--icp-start-noise DEG`: the live ICP's random start; `--icp-axis-ratio R`: the least
-    variance ratio of an imprint's main axis, live and on predicted states.
+    variance ratio of an imprint's main axis, live and on predicted states;
+    `--no-lost-imprint-cap`: every estimate passed to the controller as the current
+    observation's, so that it never cuts the width band (bubble_mppi.controller).
     """
     default = math.degrees(IcpParams.init_max_angle)
     parser.add_argument('--icp-start-noise', type=float, default=default, metavar='DEG',
@@ -110,12 +112,17 @@ def add_perception_arguments(parser):
                              'no main axis, and its ICP starts at the prior tool axis (the '
                              "latest estimate's), live and on predicted states (default "
                              f"{IcpParams.min_axis_ratio:g}; 0: never, the paper's A.3)")
+    parser.add_argument('--lost-imprint-cap', action=argparse.BooleanOptionalAction,
+                        default=True,
+                        help='while the imprint is too small for a pose, no grasp width over '
+                             "the episode's start is sampled, for every method (default on)")
 
 
 def perception_settings(args):
     """Return `CellPerception`'s settings {name: value} of `add_perception_arguments`."""
     return {'icp_start_noise': math.radians(args.icp_start_noise),
-            'icp_min_axis_ratio': args.icp_axis_ratio}
+            'icp_min_axis_ratio': args.icp_axis_ratio,
+            'lost_imprint_cap': args.lost_imprint_cap}
 
 
 def add_goal_arguments(parser, task):

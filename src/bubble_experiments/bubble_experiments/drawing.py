@@ -80,7 +80,7 @@ def run_trial(method, tool_id, seed, params, actions, line, goal=None, checkpoin
         else:
             action = controller.command(frame.tactile.numpy(), observation.wrench,
                                         observation.grasp_pose, pose, observation.width,
-                                        pose_current=perception.latest.current)
+                                        pose_current=perception.pose_current)
         cell.command(action)
         cell.run_until_settled()
         lifted += not cell.result.in_contact

@@ -84,7 +84,7 @@ def run_trial(method, tool_id, trial, seed, params, max_actions=MAX_ACTIONS, goa
         else:
             action = controller.command(frame.tactile.numpy(), observation.wrench,
                                         observation.grasp_pose, pose, observation.width,
-                                        pose_current=perception.latest.current)
+                                        pose_current=perception.pose_current)
             if math.isfinite(controller.predicted_angle):  # NaN: no finite rollout
                 predicted = math.degrees(controller.predicted_angle)
         before = stable
