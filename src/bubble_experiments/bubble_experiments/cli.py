@@ -115,7 +115,7 @@ def add_perception_arguments(parser):
     parser.add_argument('--lost-imprint-cap', action=argparse.BooleanOptionalAction,
                         default=True,
                         help='while the imprint is too small for a pose, no grasp width over '
-                             "the episode's start is sampled, for every method (default on)")
+                             "the episode's start is sampled, for every MPPI method (default on)")
 
 
 def perception_settings(args):
