@@ -268,9 +268,12 @@ def ablation_lines(task, folders):
         what = 'coverage training / unseen (drawings with the nib lifted)'
     lines = [f"What each change to the paper's controller does ({what}; the first row is "
              'the experiment above, each next one the same runs with one more change switched '
-             'off):', '', '| settings | ' + ' | '.join(methods) + ' |',
-             '|---|' + '---|' * len(methods)]
+             'off, named by the settings it changes):', '',
+             '| change from the row above | ' + ' | '.join(methods) + ' | settings |',
+             '|---|' + '---|' * (len(methods) + 1)]
+    previous = None
     for data in rows:
+        label = settings_label(data)
         ended = data['breakdown']
         if task == 'pivoting':
             table, fmt, count = summary(data['results']), '{:.1f}', 'success'
@@ -282,8 +285,18 @@ def ablation_lines(task, folders):
                                for s in SPLITS)
             counts = ' / '.join(str(ended[method][count][s]) for s in SPLITS)
             cells.append(f'{counts} ({means})' if task == 'pivoting' else f'{means} ({counts})')
-        lines.append(f'| {settings_label(data)} | ' + ' | '.join(cells) + ' |')
+        lines.append(f'| {label_change(previous, label)} | ' + ' | '.join(cells)
+                     + f' | {label} |')
+        previous = label
     return lines + ['']
+
+
+def label_change(previous, label):
+    """Return the settings of `label` (settings_label) that `previous` does not have."""
+    if previous is None:
+        return 'nothing (the experiment above)'
+    was = set(previous.split(', '))
+    return ', '.join(part for part in label.split(', ') if part not in was) or 'nothing'
 
 
 def figure_lines(source, docs, name, alt):

@@ -274,11 +274,15 @@ def test_results_are_written_from_existing_runs(tmp_path, benchmarks, pivoting, 
              f'map imprint floor {ImprintParams.min_deformation * 1e3:g} mm, '
              'ICP always from the main axis, no width cap on a lost imprint')
     lifting, unlifted = f'lift-off penalty {LIFT_OFF_WEIGHT:g} / m^2', 'no lift-off penalty'
-    rows = [(ours, PIVOTING_PRESS_FORCE, lifting), (paper, 0.0, unlifted),
-            (ours, DrawingGoal.force, lifting), (paper, DrawingGoal.force, unlifted)]
-    for sampling, force, lift in rows:
-        assert text.count(f'| {sampling}, goal force {force:g} N, {lift} |') == 1, (
+    # each row also names what it changes from the row above: pivoting's paper row changes
+    # every setting, so that cell is its whole label too; drawing's keeps the goal force
+    rows = [(ours, PIVOTING_PRESS_FORCE, lifting, 1), (paper, 0.0, unlifted, 2),
+            (ours, DrawingGoal.force, lifting, 1), (paper, DrawingGoal.force, unlifted, 1)]
+    for sampling, force, lift, count in rows:
+        assert text.count(f'| {sampling}, goal force {force:g} N, {lift} |') == count, (
             sampling, force, lift)
+    assert text.count('| nothing (the experiment above) |') == 2
+    assert text.count(f'| {paper}, {unlifted} |') == 1  # drawing's change cell
     assert sorted(p.name for p in (tmp_path / 'ablations').iterdir()) == [
         'drawing_paper_sigma_no_lift', 'pivoting_paper']
     for figure in ('results_pivoting.png', 'results_drawing.png'):
