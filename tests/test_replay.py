@@ -61,9 +61,11 @@ def test_the_replayed_controller_acts_on_the_latest_valid_estimate():
     for step, ok in zip(steps, valid):
         if ok:
             latest = step.estimate.transform[0].numpy()
-        assert np.array_equal(acted_on[id(step)], latest)
+        assert np.array_equal(acted_on[id(step)][0], latest)
+        assert acted_on[id(step)][1] == ok  # current: the step's own estimate
     lost = [step for step, ok in zip(steps[first:], valid[first:]) if not ok]
-    assert not any(np.allclose(acted_on[id(s)], s.estimate.transform[0].numpy()) for s in lost)
+    assert not any(np.allclose(acted_on[id(s)][0], s.estimate.transform[0].numpy())
+                   for s in lost)
 
 
 @pytest.mark.parametrize('bag', ['pivoting_marker_20', 'drawing_marker_15'])

@@ -91,12 +91,16 @@ def settled_states(steps, actions):
 
 
 def acted_on_estimates(steps):
-    """Return {id(step): T_grasp_tool (4, 4)}: the estimate a controller acts on at each step.
+    """Return {id(step): (T_grasp_tool (4, 4), current)}: what a controller acts on.
 
-    The latest valid estimate up to and including the step (`LatestEstimate`).
+    The latest valid estimate up to and including the step, and whether it is that step's
+    own (`LatestEstimate.pose` and `.current`).
     """
     latest = LatestEstimate()
-    return {id(step): latest.update(step.estimate) for step in steps}
+    acted_on = {}
+    for step in steps:
+        acted_on[id(step)] = latest.update(step.estimate), latest.current
+    return acted_on
 
 
 def task_of(reader, actions):
@@ -235,10 +239,10 @@ def replay_report(args, task, steps, actions, model, duration_s, tool_points):
         before, after = states[i], states[i + 1]
         if before is None or after is None or after is before:
             continue
+        tool_pose, current = acted_on[id(before)]
         decision = controller.command(before.signature.tactile.numpy(), before.wrench,
-                                      before.grasp_pose, acted_on[id(before)],
-                                      width=before.width,
-                                      pose_current=bool(before.estimate.valid[0]))
+                                      before.grasp_pose, tool_pose, width=before.width,
+                                      pose_current=current)
         z = controller.z.expand(1, -1) if controller.z is not None else None
         predicted = model.step(controller.state, z,
                                torch.as_tensor(action, dtype=torch.float32)[None])
