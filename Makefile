@@ -1,7 +1,8 @@
 # bubble-cell: two commands do all set-up on a fresh machine.
 #   make demo   the main job against the simulated cell
 #   make test   the whole test suite, lint included
-# Both create .venv when missing and install requirements.txt and the packages of src/.
+# Both create .venv when missing and install requirements.txt, the interface packages that
+# PyPI lacks (interfaces/) and the packages of src/.
 # `make test-cell-pins` does the same in .venv-cell with the cell's pins (requirements-cell.txt).
 
 PYTHON ?= python3
@@ -10,15 +11,23 @@ PY := $(VENV)/bin/python
 INSTALLED := $(VENV)/.installed
 PACKAGES := bubble_msgs_py bubble_perception bubble_dynamics bubble_mppi bubble_bringup bubble_sim bubble_experiments
 SOURCES := $(foreach p,$(PACKAGES),src/$(p)/setup.py src/$(p)/setup.cfg src/$(p)/package.xml)
+# tf2_msgs and control_msgs are not on PyPI: built from their definitions into each virtual
+# environment (interfaces/README.md) with Debian's cmake and g++, installed where missing
+INTERFACES := interfaces/build.py $(wildcard interfaces/cmake/*.cmake interfaces/*/package.xml \
+	interfaces/*/CMakeLists.txt interfaces/*/msg/* interfaces/*/srv/* interfaces/*/action/*)
+TOOLCHAIN := command -v cmake >/dev/null && command -v g++ >/dev/null \
+	|| (apt-get update -q && apt-get install -y -q cmake g++)
 
 # Off the cell the demo and tests talk over loopback only.
 export ROS_AUTOMATIC_DISCOVERY_RANGE ?= LOCALHOST
 
 .PHONY: demo test test-cell-pins environments check lint bench bench-all bags docs accuracy dynamics pivoting drawing soak clean
 
-$(INSTALLED): requirements.txt $(SOURCES)
+$(INSTALLED): requirements.txt $(SOURCES) $(INTERFACES)
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install --disable-pip-version-check -q -r requirements.txt
+	$(TOOLCHAIN)
+	$(PY) interfaces/build.py --venv $(VENV)
 	$(PY) -m pip install --disable-pip-version-check -q --no-deps \
 		$(foreach p,$(PACKAGES),-e src/$(p))
 	touch $@
@@ -32,13 +41,15 @@ CELL_INSTALLED := $(CELL_VENV)/.installed
 PIN_NAME := function pin(l) { sub(/[^A-Za-z0-9._-].*/, "", l); l = tolower(l); \
 	gsub(/[-_.]+/, "-", l); return l }
 
-$(CELL_INSTALLED): requirements-cell.txt requirements.txt $(SOURCES)
+$(CELL_INSTALLED): requirements-cell.txt requirements.txt $(SOURCES) $(INTERFACES)
 	test -x $(CELL_PY) || $(PYTHON) -m venv $(CELL_VENV)
 	awk '$(PIN_NAME) FNR == NR { cell[pin($$0)] = 1; next } \
 		pin($$0) != "" && !(pin($$0) in cell)' requirements-cell.txt requirements.txt \
 		> $(CELL_VENV)/requirements-rest.txt
 	$(CELL_PY) -m pip install --disable-pip-version-check -q -r requirements-cell.txt \
 		-r $(CELL_VENV)/requirements-rest.txt
+	$(TOOLCHAIN)
+	$(CELL_PY) interfaces/build.py --venv $(CELL_VENV)
 	$(CELL_PY) -m pip install --disable-pip-version-check -q --no-deps \
 		$(foreach p,$(PACKAGES),-e src/$(p))
 	touch $@
