@@ -103,6 +103,7 @@ bench: $(INSTALLED)
 	$(PY) benchmarks/sim_step.py
 	$(PY) benchmarks/perception.py
 	$(PY) benchmarks/control_step.py
+	$(PY) benchmarks/arm_bridge_rate.py
 
 # Every benchmark, one table; fails when any benchmark fails.
 bench-all: $(INSTALLED)

@@ -35,6 +35,8 @@ BENCHMARKS = {
     'control step (table 4)': ('control_step.py', True,
                                [r'^ +\d+ (fast|exact|readout)', r'^ +N ', r'^readout against',
                                 r'^paper']),
+    'arm bridge at 1 kHz': ('arm_bridge_rate.py', False,
+                            [r'^wrenches checked', r'^CPU per pair', r'^keeps up']),
 }
 
 

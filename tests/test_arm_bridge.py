@@ -22,7 +22,7 @@ from rclpy.node import Node
 pytestmark = pytest.mark.ros
 
 MODULE = 'bubble_bringup.arm_bridge_node'
-FLANGE = make_transform(np.diag([1.0, -1.0, -1.0]), [0.5, 0.0, 0.4])
+FLANGE = make_transform(np.diag([1.0, -1.0, -1.0]), [0.0, 0.0, 0.4])
 
 
 class Driver(Node):
@@ -93,6 +93,8 @@ class Driver(Node):
 
 
 def bridge(**parameters):
+    # this test's driver publishes the flange pose; the simulated cell's is on /tf as well
+    parameters.setdefault('pose_source', 'topic')
     return NodeProcess('arm_bridge', module_command(MODULE, *ros_args(parameters)))
 
 
@@ -113,7 +115,7 @@ def test_the_pose_backend_is_gated_by_the_lifecycle_and_the_wrench_limit(rclpy_c
         assert driver.transition(Transition.TRANSITION_CONFIGURE), process.output
         assert spin_until(driver, lambda: len(driver.grasp) > 5, 20), process.output
         grasp = pose_stamped_to_matrix(driver.grasp[-1], contract.BASE_FRAME)
-        np.testing.assert_allclose(grasp[:3, 3], [0.5, 0.0, 0.2], atol=1e-9)
+        np.testing.assert_allclose(grasp[:3, 3], [0.0, 0.0, 0.2], atol=1e-9)
         driver.send_delta(dz=-0.01)
         assert spin_until(
             driver, lambda: driver.status.get('count delta refused: inactive') == '1', 20)
@@ -154,7 +156,7 @@ def test_the_pose_backend_is_gated_by_the_lifecycle_and_the_wrench_limit(rclpy_c
         assert spin_until(driver, lambda: driver.status.get('state') == 'active', 20)
 
         # the tool pushed into the table: held at once, at the measured pose, for good
-        driver.flange = make_transform(FLANGE[:3, :3], [0.5, 0.0, 0.395])
+        driver.flange = make_transform(FLANGE[:3, :3], [0.0, 0.0, 0.395])
         # the new pose measured before the wrench trips the limit: the pose and the wrench
         # are two topics, and a wrench that came first would hold the pose measured before
         assert spin_until(driver, lambda: abs(pose_stamped_to_matrix(
@@ -167,7 +169,7 @@ def test_the_pose_backend_is_gated_by_the_lifecycle_and_the_wrench_limit(rclpy_c
         driver.send_delta(dz=-0.01)
         assert spin_until(driver, lambda: len(driver.targets) > count + 20, 20)
         np.testing.assert_allclose(positions(driver.targets[count:]),
-                                   [[0.5, 0.0, 0.395]] * (len(driver.targets) - count),
+                                   [[0.0, 0.0, 0.395]] * (len(driver.targets) - count),
                                    atol=1e-9)
         assert process.wait_for_line('held: wrench limit', 20), process.output
 
@@ -197,7 +199,7 @@ def test_the_twist_backend_drives_toward_the_equilibrium_and_the_deadman_stops_i
         assert driver.twists[-1].header.frame_id == contract.BASE_FRAME
         driver.measuring = False  # the driver goes silent
         assert spin_until(driver, lambda: driver.status.get('state') == 'held', 20)
-        assert driver.status['message'].startswith('held: deadman: no measured pose')
+        assert driver.status['message'].startswith('held: deadman: no measured')  # pose or wrench
         count = len(driver.twists)
         assert spin_until(driver, lambda: len(driver.twists) > count + 5, 20)
         assert not any(t.twist.linear.y for t in driver.twists[count:])
@@ -238,7 +240,8 @@ def test_pushing_the_simulated_tool_into_the_table_trips_the_wrench_limit(rclpy_
     cell = NodeProcess('sim_cell', module_command('bubble_sim.sim_cell_node', *ros_args(
         {'interface': 'driver', 'tool': 'stick_22', 'initial_angle_deg': 0.0,
          'depth_rate': 1.0, 'ir_rate': 0.0, 'board_rate': 0.0})))
-    process = bridge(autostart=True, max_force=10.0, state_timeout=SIM_STATE_TIMEOUT_S)
+    process = bridge(autostart=True, max_force=10.0, state_timeout=SIM_STATE_TIMEOUT_S,
+                     pose_source='tf')
     driver = Driver(rclpy_context)
     driver.measuring = False  # the simulated cell measures
     try:
@@ -254,8 +257,10 @@ def test_pushing_the_simulated_tool_into_the_table_trips_the_wrench_limit(rclpy_
         held = len(driver.targets)
         driver.send_delta(dz=-0.005)
         assert spin_until(driver, lambda: len(driver.targets) > held + 50, 20)
+        # held, the target is the measured flange: the arm stays, and presses no further
         after = positions(driver.targets[held:])
-        np.testing.assert_allclose(after, after[:1].repeat(len(after), 0), atol=1e-12)
+        assert np.max(np.linalg.norm(after - after[:1], axis=1)) < 1e-3
+        assert np.all(after[:, 2] >= after[0, 2] - 1e-6)
         assert spin_until(driver, lambda: int(driver.status.get('count delta refused: held', 0))
                           >= 1, 5)
     finally:

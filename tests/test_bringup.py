@@ -243,7 +243,7 @@ def test_the_cell_launch_file_starts_the_node_list_with_files_overrides_and_rema
     defaults, nodes = run_launch_file(LAUNCH / 'cell.launch.py')
     assert defaults == {'camera': 'pico_flexx', 'task': 'pivoting', 'model': 'membrane',
                         'autostart': 'false', 'arm_backend': 'pose', 'collector': 'false',
-                        'bag': ''}
+                        'bag': '', 'rviz': 'false'}
     # the controller's cell: every node but the collector
     assert [(n['package'], n['executable'], n['name']) for n in nodes] == [
         (node.package, node.executable, node.name) for node in cell_nodes.NODES
@@ -433,3 +433,40 @@ def test_a_node_ignores_an_undeclared_parameter_in_its_file_and_the_file_check_c
     assert 'iteration' not in process.output
     assert parameter_file_problems(path, declared_parameters(node)) == [
         'iteration: not declared by the node']
+
+
+def _topics(tree):
+    """Yield every display's topic entry ({'Value': name, ...}) of an RViz config tree."""
+    if isinstance(tree, dict):
+        if isinstance(tree.get('Topic'), dict):
+            yield tree['Class'], tree['Topic']
+        for value in tree.values():
+            yield from _topics(value)
+    elif isinstance(tree, list):
+        for value in tree:
+            yield from _topics(value)
+
+
+def test_the_rviz_view_shows_only_topics_the_suite_publishes_with_their_qos(launch_stand_ins):
+    path = SRC / 'bubble_bringup/rviz/cell.rviz'
+    config = yaml.safe_load(path.read_text())
+    published = {topic.name: topic for topic in contract.all_topics()}
+    # the pose estimator's private ~/markers, under its node name
+    markers = '/pose_estimator/markers'
+    shown = {topic['Value']: (kind, topic) for kind, topic in _topics(config)}
+    assert {'/bubbles/left/deformation', '/bubbles/right/deformation', '/bubbles/imprint',
+            markers, '/arm/target_pose', '/arm/grasp_pose'} <= set(shown)
+    for name, (kind, topic) in shown.items():
+        assert name in published or name == markers, f'{name} is published by no node'
+        if name in published:
+            expected = published[name].qos.reliability
+            assert topic['Reliability Policy'].lower().replace(' ', '_') == expected, name
+    assert config['Visualization Manager']['Global Options']['Fixed Frame'] == (
+        contract.BASE_FRAME)
+    assert any(d['Class'] == 'rviz_default_plugins/TF'
+               for d in config['Visualization Manager']['Displays'])  # the measured flange
+    _, nodes = run_launch_file(LAUNCH / 'cell.launch.py', rviz='true')
+    assert nodes[-1]['executable'] == 'rviz2'
+    assert Path(nodes[-1]['arguments'][1]).read_text() == path.read_text()
+    _, nodes = run_launch_file(LAUNCH / 'cell.launch.py')
+    assert all(n['executable'] != 'rviz2' for n in nodes)

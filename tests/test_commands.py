@@ -64,7 +64,7 @@ def test_every_benchmark_runs_at_smoke_size(benchmarks):
                                                     else 'cpu')
     names = [b['name'] for b in report['benchmarks']]
     assert names == ['conversions', 'simulator', 'perception', 'control step (table 4)',
-                     'replay (sample bag)']
+                     'arm bridge at 1 kHz', 'replay (sample bag)']
     for bench in report['benchmarks']:
         assert bench['status'] == 0 and bench['rows'], bench
         assert f'[{bench["name"]}]' in done.stdout
@@ -75,7 +75,8 @@ def test_every_benchmark_runs_at_smoke_size(benchmarks):
     control = '\n'.join(report['benchmarks'][3]['rows'])
     assert ' fast ' in control and ' exact ' in control and ' readout ' in control
     assert 'readout against fast ICP' in control
-    assert 'x real time' in '\n'.join(report['benchmarks'][4]['rows'])
+    assert 'keeps up' in '\n'.join(report['benchmarks'][4]['rows'])
+    assert 'x real time' in '\n'.join(report['benchmarks'][5]['rows'])
 
 
 @pytest.mark.skipif(torch.cuda.is_available(), reason='this machine has CUDA')

@@ -1,6 +1,5 @@
 """The gripper bridge: the finger conventions' arithmetic, and the lifecycle node over DDS."""
 
-import importlib.util
 import math
 from pathlib import Path
 import subprocess
@@ -9,7 +8,7 @@ from bubble_msgs_py import contract
 from bubble_msgs_py.contract import ContractError
 from bubble_msgs_py.gripper_joints import (clamp_grasp_width, FingerConvention,
                                            grasp_width_to_joint_positions, gripper_command_goal,
-                                           joint_positions_to_grasp_width)
+                                           joint_positions_to_grasp_width, parse_finger_table)
 from bubble_msgs_py.process_group import module_command, NodeProcess
 from bubble_msgs_py.qos import to_rclpy
 from diagnostic_msgs.msg import DiagnosticArray
@@ -20,7 +19,7 @@ from lifecycle_msgs.srv import ChangeState, GetState
 import pytest
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
-from std_msgs.msg import Float64
+from std_msgs.msg import Bool, Float64
 from trajectory_msgs.msg import JointTrajectory
 
 FINGERS = ('left_finger_joint', 'right_finger_joint')
@@ -126,6 +125,53 @@ def test_an_impossible_convention_is_refused(kwargs, match):
         FingerConvention(**kwargs)
 
 
+# a Robotiq 2F-85-like knuckle: open at 0 rad, closed at 0.8, the gap curved between
+KNUCKLE = '0.0:0.085 0.2:0.07 0.4:0.05 0.6:0.026 0.8:0.0'
+
+
+def knuckle(**kwargs):
+    joints, widths = zip(*parse_finger_table(KNUCKLE))
+    return FingerConvention(('finger_joint',), joint_table=joints, width_table=widths,
+                            **kwargs)
+
+
+def test_a_revolute_finger_table_maps_angles_to_widths_both_ways():
+    convention = knuckle()
+    assert joint_positions_to_grasp_width(['finger_joint'], [0.3], convention) == (
+        pytest.approx(0.06))
+    assert joint_positions_to_grasp_width(['finger_joint'], [0.8], convention) == 0.0
+    assert grasp_width_to_joint_positions(0.038, convention) == pytest.approx([0.5])
+    assert grasp_width_to_joint_positions(0.085, convention) == pytest.approx([0.0])
+    # a hair past the stop reads as the stop; far past it is refused
+    assert joint_positions_to_grasp_width(['finger_joint'], [0.82], convention) == 0.0
+    with pytest.raises(ContractError, match='beyond the finger table'):
+        joint_positions_to_grasp_width(['finger_joint'], [1.2], convention)
+    # the commanded widths stay inside both the calibration's and the table's
+    limited = knuckle(min_width=0.005, max_width=0.1)
+    assert limited.width_range == (0.005, 0.085)
+    assert clamp_grasp_width(0.2, limited).width == 0.085
+
+
+@given(st.floats(0.0, 0.085))
+def test_a_finger_table_round_trips(width):
+    convention = knuckle()
+    position = grasp_width_to_joint_positions(width, convention)
+    assert joint_positions_to_grasp_width(['finger_joint'], position, convention) == (
+        pytest.approx(width, abs=1e-12))
+
+
+@pytest.mark.parametrize('table, match', [
+    ('0.0:0.08 0.4:0.09 0.8:0.0', 'width_table .* is not strictly monotonic'),
+    ('0.0:0.08 0.0:0.0', 'joint_table .* is not strictly monotonic'),
+    ('0.0:0.08', 'two or more'),
+    ('0.0-0.08 0.8:0', 'is not joint:width'),
+])
+def test_a_bad_finger_table_is_refused(table, match):
+    with pytest.raises(ValueError, match=match):
+        joints, widths = zip(*parse_finger_table(table))
+        FingerConvention(('finger_joint',), joint_table=joints, width_table=widths)
+
+
 class BridgeProbe(Node):
     """Plays the controller and the finger driver around the bridge."""
 
@@ -141,6 +187,8 @@ class BridgeProbe(Node):
                                  to_rclpy(contract.DIAGNOSTICS.qos))
         self.width_pub = self.create_publisher(
             Float64, contract.GRIPPER_WIDTH_CMD.name, to_rclpy(contract.GRIPPER_WIDTH_CMD.qos))
+        self.held_pub = self.create_publisher(Bool, contract.ARM_HELD.name,
+                                              to_rclpy(contract.ARM_HELD.qos))
         self.joint_pub = self.create_publisher(
             JointState, contract.GRIPPER_JOINT_STATES.name,
             to_rclpy(contract.GRIPPER_JOINT_STATES.qos))
@@ -217,7 +265,8 @@ def test_the_bridge_commands_only_while_active_and_always_measures(rclpy_context
         assert list(trajectory.points[0].positions) == pytest.approx([16.0, 16.0])
         assert (trajectory.points[0].time_from_start.sec,
                 trajectory.points[0].time_from_start.nanosec) == (0, 250_000_000)
-        assert trajectory.header.stamp.sec > 0
+        # stamped zero: the controller starts it on receipt, whatever its clock says
+        assert (trajectory.header.stamp.sec, trajectory.header.stamp.nanosec) == (0, 0)
 
         # beyond max_width (0.1 m): clamped, sent, and counted
         probe.width_pub.publish(Float64(data=0.5))
@@ -225,6 +274,23 @@ def test_the_bridge_commands_only_while_active_and_always_measures(rclpy_context
         assert list(probe.trajectories[1].points[0].positions) == pytest.approx([51.0, 51.0])
         assert spin_until(probe, lambda: probe.diagnostic('count width command clamped')
                           == '1', 30)
+
+        # below the calibration's min_width (5 mm): never squeezed shut
+        probe.width_pub.publish(Float64(data=0.0))
+        assert spin_until(probe, lambda: len(probe.trajectories) == 3, 30)
+        assert list(probe.trajectories[2].points[0].positions) == pytest.approx([3.5, 3.5])
+
+        # the arm bridge holds: the fingers stop at the measured width, commands wait
+        probe.held_pub.publish(Bool(data=True))
+        assert spin_until(probe, lambda: len(probe.trajectories) == 4, 30), bridge.output
+        assert list(probe.trajectories[3].points[0].positions) == pytest.approx([11.0, 11.0])
+        probe.width_pub.publish(Float64(data=0.03))
+        assert spin_until(probe, lambda: probe.diagnostic('count arm held') == '1', 30)
+        assert len(probe.trajectories) == 4 and probe.diagnostic('arm held') == 'True'
+        probe.held_pub.publish(Bool(data=False))
+        assert spin_until(probe, lambda: probe.diagnostic('arm held') == 'False', 30)
+        probe.width_pub.publish(Float64(data=0.03))
+        assert spin_until(probe, lambda: len(probe.trajectories) == 5, 30)
 
         # a bad joint state is dropped and counted
         probe.joint_pub.publish(JointState(name=list(FINGERS), position=[11.0, 15.0]))
@@ -235,8 +301,8 @@ def test_the_bridge_commands_only_while_active_and_always_measures(rclpy_context
         assert probe.state() == 'inactive'
         probe.width_pub.publish(Float64(data=0.03))
         assert spin_until(probe, lambda: probe.diagnostic('count inactive') == '3', 30)
-        assert len(probe.trajectories) == 2
-        assert probe.diagnostic('commands sent') == '2'
+        assert len(probe.trajectories) == 5
+        assert probe.diagnostic('commands sent') == '4'
         assert 'Traceback' not in bridge.output
     finally:
         probe.destroy_node()
@@ -244,12 +310,10 @@ def test_the_bridge_commands_only_while_active_and_always_measures(rclpy_context
 
 @pytest.mark.ros
 @pytest.mark.parametrize('settings, reason', [
-    (['backend:=gripper_action'], 'backend gripper_action needs control_msgs'),
     (['per_finger:=false'], 'total gap: exactly one joint'),
+    (["finger_table:='0.0:0.08'"], 'a finger table needs two or more'),
 ])
 def test_a_bridge_that_cannot_start_exits_with_one_line(settings, reason):
-    if 'gripper_action' in settings[0] and importlib.util.find_spec('control_msgs'):
-        pytest.skip('control_msgs is installed: the backend starts')
     args = ['--ros-args', '-p', 'autostart:=true']
     for setting in settings:
         args += ['-p', setting]

@@ -16,13 +16,16 @@
   <exec_depend>trajectory_msgs</exec_depend>
   <exec_depend>diagnostic_msgs</exec_depend>
   <exec_depend>lifecycle_msgs</exec_depend>
-  <!-- the gripper_action backend only, imported on the cell -->
+  <exec_depend>std_srvs</exec_depend>
+  <exec_depend>tf2_msgs</exec_depend>
+  <!-- the gripper action backends (interfaces/ builds it off the cell) -->
   <exec_depend>control_msgs</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <!-- the launch files: they start the perception's, the controller's and the collector's
        nodes too -->
   <exec_depend>launch</exec_depend>
   <exec_depend>launch_ros</exec_depend>
+  <exec_depend>rviz2</exec_depend>
   <exec_depend>bubble_perception</exec_depend>
   <exec_depend>bubble_dynamics</exec_depend>
   <exec_depend>bubble_mppi</exec_depend>

@@ -125,6 +125,16 @@ def node_arguments(name, overrides=None, camera='contract', remaps=None):
     return node_start(name, overrides, camera, remaps).ros_arguments()
 
 
+def rviz_node_arguments():
+    """Return the launch_ros `Node` keyword arguments of RViz with the cell's view.
+
+    `rviz/cell.rviz`: both membranes' deformation images, the imprint, the tool pose
+    markers, the arm's target and measured flange.
+    """
+    return {'package': 'rviz2', 'executable': 'rviz2', 'name': 'rviz2',
+            'arguments': ['-d', str(config_file(PACKAGE, 'cell.rviz', 'rviz'))]}
+
+
 def started_nodes(collector=False):
     """Return the names of the nodes a launch starts, in `NODES` order.
 
@@ -196,9 +206,16 @@ SIM_STATE_TIMEOUT_S = 2.0
 SIM_TOOL_FED_AFTER_S = 10.0
 
 
+# m the simulated flange may move between two of its poses: its arm's 0.05 m/s over a stall
+# of SIM_STATE_TIMEOUT_S, twice over; a real driver's poses come every few milliseconds
+SIM_MAX_POSE_JUMP_M = 0.2
+
+
 def sim_overrides(arm_backend='pose'):
     """Return {node: {parameter: value}} of the cell nodes against the simulated cell."""
-    return {'arm_bridge': {'backend': arm_backend, 'state_timeout': SIM_STATE_TIMEOUT_S}}
+    return {'arm_bridge': {'backend': arm_backend, 'state_timeout': SIM_STATE_TIMEOUT_S,
+                           'max_pose_jump': SIM_MAX_POSE_JUMP_M,
+                           'tracking_timeout': 2 * SIM_STATE_TIMEOUT_S}}
 
 
 def sim_cell_parameters(arm_backend='pose', **parameters):

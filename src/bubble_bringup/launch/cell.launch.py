@@ -8,7 +8,8 @@ something publishes the contract's topics); `task`, `model`: the controller's;
 wait for `ros2 lifecycle set`, docs/cell.md "Switching on"); `arm_backend`: the arm bridge's
 `backend` (pose or twist); `collector`: true starts the collector in the controller's place,
 to record training transitions while a person feeds the tool (`collector_feed --tool NAME`
-once it is in; the arm moves only once the bridges are activated), `bag` its bag folder.
+once it is in; the arm moves only once the bridges are activated), `bag` its bag folder;
+`rviz`: true starts RViz with the cell's view.
 The node list, the files and the remaps are
 `bubble_bringup.cell_nodes`, which the off-cell closed loop starts as well.
 """
@@ -30,6 +31,7 @@ ARGUMENTS = (
     ('collector', 'false', 'start the collector (a person feeds the tool) instead of the '
      'controller', ('true', 'false')),
     ('bag', '', "the collector's bag folder ('': the file's)", None),
+    ('rviz', 'false', "start RViz with the cell's view (rviz/cell.rviz)", ('true', 'false')),
 )
 
 
@@ -38,9 +40,12 @@ def launch_nodes(context):
     value = context.launch_configurations
     overrides = cell_nodes.launch_overrides(value['task'], value['model'], value['autostart'],
                                             value['arm_backend'], value['bag'])
-    return [Node(output='screen', emulate_tty=True, **arguments)
-            for arguments in cell_nodes.launch_node_arguments(
-                overrides, value['camera'], cell_nodes.started_nodes(value['collector']))]
+    nodes = [Node(output='screen', emulate_tty=True, **arguments)
+             for arguments in cell_nodes.launch_node_arguments(
+                 overrides, value['camera'], cell_nodes.started_nodes(value['collector']))]
+    if cell_nodes.as_bool(value['rviz']):
+        nodes.append(Node(**cell_nodes.rviz_node_arguments()))
+    return nodes
 
 
 def generate_launch_description():

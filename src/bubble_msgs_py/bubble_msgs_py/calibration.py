@@ -18,6 +18,9 @@ File format (lengths in metres, quaternions x, y, z, w):
     arm:                       # the gripper's mounting, for the arm bridge
       flange_to_grasp: {translation: [...], rotation: [...]}   # T_flange_grasp
       sensor_to_grasp: {translation: [...], rotation: [...]}   # T_sensor_grasp
+
+The file's other sections, the cell's limits and loads (`surface`, `arm.payload`,
+`arm.limits`, `gripper`), are read by `bubble_msgs_py.cell_limits`.
 """
 
 from dataclasses import dataclass
@@ -72,7 +75,7 @@ def load_calibration(path):
         CalibrationError: unreadable file, bad YAML, or a missing or invalid entry; one
             line that names the file.
     """
-    document = _read(path)
+    document = read_document(path)
     try:
         bubbles = document['bubbles']
         calibration = {}
@@ -101,20 +104,25 @@ class ArmMounting:
     flange_to_grasp: np.ndarray
     sensor_to_grasp: np.ndarray
 
+    def __post_init__(self):
+        # the inverses, once: the arm bridge converts every message of a 1 kHz driver
+        object.__setattr__(self, '_grasp_to_flange', invert_transform(self.flange_to_grasp))
+        object.__setattr__(self, '_grasp_to_sensor', invert_transform(self.sensor_to_grasp))
+
     def grasp_pose(self, flange_pose):
         """Return T_base_grasp (4, 4) of a measured T_base_flange (4, 4)."""
         return np.asarray(flange_pose, dtype=np.float64) @ self.flange_to_grasp
 
     def flange_pose(self, grasp_pose):
         """Return T_base_flange (4, 4) of a T_base_grasp (4, 4): the flange target of a grasp."""
-        return np.asarray(grasp_pose, dtype=np.float64) @ invert_transform(self.flange_to_grasp)
+        return np.asarray(grasp_pose, dtype=np.float64) @ self._grasp_to_flange
 
     def grasp_wrench(self, sensor_wrench):
         """Return the wrench (6,) at the grasp frame of one (6,) in the force sensor's frame.
 
         Force (N) then torque (N m), each about its frame's origin.
         """
-        return transform_wrench(sensor_wrench, invert_transform(self.sensor_to_grasp))
+        return transform_wrench(sensor_wrench, self._grasp_to_sensor)
 
 
 def load_arm_mounting(path):
@@ -123,7 +131,7 @@ def load_arm_mounting(path):
     Raises:
         CalibrationError: as `load_calibration`, and when the file has no `arm` section.
     """
-    document = _read(path)
+    document = read_document(path)
     try:
         arm = document['arm']
         return ArmMounting(*(_transform(arm[key], f'arm.{key}')
@@ -134,7 +142,8 @@ def load_arm_mounting(path):
         raise CalibrationError(f'{path}: {err}') from None
 
 
-def _read(path):
+def read_document(path):
+    """Return a calibration YAML's document; CalibrationError names the file and the fault."""
     path = Path(path)
     try:
         return yaml.safe_load(path.read_text())

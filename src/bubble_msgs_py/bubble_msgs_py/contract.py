@@ -192,6 +192,10 @@ TARGET_POSE = Topic(
 TARGET_TWIST = Topic(
     '/arm/target_twist', 'geometry_msgs/msg/TwistStamped', COMMAND_QOS, 'm/s, rad/s',
     'arm bridge, twist backend: flange velocity in the base frame')
+ARM_HELD = Topic(
+    '/arm/held', 'std_msgs/msg/Bool', LATCHED_QOS, '1',
+    'arm bridge: true while its gate holds (the cause is on /diagnostics), and once it has '
+    'stopped; the gripper bridge commands nothing while it is')
 GRIPPER_JOINT_STATES = Topic(
     '/gripper/joint_states', 'sensor_msgs/msg/JointState', SENSOR_QOS, 'm or mm',
     "driver: the fingers' joint positions")
@@ -200,13 +204,13 @@ GRIPPER_TRAJECTORY = Topic(
     'm or mm', 'gripper bridge, joint_trajectory backend: finger positions for a position '
     'controller')
 
-# The transform tree as a cell's `ros2 bag record` holds it (robot_state_publisher and the
-# drivers). Only bags carry these here: tf2_msgs has no rclpy wheel off the cell, so they
-# are decoded through rosbags' type store (`bubble_msgs_py.bag.typestore`).
+# The transform tree as a cell publishes it (robot_state_publisher and the drivers): the arm
+# bridge follows the flange on it (`pose_source` tf), and a cell's bags hold it, read through
+# rosbags' type store (`bubble_msgs_py.bag.typestore`).
 TF = Topic('/tf', 'tf2_msgs/msg/TFMessage', DEFAULT_QOS, 'm',
-           "recorded: the transform tree's moving edges")
+           "the transform tree's moving edges")
 TF_STATIC = Topic('/tf_static', 'tf2_msgs/msg/TFMessage', LATCHED_QOS, 'm',
-                  "recorded: the transform tree's fixed edges")
+                  "the transform tree's fixed edges")
 
 CLOCK = Topic(
     '/clock', 'rosgraph_msgs/msg/Clock', QosSpec('best_effort', 'volatile', 1), 's',
@@ -228,7 +232,7 @@ def all_topics():
         TACTILE, IMPRINT, WRENCH, GRASP_POSE, GRIPPER_WIDTH, TOOL_POSE, TOOL_MODEL,
         TOOL_IN_CONTACT, GRIPPER_WIDTH_CMD, CARTESIAN_DELTA_CMD, CONTROLLER_GOAL,
         CONTROLLER_STEP, COLLECTOR_MARKER, DIAGNOSTICS, SIM_TOOL_POSE, SIM_TOOL_IN_GRASP,
-        SIM_BOARD_IMAGE, FLANGE_POSE, SENSOR_WRENCH, TARGET_POSE, TARGET_TWIST,
+        SIM_BOARD_IMAGE, FLANGE_POSE, SENSOR_WRENCH, TARGET_POSE, TARGET_TWIST, ARM_HELD,
         GRIPPER_JOINT_STATES, GRIPPER_TRAJECTORY, CLOCK,
     ])
     return topics

@@ -2,12 +2,14 @@
 
 import argparse
 import re
+import signal
 import sys
 
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
 import rclpy
 from rclpy.exceptions import InvalidParameterTypeException, ParameterException
 from rclpy.executors import ExternalShutdownException
+from rclpy.signals import SignalHandlerOptions
 from rclpy.utilities import remove_ros_args
 
 
@@ -81,17 +83,30 @@ def declare_parameters(node, parameters):
     return lambda name: node.get_parameter(name).value
 
 
-def spin_node(make_node, args=None, run=rclpy.spin, errors=()):
+def spin_node(make_node, args=None, run=rclpy.spin, errors=(), on_signal=None):
     """Initialise rclpy, build a node with `make_node()`, spin it until Ctrl-C or SIGTERM.
 
     `run(node)` replaces the spinning for a node that drives its own loop; `errors` are
-    further exception classes that end it with a one-line error. The node is destroyed
-    (its `destroy_node` runs its clean-up) and rclpy shut down on every way out. Returns
-    the process exit status: 0, or 1 when the node failed to start or stopped on an error.
+    further exception classes that end it with a one-line error. `on_signal(node, name)`,
+    where given, runs on SIGINT or SIGTERM while the node can still publish (rclpy's own
+    handlers would shut its context down first): the arm bridge sends its hold there. The
+    node is destroyed (its `destroy_node` runs its clean-up) and rclpy shut down on every
+    way out. Returns the process exit status: 0, or 1 when the node failed to start or
+    stopped on an error.
     """
-    rclpy.init(args=args)
+    rclpy.init(args=args, signal_handler_options=None if on_signal is None
+               else SignalHandlerOptions.NO)
     node = None
     status = 0
+
+    def stop(signum, frame):
+        if node is not None:
+            on_signal(node, signal.Signals(signum).name)
+        raise KeyboardInterrupt
+    previous = {}
+    if on_signal is not None:
+        for signum in (signal.SIGINT, signal.SIGTERM):
+            previous[signum] = signal.signal(signum, stop)
     try:
         try:
             node = make_node()
@@ -109,6 +124,8 @@ def spin_node(make_node, args=None, run=rclpy.spin, errors=()):
         # SIGINT/SIGTERM shut the context down while a callback was publishing: rclpy
         # raises from that publish; the shutdown asked for is what happened
     finally:
+        for signum, handler in previous.items():  # a second signal: Python's own handling
+            signal.signal(signum, handler)
         if node is not None:
             node.destroy_node()
         rclpy.try_shutdown()

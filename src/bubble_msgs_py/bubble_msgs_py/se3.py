@@ -5,6 +5,8 @@ radians (the paper's orientation part of the 6-d pose). A 6-d pose is (..., 6): 
 metres, then axis-angle. Homogeneous transforms are (..., 4, 4).
 """
 
+import math
+
 import numpy as np
 
 _EPS = 1e-12
@@ -19,6 +21,8 @@ def rotation_x(angle):
 def quaternion_to_matrix(quaternion):
     """Return rotation matrices (..., 3, 3) from unit quaternions (..., 4), (x, y, z, w)."""
     q = np.asarray(quaternion, dtype=np.float64)
+    if q.shape == (4,):  # one: plain floats, a tenth of the batched path's time
+        return _one_quaternion_to_matrix(*q.tolist())
     q = q / np.linalg.norm(q, axis=-1, keepdims=True)
     x, y, z, w = np.moveaxis(q, -1, 0)
     return np.stack([
@@ -28,6 +32,15 @@ def quaternion_to_matrix(quaternion):
     ], -2)
 
 
+def _one_quaternion_to_matrix(x, y, z, w):
+    norm = math.sqrt(x * x + y * y + z * z + w * w)
+    x, y, z, w = x / norm, y / norm, z / norm, w / norm
+    return np.array([
+        [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
+        [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
+        [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)]])
+
+
 def matrix_to_quaternion(matrix):
     """Return unit quaternions (..., 4), (x, y, z, w) with w >= 0, from rotations (..., 3, 3).
 
@@ -35,6 +48,8 @@ def matrix_to_quaternion(matrix):
     with the largest divisor, which keeps it accurate near 180 degrees.
     """
     m = np.asarray(matrix, dtype=np.float64)
+    if m.shape == (3, 3):
+        return _one_matrix_to_quaternion(m.tolist())
     m00, m11, m22 = m[..., 0, 0], m[..., 1, 1], m[..., 2, 2]
     trace = m00 + m11 + m22
     candidates = np.stack([
@@ -55,6 +70,21 @@ def matrix_to_quaternion(matrix):
     return np.where(q[..., 3:4] < 0, -q, q)
 
 
+def _one_matrix_to_quaternion(m):
+    """Shepperd's method on one rotation given as nested lists (3, 3): plain floats."""
+    (m00, m01, m02), (m10, m11, m12), (m20, m21, m22) = m
+    trace = m00 + m11 + m22
+    divisors = (1 + trace, 1 + m00 - m11 - m22, 1 - m00 + m11 - m22, 1 - m00 - m11 + m22)
+    best = max(range(4), key=divisors.__getitem__)
+    q = ((m21 - m12, m02 - m20, m10 - m01, 1 + trace),
+         (1 + m00 - m11 - m22, m01 + m10, m02 + m20, m21 - m12),
+         (m01 + m10, 1 - m00 + m11 - m22, m12 + m21, m02 - m20),
+         (m02 + m20, m12 + m21, 1 - m00 - m11 + m22, m10 - m01))[best]
+    norm = math.sqrt(sum(v * v for v in q))
+    sign = -1.0 if q[3] < 0 else 1.0
+    return np.array([sign * v / norm for v in q])
+
+
 def axis_angle_to_matrix(axis_angle):
     """Return rotation matrices (..., 3, 3) from axis-angle vectors (..., 3) (Rodrigues)."""
     v = np.asarray(axis_angle, dtype=np.float64)
@@ -69,6 +99,8 @@ def axis_angle_to_matrix(axis_angle):
 def quaternion_to_axis_angle(quaternion):
     """Return axis-angle vectors (..., 3), angle in [0, pi], from quaternions (..., 4)."""
     q = np.asarray(quaternion, dtype=np.float64)
+    if q.shape == (4,):
+        return _one_quaternion_to_axis_angle(*q.tolist())
     q = q / np.linalg.norm(q, axis=-1, keepdims=True)
     q = np.where(q[..., 3:4] < 0, -q, q)
     xyz, w = q[..., :3], q[..., 3]
@@ -77,6 +109,16 @@ def quaternion_to_axis_angle(quaternion):
     # angle / sin(angle / 2), with its limit 2 at zero.
     scale = np.where(n > _EPS, angle / np.maximum(n, _EPS), 2.0 / np.maximum(w, _EPS))
     return xyz * scale[..., None]
+
+
+def _one_quaternion_to_axis_angle(x, y, z, w):
+    norm = math.sqrt(x * x + y * y + z * z + w * w)
+    sign = -1.0 if w < 0 else 1.0
+    x, y, z, w = (sign * v / norm for v in (x, y, z, w))
+    n = math.sqrt(x * x + y * y + z * z)
+    angle = 2 * math.atan2(n, w)
+    scale = angle / n if n > _EPS else 2.0 / max(w, _EPS)
+    return np.array([x * scale, y * scale, z * scale])
 
 
 def matrix_to_axis_angle(matrix):

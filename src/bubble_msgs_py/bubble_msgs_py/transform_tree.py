@@ -1,7 +1,8 @@
-"""The transform tree of a recorded /tf and /tf_static: the latest transform of each edge.
+"""The transform tree of /tf and /tf_static: the latest transform of each edge.
 
 A bag recorded on a cell holds the arm's pose as edges of the tf tree (robot_state_publisher
-and the drivers publish parent -> child transforms), not as one grasp pose. This tree keeps
+and the drivers publish parent -> child transforms), not as one grasp pose, and so does a
+live cell (the arm bridge's `pose_source` tf). This tree keeps
 each child's latest transform from its parent and composes a chain between any two frames
 that share a root, as tf2 would at the latest time. Replay is quasi-static (the arm settles
 between actions), so the latest edge stands for the edge at the time of the images. No
@@ -21,6 +22,13 @@ class TransformTree:
     def add(self, parent, child, transform, stamp_ns):
         """Take one edge; a frame moved to another parent follows its newest edge."""
         self.parents[child.lstrip('/')] = (parent.lstrip('/'), np.asarray(transform), stamp_ns)
+
+    def path_to_root(self, frame):
+        """Return the frames from `frame` up to its root, both included (a loop: the walk)."""
+        path = [frame.lstrip('/')]
+        while path[-1] in self.parents and self.parents[path[-1]][0] not in path:
+            path.append(self.parents[path[-1]][0])
+        return path
 
     def _to_root(self, frame):
         """Return (root, T_root_frame (4, 4)); (None, None) on a loop of edges."""

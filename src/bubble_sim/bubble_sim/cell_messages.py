@@ -8,10 +8,13 @@ from bubble_msgs_py import contract
 from bubble_msgs_py.camera_info import intrinsics_to_camera_info
 from bubble_msgs_py.image import metres_to_depth_image, numpy_to_image
 from bubble_msgs_py.point_cloud import xyz_to_point_cloud
-from bubble_msgs_py.pose import matrix_to_pose_stamped, vector_to_wrench_stamped
+from bubble_msgs_py.pose import (matrix_to_pose_stamped, matrix_to_transform_stamped,
+                                 vector_to_wrench_stamped)
+from bubble_msgs_py.se3 import invert_transform
 from bubble_msgs_py.stamp import make_header
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Bool, Float64
+from tf2_msgs.msg import TFMessage
 
 MODEL_POINTS = 2048
 
@@ -33,19 +36,33 @@ def driver_state_messages(observation, stamp_ns, driver):
     """Return the arm, gripper and ground-truth messages of an `Observation`, drivers' side.
 
     The arm and gripper as the real drivers publish them (flange pose, sensor-frame wrench,
-    finger joint states), through a `bubble_sim.driver.DriverInterface`.
+    finger joint states), through a `bubble_sim.driver.DriverInterface`. The flange is on
+    /tf as well, base_link -> tool0, as a real arm's robot_state_publisher has it.
     """
+    flange = driver.flange_pose(observation.grasp_pose)
     return [
+        (contract.TF, TFMessage(transforms=[matrix_to_transform_stamped(
+            flange, stamp_ns, contract.BASE_FRAME, contract.FLANGE_FRAME)])),
         (contract.SENSOR_WRENCH, vector_to_wrench_stamped(
             driver.sensor_wrench(observation.wrench), stamp_ns, contract.FORCE_SENSOR_FRAME)),
-        (contract.FLANGE_POSE, matrix_to_pose_stamped(
-            driver.flange_pose(observation.grasp_pose), stamp_ns, contract.BASE_FRAME)),
+        (contract.FLANGE_POSE, matrix_to_pose_stamped(flange, stamp_ns, contract.BASE_FRAME)),
         (contract.GRIPPER_JOINT_STATES, JointState(
             header=make_header(stamp_ns), name=list(driver.finger_joints),
             position=driver.finger_positions(observation.width))),
         (contract.SIM_TOOL_POSE, matrix_to_pose_stamped(observation.tool_pose, stamp_ns,
                                                         contract.GRASP_FRAME)),
     ]
+
+
+def driver_static_tf_message(driver, stamp_ns):
+    """Return the /tf_static message of the fixed edge tool0 -> ft_sensor, from the mounting.
+
+    It is the edge a robot description gives, as a robot_state_publisher publishes it.
+    """
+    mounting = driver.mounting
+    flange_to_sensor = mounting.flange_to_grasp @ invert_transform(mounting.sensor_to_grasp)
+    return (contract.TF_STATIC, TFMessage(transforms=[matrix_to_transform_stamped(
+        flange_to_sensor, stamp_ns, contract.FLANGE_FRAME, contract.FORCE_SENSOR_FRAME)]))
 
 
 def depth_messages(cell, frames, stamp_ns):

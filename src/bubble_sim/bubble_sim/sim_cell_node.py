@@ -19,9 +19,11 @@ of `calibration_file`):
   simulated time, zero `twist_timeout` seconds after the last one; `arm_input:=twist`),
   and /gripper/joint_trajectory (JointTrajectory; the width is the sum of the last point's
   `finger_joints` positions), instead of the delta and width commands;
-- out: /arm/flange_pose (PoseStamped in base_link), /arm/sensor_wrench (WrenchStamped in
-  ft_sensor, about its origin) and /gripper/joint_states (each finger at half the width,
-  m), instead of /arm/grasp_pose, /arm/wrench and /gripper/width.
+- out: the flange on /tf (base_link -> tool0, as a robot_state_publisher has it; tool0 ->
+  ft_sensor on /tf_static) and as /arm/flange_pose (PoseStamped in base_link),
+  /arm/sensor_wrench (WrenchStamped in ft_sensor, about its origin) and
+  /gripper/joint_states (each finger at half the width, m), instead of /arm/grasp_pose,
+  /arm/wrench and /gripper/width.
 
 A target is the equilibrium of the impedance-controlled arm: the commanded grasp (target
 @ T_flange_grasp) follows the latest one at the simulated arm's speed limits, without the
@@ -184,8 +186,8 @@ class SimCellNode(Node):
         if self.driver is None:
             topics = [contract.WRENCH, contract.GRASP_POSE, contract.GRIPPER_WIDTH]
         else:
-            topics = [contract.SENSOR_WRENCH, contract.FLANGE_POSE,
-                      contract.GRIPPER_JOINT_STATES]
+            topics = [contract.SENSOR_WRENCH, contract.FLANGE_POSE, contract.TF,
+                      contract.TF_STATIC, contract.GRIPPER_JOINT_STATES]
         topics += [contract.SIM_TOOL_POSE, contract.SIM_TOOL_IN_GRASP, contract.TOOL_MODEL,
                    contract.SIM_BOARD_IMAGE, contract.CLOCK, contract.DIAGNOSTICS]
         for per_side in (contract.DEPTH_IMAGE, contract.CAMERA_INFO, contract.IR_IMAGE):
@@ -240,6 +242,8 @@ class SimCellNode(Node):
         self._last_in_grasp = bool(self.cell.state.in_grasp and self.cell.tool_fed)
         self._publish([cell_messages.in_grasp_message(self._last_in_grasp),
                        cell_messages.model_message(self.cell, self.stamp_ns)])
+        if self.driver is not None:
+            self._publish([cell_messages.driver_static_tf_message(self.driver, self.stamp_ns)])
 
     def _reject(self, cause, err):
         self._health.drop(self.get_logger(), cause, err)
