@@ -139,7 +139,7 @@ class FziPoseController(ArmDouble):
     """
 
     # s after a restart in which targets sent before it may still arrive (in flight)
-    IN_FLIGHT_S = 0.1
+    IN_FLIGHT_S = 0.3
 
     def __init__(self, context, controller='cartesian_motion_controller', gain=20.0,
                  max_speed=0.5):

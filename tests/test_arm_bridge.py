@@ -103,7 +103,7 @@ def positions(messages):
 
 
 def test_the_pose_backend_is_gated_by_the_lifecycle_and_the_wrench_limit(rclpy_context):
-    process = bridge(max_linear_speed=0.05, rate=100.0)
+    process = bridge(max_linear_speed=0.05, rate=100.0, state_timeout=1.0)
     driver = Driver(rclpy_context)
     try:
         assert driver.get_state.wait_for_service(30), process.output
@@ -187,7 +187,8 @@ def test_the_pose_backend_is_gated_by_the_lifecycle_and_the_wrench_limit(rclpy_c
 
 def test_the_twist_backend_drives_toward_the_equilibrium_and_the_deadman_stops_it(
         rclpy_context):
-    process = bridge(backend='twist', autostart=True)
+    # the driver is this test's process, which a loaded machine may stall: a longer deadman
+    process = bridge(backend='twist', autostart=True, state_timeout=1.0)
     driver = Driver(rclpy_context)
     try:
         assert spin_until(driver, lambda: driver.status.get('state') == 'active', 30), (

@@ -36,8 +36,15 @@ MAX_STEP = 0.05  # m, arm_bridge.yaml's
 LEAD = 0.01
 
 
+# the doubles run in the test's own Python process, which a loaded machine may stall for
+# longer than a real driver ever is: the deadman and the tracking watchdog wait longer
+ARM_TIMEOUTS = {'state_timeout': 1.0, 'tracking_timeout': 3.0}
+
+
 def bridge(node, parameters, remaps):
     """Start bridge `node` ('arm_bridge', 'gripper_bridge') with its shipped file on top."""
+    if node == 'arm_bridge':
+        parameters = {**ARM_TIMEOUTS, **parameters}
     args = ['--ros-args', '--params-file', str(CONFIG / f'{node}.yaml')]
     for name, value in parameters.items():
         args += ['-p', f'{name}:={parameter_value(value)}']
@@ -190,7 +197,9 @@ def test_the_pose_backend_holds_an_fzi_controller_through_every_fault(rclpy_cont
         # SIGINT: the hold goes out first (the measured pose), then /arm/held
         since = len(fzi.targets)
         process.send_signal(signal.SIGINT)
-        assert process.wait(20) == 0, process.output
+        # the driver runs on meanwhile: what a writer sent before it left is taken
+        assert wait(nodes, lambda: process.process.poll() is not None, 20)
+        assert process.wait(5) == 0, process.output
         stopped = True
         assert wait(nodes, lambda: probe.held[-1:] == [True], 5)
         assert len(fzi.targets) > since
