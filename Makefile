@@ -67,7 +67,7 @@ test-cell-pins: $(CELL_INSTALLED)
 	-@$(CELL_VENV)/bin/fastdds shm clean >/dev/null 2>&1
 	$(CELL_PY) -m pytest -n $(TEST_JOBS) --dist loadfile -m "not ros and not slow" \
 		--deselect tests/test_sample_bags.py::test_one_command_regenerates_the_bags
-	$(CELL_PY) -m pytest -m "ros and not slow" $(CELL_ROS_TESTS)
+	$(CELL_PY) -m pytest -n $(TEST_JOBS) --dist loadfile -m "ros and not slow" $(CELL_ROS_TESTS)
 
 demo: $(INSTALLED)
 	$(PY) -m bubble_experiments.demo

@@ -4,6 +4,8 @@ from pathlib import Path
 import time
 
 from bubble_msgs_py.qos import to_rclpy
+from lifecycle_msgs.msg import Transition
+from lifecycle_msgs.srv import ChangeState, GetState
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 import yaml
@@ -37,6 +39,26 @@ def spin_until(nodes, predicate, timeout):
             executor.remove_node(node)
         executor.shutdown()
     return predicate()
+
+
+# the state each transition leads to, to tell a lost answer from a refusal
+REACHES = {Transition.TRANSITION_CONFIGURE: 'inactive', Transition.TRANSITION_ACTIVATE: 'active',
+           Transition.TRANSITION_DEACTIVATE: 'inactive'}
+
+
+def lifecycle_transition(nodes, change, get_state, transition_id):
+    """Ask for a transition; return whether the node made it.
+
+    On a loaded machine a service's first answer can be lost (the server answers before
+    it has matched the client's reader): then the node's state says.
+    """
+    assert change.wait_for_service(20)
+    future = change.call_async(ChangeState.Request(transition=Transition(id=transition_id)))
+    if spin_until(nodes, future.done, 10):
+        return future.result().success
+    state = get_state.call_async(GetState.Request())
+    assert spin_until(nodes, state.done, 20)
+    return state.result().current_state.label == REACHES[transition_id]
 
 
 def parameter_file_problems(path, parameters):

@@ -18,9 +18,9 @@ from driver_doubles import (flange_pose, FziPoseController, GripperActionServer,
                             LbrTwistController, ParallelGripperActionServer,
                             TrajectoryGripper)
 from geometry_msgs.msg import TransformStamped
-from helpers import spin_until
+from helpers import lifecycle_transition, spin_until
 from lifecycle_msgs.msg import Transition
-from lifecycle_msgs.srv import ChangeState
+from lifecycle_msgs.srv import ChangeState, GetState
 import numpy as np
 import pytest
 from rclpy.node import Node
@@ -71,6 +71,7 @@ class Probe(Node):
                                  lambda msg: self.held.append(msg.data),
                                  to_rclpy(contract.ARM_HELD.qos))
         self.change = self.create_client(ChangeState, f'/{node}/change_state')
+        self.get_state = self.create_client(GetState, f'/{node}/get_state')
 
     def _on_status(self, msg):
         for status in msg.status:
@@ -90,11 +91,7 @@ class Probe(Node):
         self.delta_pub.publish(msg)
 
     def transition(self, nodes, transition_id):
-        assert self.change.wait_for_service(30)
-        future = self.change.call_async(ChangeState.Request(
-            transition=Transition(id=transition_id)))
-        assert spin_until(nodes, future.done, 30)
-        return future.result().success
+        return lifecycle_transition(nodes, self.change, self.get_state, transition_id)
 
 
 def wait(nodes, predicate, timeout=20):
