@@ -302,8 +302,7 @@ class ArmBridgeNode(ManagedNode):
         """Take a measured T_base_flange (4, 4) stamped `stamp` (ns)."""
         was_held = self.gate.holding
         grasp = self.gate.measure_pose(flange, stamp / 1e9, time.monotonic())
-        if self.gate.holding and not was_held:
-            self._hold_now()
+        self._hold_if_new(was_held)
         if self._due('pose'):
             self.pub[contract.GRASP_POSE.name].publish(
                 matrix_to_pose_stamped(grasp, stamp, self.frames['base_frame']))
@@ -321,13 +320,13 @@ class ArmBridgeNode(ManagedNode):
         if frame != self.frames['sensor_frame']:
             # the limit first: a wrench in the wrong frame may still be a collision
             self.gate.check_unframed_wrench(wrench, frame)
-            self._after_wrench(was_held)
+            self._hold_if_new(was_held)
             return self.health.drop(self.get_logger(), 'bad sensor wrench',
                                     f"frame {frame!r}, expected {self.frames['sensor_frame']!r}")
         in_order = self._in_order('wrench', msg, 'sensor wrench')
         now = time.monotonic()
         at_grasp = self.gate.measure_wrench(wrench, now, in_order)
-        self._after_wrench(was_held)
+        self._hold_if_new(was_held)
         if not in_order:
             return
         self.readings.append((now, wrench, self.gate.measured))
@@ -345,7 +344,8 @@ class ArmBridgeNode(ManagedNode):
         self.republished[stream] = now
         return True
 
-    def _after_wrench(self, was_held):
+    def _hold_if_new(self, was_held):
+        """Send the hold if the message just taken made the gate hold."""
         if self.gate.holding and not was_held:
             self._hold_now()
 

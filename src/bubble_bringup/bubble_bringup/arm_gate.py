@@ -176,6 +176,11 @@ class ArmGate:
         """Whether the gate is active and held."""
         return self.active and self.hold_cause is not None
 
+    @property
+    def commanding(self):
+        """Whether the gate is active and not held: what a new hold would stop."""
+        return self.active and self.hold_cause is None
+
     def measure_pose(self, flange_pose, stamp, now):
         """Take the driver's T_base_flange stamped `stamp`, arrived at `now` (s).
 
@@ -187,7 +192,7 @@ class ArmGate:
         if self.measured is not None:
             moved = float(np.linalg.norm(flange_pose[:3, 3] - self.measured[:3, 3]))
             turned = float(np.linalg.norm(rotation_error(flange_pose, self.measured)))
-            if self.active and self.hold_cause is None and (
+            if self.commanding and (
                     moved > self.limits.max_pose_jump
                     or turned > self.limits.max_pose_jump_rotation):
                 self._hold(f'pose jump: the measured flange moved {moved * 1000:.0f} mm and '
@@ -214,7 +219,7 @@ class ArmGate:
         if in_order:
             self.wrench, self.wrench_at = at_grasp, now
         over = _over_limit(at_grasp, self.limits)
-        if over and self.active and self.hold_cause is None:
+        if over and self.commanding:
             self._hold(f'wrench limit: {over}' + ('' if in_order else ' (out of order)'))
         return at_grasp
 
@@ -225,7 +230,7 @@ class ArmGate:
         size is the same in any frame; the torque is about an unknown point.
         """
         over = _over_limit(np.asarray(wrench, dtype=np.float64), self.limits)
-        if over and self.active and self.hold_cause is None:
+        if over and self.commanding:
             self._hold(f'wrench limit: {over} (a wrench in frame {frame!r})')
 
     def stale(self, now):
@@ -267,7 +272,7 @@ class ArmGate:
             GateError: while the gate commands the arm (active and not held): a contact
                 taken for the offset would hide that much force.
         """
-        if self.active and self.hold_cause is None:
+        if self.commanding:
             raise GateError('cannot tare while commanding the arm: deactivate first')
         return self.compensation.tare(readings)
 
