@@ -92,6 +92,9 @@ REPUBLISH_PERIOD_S = 1.0 / 250.0
 POSE_SOURCES = ('tf', 'topic')
 # /tf: the newest poses only; a backlog of older ones is worth less than the next
 TF_QOS = contract.QosSpec('reliable', 'volatile', 10)
+# the sensor's wrench: every message is held against the limit, so the history holds 50 ms
+# of a 1 kHz driver while the executor is busy elsewhere, and each callback drains it
+WRENCH_QOS = contract.QosSpec('best_effort', 'volatile', 50)
 
 PARAMETERS = [
     ParameterSpec('backend', 'pose', 'the driver interface commanded', choices=BACKENDS),
@@ -133,13 +136,16 @@ class ArmBridgeNode(ManagedNode):
         self.readings = deque()  # (arrival s, sensor wrench (6,), T_base_flange) for ~/tare
         # the wrench first: rclpy's executor takes ready subscriptions in the order they were
         # made, and under load the limit's input must not wait behind a backlog of poses
-        subscribe_decoded(self, contract.SENSOR_WRENCH, self._on_wrench, self.health)
+        subscribe_decoded(self, contract.SENSOR_WRENCH, self._on_wrench, self.health,
+                          qos=WRENCH_QOS, drain=WRENCH_QOS.depth)
         self.tree = TransformTree()
         if self.param('pose_source') == 'tf':
-            subscribe_decoded(self, contract.TF, self._on_tf, self.health, qos=TF_QOS)
+            subscribe_decoded(self, contract.TF, self._on_tf, self.health, qos=TF_QOS,
+                              drain=TF_QOS.depth)
             subscribe_decoded(self, contract.TF_STATIC, self._on_tf_static, self.health)
         else:
-            subscribe_decoded(self, contract.FLANGE_POSE, self._on_pose, self.health)
+            subscribe_decoded(self, contract.FLANGE_POSE, self._on_pose, self.health,
+                              drain=contract.FLANGE_POSE.qos.depth)
         subscribe_decoded(self, contract.CARTESIAN_DELTA_CMD, self._on_delta, self.health)
         self.pub = {topic.name: self.create_publisher(
             message_class(topic.msg_type), topic.name, to_rclpy(topic.qos))

@@ -12,14 +12,17 @@ from bubble_msgs_py.qos import to_rclpy
 from rclpy.serialization import deserialize_message
 
 
-def subscribe_decoded(node, topic, callback, health, qos=None, cause=None):
+def subscribe_decoded(node, topic, callback, health, qos=None, cause=None, drain=0):
     """Subscribe `node` to a contract `Topic`; `callback(msg)` gets each decoded message.
 
     `health` (an InputHealth) counts and logs messages that do not decode; `qos` (a
     QosSpec) overrides the topic's. With `cause`, each message also goes through the
     topic's contract decoder (bubble_msgs_py.decoders) and `callback(msg, value)` gets
     both; one that breaks the contract is dropped, counted and logged as `cause`.
-    Returns the rclpy subscription.
+    With `drain` > 0, each callback the executor runs also takes up to `drain` more messages
+    already queued: rclpy's executor rebuilds its wait set for every message it takes,
+    which at a driver's 1 kHz costs more than the message, and a subscription that falls
+    behind loses the oldest of its history. Returns the rclpy subscription.
     """
     msg_class = message_class(topic.msg_type)
     decoder = None if cause is None else DECODERS[topic.name]
@@ -36,5 +39,19 @@ def subscribe_decoded(node, topic, callback, health, qos=None, cause=None):
         except ValueError as err:  # ContractError, or a value numpy cannot take
             return health.drop(node.get_logger(), cause, err)
         callback(msg, value)
-    return node.create_subscription(msg_class, topic.name, on_raw,
-                                    to_rclpy(qos or topic.qos), raw=True)
+    if not drain:
+        return node.create_subscription(msg_class, topic.name, on_raw,
+                                        to_rclpy(qos or topic.qos), raw=True)
+    subscription = None
+
+    def on_raw_drained(data):
+        on_raw(data)
+        for _ in range(drain):
+            with subscription.handle:
+                taken = subscription.handle.take_message(msg_class, True)
+            if taken is None:
+                return
+            on_raw(taken[0])
+    subscription = node.create_subscription(msg_class, topic.name, on_raw_drained,
+                                            to_rclpy(qos or topic.qos), raw=True)
+    return subscription
