@@ -203,6 +203,11 @@ class LbrTwistController(ArmDouble):
         self.last_command = None
         self.create_subscription(Twist, topic, self._on_twist, 10)
 
+    def restart(self, pose):
+        """Restart at `pose`: out of any error, at rest until the next command."""
+        super().restart(pose)
+        self.error, self.velocity, self.last_command = None, np.zeros(6), None
+
     def _on_twist(self, msg):
         if self.error is not None:
             return

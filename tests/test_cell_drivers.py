@@ -90,6 +90,15 @@ class Probe(Node):
             msg.transform.translation.z = float('nan')
         self.delta_pub.publish(msg)
 
+    def settled_deltas(self, nodes):
+        """Return the bridge's count of deltas taken once two reports (1 Hz) agree."""
+        for _ in range(20):
+            taken = int(self.status.get('deltas', -1))
+            wait(nodes, lambda: False, 1.2)
+            if int(self.status.get('deltas', -1)) == taken:
+                return taken
+        raise AssertionError(f'the deltas taken never settled: {self.status}')
+
     def transition(self, nodes, transition_id):
         return lifecycle_transition(nodes, self.change, self.get_state, transition_id)
 
@@ -133,8 +142,7 @@ def test_the_pose_backend_holds_an_fzi_controller_through_every_fault(rclpy_cont
         # bound, the limits and the speed limit
         for _ in range(100):
             probe.send_delta(dz=0.01)
-        wait(nodes, lambda: False, 1.0)
-        taken = int(probe.status['deltas'])
+        taken = probe.settled_deltas(nodes)
         assert taken >= 10, probe.status
         probe.send_delta(dy=1.0)
         assert wait(nodes, lambda: int(probe.status['deltas']) == taken + 1), probe.status
@@ -225,35 +233,116 @@ def test_configure_refuses_frames_an_fzi_controller_would_drop(rclpy_context):
         assert process.stop() == 0, process.output
 
 
-def test_the_unstamped_twist_keeps_an_lbr_alive_while_held_and_stops_it_inactive(
-        rclpy_context):
+def test_the_unstamped_twist_backend_holds_an_lbr_through_every_fault(rclpy_context):
     lbr = LbrTwistController(rclpy_context)
     probe = Probe(rclpy_context, 'arm_bridge')
     nodes = [lbr, probe]
-    process = bridge('arm_bridge', {'backend': 'twist', 'twist_stamped': False,
-                                    'autostart': True},
+    process = bridge('arm_bridge', {'backend': 'twist', 'twist_stamped': False},
                      {'/arm/target_twist': '/lbr/command/twist',
                       '/arm/sensor_wrench': '/ft_sensor/wrench'})
+    stopped = False
+
+    def state():
+        return probe.status.get('state')
+
+    def zeros_since(since):
+        """Return whether every twist after the first `since` + 1 is zero, and some came."""
+        later = lbr.twists[since + 1:]
+        return len(later) > 20 and not np.any(np.array(later))
+
+    def reactivate(deactivate=True):
+        assert not deactivate or probe.transition(nodes, Transition.TRANSITION_DEACTIVATE)
+        # 0.2 s without commands stop the stack for good: its operator restarts it in place
+        wait(nodes, lambda: False, 0.3)  # once the bridge's last twist has landed
+        lbr.restart(lbr.pose)
+        for _ in range(20):  # activation needs fresh measurements
+            if probe.transition(nodes, Transition.TRANSITION_ACTIVATE):
+                break
+            wait(nodes, lambda: False, 0.5)
+        assert wait(nodes, lambda: state() == 'active'), process.output
     try:
-        assert wait(nodes, lambda: probe.status.get('state') == 'active', 30), process.output
+        assert probe.transition(nodes, Transition.TRANSITION_CONFIGURE), process.output
+        assert probe.transition(nodes, Transition.TRANSITION_ACTIVATE), process.output
+        assert wait(nodes, lambda: len(lbr.twists) > 10), process.output
         start = lbr.pose[1, 3]
         probe.send_delta(dy=0.02)  # grasp +y is the flange's -y (it points down)
         assert wait(nodes, lambda: abs(lbr.pose[1, 3] - start) > 0.015), process.output
-        speeds = np.linalg.norm(np.array(lbr.twists)[:, :3], axis=1)
-        assert np.max(speeds) <= 0.1 + 1e-9  # max_linear_speed
-        lbr.wrench = np.array([0.0, 0.0, 60.0, 0.0, 0.0, 0.0])
-        assert wait(nodes, lambda: probe.status.get('state') == 'held')
+
+        # a burst of 100 deltas, then a 1 m one: the step bound, the limits, the speed limit
+        for _ in range(100):
+            probe.send_delta(dz=0.01)
+        taken = probe.settled_deltas(nodes)
+        probe.send_delta(dy=1.0)
+        assert wait(nodes, lambda: int(probe.status['deltas']) == taken + 1), probe.status
+        wait(nodes, lambda: False, 1.5)
+        assert lbr.pose[2, 3] - 0.2 <= 0.45 + 1e-3  # the calibration's grasp box
+        probe.send_delta(dz=-0.01, frame=contract.BASE_FRAME)
+        probe.send_delta(dz=-0.01, nan=True)
+        probe.send_delta(dz=-0.01, ahead_s=5.0)
+        assert wait(nodes, lambda: probe.count('bad cartesian delta') == 2
+                    and probe.count('delta refused: future-stamped command') == 1), probe.status
+
+        # an over-limit wrench overtaken by a calm one: held, and zeros keep the stack alive
+        lbr.publish_late_wrench([0.0, 0.0, 100.0, 0.0, 0.0, 0.0])
+        assert wait(nodes, lambda: state() == 'held'), process.output
+        assert 'wrench limit: force 100.0 N > 25 N (out of order)' in probe.status['message']
+        assert wait(nodes, lambda: probe.held[-1:] == [True])
         since = len(lbr.twists)
-        wait(nodes, lambda: False, 1.0)
-        assert lbr.error is None and len(lbr.twists) > since + 50  # zeros keep it alive
-        assert not np.any(np.array(lbr.twists[since + 1:]))
-        assert probe.transition(nodes, Transition.TRANSITION_DEACTIVATE)
+        # held, the driver restarts with the arm 0.1 m away: nothing moves it back
+        restart = flange_pose(y=0.1)
+        lbr.restart(restart)
+        assert wait(nodes, lambda: zeros_since(since)), process.output
+        assert lbr.error is None and np.allclose(lbr.pose, restart)
+
         # inactive, the bridge sends nothing: the stack stops on its own timeout
+        assert probe.transition(nodes, Transition.TRANSITION_DEACTIVATE)
         assert wait(nodes, lambda: lbr.error == 'command timed out', 5)
+        lbr.restart(flange_pose(y=0.0))  # moved while it was down
+        wait(nodes, lambda: False, 0.5)  # its pose on /tf before activation takes it
+
+        # active, the driver restarts elsewhere: held at the jump, zeros, no snap back
+        reactivate(deactivate=False)
+        wait(nodes, lambda: False, 0.5)
+        since = len(lbr.twists)
+        lbr.restart(restart)
+        assert wait(nodes, lambda: state() == 'held'), probe.status
+        assert probe.status['message'].startswith('held: pose jump: the measured flange moved')
+        since = len(lbr.twists)
+        assert wait(nodes, lambda: zeros_since(since))
+        assert np.linalg.norm(lbr.pose[:3, 3] - restart[:3, 3]) < 0.01
+
+        # tf goes silent: the deadman holds, and the zeros go on
+        reactivate()
+        lbr.tf_on = False
+        assert wait(nodes, lambda: state() == 'held'), probe.status
+        assert probe.status['message'].startswith('held: deadman: no measured pose')
+        since = len(lbr.twists)
+        assert wait(nodes, lambda: zeros_since(since)) and lbr.error is None
+
+        # the driver's clock jumps 10 s back: its stream is taken again after a few poses
+        lbr.clock_offset_ns, lbr.tf_on = -10 * 10**9, True
+        reactivate()
+        since = len(lbr.twists)
+
+        # SIGINT: a zero twist goes out first, then /arm/held
+        assert wait(nodes, lambda: len(lbr.twists) > since + 20) and lbr.error is None
+        since = len(lbr.twists)
+        process.send_signal(signal.SIGINT)
+        assert wait(nodes, lambda: process.process.poll() is not None, 20)
+        assert process.wait(5) == 0, process.output
+        stopped = True
+        assert wait(nodes, lambda: probe.held[-1:] == [True], 5)
+        assert len(lbr.twists) > since and not np.any(lbr.twists[-1])
+        assert 'SIGINT: holding, then exiting' in process.output
+        twists = np.array(lbr.twists)
+        assert np.max(np.linalg.norm(twists[:, :3], axis=1)) <= 0.1 + 1e-9  # max_linear_speed
+        assert np.max(np.linalg.norm(twists[:, 3:], axis=1)) <= 1.0 + 1e-9  # max_angular_speed
+        assert 'Traceback' not in process.output
     finally:
         lbr.destroy_node()
         probe.destroy_node()
-        assert process.stop() == 0, process.output
+        if not stopped:
+            process.stop()
 
 
 def test_joint_trajectories_start_on_receipt_whatever_the_controller_clock(rclpy_context):
