@@ -61,12 +61,19 @@ $(CELL_INSTALLED): requirements-cell.txt requirements.txt $(SOURCES) $(INTERFACE
 # (everything else in them comes out the same).
 CELL_ROS_TESTS := tests/test_sim_node.py tests/test_ros_processes.py \
 	tests/test_perception_nodes.py::test_the_deformation_node_drops_bad_depth_and_says_so
+# Also left out, to keep CI short: the three longest tests of the fast subset, of the
+# simulator's physics and of training rather than of what the cell runs (`make test` runs
+# them).
+CELL_SKIP := tests/test_sample_bags.py::test_one_command_regenerates_the_bags \
+	tests/test_procedural_tools.py::test_every_tool_stays_in_the_grasp_under_a_press_and_most_pivot \
+	tests/test_predicted_observation.py::test_at_the_drawing_grasp_every_tools_map_has_an_imprint_at_the_controllers_floor \
+	tests/test_dynamics_core.py::test_the_readout_learns_tool_angles_with_the_dynamics_frozen
 
 test-cell-pins: $(CELL_INSTALLED)
 	$(CELL_PY) -c 'import numpy; assert numpy.__version__.startswith("1.26"), numpy.__version__'
 	-@$(CELL_VENV)/bin/fastdds shm clean >/dev/null 2>&1
 	$(CELL_PY) -m pytest -n $(TEST_JOBS) --dist loadfile -m "not ros and not slow" \
-		--deselect tests/test_sample_bags.py::test_one_command_regenerates_the_bags
+		$(foreach t,$(CELL_SKIP),--deselect $(t))
 	$(CELL_PY) -m pytest -n $(TEST_JOBS) --dist loadfile -m "ros and not slow" $(CELL_ROS_TESTS)
 
 demo: $(INSTALLED)

@@ -108,12 +108,15 @@ def assert_same_replay(first, second):
 
 def test_replay_makes_the_same_of_the_cell_bag_as_of_its_contract_twin(
         tmp_path, twin, capsys):
-    cell = report(tmp_path, 'cell', CELL_BAG, '--camera', 'pico_flexx')
+    cell = report(tmp_path, 'cell', CELL_BAG)  # its camera family found from its topics
+    assert cell['camera'] == 'pico_flexx'
     out = capsys.readouterr().out
     assert 'no ground truth in this bag' in out and 'spread while still' in out
     assert '/arm/grasp_pose: derived from /tf base_link -> tool0' in out
     contract_report = report(tmp_path, 'contract', twin)
     assert_same_replay(cell, contract_report)
+    assert contract_report['camera'] == 'contract'
+    assert_same_replay(cell, report(tmp_path, 'named', CELL_BAG, '--camera', 'pico_flexx'))
     assert not cell['ground_truth'] and contract_report['ground_truth']
     assert not cell['pose_errors'] and contract_report['pose_errors']
     assert cell['summary']['estimate_spread_deg'] is not None
@@ -131,22 +134,47 @@ def test_the_dataset_builder_makes_the_same_transitions_of_both(twin):
     assert cell.tool_pose.isnan().all()  # no ground truth on a cell
 
 
-def test_the_cell_bag_read_without_its_camera_map_fails_in_one_line(tmp_path, capsys):
-    assert replay([str(CELL_BAG), '--out', str(tmp_path / 'r'), '--no-figures']) == 1
+def test_the_cell_bag_read_with_another_camera_map_fails_in_one_line(tmp_path, capsys):
+    assert replay([str(CELL_BAG), '--out', str(tmp_path / 'r'), '--no-figures',
+                   '--camera', 'contract']) == 1
     assert capsys.readouterr().err.strip() == (
         f'error: {CELL_BAG}: no depth pairs after the reference')
 
 
-def test_a_remap_renames_a_recorded_topic_and_bad_remaps_are_refused(tmp_path):
+def test_a_bag_of_unknown_camera_topics_names_them_and_the_options(tmp_path, capsys):
+    cameras = {f'/pico_flexx_{side}/{kind}': f'/my_{side}_camera/{kind}'
+               for side in contract.SIDES for kind in ('image_depth', 'camera_info')}
+    to_sqlite3(CELL_BAG, tmp_path / 'unknown', rename=cameras)
+    assert replay([str(tmp_path / 'unknown'), '--out', str(tmp_path / 'r'),
+                   '--no-figures']) == 1
+    error = capsys.readouterr().err.strip()
+    assert error.startswith(f'error: {tmp_path / "unknown"}: no depth images of both bubbles')
+    assert '/my_left_camera/image_depth' in error and '--camera (contract, pico_flexx' in error
+    assert '--remap RECORDED:=CONTRACT for /bubbles/left/depth/image_raw' in error
+    assert len(error.splitlines()) == 1
+    # with the remaps it says, the bag reads as the cell bag does
+    remaps = [f'--remap=/my_{side}_camera/{kind}:={contract_topics[side].name}'
+              for side in contract.SIDES
+              for kind, contract_topics in (('image_depth', contract.DEPTH_IMAGE),
+                                            ('camera_info', contract.CAMERA_INFO))]
+    with CellBag(tmp_path / 'unknown', settings_from_arguments(parse_bag_options(remaps))) as bag:
+        assert bag.camera == 'contract' and contract.DEPTH_IMAGE['right'].name in bag.topics
+
+
+def parse_bag_options(argv):
     import argparse
     parser = argparse.ArgumentParser()
     add_arguments(parser)
-    settings = settings_from_arguments(parser.parse_args(
+    return parser.parse_args(argv)
+
+
+def test_a_remap_renames_a_recorded_topic_and_bad_remaps_are_refused(tmp_path):
+    settings = settings_from_arguments(parse_bag_options(
         ['--camera', 'pico_flexx', '--remap', '/arm/sensor_wrench:=/ft/wrench']))
     with CellBag(CELL_BAG, settings) as bag:
         assert '/ft/wrench' in bag.topics and contract.WRENCH.name not in bag.derived
     with pytest.raises(ValueError, match="--remap '/ft': expected RECORDED:=CONTRACT"):
-        settings_from_arguments(parser.parse_args(['--remap', '/ft']))
+        settings_from_arguments(parse_bag_options(['--remap', '/ft']))
     clash = CellBagSettings('pico_flexx', {'/tf_static': '/tf'})
     with pytest.raises(BagError, match='both /tf and /tf_static would be read as /tf'):
         CellBag(CELL_BAG, clash)
@@ -155,14 +183,19 @@ def test_a_remap_renames_a_recorded_topic_and_bad_remaps_are_refused(tmp_path):
         CellBag(CELL_BAG, missing)
 
 
-def to_sqlite3(source, target):
-    """Copy a bag into rosbags' sqlite3 storage, as an older `ros2 bag record` wrote it."""
+def to_sqlite3(source, target, rename=None):
+    """Copy a bag into rosbags' sqlite3 storage, as an older `ros2 bag record` wrote it.
+
+    `rename`: {topic: the name it is copied as}.
+    """
+    rename = rename or {}
     with Reader(source) as reader, Writer(target, version=8,
                                           storage_plugin=StoragePlugin.SQLITE3) as writer:
         connections = {}
         for connection in reader.connections:
             connections[connection.id] = writer.add_connection(
-                connection.topic, connection.msgtype, typestore=jazzy_typestore())
+                rename.get(connection.topic, connection.topic), connection.msgtype,
+                typestore=jazzy_typestore())
         for connection, stamp, data in reader.messages():
             writer.write(connections[connection.id], stamp, data)
 
@@ -177,7 +210,7 @@ def test_a_sqlite3_bag_replays_as_its_mcap_original(tmp_path, twin):
 
 
 def test_perception_accuracy_says_a_cell_bag_has_no_ground_truth(capsys):
-    assert perception_accuracy([str(CELL_BAG), '--camera', 'pico_flexx']) == 0
+    assert perception_accuracy([str(CELL_BAG)]) == 0
     line = capsys.readouterr().out.strip().splitlines()[-1]
     assert line.startswith('marker_20') and 'no ground truth in the bag(s)' in line
     count = int(line.split(': ')[1].split()[0])

@@ -141,7 +141,8 @@ def _replay(args):
                 (commands if isinstance(item, BagMessage) else steps).append(item)
             actions = recorded_actions(reader, commands)
             task = task_of(reader, actions)
-            bag_notes = {'ground_truth': reader.ground_truth, 'derived': reader.derived,
+            bag_notes = {'camera': reader.camera, 'ground_truth': reader.ground_truth,
+                         'derived': reader.derived,
                          'unconverted': reader.counts}
     except (BagError, ValueError) as err:
         print(f'error: {err}', file=sys.stderr)
@@ -327,6 +328,7 @@ def print_summary(report):
     fmt = lambda v, unit: '-' if v is None else f'{v:.2f} {unit}'  # noqa: E731
     print(f'replay: {report["bag"]} ({report["task"]}, {report["model"]} model): '
           f'{report["depth_pairs"]} depth pairs, {report["actions"]} actions')
+    print(f'  depth cameras: the {report["camera"]} family\'s topics')
     for name, how in report.get('derived', {}).items():
         print(f'  {name}: derived from {how}')
     for reason, count in report.get('unconverted', {}).items():

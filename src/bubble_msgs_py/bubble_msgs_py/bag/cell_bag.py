@@ -6,8 +6,9 @@ driver's flange pose), the wrench in the force sensor's frame, the fingers' join
 `CellBag` reads such a bag through the same interface as `BagReader`, so that `replay`,
 the dataset builder and `perception_accuracy` take either:
 
-- topics are renamed by a topic map: a camera driver family's (`bubble_msgs_py.drivers`)
-  and `A:=B` pairs (the recorded A is read as B, as `bag_play --remap` has it);
+- topics are renamed by a topic map: a camera driver family's (`bubble_msgs_py.drivers`;
+  unless one is named, the family whose depth topics the bag holds for both bubbles) and
+  `A:=B` pairs (the recorded A is read as B, as `bag_play --remap` has it);
 - where the bag has no `/arm/grasp_pose`, it is derived: T_base_grasp = T_base_flange @
   T_flange_grasp, T_base_flange from the driver's `/arm/flange_pose` or else from the
   latest /tf and /tf_static edges between `base_frame` and `flange_frame`;
@@ -47,24 +48,46 @@ TF_TOPICS = (contract.TF.name, contract.TF_STATIC.name)
 class CellBagSettings:
     """How to read a bag recorded on a cell.
 
-    camera: the depth cameras' driver family (`contract`: the contract's names). remap:
+    camera: the depth cameras' driver family (`contract`: the contract's names; None: the
+    family whose depth topics the bag holds, see `detect_camera`). remap:
     {recorded topic: contract topic}, after the family's. calibration_file: the YAML with
     the `arm` section (None: the shipped one). base_frame, flange_frame: the tf frames
     whose chain is the flange's pose. fingers: the gripper's `FingerConvention`.
     """
 
-    camera: str = 'contract'
+    camera: str = None
     remap: dict = field(default_factory=dict)
     calibration_file: str = None
     base_frame: str = contract.BASE_FRAME
     flange_frame: str = contract.FLANGE_FRAME
     fingers: FingerConvention = FingerConvention(FINGER_JOINTS)
 
-    def topic_map(self):
-        """Return {recorded topic: contract topic} of the family and the remaps."""
-        names = {driver: name for name, driver in camera_remaps(self.camera).items()}
+    def topic_map(self, camera=None):
+        """Return {recorded topic: contract topic} of the family (`camera` or this one's)."""
+        names = {driver: name for name, driver in
+                 camera_remaps(camera or self.camera or 'contract').items()}
         names.update(self.remap)
         return names
+
+
+def detect_camera(recorded, settings):
+    """Return the camera family whose depth images `recorded` (topic names) holds.
+
+    The first family (`CAMERAS`' order, the contract first) under whose topic map, with
+    `settings.remap`, both bubbles' depth images are there.
+
+    Raises:
+        BagError: none is; it names the topics found and the options that say.
+    """
+    wanted = {contract.DEPTH_IMAGE[side].name for side in contract.SIDES}
+    for camera in CAMERAS:
+        names = settings.topic_map(camera)
+        if wanted <= {names.get(topic, topic) for topic in recorded}:
+            return camera
+    raise BagError(f'no depth images of both bubbles under the topics of a known camera driver '
+                   f'(topics: {", ".join(sorted(recorded)) or "none"}); pass --camera '
+                   f'({", ".join(CAMERAS)}), or --remap RECORDED:=CONTRACT for '
+                   f'{" and ".join(sorted(wanted))}')
 
 
 class CellBag:
@@ -81,14 +104,19 @@ class CellBag:
     """
 
     def __init__(self, path, settings=CellBagSettings()):
-        if settings.camera not in CAMERAS:
+        if settings.camera is not None and settings.camera not in CAMERAS:
             raise BagError(f'camera {settings.camera!r} is not one of {", ".join(CAMERAS)}')
         self.settings = settings
         self.reader = BagReader(path)
         self.path, self.custom_data = self.reader.path, self.reader.custom_data
         self.time_span_ns = self.reader.time_span_ns
         self.recovered, self.warnings = self.reader.recovered, self.reader.warnings
-        names = settings.topic_map()
+        try:
+            self.camera = settings.camera or detect_camera(self.reader.topics, settings)
+        except BagError as err:
+            self.close()
+            raise BagError(f'{self.path}: {err}') from None
+        names = settings.topic_map(self.camera)
         self.renamed = {}  # contract name: recorded name
         for recorded in self.reader.topics:
             name = names.get(recorded, recorded)
@@ -243,9 +271,10 @@ class CellBag:
 def add_arguments(parser):
     """Add the options that say how to read a bag recorded on a cell to an argparse parser."""
     group = parser.add_argument_group('bags recorded on a cell')
-    group.add_argument('--camera', default='contract', choices=tuple(CAMERAS),
+    group.add_argument('--camera', default=None, choices=tuple(CAMERAS),
                        help="the depth cameras' driver family whose topics the bag holds "
-                            "(default contract: the contract's names)")
+                            '(default: the one whose depth topics are in the bag; contract: '
+                            "the contract's names)")
     group.add_argument('--remap', action='append', default=[], metavar='A:=B',
                        help='read recorded topic A as B (repeatable), e.g. '
                             '/ft/wrench:=/arm/sensor_wrench')
