@@ -2,9 +2,12 @@
 
 import math
 
-from bubble_mppi.costs import (DrawingGoal, lift_off, LIFT_OFF_WEIGHT, PivotingGoal,
-                               pressing_wrench)
+from bubble_mppi.costs import (DrawingGoal, lift_off, LIFT_OFF_WEIGHT, make_goal, PivotingGoal,
+                               pressing_wrench, upright_rotation)
+from bubble_msgs_py.cell_limits import shipped_surface, Surface
+from bubble_msgs_py.se3 import axis_angle_to_matrix, make_transform, rotation_x as rotation_x_np
 from bubble_perception.se3_torch import rotation_x
+import numpy as np
 import pytest
 import torch
 
@@ -29,12 +32,51 @@ def grasp_at(heights):
     return grasp
 
 
+UP = torch.tensor([0.0, 0.0, 1.0])
+
+
 def test_lift_off_is_the_lowest_points_height_above_the_surface_and_zero_below():
     tool = hanging_tool(0.0)  # straight down: the lower end 120 mm below the grasp
-    lift = lift_off(grasp_at([0.123, 0.12, 0.117]), tool, STICK, surface_height=0.0)
+    lift = lift_off(grasp_at([0.123, 0.12, 0.117]), tool, STICK, torch.zeros(3), UP)
     torch.testing.assert_close(lift, torch.tensor([0.003, 0.0, 0.0]), atol=1e-7, rtol=0)
-    raised_table = lift_off(grasp_at([0.123]), tool, STICK, surface_height=0.002)
+    raised_table = lift_off(grasp_at([0.123]), tool, STICK, 0.002 * UP, UP)
     torch.testing.assert_close(raised_table, torch.tensor([0.001]), atol=1e-7, rtol=0)
+
+
+def test_the_goals_take_the_shipped_calibrations_surface_unless_given_one():
+    shipped = shipped_surface()
+    assert PivotingGoal(0.0).surface is shipped and DrawingGoal().surface is shipped
+    np.testing.assert_allclose(upright_rotation(shipped.normal), rotation_x_np(math.pi))
+    tilted = np.array([0.0, math.sin(0.3), math.cos(0.3)])
+    np.testing.assert_allclose(upright_rotation(tilted)[:, 2], -tilted, atol=1e-12)
+
+
+# the world moved: (rotation, translation) of the base frame against the first's
+WORLDS = {'raised table, base turned': (axis_angle_to_matrix([0.0, 0.0, math.radians(35.0)]),
+                                        [0.3, -0.2, 0.05]),
+          'tilted table': (rotation_x_np(0.2) @ axis_angle_to_matrix([0.0, 0.0, -1.0]),
+                           [0.0, 0.4, 0.75])}
+
+
+@pytest.mark.parametrize('world', WORLDS)
+@pytest.mark.parametrize('task', ['pivoting', 'drawing'])
+def test_the_costs_do_not_change_when_the_whole_world_moves(task, world):
+    """The same grasps, tool poses and wrenches on a table elsewhere cost the same."""
+    moved = torch.as_tensor(make_transform(*WORLDS[world]), dtype=torch.float32)
+    level = Surface(np.zeros(3), np.array([0.0, 0.0, 1.0]))
+    elsewhere = Surface(moved[:3, 3].double().numpy(), moved[:3, 2].double().numpy())
+    generator = torch.Generator().manual_seed(0)
+    angles = torch.rand(16, generator=generator) * 1.6 - 0.8
+    tool = torch.stack([hanging_tool(float(a)) for a in angles])
+    tool[:, :3, 3] = torch.rand(16, 3, generator=generator) * 0.02 - 0.01
+    grasp = grasp_at((torch.rand(16, generator=generator) * 0.04 + 0.09).tolist())
+    grasp[:, :3, :3] = rotation_x(torch.rand(16, generator=generator) * 0.6 - 0.3)
+    grasp[:, :2, 3] = torch.rand(16, 2, generator=generator) * 0.1
+    wrench = torch.randn(16, 6, generator=generator)
+    costs = [make_goal(task, 0.3, surface=surface).cost(tool, wrench, pose, tool[0], STICK)
+             for surface, pose in ((level, grasp), (elsewhere, moved @ grasp))]
+    torch.testing.assert_close(costs[1], costs[0], rtol=1e-4, atol=1e-7)
+    assert costs[0].std() > 0  # the states differ in cost: a real comparison
 
 
 def test_pivoting_charges_a_lifting_grasp_and_not_a_pressing_one():

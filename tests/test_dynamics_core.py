@@ -285,7 +285,7 @@ def test_jacobian_drawing_action_makes_a_rigid_marker_upright_on_the_line():
     tool[1:3, 1:3] = [[math.cos(tilt), -math.sin(tilt)], [math.sin(tilt), math.cos(tilt)]]
     grasp = np.eye(4)
     grasp[:3, 3] = [0.0, -0.1, 0.12]
-    line = DrawingLine(board_height=0.0, press=0.002, step=0.015)
+    line = DrawingLine(press=0.002, step=0.015)
     action = jacobian_drawing_action(grasp, tool, model, 0.015, line)
     moved = grasp @ action_to_delta_matrix(action) @ tool
     points = model @ moved[:3, :3].T + moved[:3, 3]

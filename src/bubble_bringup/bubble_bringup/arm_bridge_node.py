@@ -47,7 +47,7 @@ import time
 from bubble_bringup.arm_gate import ArmGate, BACKENDS, GateError, GateLimits, Refused
 from bubble_bringup.arm_limits import ArmEnvelope
 from bubble_msgs_py import contract
-from bubble_msgs_py.calibration import CalibrationError, load_arm_mounting
+from bubble_msgs_py.calibration import calibration_path, CalibrationError, load_arm_mounting
 from bubble_msgs_py.cell_limits import load_arm_limits, load_payload
 from bubble_msgs_py.contract import ContractError
 from bubble_msgs_py.health import diagnostic_array, diagnostic_status, ERROR, InputHealth, OK
@@ -61,7 +61,6 @@ from bubble_msgs_py.pose import (matrix_to_pose_stamped, matrix_to_transform_sta
                                  pose_stamped_to_matrix, transform_stamped_to_matrix,
                                  vector_to_wrench_stamped, wrench_stamped_to_vector)
 from bubble_msgs_py.qos import to_rclpy
-from bubble_msgs_py.resources import config_file
 from bubble_msgs_py.stamp import make_header, StampGuard, time_to_ns
 from bubble_msgs_py.subscription import subscribe_decoded
 from bubble_msgs_py.transform_tree import TransformTree
@@ -170,8 +169,7 @@ class ArmBridgeNode(ManagedNode):
     # lifecycle
 
     def configure_node(self):
-        path = self.param('calibration_file') or config_file('bubble_msgs_py',
-                                                             'calibration.yaml')
+        path = calibration_path(self.param('calibration_file'))
         try:
             mounting = load_arm_mounting(path)
             limits, surface = load_arm_limits(path)

@@ -35,7 +35,7 @@ second.
 
 from bubble_msgs_py import contract
 from bubble_msgs_py.action import width_to_grasp_width
-from bubble_msgs_py.calibration import CalibrationError
+from bubble_msgs_py.calibration import calibration_path, CalibrationError
 from bubble_msgs_py.cell_limits import load_gripper_limits
 from bubble_msgs_py.contract import ContractError
 from bubble_msgs_py.gripper_joints import (clamp_grasp_width, FINGER_JOINTS, FingerConvention,
@@ -48,7 +48,6 @@ from bubble_msgs_py.node_runner import (contract_publishers, declare_parameters,
                                         parse_node_args, spin_node, StartupError)
 from bubble_msgs_py.parameters import ParameterSpec
 from bubble_msgs_py.qos import to_rclpy
-from bubble_msgs_py.resources import config_file
 from bubble_msgs_py.subscription import subscribe_decoded
 from builtin_interfaces.msg import Duration
 from sensor_msgs.msg import JointState
@@ -144,8 +143,7 @@ class GripperBridgeNode(ManagedNode):
     # lifecycle
 
     def configure_node(self):
-        path = self.param('calibration_file') or config_file('bubble_msgs_py',
-                                                             'calibration.yaml')
+        path = calibration_path(self.param('calibration_file'))
         try:
             limits = load_gripper_limits(path)
             self.convention = self._convention(limits)

@@ -12,6 +12,7 @@
     max_lift: 0.02                  # pivoting: m, the largest upward move of a random action
     random_line_fraction: 0.3333333333333333  # drawing: share of random-line episodes
     seed: 0                         # seeds the policies
+    calibration_file: ''            # its surface section is the drawing board; '': the shipped one
     reference_frames: 10            # empty-membrane depth pairs recorded first (0: none)
     reset_service: ''               # '': a person feeds the tool; /sim_cell/reset in simulation
     tool: ''                        # name of the tool fed (collector_feed --tool sets it)

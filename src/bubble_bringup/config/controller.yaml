@@ -17,7 +17,7 @@
     rate: 10.0                # periodic mode, Hz
     max_input_age: 1.0        # s: no motion while an input is older
     max_steps: 0              # stop after this many actions; 0: never
-    calibration_file: ''      # camera extrinsics; empty: the nominal calibration.yaml
+    calibration_file: ''      # camera extrinsics and surface; empty: the shipped calibration.yaml
     episode_file: ''          # e.g. /var/tmp/controller_episode.json: a restart goes on with it
     num_samples: 100          # N
     horizon: 2                # T

@@ -9,7 +9,7 @@
     start_noise_deg: 20.0       # ICP's start: the main axis turned at random up to this (A.3)
     min_axis_ratio: 3.0         # variances closer than this: no main axis, start at the prior (0: A.3)
     contact_threshold: 1.5      # N along the surface normal that means contact
-    surface_height: 0.0         # m, the table or board top in the base frame
+    calibration_file: ''        # its surface section is the table or board; '': the shipped one
     max_input_age: 0.2          # s, the largest stamp gap between imprint and wrench or grasp pose
     device: auto                # CUDA where torch can use it, else cpu; or cpu, cuda, cuda:N
     seed: 0                     # seeds the random ICP start

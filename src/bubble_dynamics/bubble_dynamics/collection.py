@@ -21,12 +21,13 @@ does not need ROS:
 """
 
 from collections import deque
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 import math
 from pathlib import Path
 
 from bubble_msgs_py.action import action_to_delta_matrix
 from bubble_msgs_py.action_space import GRASP_WIDTH_BAND, width_band_limits
+from bubble_msgs_py.cell_limits import shipped_surface, Surface
 import numpy as np
 
 # where the collector takes "settled" from: the arm bridge's report once one is heard, or
@@ -94,20 +95,24 @@ class PivotingPolicy:
 class DrawingLine:
     """The line to draw: the marker upright, its tip `press` (m) into the board.
 
-    The board's surface is at `board_height` (m); each action moves the tip `step` (m)
-    further along +y.
+    The board is `surface` (a `Surface`, base frame; the shipped calibration's by default);
+    each action moves the tip `step` (m) further along +y.
     """
 
-    board_height: float = 0.0
+    surface: Surface = field(default_factory=shipped_surface)
     press: float = 0.002
     step: float = 0.015
 
 
 class DrawingPolicy:
-    """Epsilon-greedy around the rigid-marker Jacobian controller (appendix B.1)."""
+    """Epsilon-greedy around the rigid-marker Jacobian controller (appendix B.1).
 
-    def __init__(self, space, rng, epsilon=0.15, line=DrawingLine()):
-        self.space, self.rng, self.epsilon, self.line = space, rng, epsilon, line
+    `line`: the `DrawingLine` (None: the default one, on the shipped surface).
+    """
+
+    def __init__(self, space, rng, epsilon=0.15, line=None):
+        self.space, self.rng, self.epsilon = space, rng, epsilon
+        self.line = line or DrawingLine()
         self.random_line = False
 
     def start_sequence(self, width, random_line=False):
@@ -152,7 +157,7 @@ def jacobian_drawing_action(grasp_pose, tool_pose, model, width, line):
     rotation = action_to_delta_matrix([width, 0.0, 0.0, dphi])[:3, :3]
     tip_in_grasp = tool_pose[:3, :3] @ model[tip_index] + tool_pose[:3, 3]
     target = points[tip_index] + np.array([0.0, line.step, 0.0])
-    target[2] = line.board_height - line.press
+    target = target - (line.surface.height(target) + line.press) * line.surface.normal
     move = grasp_pose[:3, :3].T @ (target - grasp_pose[:3, 3]) - rotation @ tip_in_grasp
     return np.array([width, move[1], move[2], dphi])
 

@@ -47,13 +47,15 @@ they are (`run_bag_path`); `train --bags bag` takes every run.
 import math
 import time
 
-from bubble_dynamics.collection import (bridge_report, BridgeSettle, DrawingPolicy,
-                                        GraspWatch, PivotingPolicy, run_bag_path,
+from bubble_dynamics.collection import (bridge_report, BridgeSettle, DrawingLine,
+                                        DrawingPolicy, GraspWatch, PivotingPolicy, run_bag_path,
                                         SETTLED_SOURCES, SettleDetector)
 from bubble_msgs_py import contract, decoders
 from bubble_msgs_py.action import action_to_commands
 from bubble_msgs_py.action_space import action_space, pivoting_space, TASKS
 from bubble_msgs_py.bag import BagWriter
+from bubble_msgs_py.calibration import calibration_path, CalibrationError
+from bubble_msgs_py.cell_limits import load_surface
 from bubble_msgs_py.contract import ContractError
 from bubble_msgs_py.health import diagnostic_array, diagnostic_status, InputHealth, OK
 from bubble_msgs_py.markers import marker
@@ -91,6 +93,9 @@ PARAMETERS = [
     ParameterSpec('random_line_fraction', 1.0 / 3.0, 'drawing: share of random-line episodes',
                   (0.0, 1.0), read_only=False),
     ParameterSpec('seed', 0, 'seeds the policies', SEED_RANGE),
+    ParameterSpec('calibration_file', '',
+                  "calibration YAML whose surface section is the drawing board ('' = "
+                  "bubble_msgs_py's)"),
     ParameterSpec('reference_frames', 10,
                   'empty-membrane depth pairs recorded first (0: none)', (0, 1000),
                   read_only=False),
@@ -154,9 +159,14 @@ class Collector(Node):
         self.bag_path = path
         rng = np.random.default_rng(param('seed'))
         self.rng = rng
+        try:
+            surface = load_surface(calibration_path(param('calibration_file')))
+        except CalibrationError as err:
+            raise StartupError(str(err)) from None
         self.policy = (PivotingPolicy(self.space, rng, max_lift=param('max_lift'))
                        if self.task == 'pivoting'
-                       else DrawingPolicy(self.space, rng, param('epsilon')))
+                       else DrawingPolicy(self.space, rng, param('epsilon'),
+                                          DrawingLine(surface=surface)))
         self.target = int(param('transitions'))
         self.settle = SettleDetector()
         self.bridge = BridgeSettle()

@@ -24,13 +24,12 @@ from pathlib import Path
 
 from bubble_msgs_py import contract
 from bubble_msgs_py.bag import CellBag, CellBagSettings
-from bubble_msgs_py.calibration import load_calibration
+from bubble_msgs_py.calibration import calibration_path, load_calibration
 from bubble_msgs_py.camera_info import camera_info_to_intrinsics
 from bubble_msgs_py.image import depth_image_to_metres
 from bubble_msgs_py.markers import parse_marker
 from bubble_msgs_py.point_cloud import point_cloud_to_xyz
 from bubble_msgs_py.pose import pose_stamped_to_matrix, wrench_stamped_to_vector
-from bubble_msgs_py.resources import config_file
 from bubble_msgs_py.se3 import matrix_to_pose6
 from bubble_perception.closest_point_field import default_cache_dir
 from bubble_perception.signature import MembraneSignature
@@ -205,8 +204,7 @@ def transitions_from_bag(path, calibration_file=None, settings=CellBagSettings()
     if len(replay.reference['left']) == 0 or len(replay.intrinsics) < 2:
         raise DatasetError(f'{path}: no reference frames or camera_info: the membranes '
                            'cannot be processed')
-    calibration = load_calibration(calibration_file or config_file('bubble_msgs_py',
-                                                                   'calibration.yaml'))
+    calibration = load_calibration(calibration_path(calibration_file))
     # the camera_info of the images, as the deformation node undistorts them
     undistort = _undistorted_by(replay.intrinsics)
     signature = MembraneSignature(replay.intrinsics, calibration)

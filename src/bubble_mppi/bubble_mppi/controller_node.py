@@ -46,7 +46,8 @@ from bubble_msgs_py import contract
 from bubble_msgs_py.action import action_to_commands
 from bubble_msgs_py.action_space import (action_space, DEFAULT_ALPHA_IMPEDANCE_M,
                                          DEFAULT_D_ENV_M, TASKS)
-from bubble_msgs_py.calibration import CalibrationError, load_calibration
+from bubble_msgs_py.calibration import calibration_path, CalibrationError, load_calibration
+from bubble_msgs_py.cell_limits import load_surface
 from bubble_msgs_py.contract import ContractError
 from bubble_msgs_py.health import diagnostic_array, diagnostic_status, InputHealth, OK, WARN
 from bubble_msgs_py.lifecycle import AUTOSTART, ManagedNode, spin_managed
@@ -57,7 +58,6 @@ from bubble_msgs_py.parameters import (dataclass_from_parameters, dataclass_para
                                        DEVICE_DESCRIPTION, DEVICE_PATTERN, parameter)
 from bubble_msgs_py.pose import tool_angle
 from bubble_msgs_py.qos import to_rclpy
-from bubble_msgs_py.resources import config_file
 from bubble_msgs_py.stamp import StampGuard, time_to_ns
 from bubble_msgs_py.subscription import subscribe_decoded
 from bubble_perception.device import describe_device, resolve_device
@@ -103,7 +103,8 @@ class ControllerNodeSettings:
         'stop commanding after this many actions (0: never)', (0, 2 ** 63 - 1),
         read_only=False))
     calibration_file: str = field(default='', metadata=parameter(
-        'camera extrinsics YAML; empty: the nominal one'))
+        "calibration YAML: the cameras' extrinsics and the surface (the table or board of "
+        'the costs); empty: the shipped one'))
     episode_file: str = field(default='', metadata=parameter(
         "where to keep the episode's goal and width-band anchor, so that a restarted "
         'controller goes on with it (.json); empty: a restart starts a new episode'))
@@ -191,10 +192,10 @@ class ControllerNode(ManagedNode):
             except CheckpointError as err:
                 raise StartupError(str(err)) from None
             self.get_logger().info(f'{self.kind} model for {self.task} from {path}')
-        calibration = self.param('calibration_file') or config_file('bubble_msgs_py',
-                                                                    'calibration.yaml')
+        calibration = calibration_path(self.param('calibration_file'))
         try:
             loaded = load_calibration(calibration)
+            self.surface = load_surface(calibration)
         except CalibrationError as err:  # its text names the file
             raise StartupError(str(err)) from None
         self.space, self.model, self.calibration = space, model, loaded
@@ -330,7 +331,7 @@ class ControllerNode(ManagedNode):
     # control
 
     def _goal(self):
-        return make_goal(self.task, self.goal_angle)
+        return make_goal(self.task, self.goal_angle, surface=self.surface)
 
     def _build_core(self):
         """Return the controller core, or the reason it cannot be built yet."""

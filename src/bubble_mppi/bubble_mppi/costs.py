@@ -9,10 +9,12 @@ Goals, where the paper leaves the details open (each a parameter):
   penalise every push that pivots, since a pivoting push also moves the tool in the grasp
   (bubble_experiments.pivoting_cost_check compares the two). The goal wrench is
   `PIVOTING_PRESS_FORCE` newtons from the table, pushing up.
-- drawing: the marker upright in the world (its working tip, the tool frame's +z end,
-  straight down) with the tip `press` below the board surface under where it is; the goal
-  wrench is `force` newtons from the board, pushing up.
-Poses are compared in the grasp frame for pivoting and in the base frame for drawing.
+- drawing: the marker upright on the board (its working tip, the tool frame's +z end,
+  along the board's downward normal) with the tip `press` into the board under where it is;
+  the goal wrench is `force` newtons from the board, pushing up.
+Poses are compared in the grasp frame for pivoting and in the base frame for drawing. The
+table and the board are the calibration's `surface` (a point and an upward normal in the
+base frame, `bubble_msgs_py.cell_limits.Surface`; the shipped one where none is given).
 
 Both add a penalty on predicted lift-off (`lift_off`, our choice, beside the paper's
 cost): the squared height above the surface that a predicted grasp would raise the tool's
@@ -22,13 +24,15 @@ predicted wrench and imprint barely tell a lifted state from a pressed one, so n
 else in the cost brings it back; pressing down costs nothing.
 """
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 import math
 
 from bubble_dynamics.poses import transform_error
+from bubble_msgs_py.cell_limits import shipped_surface, Surface
+from bubble_msgs_py.se3 import axis_angle_to_matrix, rotation_x as rotation_x_np
 from bubble_perception.contact import surface_distance
-from bubble_perception.pose_estimation import PoseEstimatorParams
 from bubble_perception.se3_torch import rotation_x
+import numpy as np
 import torch
 
 WRENCH_WEIGHT = 1e-4
@@ -42,9 +46,6 @@ PIVOTING_PRESS_FORCE = 5.0
 # 1e-4, what 12 degrees of marker_20's pivoting error does in equation 1, so a sample that
 # lifts ranks below those that keep the tool down (of 10 and 100, 100 pivots best).
 LIFT_OFF_WEIGHT = 100.0
-# The table and the board, base frame z (m): the plane of the pose estimators' contact
-# projection.
-SURFACE_HEIGHT = PoseEstimatorParams.plane_point[2]
 
 
 def _scalar(value, like):
@@ -56,29 +57,69 @@ def _scalar(value, like):
     return torch.full((), value, dtype=like.dtype, device=like.device)
 
 
-def pressing_wrench(grasp_pose, force):
-    """Return (B, 6) goal wrenches at the grasp: `force` N from the surface, up, no torque.
+class SurfaceTensors:
+    """A `Surface` as tensors on each device it is asked for, made there once.
 
-    grasp_pose (B, 4, 4) T_base_grasp; the force is in the base frame's +z, expressed in
-    the grasp frame as the measured wrench is.
+    A goal's cost runs in every MPPI iteration; torch.tensor(..., device=...) copies from
+    the host, which on CUDA waits for the rollout's queued work, mid control step.
     """
-    up = torch.zeros(3, dtype=grasp_pose.dtype, device=grasp_pose.device)
-    up[2] = force  # (a fill: torch.tensor of a list would be a copy from the host)
+
+    def __init__(self, surface):
+        self.values = (surface.point, surface.normal, upright_rotation(surface.normal))
+        self.cache = {}
+
+    def __call__(self, like):
+        """Return (point (3,), upward unit normal (3,), `upright_rotation` (3, 3)).
+
+        On `like`'s device and dtype.
+        """
+        key = (like.device, like.dtype)
+        if key not in self.cache:
+            self.cache[key] = tuple(torch.as_tensor(np.asarray(v), dtype=like.dtype,
+                                                    device=like.device) for v in self.values)
+        return self.cache[key]
+
+
+def pressing_wrench(grasp_pose, force, normal=None):
+    """Return (B, 6) goal wrenches at the grasp: `force` N from the surface, no torque.
+
+    grasp_pose (B, 4, 4) T_base_grasp; the force is along the surface's upward `normal`
+    (3,) tensor (None: the base frame's +z), expressed in the grasp frame as the measured
+    wrench is.
+    """
+    if normal is None:
+        up = torch.zeros(3, dtype=grasp_pose.dtype, device=grasp_pose.device)
+        up[2] = force  # (a fill: torch.tensor of a list would be a copy from the host)
+    else:
+        up = normal * force
     goal_force = grasp_pose[:, :3, :3].transpose(1, 2) @ up
     return torch.cat([goal_force, torch.zeros_like(goal_force)], -1)
 
 
-def lift_off(grasp_pose, current_tool_pose, points, surface_height):
+def lift_off(grasp_pose, current_tool_pose, points, point, normal):
     """Return (B,) the height (m, >= 0) of the tool's lowest point above the surface.
 
     grasp_pose (B, 4, 4) T_base_grasp of predicted states; current_tool_pose (4, 4)
-    T_grasp_tool, the latest estimate, kept in the grasp; points (P, 3), tool frame.
+    T_grasp_tool, the latest estimate, kept in the grasp; points (P, 3), tool frame; the
+    surface through `point` (3,) with upward unit `normal` (3,), base frame.
     """
-    in_base = grasp_pose @ current_tool_pose
-    up = torch.zeros_like(in_base[:, :3, 3])
-    up[:, 2] = 1.0
-    surface = up * surface_height
-    return surface_distance(in_base, points, surface, up).clamp(min=0.0)
+    return surface_distance(grasp_pose @ current_tool_pose, points, point,
+                            normal).clamp(min=0.0)
+
+
+def upright_rotation(normal):
+    """Return R_base_tool (3, 3) of a tool whose +z points into the surface along -`normal`.
+
+    The tool frame's x stays in the plane through the base frame's x where it can: for a
+    level surface this is a half turn about x.
+    """
+    normal = np.asarray(normal, dtype=np.float64)
+    axis = np.cross([0.0, 0.0, 1.0], normal)
+    tilt = math.atan2(np.linalg.norm(axis), normal[2])
+    if np.linalg.norm(axis) < 1e-12:
+        level = np.eye(3) if normal[2] > 0 else rotation_x_np(math.pi)
+        return level @ rotation_x_np(math.pi)
+    return axis_angle_to_matrix(axis / np.linalg.norm(axis) * tilt) @ rotation_x_np(math.pi)
 
 
 @dataclass
@@ -93,7 +134,10 @@ class PivotingGoal:
     wrench_weight: float = WRENCH_WEIGHT
     force: float = PIVOTING_PRESS_FORCE
     lift_weight: float = LIFT_OFF_WEIGHT
-    surface_height: float = SURFACE_HEIGHT
+    surface: Surface = field(default_factory=shipped_surface)  # the table
+
+    def __post_init__(self):
+        self._surface = SurfaceTensors(self.surface)
 
     def cost(self, tool_pose, wrench, grasp_pose, current_tool_pose, points):
         """Return (B,) costs of predicted tool poses T_grasp_tool (B, 4, 4), wrenches (B, 6).
@@ -101,10 +145,11 @@ class PivotingGoal:
         `current_tool_pose` (4, 4), the latest estimate, sets the lift-off penalty only:
         the goal pose is position free.
         """
+        point, normal, _ = self._surface(tool_pose)
         goal = tool_pose.clone()
         goal[:, :3, :3] = rotation_x(_scalar(self.angle + math.pi, tool_pose))
-        wrench_goal = pressing_wrench(grasp_pose, self.force)
-        lift = lift_off(grasp_pose, current_tool_pose, points, self.surface_height)
+        wrench_goal = pressing_wrench(grasp_pose, self.force, normal)
+        lift = lift_off(grasp_pose, current_tool_pose, points, point, normal)
         return (transform_error(tool_pose, goal, points)
                 + self.wrench_weight * ((wrench - wrench_goal) ** 2).mean(-1)
                 + self.lift_weight * lift ** 2)
@@ -114,27 +159,32 @@ class PivotingGoal:
 class DrawingGoal:
     """The marker upright, its tip `press` (m) into the board, `force` (N) from it."""
 
-    board_height: float = SURFACE_HEIGHT
+    surface: Surface = field(default_factory=shipped_surface)  # the board
     press: float = 0.002
     force: float = 2.0
     wrench_weight: float = WRENCH_WEIGHT
     lift_weight: float = LIFT_OFF_WEIGHT
 
+    def __post_init__(self):
+        self._surface = SurfaceTensors(self.surface)
+
     def cost(self, tool_pose, wrench, grasp_pose, current_tool_pose, points):
         """Return (B,) costs; grasp_pose (B, 4, 4) T_base_grasp of each predicted state."""
+        point, normal, upright = self._surface(tool_pose)
         in_base = grasp_pose @ tool_pose
         # the working tip: the +z end (a gather, not an int index: that would read the
         # argmax back from the device)
         tip = points.index_select(0, torch.argmax(points[:, 2]).reshape(1))[0]
         goal = torch.eye(4, dtype=tool_pose.dtype, device=tool_pose.device).repeat(
             len(tool_pose), 1, 1)
-        goal[:, :3, :3] = rotation_x(_scalar(math.pi, tool_pose))  # tool z straight down
+        goal[:, :3, :3] = upright  # tool z into the board
         tip_now = (in_base[:, :3, :3] @ tip) + in_base[:, :3, 3]
-        target = tip_now.clone()
-        target[:, 2] = self.board_height - self.press
+        # the tip moved along the normal to `press` below the board, under where it is
+        height = ((tip_now - point) * normal).sum(-1, keepdim=True)
+        target = tip_now - (height + self.press) * normal
         goal[:, :3, 3] = target - goal[:, :3, :3] @ tip
-        wrench_goal = pressing_wrench(grasp_pose, self.force)
-        lift = lift_off(grasp_pose, current_tool_pose, points, self.board_height)
+        wrench_goal = pressing_wrench(grasp_pose, self.force, normal)
+        lift = lift_off(grasp_pose, current_tool_pose, points, point, normal)
         return (transform_error(in_base, goal, points)
                 + self.wrench_weight * ((wrench - wrench_goal) ** 2).mean(-1)
                 + self.lift_weight * lift ** 2)

@@ -27,6 +27,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from bubble_msgs_py.contract import SIDES
+from bubble_msgs_py.resources import config_file
 from bubble_msgs_py.se3 import (invert_transform, is_rotation, make_transform,
                                 quaternion_to_matrix, transform_wrench)
 import numpy as np
@@ -66,6 +67,11 @@ def _transform(entry, where):
     if not is_rotation(rotation):
         raise ValueError(f'{where} rotation is not a proper rotation')
     return make_transform(rotation, t)
+
+
+def calibration_path(path=None):
+    """Return `path`, or where it is empty or None the shipped calibration.yaml."""
+    return path or config_file('bubble_msgs_py', 'calibration.yaml')
 
 
 def load_calibration(path):

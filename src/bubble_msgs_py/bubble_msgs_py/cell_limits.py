@@ -2,7 +2,9 @@
 
 The arm bridge and the gripper bridge hold the cell inside these; they are the cell's own
 geometry in the base frame, so they live beside the mounting in the calibration file
-(`bubble_msgs_py.calibration`), never in a node's parameters. No rclpy here.
+(`bubble_msgs_py.calibration`), never in a node's parameters. The surface is also the plane
+of the pose estimator's contact projection and of the controller's costs (lift-off, the
+drawing board); where none is given, `shipped_surface` (the simulated cell's). No rclpy.
 
 File format (lengths in metres, angles in degrees, quaternions x, y, z, w):
 
@@ -28,9 +30,10 @@ File format (lengths in metres, angles in degrees, quaternions x, y, z, w):
 """
 
 from dataclasses import dataclass
+import functools
 import math
 
-from bubble_msgs_py.calibration import CalibrationError, read_document
+from bubble_msgs_py.calibration import calibration_path, CalibrationError, read_document
 from bubble_msgs_py.se3 import is_rotation, quaternion_to_matrix
 import numpy as np
 
@@ -41,6 +44,10 @@ class Surface:
 
     point: np.ndarray
     normal: np.ndarray
+
+    def as_tuples(self):
+        """Return (point, normal) as tuples of 3 Python floats."""
+        return tuple(map(float, self.point)), tuple(map(float, self.normal))
 
     def height(self, points):
         """Return the heights (...,) m of base-frame points (..., 3) above the surface."""
@@ -132,6 +139,12 @@ def load_surface(path):
         CalibrationError: unreadable file, or a missing or invalid entry; one line.
     """
     return _section(path, _surface)
+
+
+@functools.lru_cache(maxsize=None)
+def shipped_surface():
+    """Return the `Surface` of the shipped calibration.yaml: the simulated cell's table."""
+    return load_surface(calibration_path())
 
 
 def load_payload(path):

@@ -23,12 +23,11 @@ from dataclasses import dataclass
 
 from bubble_msgs_py import contract
 from bubble_msgs_py.bag import BagReader, CellBag
-from bubble_msgs_py.calibration import load_calibration
+from bubble_msgs_py.calibration import calibration_path, load_calibration
 from bubble_msgs_py.camera_info import camera_info_to_intrinsics
 from bubble_msgs_py.image import depth_image_to_metres
 from bubble_msgs_py.point_cloud import point_cloud_to_xyz
 from bubble_msgs_py.pose import pose_stamped_to_matrix, wrench_stamped_to_vector
-from bubble_msgs_py.resources import config_file
 from bubble_msgs_py.stamp import time_to_ns
 from bubble_msgs_py.sync import ApproximateTimeSynchronizer
 from bubble_perception.icp import DOWN, principal_axes, start_of_axes, start_turns
@@ -109,8 +108,7 @@ def replay(bag, reference_frames=10, params=PoseEstimatorParams(), cache_dir=Non
     themselves (a step comes out after its batch is complete): one pass over the bag for
     a caller that needs more of it, such as the replay's recorded commands.
     """
-    calibration = load_calibration(calibration_file or config_file('bubble_msgs_py',
-                                                                   'calibration.yaml'))
+    calibration = load_calibration(calibration_path(calibration_file))
     with (nullcontext(bag) if isinstance(bag, (BagReader, CellBag)) else CellBag(bag)) as reader:
         passthrough = [t for t in passthrough if t in reader.topics]
         topics = [t for t in TOPICS if t in reader.topics] + passthrough

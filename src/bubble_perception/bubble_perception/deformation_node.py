@@ -47,14 +47,14 @@ import os
 import time
 
 from bubble_msgs_py import contract
-from bubble_msgs_py.calibration import CalibrationError, describe, load_calibration
+from bubble_msgs_py.calibration import (calibration_path, CalibrationError, describe,
+                                        load_calibration)
 from bubble_msgs_py.health import diagnostic_array, diagnostic_status, InputHealth, OK, WARN
 from bubble_msgs_py.image import metres_to_depth_image, numpy_to_image
 from bubble_msgs_py.node_runner import (contract_publishers, declare_parameters,
                                         parse_node_args, spin_node, StartupError)
 from bubble_msgs_py.parameters import ParameterSpec
 from bubble_msgs_py.point_cloud import xyz_to_point_cloud
-from bubble_msgs_py.resources import config_file
 from bubble_msgs_py.stamp import time_to_ns
 from bubble_msgs_py.subscription import subscribe_decoded
 from bubble_msgs_py.sync import ApproximateTimeSynchronizer
@@ -102,7 +102,7 @@ class DeformationNode(Node):
     def __init__(self):
         super().__init__('deformation')
         value = self._value = declare_parameters(self, PARAMETERS)
-        path = value('calibration_file') or config_file('bubble_msgs_py', 'calibration.yaml')
+        path = calibration_path(value('calibration_file'))
         try:
             self.calibration = load_calibration(path)
         except CalibrationError as err:

@@ -7,6 +7,7 @@ given in the arm's base frame and moved into each sample's grasp frame.
 
 from dataclasses import dataclass, field
 
+from bubble_msgs_py.cell_limits import shipped_surface
 from bubble_perception.closest_point_field import ClosestPointField, model_normals
 from bubble_perception.contact import in_contact, project_to_surface
 from bubble_perception.device import resolve_device
@@ -24,8 +25,9 @@ class PoseEstimatorParams:
     mode: str = 'fast'
     icp: IcpParams = field(default_factory=IcpParams)
     contact_threshold: float = 1.5
-    plane_point: tuple = (0.0, 0.0, 0.0)     # the table / board surface, base frame
-    plane_normal: tuple = (0.0, 0.0, 1.0)
+    # the table or board surface, base frame: a point on it and its upward normal
+    plane_point: tuple = field(default_factory=lambda: shipped_surface().as_tuples()[0])
+    plane_normal: tuple = field(default_factory=lambda: shipped_surface().as_tuples()[1])
     min_imprint_points: int = 20
 
 

@@ -1,11 +1,12 @@
 """`pose_estimator`: imprint + wrench + tool model -> tool pose, contact flag, markers.
 
 For each imprint cloud, fits the tool model by ICP (`fast` closest-point field by
-default), decides contact from the wrench and projects the pose onto the table or board,
-and publishes /tool/pose (grasp frame), /tool/in_contact and RViz markers on
-~/markers. The previous estimate's axis resolves which way the tool points. The wrench and
-grasp pose used are the buffered ones nearest the imprint's stamp; if none lies within
-`max_input_age` of it, the imprint is dropped (counted on /diagnostics).
+default), decides contact from the wrench and projects the pose onto the table or board
+(the calibration's `surface`), and publishes /tool/pose (grasp frame), /tool/in_contact
+and RViz markers on ~/markers. The previous estimate's axis resolves which way the tool
+points. The wrench and grasp pose used are the buffered ones nearest the imprint's stamp;
+if none lies within `max_input_age` of it, the imprint is dropped (counted on
+/diagnostics).
 """
 
 import bisect
@@ -14,6 +15,8 @@ import math
 import time
 
 from bubble_msgs_py import contract, decoders
+from bubble_msgs_py.calibration import calibration_path, CalibrationError
+from bubble_msgs_py.cell_limits import load_surface
 from bubble_msgs_py.contract import ContractError
 from bubble_msgs_py.health import diagnostic_array, diagnostic_status, InputHealth, OK, WARN
 from bubble_msgs_py.node_runner import (contract_publishers, declare_parameters,
@@ -50,8 +53,9 @@ PARAMETERS = [
                   'A.3)', (0.0, 1000.0)),
     ParameterSpec('contact_threshold', 1.5,
                   'force along the surface normal that means contact (N)', (0.0, 1000.0)),
-    ParameterSpec('surface_height', 0.0,
-                  'height of the table or board surface in the base frame (m)'),
+    ParameterSpec('calibration_file', '',
+                  "calibration YAML whose surface section is the table or board ('' = "
+                  "bubble_msgs_py's)"),
     ParameterSpec('max_input_age', 0.2,
                   'largest stamp gap between the imprint and wrench/grasp pose (s)',
                   (0.0, 60.0), read_only=False),
@@ -74,6 +78,10 @@ class PoseEstimatorNode(Node):
             self.device = resolve_device(self._value('device'))
         except ValueError as err:
             raise StartupError(f'bad parameter: {err}') from None
+        try:
+            self.surface = load_surface(calibration_path(self._value('calibration_file')))
+        except CalibrationError as err:
+            raise StartupError(str(err)) from None
         self.get_logger().info(f'torch device: {describe_device(self.device)} '
                                f'(device {self._value("device")!r})')
         self.health = InputHealth()
@@ -119,7 +127,7 @@ class PoseEstimatorNode(Node):
                 init_max_angle=math.radians(self._value('start_noise_deg')),
                 min_axis_ratio=self._value('min_axis_ratio')),
             contact_threshold=self._value('contact_threshold'),
-            plane_point=(0.0, 0.0, self._value('surface_height')))
+            plane_point=self.surface.as_tuples()[0], plane_normal=self.surface.as_tuples()[1])
         self.estimator = PoseEstimator(model, params, device=self.device,
                                        seed=self._value('seed'))
         self.model = model

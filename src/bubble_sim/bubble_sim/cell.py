@@ -13,10 +13,9 @@ import math
 
 from bubble_msgs_py.action_space import (action_space, PIVOTING_CONTACT_ANGLE_DEG,
                                          PIVOTING_FEED_RANGE_DEG, TASKS)
-from bubble_msgs_py.calibration import load_calibration
+from bubble_msgs_py.calibration import calibration_path, load_calibration
 from bubble_msgs_py.camera_info import PICOFLEXX_NOMINAL
 from bubble_msgs_py.contract import SIDES
-from bubble_msgs_py.resources import config_file
 from bubble_msgs_py.se3 import rotation_x
 from bubble_sim.arm import ArmMotion, ArmTracker, Gripper, MotionLimits
 from bubble_sim.board import BoardCamera, DrawingBoard
@@ -105,8 +104,7 @@ class SimulatedCell:
                                                config.distortion)
         # the renderer casts the ideal (pinhole) rays of K; the lens bends its images after
         self.lens = LensDistortion(self.intrinsics) if config.distortion_model else None
-        calibration = load_calibration(config.calibration_file
-                                       or config_file('bubble_msgs_py', 'calibration.yaml'))
+        calibration = load_calibration(calibration_path(config.calibration_file))
         self.calibration = calibration
         self.cameras = {s: MembraneCamera(s, self.intrinsics, calibration[s]) for s in SIDES}
         self.ir = {s: MembraneIR(self.cameras[s]) for s in SIDES}

@@ -27,10 +27,9 @@ from bubble_msgs_py import contract
 from bubble_msgs_py.action import action_to_commands
 from bubble_msgs_py.bag import BagWriter
 from bubble_msgs_py.bag.typestore import canonical_cdr, joint_state_cdr, tf_message_cdr
-from bubble_msgs_py.calibration import load_arm_mounting
+from bubble_msgs_py.calibration import calibration_path, load_arm_mounting
 from bubble_msgs_py.drivers import camera_family
 from bubble_msgs_py.markers import marker
-from bubble_msgs_py.resources import config_file
 from bubble_msgs_py.se3 import invert_transform
 from bubble_sim import cell_messages
 from bubble_sim.cell import CellConfig, SimulatedCell
@@ -131,8 +130,7 @@ class EpisodeRecorder:
                 self.names[contract.DEPTH_IMAGE[side].name] = family.depth[side]
                 self.names[contract.CAMERA_INFO[side].name] = family.camera_info[side]
             self.frames = family.frames
-            self.driver = DriverInterface(load_arm_mounting(
-                config_file('bubble_msgs_py', 'calibration.yaml')))
+            self.driver = DriverInterface(load_arm_mounting(calibration_path()))
         topics = CELL_TOPICS if style == 'cell' else TOPICS
         for topic in topics + ([contract.COLLECTOR_MARKER] if markers else []):
             self.writer.add_topic(self.names.get(topic.name, topic.name), topic.msg_type,

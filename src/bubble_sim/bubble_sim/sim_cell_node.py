@@ -47,7 +47,7 @@ import time
 from bubble_msgs_py import contract
 from bubble_msgs_py.action import delta_to_motion, width_to_grasp_width
 from bubble_msgs_py.action_space import PIVOTING_FEED_RANGE_DEG, TASKS
-from bubble_msgs_py.calibration import load_arm_mounting
+from bubble_msgs_py.calibration import calibration_path, load_arm_mounting
 from bubble_msgs_py.contract import ContractError
 from bubble_msgs_py.gripper_joints import FINGER_JOINTS
 from bubble_msgs_py.health import diagnostic_array, diagnostic_status, ERROR, InputHealth, OK
@@ -55,7 +55,6 @@ from bubble_msgs_py.node_runner import (contract_publishers, declare_parameters,
                                         parse_node_args, spin_node, StartupError)
 from bubble_msgs_py.parameters import ParameterSpec, SEED_RANGE
 from bubble_msgs_py.pose import pose_stamped_to_matrix
-from bubble_msgs_py.resources import config_file
 from bubble_msgs_py.stamp import ns_to_time
 from bubble_msgs_py.subscription import subscribe_decoded
 from bubble_sim import cell_messages
@@ -143,7 +142,7 @@ class SimCellNode(Node):
                 distortion=tuple(value('distortion'))), seed=value('seed'))
             if value('interface') == 'driver':
                 self.driver = DriverInterface(load_arm_mounting(
-                    calibration or config_file('bubble_msgs_py', 'calibration.yaml')),
+                    calibration_path(calibration)),
                     value('finger_joints'))
         except (KeyError, ValueError, FileNotFoundError) as err:
             raise StartupError(str(err).strip('"')) from None

@@ -29,14 +29,13 @@ from bubble_msgs_py import contract
 from bubble_msgs_py.bag.errors import BagError
 from bubble_msgs_py.bag.reader import BagMessage, BagReader, TopicInfo
 from bubble_msgs_py.bag.typestore import jazzy_typestore, TF_MESSAGE, tf_message_transforms
-from bubble_msgs_py.calibration import CalibrationError, load_arm_mounting
+from bubble_msgs_py.calibration import calibration_path, CalibrationError, load_arm_mounting
 from bubble_msgs_py.contract import ContractError
 from bubble_msgs_py.drivers import camera_remaps, CAMERAS
 from bubble_msgs_py.gripper_joints import (FINGER_JOINTS, FingerConvention,
                                            joint_positions_to_grasp_width)
 from bubble_msgs_py.pose import (matrix_to_pose_stamped, pose_stamped_to_matrix,
                                  vector_to_wrench_stamped, wrench_stamped_to_vector)
-from bubble_msgs_py.resources import config_file
 from bubble_msgs_py.stamp import time_to_ns
 from bubble_msgs_py.transform_tree import TransformTree
 from std_msgs.msg import Float64
@@ -152,7 +151,7 @@ class CellBag:
         if self.derived.keys() & {pose, contract.WRENCH.name}:
             try:
                 self.mounting = load_arm_mounting(
-                    s.calibration_file or config_file('bubble_msgs_py', 'calibration.yaml'))
+                    calibration_path(s.calibration_file))
             except CalibrationError as err:
                 self.close()
                 raise BagError(f'{self.path}: {err}') from None
