@@ -98,8 +98,13 @@ def positions(messages):
     return np.array([pose_stamped_to_matrix(m)[:3, 3] for m in messages])
 
 
+# s of the bridges' deadman here: the driver double runs in the test's own process, which a
+# loaded machine stalls for longer than a real driver is ever silent
+DOUBLE_STATE_TIMEOUT_S = 2.0
+
+
 def test_the_pose_backend_is_gated_by_the_lifecycle_and_the_wrench_limit(rclpy_context):
-    process = bridge(max_linear_speed=0.05, rate=100.0, state_timeout=1.0)
+    process = bridge(max_linear_speed=0.05, rate=100.0, state_timeout=DOUBLE_STATE_TIMEOUT_S)
     driver = Driver(rclpy_context)
     try:
         assert driver.get_state.wait_for_service(30), process.output
@@ -188,7 +193,7 @@ def test_the_pose_backend_is_gated_by_the_lifecycle_and_the_wrench_limit(rclpy_c
 def test_the_twist_backend_drives_toward_the_equilibrium_and_the_deadman_stops_it(
         rclpy_context):
     # the driver is this test's process, which a loaded machine may stall: a longer deadman
-    process = bridge(backend='twist', autostart=True, state_timeout=1.0)
+    process = bridge(backend='twist', autostart=True, state_timeout=DOUBLE_STATE_TIMEOUT_S)
     driver = Driver(rclpy_context)
     try:
         assert spin_until(driver, lambda: driver.status.get('state') == 'active', 30), (

@@ -2,7 +2,8 @@
 
 Through the bridges too: the simulated cell speaks the drivers' interfaces (absolute flange
 targets or twists, finger joint trajectories, a wrench in the force sensor's frame) and
-arm_bridge and gripper_bridge translate, as on the cell.
+arm_bridge and gripper_bridge translate, as on the cell; and in a cell whose table is not
+the base frame's z = 0 and whose base is turned against the grasp plane.
 
 The controller runs the shipped pivoting checkpoint of the membrane dynamics, one action
 per settled observation, from appendix B.3's start (the tool fed at 20 degrees, the grasp
@@ -20,14 +21,27 @@ import pytest
 pytestmark = pytest.mark.ros
 
 FEED_DEG, GOAL_DEG = 20.0, 70.0
+# where the cell's world stands in base_link: (table top's z m, base yaw deg)
+ORIGIN, ELSEWHERE = (0.0, 0.0), (0.05, 30.0)
+# deg: how far apart two runs of the loop may end; the processes' timing changes which
+# depth frames each estimate sees, and with them the sampled actions
+RUN_SPREAD_DEG = 10.0
+
+
+def pivot(interface='contract', model='membrane', placement=ORIGIN, steps=6, watched=None):
+    """Run this module's episode; return its `LoopResult` (`watched['watcher']`: the watcher)."""
+    watched = {} if watched is None else watched
+    return run_closed_loop('pivoting', 'marker_20', goal_deg=GOAL_DEG, steps=steps, seed=1,
+                           model=model, initial_angle_deg=FEED_DEG, timeout_s=400,
+                           interface=interface, table_height=placement[0],
+                           base_yaw_deg=placement[1],
+                           setup=lambda watcher: watched.setdefault('watcher', watcher))
 
 
 @pytest.mark.parametrize('interface', ['contract', 'driver'])
 def test_the_controller_pivots_the_tool_toward_the_goal_with_valid_commands(interface):
     watched = {}
-    result = run_closed_loop('pivoting', 'marker_20', goal_deg=GOAL_DEG, steps=6, seed=1,
-                             initial_angle_deg=FEED_DEG, timeout_s=400, interface=interface,
-                             setup=lambda watcher: watched.setdefault('watcher', watcher))
+    result = pivot(interface, watched=watched)
     # six actions, or fewer and a hold at the goal
     assert len(result.steps) == 6 or (result.steps and 'at goal' in result.hold), \
         result.output[-3000:]
@@ -47,6 +61,21 @@ def test_the_controller_pivots_the_tool_toward_the_goal_with_valid_commands(inte
     assert result.final_error < 0.5 * abs(GOAL_DEG - FEED_DEG), (
         result.start_angle, result.final_angle, [r['true_angle_deg_before']
                                                  for r in result.steps])
+
+
+def test_a_cell_that_is_not_at_the_origin_pivots_as_one_that_is():
+    # through the bridges, whose table and box limits are base-frame entries, with the
+    # Fixed Model, whose predicted turn is the contact projection onto the calibration's
+    # surface (the learned models take the grasp pose in the base frame they were trained
+    # in: docs/design.md, the simulated cell)
+    origin, elsewhere = (pivot('driver', 'fixed', placement, steps=4)
+                         for placement in (ORIGIN, ELSEWHERE))
+    for result in (origin, elsewhere):
+        assert len(result.steps) == 4 or 'at goal' in result.hold, result.output[-3000:]
+    assert abs(origin.start_angle - elsewhere.start_angle) < 1.0
+    assert abs(origin.final_angle - elsewhere.final_angle) < RUN_SPREAD_DEG, (
+        origin.final_angle, elsewhere.final_angle)
+    assert elsewhere.final_error < abs(GOAL_DEG - FEED_DEG) - 15.0, elsewhere.final_angle
 
 
 def test_the_twist_backend_through_the_bridges_pivots_the_tool_toward_the_goal():

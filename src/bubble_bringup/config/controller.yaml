@@ -11,6 +11,9 @@
     d_env: 0.015              # pivoting: the most one action moves toward the table, m
     alpha_impedance: 0.005    # drawing: the most one action lifts, m
     goal_angle_deg: 0.0       # pivoting goal until /controller/goal says otherwise
+    pivoting_press_force: 5.0 # N: pivoting's goal wrench from the table
+    drawing_press_force: 2.0  # N: drawing's goal wrench from the board
+    lift_weight: 100.0        # per m^2 of predicted lift-off (0: no penalty)
     goal_tolerance_deg: 4.0   # pivoting: hold while the estimate is this close to the goal
     device: auto              # CUDA where torch can use it, else cpu; or cpu, cuda, cuda:N
     mode: blocking            # one action per settled observation; or periodic

@@ -15,7 +15,9 @@ killed and restarted with the same command line (the fault tests and the soak do
 from dataclasses import dataclass, field
 import json
 import math
+from pathlib import Path
 import signal
+import tempfile
 import time
 
 from bubble_bringup import cell_nodes
@@ -28,6 +30,7 @@ from bubble_msgs_py.process_group import module_command, ProcessGroup, ros_args
 from bubble_msgs_py.qos import to_rclpy
 from bubble_msgs_py.stamp import time_to_ns
 from bubble_perception.pose_estimator_node import IMPRINT_TOO_SMALL
+from bubble_sim.placement import is_identity, placed_calibration, placement
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PoseStamped, TransformStamped
 from lifecycle_msgs.msg import Transition
@@ -202,6 +205,10 @@ class ClosedLoop:
             drivers' interfaces, through the bridges, activated at start-up).
         arm_backend: with 'driver', the arm bridge's and the cell's `pose` or `twist`.
         arm_bridge: with 'driver', ROS parameters of the arm bridge (e.g. its limits).
+
+    A `sim` with `table_height` or `base_yaw_deg` places the cell's world in base_link
+    (`bubble_sim.placement`): every node that takes a calibration file then takes the one
+    written for that placement, in a folder of the loop's own.
     """
 
     def __init__(self, sim, controller, deformation=None, controller_remaps=None, extra=None,
@@ -213,10 +220,18 @@ class ClosedLoop:
         if self.driver:
             sim = cell_nodes.sim_cell_parameters(arm_backend, **sim)
         self.nodes = NODES + (cell_nodes.BRIDGES if self.driver else ())
+        self.folder = tempfile.TemporaryDirectory(prefix='bubble_loop_')
+        transform = placement(sim.get('table_height', 0.0), sim.get('base_yaw_deg', 0.0))
+        placed = {}
+        if not is_identity(transform):
+            path = placed_calibration(transform, Path(self.folder.name) / 'calibration.yaml')
+            placed = {name: {'calibration_file': str(path)} for name in self.nodes
+                      if name in cell_nodes.BY_NAME}
         # as sim.launch.py starts them: the lifecycle nodes active at once, the arm bridge
         # with the simulated cell's deadman; then the caller's parameters
         overrides = cell_nodes.merge(
             cell_nodes.launch_overrides(autostart=True), cell_nodes.sim_overrides(arm_backend),
+            placed,
             {'deformation': deformation, 'controller': controller, 'arm_bridge': arm_bridge})
         remaps = {'controller': controller_remaps}
         self.commands = {'sim_cell': module_command(SIM_CELL_MODULE, *ros_args(
@@ -247,6 +262,7 @@ class ClosedLoop:
         self.group.stop()
         self.watcher.destroy_node()
         rclpy.try_shutdown()
+        self.folder.cleanup()
 
     def spin_until(self, predicate, timeout):
         """Spin the watcher until `predicate()` or `timeout` s; return predicate()."""
@@ -369,18 +385,21 @@ class ClosedLoop:
 def run_closed_loop(task='pivoting', tool='marker_20', goal_deg=0.0, steps=8,
                     model='membrane', seed=0, initial_angle_deg=45.0, echo=False,
                     on_step=None, timeout_s=300.0, controller_parameters=None, setup=None,
-                    interface='contract', arm_backend='pose'):
+                    interface='contract', arm_backend='pose', table_height=0.0,
+                    base_yaw_deg=0.0):
     """Run the loop for `steps` actions, or until the controller holds; return a `LoopResult`.
 
     Pivoting starts as appendix B.3 does: the tool at `initial_angle_deg` in hand, the
     grasp turned so that the tool meets the table at +-45 degrees toward the goal.
     `on_step(record, watcher)` is called as each action's step record arrives;
     `setup(watcher)` before the processes start (to add subscriptions to the watcher).
-    `interface` and `arm_backend` as `ClosedLoop`'s.
+    `interface` and `arm_backend` as `ClosedLoop`'s; `table_height` (m) and `base_yaw_deg`
+    place the cell's world in base_link.
     """
     sim = {'task': task, 'tool': tool, 'seed': seed, 'initial_angle_deg': initial_angle_deg,
            'initial_grasp_angle_deg': (PivotingTrial(initial_angle_deg, goal_deg).grasp_deg
-                                       if task == 'pivoting' else 0.0)}
+                                       if task == 'pivoting' else 0.0),
+           'table_height': table_height, 'base_yaw_deg': base_yaw_deg}
     # switched on once the reference is captured with the tool fed afresh (below): an action
     # taken before would be spent on the cell the harness is about to reset
     controller = {'task': task, 'model': model, 'goal_angle_deg': goal_deg,

@@ -10,10 +10,14 @@ estimated and the true tool angle and the step's timings; the end prints why the
 controller held, if it did, and the final error.
 
     bubble_demo [--feed 20] [--goal 70] [--steps 10] [--model membrane]
-                [--interface contract|driver] [--arm-backend pose|twist] [--smoke]
+                [--interface contract|driver] [--arm-backend pose|twist]
+                [--table-height M] [--base-yaw-deg D] [--smoke]
 
 `--interface driver`: the simulated cell speaks the real drivers' interfaces and the arm
 and gripper bridges stand in between, as on the cell (`--arm-backend`: their arm command).
+
+`--table-height` and `--base-yaw-deg`: where the simulated cell's table and grasp plane lie
+in base_link (`bubble_sim.placement`); every node takes the calibration written for it.
 
 `--smoke`: 2 actions (unless --steps), a check that the loop runs end to end.
 """
@@ -46,16 +50,23 @@ def main(argv=None):
     parser.add_argument('--interface', default='contract', choices=INTERFACES,
                         help='driver: through arm_bridge and gripper_bridge')
     parser.add_argument('--arm-backend', default='pose', choices=BACKENDS)
+    parser.add_argument('--table-height', type=float, default=0.0, metavar='M',
+                        help="the table top's z in base_link (m; default %(default)s)")
+    parser.add_argument('--base-yaw-deg', type=float, default=0.0, metavar='D',
+                        help='the base turned about z against the grasp plane (deg; default '
+                             '%(default)s)')
     parser.add_argument('--smoke', action='store_true', help='2 actions (unless --steps)')
     if parser.parse_known_args(argv)[0].smoke:
         parser.set_defaults(steps=2)
     args = parser.parse_args(argv)
     print(f'demo: pivoting {args.tool} from {args.feed:.0f} deg to {args.goal:.0f} deg with '
-          f'the {args.model} model, {args.steps} actions, {args.interface} interface',
-          flush=True)
+          f'the {args.model} model, {args.steps} actions, {args.interface} interface, the '
+          f'table top at z {args.table_height:g} m of base_link, the base turned '
+          f'{args.base_yaw_deg:g} deg', flush=True)
     result = run_closed_loop('pivoting', args.tool, args.goal, args.steps, args.model,
                              initial_angle_deg=args.feed, on_step=print_step,
-                             interface=args.interface, arm_backend=args.arm_backend)
+                             interface=args.interface, arm_backend=args.arm_backend,
+                             table_height=args.table_height, base_yaw_deg=args.base_yaw_deg)
     if not result.steps:
         print('demo: the controller sent no action; its output:\n' + result.output[-3000:])
         return 1

@@ -46,6 +46,7 @@ class Spy:
 
     def __init__(self, goal):
         self.goal, self.tool, self.wrench, self.grasp = goal, None, None, None
+        self.surface = goal.surface
 
     def cost(self, tool_pose, wrench, grasp_pose, current_tool_pose, points):
         self.tool, self.wrench, self.grasp = tool_pose.clone(), wrench.clone(), grasp_pose.clone()
@@ -171,7 +172,8 @@ def main(argv=None):
     old_goal = spy.tool.clone()
     old_goal[:, :3, :3] = rotation_x(torch.tensor([math.radians(args.goal) + math.pi]))[0]
     old_goal[:, :3, 3] = torch.as_tensor(pose[:3, 3], dtype=torch.float32)
-    wrench_goal = pressing_wrench(spy.grasp, goal.force)  # the same wrench term as the goal's
+    normal = torch.as_tensor(goal.surface.normal, dtype=spy.grasp.dtype)
+    wrench_goal = pressing_wrench(spy.grasp, goal.force, normal)  # the goal's wrench term
     old_cost = (transform_error(spy.tool, old_goal, controller.points)
                 + goal.wrench_weight * ((spy.wrench - wrench_goal) ** 2).mean(-1)).numpy()
     print(f'start {math.degrees(cell.tool_angle):.1f} deg, goal {args.goal:.1f} deg, '

@@ -213,12 +213,15 @@ class MembraneController:
                 device=device)
             # no random start for predicted states: with it, the ICP's spread (rotation
             # about the grasp axis is weakly observable) would outweigh the differences
-            # between the samples' predictions that the cost must rank
+            # between the samples' predictions that the cost must rank; the contact
+            # projection onto the goal's surface, the table or board of the costs
+            point, normal = goal.surface.as_tuples()
             self.estimator = PoseEstimator(
                 tool_points, PoseEstimatorParams(
                     mode=params.icp_mode, icp=IcpParams(
                         iterations=params.icp_iterations, max_points=CONTROLLER_ICP_POINTS,
-                        init_max_angle=0.0, min_axis_ratio=params.icp_min_axis_ratio)),
+                        init_max_angle=0.0, min_axis_ratio=params.icp_min_axis_ratio),
+                    plane_point=point, plane_normal=normal),
                 cache_dir=cache_dir, device=device, seed=params.seed)
         with torch.no_grad():
             subsample = self.points[torch.randperm(

@@ -39,7 +39,8 @@ import time
 from bubble_dynamics.checkpoint import CheckpointError, load_checkpoint, shipped_checkpoint
 from bubble_dynamics.collection import SettleDetector
 from bubble_mppi.controller import ControllerParams, MembraneController, reads_out
-from bubble_mppi.costs import make_goal
+from bubble_mppi.costs import (DRAWING_PRESS_FORCE, LIFT_OFF_WEIGHT, make_goal,
+                               PIVOTING_PRESS_FORCE)
 from bubble_mppi.goal_hold import DEFAULT_TOLERANCE_DEG, goal_hold
 from bubble_mppi.pseudo_random import PseudoRandomPolicy
 from bubble_msgs_py import contract
@@ -87,6 +88,13 @@ class ControllerNodeSettings:
         'drawing action space: the most one action lifts (m)', (0.0, 0.1)))
     goal_angle_deg: float = field(default=0.0, metadata=parameter(
         'pivoting: goal tool angle in hand (deg) until /controller/goal', (-180.0, 180.0)))
+    pivoting_press_force: float = field(default=PIVOTING_PRESS_FORCE, metadata=parameter(
+        "pivoting: the goal wrench's force from the table (N; 0: a goal wrench of zero)",
+        (0.0, 100.0)))
+    drawing_press_force: float = field(default=DRAWING_PRESS_FORCE, metadata=parameter(
+        "drawing: the goal wrench's force from the board (N)", (0.0, 100.0)))
+    lift_weight: float = field(default=LIFT_OFF_WEIGHT, metadata=parameter(
+        'the lift-off penalty per m^2 of predicted lift (0: none)', (0.0, 1e9)))
     goal_tolerance_deg: float = field(default=DEFAULT_TOLERANCE_DEG, metadata=parameter(
         'pivoting: hold, sending nothing, while the estimated tool angle is within this of '
         'the goal (deg; 0: never hold)', (0.0, 180.0)))
@@ -331,7 +339,9 @@ class ControllerNode(ManagedNode):
     # control
 
     def _goal(self):
-        return make_goal(self.task, self.goal_angle, surface=self.surface)
+        return make_goal(self.task, self.goal_angle, surface=self.surface,
+                         force=self.param(f'{self.task}_press_force'),
+                         lift_weight=self.param('lift_weight'))
 
     def _build_core(self):
         """Return the controller core, or the reason it cannot be built yet."""

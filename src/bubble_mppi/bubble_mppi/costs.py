@@ -42,6 +42,9 @@ WRENCH_WEIGHT = 1e-4
 # angles barely differ, and a lifted tool no longer pivots. 5 N keeps it pressed (the
 # simulated grip slides in hand at 36 N; the arm bridge holds at 25 N).
 PIVOTING_PRESS_FORCE = 5.0
+# The drawing goal wrench's force from the board (N): enough for ink (the simulated board
+# takes 0.2 N), far under the arm bridge's limit.
+DRAWING_PRESS_FORCE = 2.0
 # The lift-off penalty's weight, per m^2 of height (equation 1's unit): 1 mm of lift costs
 # 1e-4, what 12 degrees of marker_20's pivoting error does in equation 1, so a sample that
 # lifts ranks below those that keep the tool down (of 10 and 100, 100 pivots best).
@@ -161,7 +164,7 @@ class DrawingGoal:
 
     surface: Surface = field(default_factory=shipped_surface)  # the board
     press: float = 0.002
-    force: float = 2.0
+    force: float = DRAWING_PRESS_FORCE
     wrench_weight: float = WRENCH_WEIGHT
     lift_weight: float = LIFT_OFF_WEIGHT
 

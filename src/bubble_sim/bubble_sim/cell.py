@@ -4,8 +4,13 @@ Pure computation, no ROS: `sim_cell_node` publishes it on the cell's contract, t
 generator and the tests drive it directly. Deterministic for a seed: the same commands at
 the same simulated times give the same observations, bit for bit.
 
-World frame (`base_link`): the grasp plane is world x = 0, z is up, the table (and the board
-lying on it) is the plane z = 0.
+The cell's own world frame: the grasp plane is world x = 0, z is up, the table (and the
+board lying on it) is the plane z = 0. The arm's base frame (`base_link`) need not be it:
+`CellConfig.table_height` puts the table top at that z of base_link and `base_yaw_deg` turns
+the base about z against the grasp plane (`bubble_sim.placement`: T_base_world). What the
+cell reports (the observation's grasp pose) is in base_link; the drivers' side
+(`bubble_sim.driver`) brings targets from base_link into the world; `placed_calibration`
+writes the calibration (surface, arm limits) that the suite's nodes then take.
 """
 
 from dataclasses import dataclass
@@ -23,6 +28,7 @@ from bubble_sim.in_hand import InHandMechanics, InHandState, MechanicsParams
 from bubble_sim.ir import MembraneIR
 from bubble_sim.lens import distorted_intrinsics, LensDistortion, PICOFLEXX_DISTORTION
 from bubble_sim.membrane import MembraneCamera
+from bubble_sim.placement import placement
 from bubble_sim.tools import get_tool
 import numpy as np
 
@@ -67,6 +73,8 @@ class CellConfig:
     calibration_file: str = None        # default: bubble_msgs_py's nominal calibration
     distortion_model: str = ''
     distortion: tuple = PICOFLEXX_DISTORTION
+    table_height: float = 0.0           # m: the table top's z in base_link
+    base_yaw_deg: float = 0.0           # deg: the base turned about z against the grasp plane
 
 
 @dataclass
@@ -74,7 +82,7 @@ class Observation:
     """One observation of the cell (SI units; poses as 4x4 transforms)."""
 
     stamp_ns: int
-    grasp_pose: np.ndarray      # T_base_grasp
+    grasp_pose: np.ndarray      # T_base_grasp (base_link, see `placement`)
     width: float
     wrench: np.ndarray          # (6,) at the grasp frame, in it
     tool_pose: np.ndarray       # T_grasp_tool, ground truth
@@ -94,6 +102,7 @@ class SimulatedCell:
         if config.task not in TASKS:
             raise ValueError(f'unknown task {config.task!r}; tasks: {TASKS}')
         self.config = config
+        self.placement = placement(config.table_height, config.base_yaw_deg)
         self.tool = get_tool(config.tool_id)
         self.space = action_space(config.task)
         params = MechanicsParams()
@@ -245,9 +254,11 @@ class SimulatedCell:
         wrench = self.mechanics.wrench(self.state, self.result)
         wrench = wrench + self.rng.normal(0.0, self.config.wrench_noise, 6)
         width = self.state.width + self.rng.normal(0.0, self.config.width_noise)
+        grasp = self.placement @ self.mechanics.grasp_in_world(self.state,
+                                                               self.result.deflection)
         return Observation(
-            self.time_ns, self.mechanics.grasp_in_world(self.state, self.result.deflection),
-            float(width), wrench, self.tool_pose, bool(self.result.in_contact),
+            self.time_ns, grasp, float(width), wrench, self.tool_pose,
+            bool(self.result.in_contact),
             bool(self.state.in_grasp and self.tool_fed))
 
     def render_depth(self):

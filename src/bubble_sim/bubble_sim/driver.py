@@ -4,7 +4,9 @@ Real arm drivers take the target (equilibrium) pose of the flange in the base fr
 its twist, and report the measured flange pose and a wrench in the force sensor's frame;
 grippers take a joint trajectory and report joint states. This module converts between
 those and the simulated cell's planar grasp (y, z, phi in the grasp plane, world x = 0),
-through the gripper's mounting of the calibration YAML (`ArmMounting`). No ROS.
+through the gripper's mounting of the calibration YAML (`ArmMounting`) and the cell's
+placement (T_base_world, `bubble_sim.cell.placement`: base_link need not be the world).
+No ROS.
 
 The simulated arm only moves in the grasp plane. A target off it is projected onto it:
 the grasp's x is set to 0 and its rotation reduced to the part about the grasp axis (the
@@ -18,8 +20,8 @@ import math
 
 from bubble_msgs_py.contract import ContractError
 from bubble_msgs_py.gripper_joints import FINGER_JOINTS
-from bubble_msgs_py.se3 import (axis_angle_to_matrix, matrix_to_axis_angle, rotation_x,
-                                transform_wrench)
+from bubble_msgs_py.se3 import (axis_angle_to_matrix, invert_transform, matrix_to_axis_angle,
+                                rotation_x, transform_wrench)
 import numpy as np
 
 # (low, high) of the grasp's world y and z (m): a metre-wide reach, from the table up
@@ -49,7 +51,7 @@ class PlanarTarget:
 
 
 def grasp_matrix(pose):
-    """Return T_base_grasp (4, 4) of a planar grasp (y, z, phi)."""
+    """Return T_world_grasp (4, 4) of a planar grasp (y, z, phi) in the cell's world."""
     y, z, phi = pose
     transform = np.eye(4)
     transform[:3, :3] = rotation_x(phi)
@@ -57,16 +59,16 @@ def grasp_matrix(pose):
     return transform
 
 
-def planar_target(base_to_grasp):
-    """Return the `PlanarTarget` of a grasp pose T_base_grasp (4, 4)."""
-    rotation = base_to_grasp[:3, :3]
+def planar_target(world_to_grasp):
+    """Return the `PlanarTarget` of a grasp pose T_world_grasp (4, 4) in the cell's world."""
+    rotation = world_to_grasp[:3, :3]
     # the rotation about x closest to `rotation` (largest trace of R_x(phi)^T R)
     phi = math.atan2(rotation[2, 1] - rotation[1, 2], rotation[1, 1] + rotation[2, 2])
     residual = float(np.linalg.norm(matrix_to_axis_angle(rotation_x(phi).T @ rotation)))
-    position = base_to_grasp[1:3, 3]
+    position = world_to_grasp[1:3, 3]
     clamped_position = np.clip(position, *WORKSPACE)
     return PlanarTarget(np.array([*clamped_position, phi]),
-                        (abs(float(base_to_grasp[0, 3])), residual),
+                        (abs(float(world_to_grasp[0, 3])), residual),
                         bool(np.any(clamped_position != position)))
 
 
@@ -76,18 +78,21 @@ class DriverInterface:
     Args:
         mounting: the `ArmMounting` (T_flange_grasp, T_sensor_grasp).
         finger_joints: the gripper's two joint names; each finger is at half the width.
+        placement: T_base_world (4, 4) of the cell (None: the identity).
     """
 
-    def __init__(self, mounting, finger_joints=FINGER_JOINTS):
+    def __init__(self, mounting, finger_joints=FINGER_JOINTS, placement=None):
         if len(finger_joints) != 2 or len(set(finger_joints)) != 2 or not all(finger_joints):
             raise ValueError(f'finger_joints needs two distinct joint names, got '
                              f'{list(finger_joints)}')
         self.mounting = mounting
         self.finger_joints = tuple(finger_joints)
+        self.placement = np.eye(4) if placement is None else np.asarray(placement, dtype=float)
+        self.world_from_base = invert_transform(self.placement)
 
     def target_grasp(self, base_to_flange):
         """Return the `PlanarTarget` commanded by a flange target T_base_flange (4, 4)."""
-        return planar_target(self.mounting.grasp_pose(base_to_flange))
+        return planar_target(self.world_from_base @ self.mounting.grasp_pose(base_to_flange))
 
     def flange_pose(self, base_to_grasp):
         """Return T_base_flange (4, 4) of a grasp pose T_base_grasp."""
@@ -110,7 +115,7 @@ class DriverInterface:
         linear (m/s) and angular (rad/s) are the flange's velocity in the base frame, held
         for `dt` seconds; the flange rotates about its own origin.
         """
-        flange = self.flange_pose(grasp_matrix(pose))
+        flange = self.flange_pose(self.placement @ grasp_matrix(pose))
         moved = np.eye(4)
         moved[:3, :3] = axis_angle_to_matrix(np.asarray(angular) * dt) @ flange[:3, :3]
         moved[:3, 3] = flange[:3, 3] + np.asarray(linear) * dt
@@ -118,10 +123,13 @@ class DriverInterface:
 
     def twist_off_plane(self, pose, linear, angular):
         """Return (m/s, rad/s): how fast a flange twist would move the grasp off its plane."""
-        flange = self.flange_pose(grasp_matrix(pose))
-        lever = grasp_matrix(pose)[:3, 3] - flange[:3, 3]
+        grasp = self.placement @ grasp_matrix(pose)
+        lever = grasp[:3, 3] - self.flange_pose(grasp)[:3, 3]
         grasp_velocity = np.asarray(linear) + np.cross(angular, lever)
-        return abs(float(grasp_velocity[0])), float(np.linalg.norm(np.asarray(angular)[1:]))
+        # in the world, where the grasp plane is x = 0
+        to_world = self.world_from_base[:3, :3]
+        velocity, spin = to_world @ grasp_velocity, to_world @ np.asarray(angular)
+        return abs(float(velocity[0])), float(np.linalg.norm(spin[1:]))
 
     def finger_positions(self, width):
         """Return the two finger joints' positions (m) for a grasp width (m)."""

@@ -115,6 +115,11 @@ PARAMETERS = [
     ParameterSpec('distortion', list(PICOFLEXX_DISTORTION),
                   'the lens coefficients D (k1, k2, p1, p2, k3[, k4, k5, k6]; padded with '
                   'zeros) when distortion_model is set'),
+    ParameterSpec('table_height', 0.0,
+                  "the table top's z in base_link (m); the suite's nodes take the calibration "
+                  'that bubble_sim.placement writes for it', (-2.0, 2.0)),
+    ParameterSpec('base_yaw_deg', 0.0,
+                  'the base turned about z against the grasp plane (deg)', (-180.0, 180.0)),
     ParameterSpec('twist_timeout', 0.1,
                   'driver interface: simulated seconds after the last twist at which it '
                   'stops counting', (0.01, 10.0)),
@@ -139,11 +144,11 @@ class SimCellNode(Node):
                 initial_grasp_angle=None if math.isnan(grasp_angle) else math.radians(grasp_angle),
                 tool_fed_at=value('tool_fed_after'), calibration_file=calibration,
                 distortion_model=value('distortion_model'),
-                distortion=tuple(value('distortion'))), seed=value('seed'))
+                distortion=tuple(value('distortion')), table_height=value('table_height'),
+                base_yaw_deg=value('base_yaw_deg')), seed=value('seed'))
             if value('interface') == 'driver':
-                self.driver = DriverInterface(load_arm_mounting(
-                    calibration_path(calibration)),
-                    value('finger_joints'))
+                self.driver = DriverInterface(load_arm_mounting(calibration_path(calibration)),
+                                              value('finger_joints'), self.cell.placement)
         except (KeyError, ValueError, FileNotFoundError) as err:
             raise StartupError(str(err).strip('"')) from None
         self._twist, self._twist_at_ns = None, None
@@ -172,7 +177,9 @@ class SimCellNode(Node):
         self._publish_latched()
         self.get_logger().info(f'simulated cell: task {task}, tool {tool}, '
                                f'angle {math.degrees(self.cell.tool_angle):.1f} deg, '
-                               f'{value("interface")} interface')
+                               f'{value("interface")} interface, table top at z '
+                               f'{value("table_height"):g} m of base_link, base turned '
+                               f'{value("base_yaw_deg"):g} deg')
         if self.driver is not None:
             mounting = self.driver.mounting
             self.get_logger().info(
