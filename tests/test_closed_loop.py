@@ -64,11 +64,10 @@ def test_the_controller_pivots_the_tool_toward_the_goal_with_valid_commands(inte
 
 
 def test_a_cell_that_is_not_at_the_origin_pivots_as_one_that_is():
-    # through the bridges, whose table and box limits are base-frame entries, with the
-    # Fixed Model, whose predicted turn is the contact projection onto the calibration's
-    # surface (the learned models take the grasp pose in the base frame they were trained
-    # in: docs/design.md, the simulated cell)
-    origin, elsewhere = (pivot('driver', 'fixed', placement, steps=4)
+    # through the bridges, whose table and box limits are base-frame entries; the model
+    # sees the grasp in the task frame, and its predicted states are projected onto the
+    # calibration's surface
+    origin, elsewhere = (pivot('driver', placement=placement, steps=4)
                          for placement in (ORIGIN, ELSEWHERE))
     for result in (origin, elsewhere):
         assert len(result.steps) == 4 or 'at goal' in result.hold, result.output[-3000:]

@@ -9,7 +9,8 @@ import math
 
 from bubble_bringup.arm_limits import ArmEnvelope
 from bubble_msgs_py.calibration import calibration_path, load_arm_mounting
-from bubble_msgs_py.cell_limits import load_arm_limits, load_surface, shipped_surface
+from bubble_msgs_py.cell_limits import (load_arm_limits, load_surface, load_task_frame,
+                                        shipped_surface)
 from bubble_sim.cell import CellConfig, SimulatedCell
 from bubble_sim.driver import DriverInterface, grasp_matrix
 from bubble_sim.placement import is_identity, placed_calibration, placement
@@ -72,7 +73,10 @@ def test_the_placed_calibration_holds_the_cells_start_and_its_table(tmp_path, ta
         cell = SimulatedCell(CellConfig(task=task, table_height=table_height,
                                         base_yaw_deg=base_yaw_deg), seed=0)
         assert not envelope.violations(cell.observe().grasp_pose), task
+    # the frame the learned models see grasps in is the cell's world, where they trained
+    np.testing.assert_allclose(load_task_frame(path), transform, atol=1e-9)
     # the shipped file is the world at the origin
+    np.testing.assert_allclose(load_task_frame(calibration_path()), np.eye(4), atol=1e-12)
     origin = load_surface(placed_calibration(np.eye(4), tmp_path / 'origin.yaml'))
     np.testing.assert_allclose(origin.point, shipped_surface().point)
     assert math.isclose(float(origin.normal @ shipped_surface().normal), 1.0)

@@ -26,11 +26,12 @@ from bubble_msgs_py import contract
 from bubble_msgs_py.bag import CellBag, CellBagSettings
 from bubble_msgs_py.calibration import calibration_path, load_calibration
 from bubble_msgs_py.camera_info import camera_info_to_intrinsics
+from bubble_msgs_py.cell_limits import load_task_frame
 from bubble_msgs_py.image import depth_image_to_metres
 from bubble_msgs_py.markers import parse_marker
 from bubble_msgs_py.point_cloud import point_cloud_to_xyz
 from bubble_msgs_py.pose import pose_stamped_to_matrix, wrench_stamped_to_vector
-from bubble_msgs_py.se3 import matrix_to_pose6
+from bubble_msgs_py.se3 import invert_transform, matrix_to_pose6
 from bubble_perception.closest_point_field import default_cache_dir
 from bubble_perception.signature import MembraneSignature
 from bubble_perception.undistortion import Undistorter
@@ -187,7 +188,9 @@ class _Replay:
 def transitions_from_bag(path, calibration_file=None, settings=CellBagSettings()):
     """Return the `Transitions` of one collector bag (see the module docstring).
 
-    `calibration_file`: the cameras' extrinsics; `settings`: as `load_transitions`'.
+    `calibration_file`: the cameras' extrinsics; `settings`: as `load_transitions`', its
+    calibration file's surface also the task frame the grasp poses are taken into
+    (`bubble_msgs_py.cell_limits.task_frame`), where the models see them.
     """
     path = Path(path)
     replay = _Replay(path)
@@ -205,6 +208,8 @@ def transitions_from_bag(path, calibration_file=None, settings=CellBagSettings()
         raise DatasetError(f'{path}: no reference frames or camera_info: the membranes '
                            'cannot be processed')
     calibration = load_calibration(calibration_path(calibration_file))
+    task_from_base = invert_transform(load_task_frame(calibration_path(
+        settings.calibration_file)))
     # the camera_info of the images, as the deformation node undistorts them
     undistort = _undistorted_by(replay.intrinsics)
     signature = MembraneSignature(replay.intrinsics, calibration)
@@ -221,6 +226,7 @@ def transitions_from_bag(path, calibration_file=None, settings=CellBagSettings()
         observation = dict(replay.observations[key])
         for side in contract.SIDES:
             observation[side] = undistort(side, observation[side])
+        observation['grasp_pose'] = task_from_base @ observation['grasp_pose']
         states[key] = _state(signature, observation)
     columns = {name: [] for name in ('tactile', 'wrench', 'grasp_pose', 'tool_pose')}
     nexts = {name: [] for name in columns}

@@ -43,6 +43,7 @@ from bubble_mppi.turn_gain import TurnGain
 from bubble_msgs_py.action_space import GRASP_WIDTH_BAND, width_band_limits
 from bubble_msgs_py.parameters import parameter, SEED_RANGE
 from bubble_msgs_py.pose import tool_angle
+from bubble_msgs_py.se3 import invert_transform
 from bubble_perception.device import resolve_device
 from bubble_perception.icp import IcpParams
 from bubble_perception.pose_estimation import (MODES as ICP_MODES, PoseEstimator,
@@ -188,11 +189,15 @@ class MembraneController:
         space: the task's ActionSpace (bubble_msgs_py.action_space).
         goal: a costs.PivotingGoal or costs.DrawingGoal.
         signature: the live MembraneSignature with its reference (tactile models only).
+        task_frame: T_base_task (4, 4) (`bubble_msgs_py.cell_limits.task_frame`; None: the
+            base frame), the frame the core works in: the models take the grasp pose in it,
+            as they were trained, and the goal's surface is moved into it.
     """
 
     def __init__(self, model, tool_points, space, goal, signature=None,
-                 params=ControllerParams(), device='cpu', cache_dir=None):
-        self.model, self.goal, self.params = model, goal, params
+                 params=ControllerParams(), device='cpu', cache_dir=None, task_frame=None):
+        self.task_from_base = None if task_frame is None else invert_transform(task_frame)
+        self.model, self.goal, self.params = model, self._in_task_frame(goal), params
         self.device = device = resolve_device(device)
         self.points = torch.as_tensor(np.asarray(tool_points), dtype=torch.float32,
                                       device=self.device)
@@ -215,7 +220,7 @@ class MembraneController:
             # about the grasp axis is weakly observable) would outweigh the differences
             # between the samples' predictions that the cost must rank; the contact
             # projection onto the goal's surface, the table or board of the costs
-            point, normal = goal.surface.as_tuples()
+            point, normal = self.goal.surface.as_tuples()
             self.estimator = PoseEstimator(
                 tool_points, PoseEstimatorParams(
                     mode=params.icp_mode, icp=IcpParams(
@@ -246,14 +251,22 @@ class MembraneController:
         self._gain = 1.0  # the turn gain of this step's rollouts
         self._last_turn = None  # (estimated, predicted) angles (rad) of the last action
 
+    def _in_task_frame(self, goal):
+        """Return `goal` with its surface in the task frame (the goal itself in the base's)."""
+        if self.task_from_base is None:
+            return goal
+        return dataclasses.replace(goal, surface=goal.surface.moved(self.task_from_base))
+
     def observe(self, tactile, wrench, grasp_pose, tool_pose):
         """Return the model's batch-1 `State` from one observation (numpy or torch).
 
-        tactile (2, 20, 25) m; wrench (6,); grasp_pose T_base_grasp (4, 4); tool_pose
-        T_grasp_tool (4, 4), the latest estimate.
+        tactile (2, 20, 25) m; wrench (6,); grasp_pose T_base_grasp (4, 4), taken into the
+        task frame; tool_pose T_grasp_tool (4, 4), the latest estimate.
         """
         as_tensor = lambda v: torch.as_tensor(np.asarray(v), dtype=torch.float32,  # noqa
                                               device=self.device)[None]
+        if self.task_from_base is not None:
+            grasp_pose = self.task_from_base @ np.asarray(grasp_pose, dtype=np.float64)
         grasp = matrix_to_pose6(as_tensor(grasp_pose))
         tool = matrix_to_pose6(as_tensor(tool_pose))
         tactile = as_tensor(tactile) if tactile is not None else None
@@ -267,7 +280,7 @@ class MembraneController:
         grids and the tool embedding stay), and it keeps the process from growing: a
         rebuilt controller leaves native memory behind that the process does not get back.
         """
-        self.goal = goal
+        self.goal = self._in_task_frame(goal)
         self.mppi.reset()
         self.start_width = None
         self.turn_gain.reset()

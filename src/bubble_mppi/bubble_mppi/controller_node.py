@@ -48,7 +48,7 @@ from bubble_msgs_py.action import action_to_commands
 from bubble_msgs_py.action_space import (action_space, DEFAULT_ALPHA_IMPEDANCE_M,
                                          DEFAULT_D_ENV_M, TASKS)
 from bubble_msgs_py.calibration import calibration_path, CalibrationError, load_calibration
-from bubble_msgs_py.cell_limits import load_surface
+from bubble_msgs_py.cell_limits import load_surface, load_task_frame
 from bubble_msgs_py.contract import ContractError
 from bubble_msgs_py.health import diagnostic_array, diagnostic_status, InputHealth, OK, WARN
 from bubble_msgs_py.lifecycle import AUTOSTART, ManagedNode, spin_managed
@@ -204,6 +204,7 @@ class ControllerNode(ManagedNode):
         try:
             loaded = load_calibration(calibration)
             self.surface = load_surface(calibration)
+            self.task_frame = load_task_frame(calibration)
         except CalibrationError as err:  # its text names the file
             raise StartupError(str(err)) from None
         self.space, self.model, self.calibration = space, model, loaded
@@ -358,7 +359,7 @@ class ControllerNode(ManagedNode):
             signature.set_reference({s: [self.reference[s]] for s in contract.SIDES})
         self.core = MembraneController(self.model, self.model_points, self.space,
                                        self._goal(), signature, self.params,
-                                       self.device)
+                                       self.device, task_frame=self.task_frame)
         # the width band belongs to the episode, not to this core: a core rebuilt for a
         # re-sent reference or camera_info must not re-anchor it at a drifted width
         if self.start_width is not None:

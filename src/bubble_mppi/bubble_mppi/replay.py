@@ -44,9 +44,12 @@ from bubble_msgs_py.action import commands_to_action
 from bubble_msgs_py.action_space import action_space
 from bubble_msgs_py.bag import BagError, BagMessage, CellBag
 from bubble_msgs_py.bag.cell_bag import add_arguments, settings_from_arguments
+from bubble_msgs_py.calibration import calibration_path, CalibrationError
+from bubble_msgs_py.cell_limits import load_surface, load_task_frame
 from bubble_msgs_py.contract import ContractError
 from bubble_msgs_py.point_cloud import point_cloud_to_xyz
 from bubble_msgs_py.pose import tool_angle
+from bubble_msgs_py.se3 import invert_transform
 from bubble_perception.bag_replay import replay as perceive
 from bubble_perception.pose_estimation import LatestEstimate
 from bubble_perception.se3_torch import pose6_to_matrix
@@ -156,7 +159,11 @@ def _replay(args):
     except (CheckpointError, FileNotFoundError) as err:
         print(f'error: {err}', file=sys.stderr)
         return 1
-    report = replay_report(args, task, steps, actions, model, duration_s, tool_points)
+    try:
+        report = replay_report(args, task, steps, actions, model, duration_s, tool_points)
+    except CalibrationError as err:  # its text names the file
+        print(f'error: {err}', file=sys.stderr)
+        return 1
     report.update(bag_notes)
     report['replay_s'] = time.perf_counter() - start
     report['speed_vs_real_time'] = duration_s / report['replay_s']
@@ -231,10 +238,15 @@ def replay_report(args, task, steps, actions, model, duration_s, tool_points):
     states = settled_states(steps, actions)
     acted_on = acted_on_estimates(steps)
     space = action_space(task)
-    goal = make_goal(task, math.radians(args.goal_deg))
+    calibration = calibration_path(args.calibration)
+    goal = make_goal(task, math.radians(args.goal_deg), surface=load_surface(calibration))
+    # the models predict grasps in the task frame, where the recorded ones are compared
+    task_frame = load_task_frame(calibration)
+    task_from_base = invert_transform(task_frame)
     controller = MembraneController(model, tool_points, space, goal,
                                     steps[0].membranes,
-                                    ControllerParams(num_samples=args.samples))
+                                    ControllerParams(num_samples=args.samples),
+                                    task_frame=task_frame)
     transitions = []
     for i, (stamp, action) in enumerate(actions):
         before, after = states[i], states[i + 1]
@@ -249,7 +261,7 @@ def replay_report(args, task, steps, actions, model, duration_s, tool_points):
                                torch.as_tensor(action, dtype=torch.float32)[None])
         row = {'step': i, 'stamp_s': stamp / 1e9, 'action': action.tolist(),
                'wrench_error_n': _rms(predicted.wrench[0].numpy() - after.wrench)}
-        recorded = after.grasp_pose
+        recorded = task_from_base @ after.grasp_pose
         row['grasp_error_mm'], row['grasp_error_deg'] = grasp_error(
             predicted.grasp_pose[0], recorded)
         row['robot_action_grasp_error_mm'], row['robot_action_grasp_error_deg'] = grasp_error(

@@ -45,6 +45,11 @@ class Surface:
     point: np.ndarray
     normal: np.ndarray
 
+    def moved(self, transform):
+        """Return this surface in another frame: `transform` (4, 4) is T_other_base."""
+        return Surface(transform[:3, :3] @ self.point + transform[:3, 3],
+                       transform[:3, :3] @ self.normal)
+
     def as_tuples(self):
         """Return (point, normal) as tuples of 3 Python floats."""
         return tuple(map(float, self.point)), tuple(map(float, self.normal))
@@ -179,6 +184,31 @@ def load_arm_limits(path):
             points, _number(entry['surface_margin'], f'{where}.surface_margin', 0.0, 1.0))
         return limits, _surface(document)
     return _section(path, read)
+
+
+def task_frame(surface, nominal_rotation):
+    """Return T_base_task (4, 4): the surface's frame, in which the learned models see grasps.
+
+    Its origin is the surface's point and its z the surface's normal; its x is the nominal
+    grasp's x (the grasp axis, `ArmLimits.nominal_rotation` (3, 3)) laid into the surface.
+    The simulated cell trains the shipped models where base_link is this frame, so that a
+    grasp is the same input to them on any cell whose calibration says where its table is.
+    """
+    z = np.asarray(surface.normal, dtype=np.float64)
+    x = nominal_rotation[:, 0] - (nominal_rotation[:, 0] @ z) * z
+    if np.linalg.norm(x) < 1e-6:  # a nominal grasp axis along the normal: the base's x
+        x = np.array([1.0, 0.0, 0.0]) - z[0] * z
+    x = x / np.linalg.norm(x)
+    frame = np.eye(4)
+    frame[:3, :3] = np.column_stack([x, np.cross(z, x), z])
+    frame[:3, 3] = surface.point
+    return frame
+
+
+def load_task_frame(path):
+    """Return the `task_frame` (4, 4) of a calibration YAML's `surface` and `arm.limits`."""
+    limits, surface = load_arm_limits(path)
+    return task_frame(surface, limits.nominal_rotation)
 
 
 def load_gripper_limits(path):
