@@ -28,20 +28,30 @@ ORIGIN, ELSEWHERE = (0.0, 0.0), (0.05, 30.0)
 RUN_SPREAD_DEG = 10.0
 
 
-def pivot(interface='contract', model='membrane', placement=ORIGIN, steps=6, watched=None):
-    """Run this module's episode; return its `LoopResult` (`watched['watcher']`: the watcher)."""
-    watched = {} if watched is None else watched
-    return run_closed_loop('pivoting', 'marker_20', goal_deg=GOAL_DEG, steps=steps, seed=1,
-                           model=model, initial_angle_deg=FEED_DEG, timeout_s=400,
-                           interface=interface, table_height=placement[0],
-                           base_yaw_deg=placement[1],
-                           setup=lambda watcher: watched.setdefault('watcher', watcher))
+@pytest.fixture(scope='module')
+def pivot():
+    """Return a function of (interface, placement) that runs this module's episode.
+
+    It returns (`LoopResult`, watcher); each run once for the module, the tests share them.
+    """
+    runs = {}
+
+    def run(interface, placement=ORIGIN):
+        if (interface, placement) not in runs:
+            watched = {}
+            result = run_closed_loop(
+                'pivoting', 'marker_20', goal_deg=GOAL_DEG, steps=6, seed=1,
+                initial_angle_deg=FEED_DEG, timeout_s=400, interface=interface,
+                table_height=placement[0], base_yaw_deg=placement[1],
+                setup=lambda watcher: watched.setdefault('watcher', watcher))
+            runs[interface, placement] = result, watched['watcher']
+        return runs[interface, placement]
+    return run
 
 
 @pytest.mark.parametrize('interface', ['contract', 'driver'])
-def test_the_controller_pivots_the_tool_toward_the_goal_with_valid_commands(interface):
-    watched = {}
-    result = pivot(interface, watched=watched)
+def test_the_controller_pivots_the_tool_toward_the_goal_with_valid_commands(pivot, interface):
+    result, watcher = pivot(interface)
     # six actions, or fewer and a hold at the goal
     assert len(result.steps) == 6 or (result.steps and 'at goal' in result.hold), \
         result.output[-3000:]
@@ -54,7 +64,7 @@ def test_the_controller_pivots_the_tool_toward_the_goal_with_valid_commands(inte
     for record in result.steps:
         action = np.array(record['action'])  # logged to 5 decimals: a clamped 0.5235988 is 0.5236
         assert np.all(np.isfinite(action)) and space.contains(action, tol=1e-5), action
-    commands = watched['watcher'].commands
+    commands = watcher.commands
     assert len(commands) == len(result.steps)
     for _, action in commands:
         assert np.all(np.isfinite(action)) and space.contains(action, tol=1e-6)
@@ -63,18 +73,17 @@ def test_the_controller_pivots_the_tool_toward_the_goal_with_valid_commands(inte
                                                  for r in result.steps])
 
 
-def test_a_cell_that_is_not_at_the_origin_pivots_as_one_that_is():
+def test_a_cell_that_is_not_at_the_origin_pivots_as_one_that_is(pivot):
     # through the bridges, whose table and box limits are base-frame entries; the model
     # sees the grasp in the task frame, and its predicted states are projected onto the
     # calibration's surface
-    origin, elsewhere = (pivot('driver', placement=placement, steps=4)
-                         for placement in (ORIGIN, ELSEWHERE))
+    (origin, _), (elsewhere, _) = pivot('driver', ORIGIN), pivot('driver', ELSEWHERE)
     for result in (origin, elsewhere):
-        assert len(result.steps) == 4 or 'at goal' in result.hold, result.output[-3000:]
+        assert len(result.steps) == 6 or 'at goal' in result.hold, result.output[-3000:]
     assert abs(origin.start_angle - elsewhere.start_angle) < 1.0
     assert abs(origin.final_angle - elsewhere.final_angle) < RUN_SPREAD_DEG, (
         origin.final_angle, elsewhere.final_angle)
-    assert elsewhere.final_error < abs(GOAL_DEG - FEED_DEG) - 15.0, elsewhere.final_angle
+    assert elsewhere.final_error < 0.5 * abs(GOAL_DEG - FEED_DEG), elsewhere.final_angle
 
 
 def test_the_twist_backend_through_the_bridges_pivots_the_tool_toward_the_goal():
