@@ -113,8 +113,8 @@ def lift_off(grasp_pose, current_tool_pose, points, point, normal):
 def upright_rotation(normal):
     """Return R_base_tool (3, 3) of a tool whose +z points into the surface along -`normal`.
 
-    The tool frame's x stays in the plane through the base frame's x where it can: for a
-    level surface this is a half turn about x.
+    The upright of a level surface (a half turn about x), tilted by the least rotation that
+    takes the base frame's z to `normal`.
     """
     normal = np.asarray(normal, dtype=np.float64)
     axis = np.cross([0.0, 0.0, 1.0], normal)
