@@ -5,7 +5,7 @@ its twist, and report the measured flange pose and a wrench in the force sensor'
 grippers take a joint trajectory and report joint states. This module converts between
 those and the simulated cell's planar grasp (y, z, phi in the grasp plane, world x = 0),
 through the gripper's mounting of the calibration YAML (`ArmMounting`) and the cell's
-placement (T_base_world, `bubble_sim.cell.placement`: base_link need not be the world).
+placement (T_base_world, `bubble_sim.placement`: base_link need not be the world).
 No ROS.
 
 The simulated arm only moves in the grasp plane. A target off it is projected onto it:
