@@ -90,6 +90,21 @@ class Probe(Node):
             msg.transform.translation.z = float('nan')
         self.delta_pub.publish(msg)
 
+    def refuses_bad_deltas(self, nodes):
+        """Send a delta in the wrong frame, one with NaN, one from the future: each dropped."""
+        self.send_delta(dz=-0.01, frame=contract.BASE_FRAME)
+        self.send_delta(dz=-0.01, nan=True)
+        self.send_delta(dz=-0.01, ahead_s=5.0)
+        assert wait(nodes, lambda: self.count('bad cartesian delta') == 2
+                    and self.count('delta refused: future-stamped command') == 1), self.status
+
+    def holds_on_a_late_wrench(self, nodes, double, process):
+        """Have `double` send a 100 N wrench stamped before its newest: the bridge holds."""
+        double.publish_late_wrench([0.0, 0.0, 100.0, 0.0, 0.0, 0.0])
+        assert wait(nodes, lambda: self.status.get('state') == 'held'), process.output
+        assert 'wrench limit: force 100.0 N > 25 N (out of order)' in self.status['message']
+        assert wait(nodes, lambda: self.held[-1:] == [True])
+
     def settled_deltas(self, nodes):
         """Return the bridge's count of deltas taken once two reports (1 Hz) agree."""
         for _ in range(20):
@@ -149,18 +164,9 @@ def test_the_pose_backend_holds_an_fzi_controller_through_every_fault(rclpy_cont
         wait(nodes, lambda: False, 1.0)
         top = fzi.pose[2, 3] - 0.2  # the grasp hangs 0.2 m below the flange
         assert top <= 0.45 + 1e-6  # the calibration's grasp box
-        # a delta in the wrong frame, one with NaN, one from the future: dropped, counted
-        probe.send_delta(dz=-0.01, frame=contract.BASE_FRAME)
-        probe.send_delta(dz=-0.01, nan=True)
-        probe.send_delta(dz=-0.01, ahead_s=5.0)
-        assert wait(nodes, lambda: probe.count('bad cartesian delta') == 2
-                    and probe.count('delta refused: future-stamped command') == 1), probe.status
-
+        probe.refuses_bad_deltas(nodes)
         # an over-limit wrench overtaken by a calm one: it holds all the same
-        fzi.publish_late_wrench([0.0, 0.0, 100.0, 0.0, 0.0, 0.0])
-        assert wait(nodes, lambda: state() == 'held'), process.output
-        assert 'wrench limit: force 100.0 N > 25 N (out of order)' in probe.status['message']
-        assert wait(nodes, lambda: probe.held[-1:] == [True])
+        probe.holds_on_a_late_wrench(nodes, fzi, process)
         # held, the driver restarts with the arm 0.1 m away: the target goes with it
         since = len(fzi.targets)
         fzi.restart(flange_pose(y=0.1))
@@ -276,17 +282,9 @@ def test_the_unstamped_twist_backend_holds_an_lbr_through_every_fault(rclpy_cont
         assert wait(nodes, lambda: int(probe.status['deltas']) == taken + 1), probe.status
         wait(nodes, lambda: False, 1.5)
         assert lbr.pose[2, 3] - 0.2 <= 0.45 + 1e-3  # the calibration's grasp box
-        probe.send_delta(dz=-0.01, frame=contract.BASE_FRAME)
-        probe.send_delta(dz=-0.01, nan=True)
-        probe.send_delta(dz=-0.01, ahead_s=5.0)
-        assert wait(nodes, lambda: probe.count('bad cartesian delta') == 2
-                    and probe.count('delta refused: future-stamped command') == 1), probe.status
-
+        probe.refuses_bad_deltas(nodes)
         # an over-limit wrench overtaken by a calm one: held, and zeros keep the stack alive
-        lbr.publish_late_wrench([0.0, 0.0, 100.0, 0.0, 0.0, 0.0])
-        assert wait(nodes, lambda: state() == 'held'), process.output
-        assert 'wrench limit: force 100.0 N > 25 N (out of order)' in probe.status['message']
-        assert wait(nodes, lambda: probe.held[-1:] == [True])
+        probe.holds_on_a_late_wrench(nodes, lbr, process)
         since = len(lbr.twists)
         # held, the driver restarts with the arm 0.1 m away: nothing moves it back
         restart = flange_pose(y=0.1)

@@ -39,10 +39,6 @@ def subscribe_decoded(node, topic, callback, health, qos=None, cause=None, drain
         except ValueError as err:  # ContractError, or a value numpy cannot take
             return health.drop(node.get_logger(), cause, err)
         callback(msg, value)
-    if not drain:
-        return node.create_subscription(msg_class, topic.name, on_raw,
-                                        to_rclpy(qos or topic.qos), raw=True)
-    subscription = None
 
     def on_raw_drained(data):
         on_raw(data)
@@ -52,6 +48,7 @@ def subscribe_decoded(node, topic, callback, health, qos=None, cause=None, drain
             if taken is None:
                 return
             on_raw(taken[0])
-    subscription = node.create_subscription(msg_class, topic.name, on_raw_drained,
+    subscription = node.create_subscription(msg_class, topic.name,
+                                            on_raw_drained if drain else on_raw,
                                             to_rclpy(qos or topic.qos), raw=True)
     return subscription

@@ -11,6 +11,7 @@ every node of the suite then takes as `calibration_file`. No ROS.
 import math
 
 from bubble_msgs_py.calibration import calibration_path, read_document
+from bubble_msgs_py.cell_limits import Surface
 from bubble_msgs_py.se3 import (axis_angle_to_matrix, make_transform, matrix_to_quaternion,
                                 quaternion_to_matrix)
 import numpy as np
@@ -53,11 +54,9 @@ def placed_calibration(transform, path, source=None):
         CalibrationError: `source` cannot be read.
     """
     document = read_document(calibration_path(source))
-    surface = document['surface']
-    point = np.asarray(surface['point'], float)
-    normal = np.asarray(surface['normal'], float)
-    document['surface'] = {'point': _floats(transform[:3, :3] @ point + transform[:3, 3]),
-                           'normal': _floats(transform[:3, :3] @ normal)}
+    surface = Surface(*(np.asarray(document['surface'][key], float)
+                        for key in ('point', 'normal'))).moved(transform)
+    document['surface'] = {'point': _floats(surface.point), 'normal': _floats(surface.normal)}
     limits = document['arm']['limits']
     for name in ('flange_box', 'grasp_box'):
         limits[name] = _placed_box(limits[name], transform)
