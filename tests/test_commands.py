@@ -15,12 +15,14 @@ import sys
 
 from bubble_dynamics.dataset import transitions_from_bag
 from bubble_mppi.controller import ControllerParams, PAPER_SIGMA_FRACTION
+from bubble_mppi.controller_node import PARAMETERS as CONTROLLER_PARAMETERS
 from bubble_mppi.costs import DrawingGoal, LIFT_OFF_WEIGHT, PIVOTING_PRESS_FORCE
 from bubble_mppi.evaluation import DRAWING_BREAKDOWN, PIVOTING_BREAKDOWN
 from bubble_msgs_py.pose import tool_angle
 from bubble_msgs_py.se3 import pose6_to_matrix
 from bubble_perception.icp import IcpParams
 from bubble_perception.imprint import ImprintParams
+from bubble_perception.pose_estimator_node import PARAMETERS as POSE_ESTIMATOR_PARAMETERS
 import pytest
 import torch
 
@@ -90,6 +92,19 @@ def test_a_device_without_cuda_is_one_line_and_a_failure():
         assert 'CUDA is not available' in error and '\n' not in error, (script, error)
 
 
+def assert_node_parameters(recorded, task):
+    """Assert that an experiment's recorded node parameters are the nodes' own, typed alike."""
+    declared = {'controller': CONTROLLER_PARAMETERS, 'pose_estimator': POSE_ESTIMATOR_PARAMETERS}
+    assert set(recorded) == set(declared)
+    for node, values in recorded.items():
+        defaults = {spec.name: spec.default for spec in declared[node]}
+        for name, value in values.items():
+            assert name in defaults, (node, name)
+            assert type(value) is type(defaults[name]), (node, name, value)
+    assert recorded['controller']['task'] == task
+    assert recorded['controller']['num_samples'] == 10  # the smoke size's, as run
+
+
 @pytest.mark.slow
 def test_pivoting_runs_at_smoke_size(pivoting):
     out, done = pivoting
@@ -99,6 +114,7 @@ def test_pivoting_runs_at_smoke_size(pivoting):
     assert data['perception'] == {'icp_start_noise': IcpParams.init_max_angle,
                                   'icp_min_axis_ratio': IcpParams.min_axis_ratio,
                                   'lost_imprint_cap': True}
+    assert_node_parameters(data['node_parameters'], 'pivoting')
     results = data['results']
     assert len(results) == 4  # 2 methods x (1 training + 1 unseen tool) x 1 run
     assert {(r['method'], r['split']) for r in results} == {
@@ -156,6 +172,7 @@ def test_drawing_runs_at_smoke_size(drawing):
     assert data['perception'] == {'icp_start_noise': IcpParams.init_max_angle,
                                   'icp_min_axis_ratio': IcpParams.min_axis_ratio,
                                   'lost_imprint_cap': True}
+    assert_node_parameters(data['node_parameters'], 'drawing')
     results = data['results']
     assert len(results) == 4
     assert {(r['method'], r['split']) for r in results} == {

@@ -13,11 +13,12 @@ from bubble_msgs_py.cell_limits import (load_arm_limits, load_surface, load_task
                                         shipped_surface)
 from bubble_sim.cell import CellConfig, SimulatedCell
 from bubble_sim.driver import DriverInterface, grasp_matrix
-from bubble_sim.placement import is_identity, placed_calibration, placement
+from bubble_sim.placement import (EXPERIMENT_PLACEMENT, is_identity, placed_calibration,
+                                  placed_surface, placement)
 import numpy as np
 import pytest
 
-PLACEMENTS = [(0.05, 30.0), (-0.2, -120.0), (0.75, 90.0)]
+PLACEMENTS = [EXPERIMENT_PLACEMENT, (-0.2, -120.0), (0.75, 90.0)]
 
 
 @pytest.mark.parametrize('table_height, base_yaw_deg', PLACEMENTS)
@@ -75,6 +76,11 @@ def test_the_placed_calibration_holds_the_cells_start_and_its_table(tmp_path, ta
         assert not envelope.violations(cell.observe().grasp_pose), task
     # the frame the learned models see grasps in is the cell's world, where they trained
     np.testing.assert_allclose(load_task_frame(path), transform, atol=1e-9)
+    # in process, without the file, the same surface and frame
+    in_process, frame = placed_surface(transform)
+    np.testing.assert_allclose(in_process.point, surface.point, atol=1e-9)
+    np.testing.assert_allclose(in_process.normal, surface.normal, atol=1e-9)
+    np.testing.assert_allclose(frame, load_task_frame(path), atol=1e-9)
     # the shipped file is the world at the origin
     np.testing.assert_allclose(load_task_frame(calibration_path()), np.eye(4), atol=1e-12)
     origin = load_surface(placed_calibration(np.eye(4), tmp_path / 'origin.yaml'))

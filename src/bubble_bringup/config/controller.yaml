@@ -14,14 +14,15 @@
     pivoting_press_force: 5.0 # N: pivoting's goal wrench from the table
     drawing_press_force: 2.0  # N: drawing's goal wrench from the board
     lift_weight: 100.0        # per m^2 of predicted lift-off (0: no penalty)
-    goal_tolerance_deg: 4.0   # pivoting: hold while the estimate is this close to the goal
     device: auto              # CUDA where torch can use it, else cpu; or cpu, cuda, cuda:N
-    mode: blocking            # one action per settled observation; or periodic
     rate: 10.0                # periodic mode, Hz
-    max_input_age: 1.0        # s: no motion while an input is older
     max_steps: 0              # stop after this many actions; 0: never
     calibration_file: ''      # camera extrinsics and surface; empty: the shipped calibration.yaml
     episode_file: ''          # e.g. /var/tmp/controller_episode.json: a restart goes on with it
+    mode: blocking            # one action per settled observation; or periodic
+    max_input_age: 1.0        # s: no motion while an input is older
+    goal_tolerance_deg: 4.0   # pivoting: hold while the estimate is this close to the goal
+    lost_imprint_cap: true    # imprint lost: act on the latest estimate, the grip kept from opening
     num_samples: 100          # N
     horizon: 2                # T
     lambda: 0.0001            # the paper's 0.01 weighs our m^2 costs all the same

@@ -13,7 +13,10 @@ import tempfile
 from bubble_experiments.cell_perception import checkpoint_path
 from bubble_mppi.controller import ControllerParams, PREDICTED_POSES, WIDTH_NOMINALS
 from bubble_mppi.costs import GOALS
+from bubble_mppi.step_decision import StepSettings
+from bubble_msgs_py.parameters import dataclass_to_parameters
 from bubble_perception.icp import IcpParams
+from bubble_sim.placement import EXPERIMENT_PLACEMENT
 import torch
 from tqdm import tqdm
 
@@ -123,6 +126,39 @@ def perception_settings(args):
     return {'icp_start_noise': math.radians(args.icp_start_noise),
             'icp_min_axis_ratio': args.icp_axis_ratio,
             'lost_imprint_cap': args.lost_imprint_cap}
+
+
+def node_parameters(task, params, goal, perception):
+    """Return {node: {parameter: value}}: what the cell's nodes take to run as an experiment.
+
+    `params`: the `ControllerParams`; `goal`: `goal_settings`; `perception`:
+    `perception_settings`. The controller's `model` and `checkpoint` are each method's.
+    """
+    step = StepSettings(lost_imprint_cap=perception['lost_imprint_cap'])
+    return {'controller': {'task': task, f'{task}_press_force': goal['force'],
+                           'lift_weight': goal['lift_weight'],
+                           **dataclass_to_parameters(step), **dataclass_to_parameters(params)},
+            'pose_estimator': {'start_noise_deg': math.degrees(perception['icp_start_noise']),
+                               'min_axis_ratio': perception['icp_min_axis_ratio']}}
+
+
+def add_placement_arguments(parser):
+    """Add where the simulated cell stands in base_link (bubble_sim.placement).
+
+    `--table-height M` and `--base-yaw-deg D`, by default `EXPERIMENT_PLACEMENT`, not the
+    origin: every node of the cell then works in a base frame that is not the world's.
+    """
+    height, yaw = EXPERIMENT_PLACEMENT
+    parser.add_argument('--table-height', type=float, default=height, metavar='M',
+                        help=f"the table top's z in base_link (m; default {height:g})")
+    parser.add_argument('--base-yaw-deg', type=float, default=yaw, metavar='D',
+                        help=f'the base turned about z against the grasp plane (deg; default '
+                             f'{yaw:g})')
+
+
+def placement_settings(args):
+    """Return `CellConfig`'s placement fields {name: value} of `add_placement_arguments`."""
+    return {'table_height': args.table_height, 'base_yaw_deg': args.base_yaw_deg}
 
 
 def add_goal_arguments(parser, task):

@@ -30,17 +30,18 @@ import json
 from pathlib import Path
 import time
 
-from bubble_experiments.cell_perception import CellPerception
+from bubble_experiments.cell_perception import CellPerception, HarnessStep
 from bubble_experiments.cli import (add_checkpoints_argument, add_goal_arguments,
                                     add_jobs_argument, add_perception_arguments,
-                                    add_sampling_arguments, checkpoint_record, goal_settings,
-                                    parse_args, perception_settings, run_all,
-                                    sampling_params)
+                                    add_placement_arguments, add_sampling_arguments,
+                                    checkpoint_record, goal_settings, node_parameters,
+                                    parse_args, perception_settings, placement_settings,
+                                    run_all, sampling_params)
 from bubble_experiments.report import breakdown, figure, print_breakdown, print_table, summary
-from bubble_mppi.costs import make_goal
 from bubble_mppi.drawing_evaluation import DrawingEvaluationError, evaluate_drawing
 from bubble_mppi.evaluation import DRAWING_BREAKDOWN, drawing_breakdown
 from bubble_mppi.pseudo_random import PseudoRandomPolicy
+from bubble_mppi.step_decision import core_action
 from bubble_msgs_py.pose import tool_angle
 from bubble_sim.cell import CellConfig, SimulatedCell
 from bubble_sim.tools import TOOLS
@@ -52,37 +53,49 @@ SMOKE = {'runs': 1, 'tools': ['marker_15', 'spatula'], 'methods': ['membrane', '
 
 
 def run_trial(method, tool_id, seed, params, actions, line, goal=None, checkpoints=None,
-              perception=None):
+              perception=None, placement=None):
     """Return the result dict of one drawing.
 
     `goal`: the goal's settings (`goal_settings`); `checkpoints`: the folder of the methods'
     checkpoints, None for the shipped ones; `perception`: `CellPerception`'s settings
-    (`perception_settings`), defaults if None.
+    (`perception_settings`), defaults if None; `placement`: where the cell stands
+    (`placement_settings`), at the origin if None.
     """
-    cell = SimulatedCell(CellConfig(task='drawing', tool_id=tool_id), seed=seed)
+    cell = SimulatedCell(CellConfig(task='drawing', tool_id=tool_id, **(placement or {})),
+                         seed=seed)
     perception = CellPerception(cell, seed, **(perception or {}))
     if method == 'pseudo_random':
         policy = PseudoRandomPolicy(cell.space, 'drawing', seed)
     else:
-        controller = perception.controller(method, make_goal('drawing', **(goal or {})),
+        controller = perception.controller(method, perception.goal('drawing', **(goal or {})),
                                            params, checkpoints)
+    step = HarnessStep('drawing', perception.step_settings,
+                       method != 'pseudo_random' and controller.model.uses_tactile)
     cell.run_until_settled()
     tip = cell.mechanics.lowest_point(cell.state, cell.result.deflection)
     start, end = (float(tip[0]), float(tip[1])), (float(tip[0]), float(tip[1]) + line)
     lifted = 0  # actions after which the nib did not touch the board
+    stopped = None  # why the controller sent no action, if it stopped
     for _ in range(actions):
         if not cell.state.in_grasp:
             break
-        frame, observation, pose = perception.observe()
+        decision = step.observe(perception)
+        if not decision.act:  # no estimate to act on
+            stopped = decision.reason
+            break
         if method == 'pseudo_random':
             tip_now = cell.mechanics.lowest_point(cell.state, cell.result.deflection)
-            action = policy.act(observation.width, tool_angle(pose), float(tip_now[2]))
+            action = policy.act(step.latest['width'], tool_angle(decision.pose),
+                                float(tip_now[2]))
         else:
-            action = controller.command(frame.tactile.numpy(), observation.wrench,
-                                        observation.grasp_pose, pose, observation.width,
-                                        pose_current=perception.pose_current)
+            action = core_action(controller, cell.space, step.latest, decision)
+            if action is None:
+                stopped = 'non-finite action not sent'
+                break
         cell.command(action)
+        step.commanded()
         cell.run_until_settled()
+        step.settled()
         lifted += not cell.result.in_contact
     try:
         result = evaluate_drawing(cell.render_board(), start, end)
@@ -92,14 +105,15 @@ def run_trial(method, tool_id, seed, params, actions, line, goal=None, checkpoin
     return {'method': method, 'tool': tool_id, 'split': TOOLS[tool_id].split, 'seed': seed,
             'score': score, 'coverage': coverage, 'in_grasp': bool(cell.state.in_grasp),
             'line': [start, end], 'error': error, 'lifted_actions': lifted,
+            'stopped': stopped,
             'breakdown': drawing_breakdown(cell.state.in_grasp, lifted, coverage)}
 
 
 def run_planned(method, tool_id, run, seed, params, actions, line, goal, checkpoints,
-                perception):
+                perception, placement):
     """Return `run_trial`'s result of run `run` of a tool (its seed)."""
     return run_trial(method, tool_id, seed + run, params, actions, line, goal, checkpoints,
-                     perception)
+                     perception, placement)
 
 
 def main(argv=None):
@@ -111,6 +125,7 @@ def main(argv=None):
     parser.add_argument('--line', type=float, default=0.15, help='evaluation line (m)')
     add_sampling_arguments(parser)
     add_perception_arguments(parser)
+    add_placement_arguments(parser)
     parser.add_argument('--seed', type=int, default=0)
     parser.add_argument('--out', type=Path, default=Path('data/drawing'))
     add_goal_arguments(parser, 'drawing')
@@ -122,9 +137,10 @@ def main(argv=None):
     checkpoints = checkpoint_record('drawing', args.methods, args.checkpoints)
     start = time.monotonic()
     goal, perception = goal_settings(args), perception_settings(args)
+    placement = placement_settings(args)
     run = partial(run_planned, seed=args.seed, params=params, actions=args.actions,
                   line=args.line, goal=goal, checkpoints=args.checkpoints,
-                  perception=perception)
+                  perception=perception, placement=placement)
     results = run_all('drawing', run, args.methods, args.tools, args.runs, args.jobs)
     args.out.mkdir(parents=True, exist_ok=True)
     scores, coverage = summary(results, 'score'), summary(results, 'coverage')
@@ -132,7 +148,8 @@ def main(argv=None):
     (args.out / 'results.json').write_text(json.dumps(
         {'args': {k: str(v) for k, v in vars(args).items()},
          'params': dataclasses.asdict(params), 'goal': goal,
-         'perception': perception, 'checkpoints': checkpoints,
+         'perception': perception, 'placement': placement, 'checkpoints': checkpoints,
+         'node_parameters': node_parameters('drawing', params, goal, perception),
          'score': scores,
          'coverage': coverage,
          'breakdown': ended, 'results': results}, indent=2))

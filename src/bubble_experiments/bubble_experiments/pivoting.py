@@ -29,18 +29,19 @@ import math
 from pathlib import Path
 import time
 
-from bubble_experiments.cell_perception import CellPerception
+from bubble_experiments.cell_perception import CellPerception, HarnessStep
 from bubble_experiments.cli import (add_checkpoints_argument, add_goal_arguments,
                                     add_jobs_argument, add_perception_arguments,
-                                    add_sampling_arguments, checkpoint_record, goal_settings,
-                                    parse_args, perception_settings, run_all,
-                                    sampling_params)
+                                    add_placement_arguments, add_sampling_arguments,
+                                    checkpoint_record, goal_settings, node_parameters,
+                                    parse_args, perception_settings, placement_settings,
+                                    run_all, sampling_params)
 from bubble_experiments.report import (breakdown, figure, print_breakdown, print_table,
                                        print_turns, summary, turns)
-from bubble_mppi.costs import make_goal
 from bubble_mppi.evaluation import (MAX_ACTIONS, PIVOTING_BREAKDOWN, pivoting_breakdown,
                                     pivoting_outcome, pivoting_score, pivoting_trials)
 from bubble_mppi.pseudo_random import PseudoRandomPolicy
+from bubble_mppi.step_decision import core_action
 from bubble_msgs_py.pose import tool_angle
 from bubble_sim.cell import CellConfig, SimulatedCell
 from bubble_sim.tools import TOOLS
@@ -52,49 +53,62 @@ SMOKE = {'runs': 1, 'tools': ['marker_20', 'spatula'], 'methods': ['membrane', '
 
 
 def run_trial(method, tool_id, trial, seed, params, max_actions=MAX_ACTIONS, goal=None,
-              checkpoints=None, perception=None):
+              checkpoints=None, perception=None, placement=None):
     """Return the result dict of one execution (at most `max_actions` actions).
 
     `goal`: the goal's settings other than the angle (`goal_settings`), defaults if None;
     `checkpoints`: the folder of the methods' checkpoints, None for the shipped ones;
-    `perception`: `CellPerception`'s settings (`perception_settings`), defaults if None.
+    `perception`: `CellPerception`'s settings (`perception_settings`), defaults if None;
+    `placement`: where the cell stands (`placement_settings`), at the origin if None.
     """
     cell = SimulatedCell(CellConfig(task='pivoting', tool_id=tool_id,
                                     initial_angle=math.radians(trial.start_deg),
-                                    initial_grasp_angle=math.radians(trial.grasp_deg)),
+                                    initial_grasp_angle=math.radians(trial.grasp_deg),
+                                    **(placement or {})),
                          seed=seed)
     perception = CellPerception(cell, seed, **(perception or {}))
     if method == 'pseudo_random':
         policy = PseudoRandomPolicy(cell.space, 'pivoting', seed)
     else:
         controller = perception.controller(
-            method, make_goal('pivoting', math.radians(trial.goal_deg), **(goal or {})),
+            method, perception.goal('pivoting', math.radians(trial.goal_deg), **(goal or {})),
             params, checkpoints)
+    step = HarnessStep('pivoting', perception.step_settings,
+                       method != 'pseudo_random' and controller.model.uses_tactile)
     cell.run_until_settled()
     stable, actions = math.degrees(cell.tool_angle), 0
-    # per action: the action, the estimated angle before it, the model's prediction after
-    # it (None for the pseudo-random policy), the true angles before and after it (deg)
+    # per action: the action, the estimated angle before it and whether it was that
+    # observation's, the model's prediction after it (None for the pseudo-random policy),
+    # the true angles before and after it (deg)
     trace = []
     outcome = pivoting_outcome(trial.start_deg, trial.goal_deg, stable, True)
+    held = False
     while outcome is None and actions < max_actions:
-        frame, observation, pose = perception.observe()
-        predicted = None
+        decision = step.observe(perception, math.radians(trial.goal_deg))
+        if not decision.act:  # at the goal by the estimate, or no estimate to act on
+            held, outcome = decision.hold, decision.reason
+            break
+        pose, predicted = decision.pose, None
         if method == 'pseudo_random':
-            action = policy.act(observation.width, tool_angle(pose))
+            action = policy.act(step.latest['width'], tool_angle(pose))
         else:
-            action = controller.command(frame.tactile.numpy(), observation.wrench,
-                                        observation.grasp_pose, pose, observation.width,
-                                        pose_current=perception.pose_current)
+            action = core_action(controller, cell.space, step.latest, decision)
+            if action is None:
+                outcome = 'non-finite action not sent'
+                break
             if math.isfinite(controller.predicted_angle):  # NaN: no finite rollout
                 predicted = math.degrees(controller.predicted_angle)
         before = stable
         cell.command(action)
+        step.commanded()
         cell.run_until_settled()
+        step.settled()
         actions += 1
         if cell.state.in_grasp:
             stable = math.degrees(cell.tool_angle)
         trace.append({'action': [float(v) for v in action],
-                      'estimated_deg': math.degrees(tool_angle(pose)), 'predicted_deg': predicted,
+                      'estimated_deg': math.degrees(tool_angle(pose)),
+                      'pose_current': decision.pose_current, 'predicted_deg': predicted,
                       'true_before_deg': before, 'true_deg': stable,
                       'in_grasp': bool(cell.state.in_grasp),
                       'on_table': bool(cell.result.in_contact)})
@@ -105,14 +119,14 @@ def run_trial(method, tool_id, trial, seed, params, max_actions=MAX_ACTIONS, goa
             'outcome': outcome or 'out of actions', 'actions': actions, 'trace': trace,
             'breakdown': pivoting_breakdown(trial.start_deg, trial.goal_deg, stable,
                                             cell.state.in_grasp,
-                                            bool(cell.result.in_contact))}
+                                            bool(cell.result.in_contact), held)}
 
 
 def run_planned(method, tool_id, run, trials, seed, params, max_actions, goal, checkpoints,
-                perception):
+                perception, placement):
     """Return `run_trial`'s result of run `run` of a tool (its trial, its seed)."""
     return run_trial(method, tool_id, trials[tool_id][run], seed + run, params, max_actions,
-                     goal, checkpoints, perception)
+                     goal, checkpoints, perception, placement)
 
 
 def main(argv=None):
@@ -122,6 +136,7 @@ def main(argv=None):
     parser.add_argument('--methods', nargs='+', default=list(METHODS), choices=METHODS)
     add_sampling_arguments(parser)
     add_perception_arguments(parser)
+    add_placement_arguments(parser)
     parser.add_argument('--max-actions', type=int, default=MAX_ACTIONS,
                         help='actions per execution at most')
     parser.add_argument('--seed', type=int, default=0)
@@ -137,9 +152,10 @@ def main(argv=None):
     trials = {tool_id: pivoting_trials(args.runs, args.seed + sorted(TOOLS).index(tool_id))
               for tool_id in args.tools}  # the same trials for every method
     goal, perception = goal_settings(args), perception_settings(args)
+    placement = placement_settings(args)
     run = partial(run_planned, trials=trials, seed=args.seed, params=params,
                   max_actions=args.max_actions, goal=goal, checkpoints=args.checkpoints,
-                  perception=perception)
+                  perception=perception, placement=placement)
     results = run_all('pivoting', run, args.methods, args.tools, args.runs, args.jobs)
     args.out.mkdir(parents=True, exist_ok=True)
     table, ended = summary(results), breakdown(results, PIVOTING_BREAKDOWN)
@@ -147,7 +163,8 @@ def main(argv=None):
     (args.out / 'results.json').write_text(json.dumps(
         {'runs': args.runs, 'tools': args.tools, 'seed': args.seed,
          'params': dataclasses.asdict(params), 'goal': goal,
-         'perception': perception, 'checkpoints': checkpoints,
+         'perception': perception, 'placement': placement, 'checkpoints': checkpoints,
+         'node_parameters': node_parameters('pivoting', params, goal, perception),
          'max_actions': args.max_actions,
          'smoke': args.smoke, 'summary': table,
          'breakdown': ended, 'turns': turned, 'results': results}, indent=2))

@@ -196,7 +196,9 @@ class MembraneController:
 
     def __init__(self, model, tool_points, space, goal, signature=None,
                  params=ControllerParams(), device='cpu', cache_dir=None, task_frame=None):
-        self.task_from_base = None if task_frame is None else invert_transform(task_frame)
+        # the base frame itself (at the origin of a cell): nothing to move
+        at_base = task_frame is None or np.allclose(task_frame, np.eye(4), atol=1e-12)
+        self.task_from_base = None if at_base else invert_transform(task_frame)
         self.model, self.goal, self.params = model, self._in_task_frame(goal), params
         self.device = device = resolve_device(device)
         self.points = torch.as_tensor(np.asarray(tool_points), dtype=torch.float32,

@@ -19,21 +19,23 @@ missing), `activate` starts commanding, `deactivate` holds, `cleanup` forgets wh
 loaded (`ros2 lifecycle set /controller configure`, then `activate`). Inputs are received and
 /diagnostics published in every state; `autostart` configures and activates at start-up.
 
-Modes: `blocking` (default, as on the real cell): one action per settled observation, i.e.
-after each command it waits until grasp pose, width and wrench are still and a tactile
-signature and a tool pose estimate newer than that arrive; `periodic`: one action every
-1/`rate` seconds. No motion while any input it needs is older than `max_input_age` (by
-arrival time); every command is clamped to the task's action space and a non-finite one
-is never sent. Pivoting holds, sending nothing and saying why on /diagnostics, while the
-estimated tool angle is within `goal_tolerance_deg` of the goal (bubble_mppi.goal_hold).
-With `episode_file` set, a restarted controller goes on with the episode
-(goal and width band) instead of starting a new one.
+When it acts, and on which estimate, is the step decision the experiments share
+(bubble_mppi.step_decision): `blocking` (default, as on the real cell), one action per
+settled observation, i.e. after each command it waits until grasp pose, width and wrench
+are still and a tactile signature and a tool pose estimate newer than that arrive, or an
+imprint (/tactile/imprint) too small for a pose, when it acts on the latest estimate with
+the grip kept from opening (`lost_imprint_cap`); `periodic`: one action every 1/`rate`
+seconds. No motion while any input it needs is older than `max_input_age` (by arrival
+time); every command is clamped to the task's action space and a non-finite one is never
+sent. Pivoting holds, sending nothing and saying why on /diagnostics, while the estimated
+tool angle is within `goal_tolerance_deg` of the goal (bubble_mppi.goal_hold). With
+`episode_file` set, a restarted controller goes on with the episode (goal and width band,
+bubble_mppi.episode_store) instead of starting a new one.
 """
 
 from dataclasses import dataclass, field
 import json
 import math
-import os
 import time
 
 from bubble_dynamics.checkpoint import CheckpointError, load_checkpoint, shipped_checkpoint
@@ -41,8 +43,9 @@ from bubble_dynamics.collection import SettleDetector
 from bubble_mppi.controller import ControllerParams, MembraneController, reads_out
 from bubble_mppi.costs import (DRAWING_PRESS_FORCE, LIFT_OFF_WEIGHT, make_goal,
                                PIVOTING_PRESS_FORCE)
-from bubble_mppi.goal_hold import DEFAULT_TOLERANCE_DEG, goal_hold
+from bubble_mppi.episode_store import EpisodeError, EpisodeStore
 from bubble_mppi.pseudo_random import PseudoRandomPolicy
+from bubble_mppi.step_decision import core_action, StepDecision, StepSettings
 from bubble_msgs_py import contract
 from bubble_msgs_py.action import action_to_commands
 from bubble_msgs_py.action_space import (action_space, DEFAULT_ALPHA_IMPEDANCE_M,
@@ -95,18 +98,10 @@ class ControllerNodeSettings:
         "drawing: the goal wrench's force from the board (N)", (0.0, 100.0)))
     lift_weight: float = field(default=LIFT_OFF_WEIGHT, metadata=parameter(
         'the lift-off penalty per m^2 of predicted lift (0: none)', (0.0, 1e9)))
-    goal_tolerance_deg: float = field(default=DEFAULT_TOLERANCE_DEG, metadata=parameter(
-        'pivoting: hold, sending nothing, while the estimated tool angle is within this of '
-        'the goal (deg; 0: never hold)', (0.0, 180.0)))
     device: str = field(default='auto', metadata=parameter(DEVICE_DESCRIPTION,
                                                            pattern=DEVICE_PATTERN))
-    mode: str = field(default='blocking', metadata=parameter(
-        "'blocking' (one action per settled observation) or 'periodic'",
-        choices=('blocking', 'periodic')))
     rate: float = field(default=10.0, metadata=parameter(
         'periodic mode: actions per second', (0.01, 1000.0)))
-    max_input_age: float = field(default=1.0, metadata=parameter(
-        'seconds; no motion while an input is older', (0.0, 3600.0)))
     max_steps: int = field(default=0, metadata=parameter(
         'stop commanding after this many actions (0: never)', (0, 2 ** 63 - 1),
         read_only=False))
@@ -121,7 +116,7 @@ class ControllerNodeSettings:
 # every parameter of the node, declared in this order; bubble_bringup/config/controller.yaml
 # lists them
 PARAMETERS = ([AUTOSTART] + dataclass_parameters(ControllerNodeSettings)
-              + dataclass_parameters(ControllerParams))
+              + dataclass_parameters(StepSettings) + dataclass_parameters(ControllerParams))
 INPUTS = {'tactile': contract.TACTILE, 'wrench': contract.WRENCH,
           'grasp_pose': contract.GRASP_POSE, 'width': contract.GRIPPER_WIDTH,
           'tool_pose': contract.TOOL_POSE}
@@ -133,6 +128,7 @@ class ControllerNode(ManagedNode):
     Parameters are declared and inputs subscribed at construction, so that a node waiting
     to be configured already shows its parameters and an activated one can act at once;
     what the parameters point to (model, calibration, episode) is loaded by `configure`.
+    When to act, and on which estimate, is the `StepDecision`'s; this node is its wiring.
     """
 
     COMMANDS = (contract.GRIPPER_WIDTH_CMD, contract.CARTESIAN_DELTA_CMD)
@@ -148,9 +144,10 @@ class ControllerNode(ManagedNode):
             raise StartupError(f'bad parameter: {err}') from None
         self.get_logger().info(f'torch device: {describe_device(self.device)} '
                                f'(device {self.param("device")!r})')
-        self.episode_file = self.param('episode_file')
         self.health = InputHealth()
-        self.latest, self.arrival = {}, {}
+        self.step_settings = dataclass_from_parameters(StepSettings, self.param)
+        # the tactile signature needed until configure knows the model
+        self.decision = StepDecision(self.task, self.step_settings)
         # stamped inputs: only the newest message is used (a late or reordered one is
         # not), and a clock that jumps back is followed; arrival times judge staleness
         self.stamp_guards = {key: StampGuard(self.param('max_input_age') * 1e9)
@@ -159,10 +156,11 @@ class ControllerNode(ManagedNode):
         self._forget_configuration()
         self.steps, self.timings, self.holding = 0, {}, None
         self.settle = SettleDetector()
-        self.last_command_stamp, self._settled_at = None, None
+        self.last_command_stamp = None
         for key, topic in INPUTS.items():
             self._subscribe(topic, f'bad {key}',
                             lambda msg, value, k=key: self._on_input(k, msg, value))
+        self._subscribe(contract.IMPRINT, 'bad imprint', self._on_imprint)
         self._subscribe(contract.TOOL_MODEL, 'bad tool model', self._on_model)
         self._subscribe(contract.CONTROLLER_GOAL, 'bad goal', self._on_goal)
         for side in contract.SIDES:
@@ -173,14 +171,14 @@ class ControllerNode(ManagedNode):
         self.pub = contract_publishers(self, [contract.DIAGNOSTICS])
         self.step_pub = self.create_publisher(String, contract.CONTROLLER_STEP.name,
                                               to_rclpy(contract.CONTROLLER_STEP.qos))
-        period = 1.0 / self.param('rate') if self.param('mode') == 'periodic' else 0.05
-        self.create_timer(period, self._tick)
+        periodic = self.step_settings.mode == 'periodic'
+        self.create_timer(1.0 / self.param('rate') if periodic else 0.05, self._tick)
         self.create_timer(1.0, self._publish_diagnostics)
 
     def _forget_configuration(self):
         """Drop what `configure_node` loaded: unconfigured again."""
         self.space, self.model, self.calibration, self.params = None, None, None, None
-        self.random, self.core, self.episode, self.start_width = None, None, None, None
+        self.random, self.core, self.episodes, self.start_width = None, None, None, None
 
     # lifecycle
 
@@ -213,10 +211,13 @@ class ControllerNode(ManagedNode):
             raise StartupError(f"predicted_pose 'readout': {path} has no trained pose "
                                "readout; retrain it with `train` or set predicted_pose 'icp'")
         self.random = PseudoRandomPolicy(self.space, self.task, self.param('seed'))
-        # m, the episode's first measured width (width_band): the anchor a restarted
-        # controller must keep, or each restart may open the grip by up to the band's
-        # upper part, and after a few restarts no imprint is left to estimate a pose from
-        self.episode = self._load_episode()  # (goal angle, anchor) saved, or None
+        self.decision.needs_tactile(model is not None and model.uses_tactile)
+        self.episodes = EpisodeStore(self.param('episode_file'),
+                                     (float(space.low[0]), float(space.high[0])))
+        try:
+            self.episodes.load()
+        except EpisodeError as err:
+            self.health.drop(self.get_logger(), 'unreadable episode file', err)
         self.start_width = self._saved_anchor(self.goal_angle)
         self.core = None
         for topic in self.COMMANDS:
@@ -226,7 +227,8 @@ class ControllerNode(ManagedNode):
     def activate_node(self):
         # a fresh step: act on the inputs as they are now, not on a plan or a wait for
         # settling left from before a deactivation (the cell may have been moved since)
-        self.last_command_stamp, self._settled_at = None, None
+        self.last_command_stamp = None
+        self.decision.reset()
         if self.core is not None:
             self.core.reset_plan()
         self.get_logger().info('active: commanding')
@@ -260,10 +262,14 @@ class ControllerNode(ManagedNode):
                                     'stamped before the newest one')
         if order == 'jump' and self.health.report(f'clock jump on {key}'):
             self.get_logger().warning(f'{key}: the clock jumped back; going on from it')
-        self.latest[key], self.arrival[key] = value, time.monotonic()
-        if key == 'wrench' and {'grasp_pose', 'width'} <= self.latest.keys():
+        self.decision.received(key, time.monotonic(), value)
+        latest = self.decision.latest
+        if key == 'wrench' and {'grasp_pose', 'width'} <= latest.keys():
             stamp = self.get_clock().now().nanoseconds
-            self.settle.add(stamp, self.latest['grasp_pose'], self.latest['width'], value)
+            self.settle.add(stamp, latest['grasp_pose'], latest['width'], value)
+
+    def _on_imprint(self, msg, points):
+        self.decision.imprint(time.monotonic(), len(points))
 
     def _on_model(self, msg, points):
         if self.model_points is None or not np.array_equal(points, self.model_points):
@@ -294,48 +300,13 @@ class ControllerNode(ManagedNode):
             self.intrinsics[side] = intrinsics
             self.core = None
 
-    # the episode across restarts
-
-    def _load_episode(self):
-        """Return the (goal angle rad, width-band anchor m) saved in episode_file, or None."""
-        if not self.episode_file or not os.path.exists(self.episode_file):
-            return None
-        try:
-            with open(self.episode_file) as stream:
-                saved = json.load(stream)
-            goal, width = float(saved['goal_angle_rad']), float(saved['start_width_m'])
-        except (OSError, ValueError, KeyError, TypeError) as err:
-            self.health.drop(self.get_logger(), 'unreadable episode file',
-                             f'{self.episode_file}: {err}')
-            return None
-        if not self.space.low[0] <= width <= self.space.high[0]:
-            self.health.drop(self.get_logger(), 'unreadable episode file',
-                             f'{self.episode_file}: width {width} m is outside the action '
-                             'space')
-            return None
-        return goal, width
-
     def _saved_anchor(self, goal_angle):
         """Return the saved episode's anchor if it was toward `goal_angle`, else None."""
-        if self.episode is None or self.episode[0] != goal_angle:
-            return None
-        self.get_logger().info(f'episode from {self.episode_file}: width band anchored at '
-                               f'{1e3 * self.episode[1]:.1f} mm')
-        return self.episode[1]
-
-    def _save_episode(self):
-        if not self.episode_file:
-            return
-        self.episode = (self.goal_angle, self.start_width)
-        temporary = f'{self.episode_file}.tmp'
-        try:
-            with open(temporary, 'w') as stream:
-                json.dump({'goal_angle_rad': self.goal_angle, 'start_width_m': self.start_width},
-                          stream)
-            os.replace(temporary, self.episode_file)  # never a half-written file
-        except OSError as err:
-            self.health.drop(self.get_logger(), 'episode not saved',
-                             f'{self.episode_file}: {err}')
+        anchor = self.episodes.anchor(goal_angle)
+        if anchor is not None:
+            self.get_logger().info(f'episode from {self.episodes.path}: width band anchored '
+                                   f'at {1e3 * anchor:.1f} mm')
+        return anchor
 
     # control
 
@@ -368,94 +339,82 @@ class ControllerNode(ManagedNode):
                                f'T={self.params.horizon}')
         return None
 
-    def _stale(self):
-        """Return the names of needed inputs missing or older than max_input_age."""
-        needed = ['wrench', 'grasp_pose', 'width', 'tool_pose']
-        if self.model is not None and self.model.uses_tactile:
-            needed.append('tactile')
-        now, limit = time.monotonic(), self.param('max_input_age')
-        return [k for k in needed if now - self.arrival.get(k, -math.inf) > limit]
-
     def _tick(self):
         if not self.is_active():
             return  # only an activated controller commands
         if self.param('max_steps') and self.steps >= self.param('max_steps'):
             return
-        stale = self._stale()
-        if stale:
-            self.health.report('stale input: ' + ', '.join(stale))
-            return
-        if self.param('mode') == 'blocking' and self.last_command_stamp is not None:
-            # one action per settled observation: still since the command, and a tactile
-            # signature and a tool pose estimate that arrived after the cell settled (the
-            # estimate comes a stage later: under load, the one before came from a frame
-            # of the motion)
-            if self._settled_at is None:
-                if not self.settle.settled_since(self.last_command_stamp):
-                    return
-                self._settled_at = time.monotonic()
-            if any(self.arrival.get(key, 0.0) <= self._settled_at
-                   for key in ('tactile', 'tool_pose')):
-                return
-        if self._hold_at_goal():
+        now = time.monotonic()
+        if self.decision.waiting_to_settle and self.settle.settled_since(
+                self.last_command_stamp):
+            self.decision.settled(now)
+        decision = self.decision.decide(now, self.goal_angle)
+        self._log_hold(decision)
+        if not decision.act:
+            if decision.reason and not decision.hold:
+                self.health.report(decision.reason)
             return
         if self.core is None and self.kind != 'pseudo_random':
             reason = self._build_core()
             if reason:
                 self.health.report(reason)
                 return
-        self._act()
+        self._act(decision)
 
-    def _hold_at_goal(self):
-        """Return True while the estimate is at the goal (bubble_mppi.goal_hold); log changes."""
-        reason = goal_hold(self.task, tool_angle(self.latest['tool_pose']), self.goal_angle,
-                           self.param('goal_tolerance_deg'))
-        if (reason is None) != (self.holding is None):  # logged as it starts and ends
+    def _log_hold(self, decision):
+        """Keep why it holds at the goal (bubble_mppi.goal_hold); log it as it starts and ends."""
+        if not (decision.hold or decision.act):
+            return  # waiting: the hold is judged once the step decides
+        holding = self.decision.holding if decision.hold else None
+        if (holding is None) != (self.holding is None):
             self.get_logger().info(
-                f'holding, {reason}' if reason else
+                decision.reason if holding else
                 'acting again: the estimated angle left the goal tolerance')
-        self.holding = reason
-        return reason is not None
+        self.holding = holding
 
-    def _act(self):
-        latest = self.latest
-        estimate = latest['tool_pose']
+    def _act(self, decision):
+        latest = self.decision.latest
         predicted = math.nan
         if self.kind == 'pseudo_random':
-            action, timings = self.random.act(latest['width'], tool_angle(estimate)), {}
+            action = self.space.clamp(self.random.act(latest['width'],
+                                                      tool_angle(decision.pose)))
+            timings = {}
         else:
-            action = self.core.command(latest.get('tactile'), latest['wrench'],
-                                       latest['grasp_pose'], estimate, latest['width'])
+            action = core_action(self.core, self.space, latest, decision)
             if self.start_width != self.core.start_width:
                 self.start_width = self.core.start_width
-                self._save_episode()
+                try:
+                    self.episodes.save(self.goal_angle, self.start_width)
+                except EpisodeError as err:
+                    self.health.drop(self.get_logger(), 'episode not saved', err)
             timings = self.core.timings
             predicted = self.core.predicted_angle
-        if not np.all(np.isfinite(action)):
+        if action is None or not np.all(np.isfinite(action)):
             self.health.report('non-finite action not sent')
             return
-        action = self.space.clamp(action)
         width, delta = action_to_commands(action, self.get_clock().now().nanoseconds)
         self.pub[contract.GRIPPER_WIDTH_CMD.name].publish(width)
         self.pub[contract.CARTESIAN_DELTA_CMD.name].publish(delta)
         self.last_command_stamp = self.get_clock().now().nanoseconds
-        self._settled_at = None
+        self.decision.commanded(time.monotonic())
         self.steps += 1
         self.timings = {k.replace('_s', '_ms'): v * 1e3 for k, v in timings.items()}
-        angle = math.degrees(tool_angle(estimate))
+        angle = math.degrees(tool_angle(decision.pose))
         record = {'step': self.steps, 'action': [round(float(a), 5) for a in action],
-                  'estimated_angle_deg': round(angle, 2), **self.timings}
+                  'estimated_angle_deg': round(angle, 2),
+                  'pose_current': decision.pose_current, **self.timings}
         if math.isfinite(predicted):  # JSON has no NaN
             record['predicted_angle_deg'] = round(math.degrees(predicted), 2)
         self.step_pub.publish(String(data=json.dumps(record)))
         self.get_logger().info(
             f'step {self.steps}: action {np.round(action, 4).tolist()}, estimated angle '
-            f'{angle:.1f} deg (goal {math.degrees(self.goal_angle):.1f}), '
+            f'{angle:.1f} deg (goal {math.degrees(self.goal_angle):.1f})'
+            f'{"" if decision.pose_current else ", imprint lost: the grip kept from opening"}, '
             f'{self.timings.get("total_ms", 0.0):.0f} ms')
 
     def _publish_diagnostics(self):
         state = self.lifecycle_state()
-        stale = self._stale()
+        stale = self.decision.stale(time.monotonic())
         if state != 'active':
             level, message = OK, state  # holding as asked: not a fault
         else:

@@ -64,18 +64,21 @@ def pivoting_outcome(start_deg, goal_deg, angle_deg, in_grasp):
 
 
 # Why a run ended as it did, in the order a run is put in the first that applies:
-# success; the tool out of the grasp; past the goal; off the table at the end; the tool's
-# angle never changed (by less than `STILL_DEG`); the actions ran out.
-PIVOTING_BREAKDOWN = ('success', 'slip', 'overshoot', 'lift-off', 'never moved',
-                      'out of actions')
+# success; the tool out of the grasp; past the goal; the controller holding at the goal,
+# its estimate within the tolerance and the true angle not (bubble_mppi.goal_hold); off
+# the table at the end; the tool's angle never changed (by less than `STILL_DEG`); the
+# actions ran out.
+PIVOTING_BREAKDOWN = ('success', 'slip', 'overshoot', 'held off the goal', 'lift-off',
+                      'never moved', 'out of actions')
 STILL_DEG = 1.0
 
 
-def pivoting_breakdown(start_deg, goal_deg, achieved_deg, in_grasp, on_table):
+def pivoting_breakdown(start_deg, goal_deg, achieved_deg, in_grasp, on_table, held=False):
     """Return the run's entry of `PIVOTING_BREAKDOWN`.
 
     `achieved_deg`: the final (or last stable) angle; `on_table`: the tool touched the
-    table after the last action.
+    table after the last action; `held`: the run ended with the controller holding at the
+    goal.
     """
     outcome = pivoting_outcome(start_deg, goal_deg, achieved_deg, in_grasp)
     if outcome == 'success':
@@ -84,6 +87,8 @@ def pivoting_breakdown(start_deg, goal_deg, achieved_deg, in_grasp, on_table):
         return 'slip'
     if outcome == 'failure':
         return 'overshoot'
+    if held:
+        return 'held off the goal'
     if not on_table:
         return 'lift-off'
     if abs(achieved_deg - start_deg) < STILL_DEG:

@@ -79,3 +79,18 @@ def dataclass_from_parameters(settings, value):
         if info is not None:
             values[item.name] = value(info['name'] or item.name)
     return settings(**values)
+
+
+def dataclass_to_parameters(settings):
+    """Return {parameter name: value} of a settings dataclass instance's `parameter` fields.
+
+    The inverse of `dataclass_from_parameters`: what a node would be given to take these
+    settings (a tuple as a list, as ROS holds it).
+    """
+    values = {}
+    for item in fields(settings):
+        info = item.metadata.get(_KEY)
+        if info is not None:
+            value = getattr(settings, item.name)
+            values[info['name'] or item.name] = list(value) if isinstance(value, tuple) else value
+    return values

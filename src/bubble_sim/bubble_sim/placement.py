@@ -5,17 +5,25 @@ cell's `base_link` is seldom that: its table top is at some height and the base 
 against the grasp plane. `placement` is T_base_world of `table_height` (m) and
 `base_yaw_deg`; `placed_calibration` writes the calibration YAML whose base-frame entries
 (the surface, the arm limits' boxes and nominal rotation) follow the world there, which
-every node of the suite then takes as `calibration_file`. No ROS.
+every node of the suite then takes as `calibration_file`; `placed_surface` gives an
+in-process user the surface and task frame that file holds. `EXPERIMENT_PLACEMENT` is
+where the experiments stand the cell unless told otherwise: not at the origin, so that a
+frame error in anything that says "up" or "surface" shows in their results. No ROS.
 """
 
 import math
 
 from bubble_msgs_py.calibration import calibration_path, read_document
-from bubble_msgs_py.cell_limits import Surface
+from bubble_msgs_py.cell_limits import load_arm_limits, Surface, task_frame
 from bubble_msgs_py.se3 import (axis_angle_to_matrix, make_transform, matrix_to_quaternion,
                                 quaternion_to_matrix)
 import numpy as np
 import yaml
+
+
+# (table_height m, base_yaw_deg deg): the table top 5 cm above base_link, the base turned
+# 30 degrees against the grasp plane
+EXPERIMENT_PLACEMENT = (0.05, 30.0)
 
 
 def placement(table_height=0.0, base_yaw_deg=0.0):
@@ -66,3 +74,17 @@ def placed_calibration(transform, path, source=None):
         stream.write('# The simulated cell placed in base_link (bubble_sim.placement).\n')
         yaml.safe_dump(document, stream, sort_keys=False)
     return path
+
+
+def placed_surface(transform, source=None):
+    """Return (`Surface`, T_base_task (4, 4)) of a world placed at `transform` (T_base_world).
+
+    What `placed_calibration`'s file says (`load_surface`, `load_task_frame`), without the
+    file. `source` as there.
+
+    Raises:
+        CalibrationError: `source` cannot be read.
+    """
+    limits, surface = load_arm_limits(calibration_path(source))
+    surface = surface.moved(transform)
+    return surface, task_frame(surface, transform[:3, :3] @ limits.nominal_rotation)
