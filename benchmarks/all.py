@@ -37,6 +37,7 @@ BENCHMARKS = {
                                 r'^paper']),
     'arm bridge at 1 kHz': ('arm_bridge_rate.py', False,
                             [r'^wrenches checked', r'^CPU per pair', r'^keeps up']),
+    'control step in the loop': ('loop_step.py', False, [r'^isolated', r'^in the loop']),
 }
 
 

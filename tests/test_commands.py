@@ -23,6 +23,7 @@ from bubble_msgs_py.se3 import pose6_to_matrix
 from bubble_perception.icp import IcpParams
 from bubble_perception.imprint import ImprintParams
 from bubble_perception.pose_estimator_node import PARAMETERS as POSE_ESTIMATOR_PARAMETERS
+from bubble_sim.placement import EXPERIMENT_PLACEMENT
 import pytest
 import torch
 
@@ -52,6 +53,14 @@ def pivoting(tmp_path_factory):
 
 
 @pytest.fixture(scope='module')
+def pivoting_nodes(tmp_path_factory):
+    """Run the pivoting smoke's first trial through the cell's nodes: jacobian, marker_20."""
+    out = tmp_path_factory.mktemp('pivoting_nodes')
+    return out, run('-m', 'bubble_experiments.pivoting', '--smoke', '--through', 'nodes',
+                    '--tools', 'marker_20', '--methods', 'jacobian', '--out', out)
+
+
+@pytest.fixture(scope='module')
 def drawing(tmp_path_factory):
     out = tmp_path_factory.mktemp('drawing')
     return out, run('-m', 'bubble_experiments.drawing', '--smoke', '--out', out)
@@ -66,7 +75,7 @@ def test_every_benchmark_runs_at_smoke_size(benchmarks):
                                                     else 'cpu')
     names = [b['name'] for b in report['benchmarks']]
     assert names == ['conversions', 'simulator', 'perception', 'control step (table 4)',
-                     'arm bridge at 1 kHz', 'replay (sample bag)']
+                     'arm bridge at 1 kHz', 'control step in the loop', 'replay (sample bag)']
     for bench in report['benchmarks']:
         assert bench['status'] == 0 and bench['rows'], bench
         assert f'[{bench["name"]}]' in done.stdout
@@ -78,7 +87,8 @@ def test_every_benchmark_runs_at_smoke_size(benchmarks):
     assert ' fast ' in control and ' exact ' in control and ' readout ' in control
     assert 'readout against fast ICP' in control
     assert 'keeps up' in '\n'.join(report['benchmarks'][4]['rows'])
-    assert 'x real time' in '\n'.join(report['benchmarks'][5]['rows'])
+    assert 'in the loop against isolated' in '\n'.join(report['benchmarks'][5]['rows'])
+    assert 'x real time' in '\n'.join(report['benchmarks'][6]['rows'])
 
 
 @pytest.mark.skipif(torch.cuda.is_available(), reason='this machine has CUDA')
@@ -129,6 +139,28 @@ def test_pivoting_runs_at_smoke_size(pivoting):
     assert {r['breakdown'] for r in results} <= set(PIVOTING_BREAKDOWN)
     assert sum(count for method in data['breakdown'].values() for split in method.values()
                for count in split.values()) == 4
+
+
+@pytest.mark.slow
+@pytest.mark.ros
+def test_pivoting_runs_through_the_nodes_on_the_trials_it_runs_in_process(pivoting,
+                                                                          pivoting_nodes):
+    out, done = pivoting_nodes
+    data = json.loads((out / 'results.json').read_text())
+    assert data['through'] == 'nodes' and data['smoke']
+    assert data['placement'] == dict(zip(('table_height', 'base_yaw_deg'),
+                                         EXPERIMENT_PLACEMENT))
+    [result] = data['results']
+    twin = next(r for r in json.loads((pivoting[0] / 'results.json').read_text())['results']
+                if r['method'] == 'jacobian' and r['tool'] == 'marker_20')
+    assert (result['goal_deg'], result['start_deg']) == (twin['goal_deg'], twin['start_deg'])
+    assert result['through'] == 'nodes' and 1 <= result['actions'] <= 2
+    assert 0.0 <= result['score_deg'] <= 180.0 and result['breakdown'] in PIVOTING_BREAKDOWN
+    # scored from the simulated cell's truth, which moved under the nodes' commands
+    assert result['achieved_deg'] != pytest.approx(result['start_deg'], abs=0.1)
+    for step in result['trace']:
+        assert len(step['action']) == 4 and math.isfinite(step['true_before_deg'])
+    assert 'pivoting score (deg)' in done.stdout
 
 
 @pytest.mark.slow
@@ -254,12 +286,14 @@ def test_demo_runs_at_smoke_size():
 
 
 @pytest.mark.slow
-def test_results_are_written_from_existing_runs(tmp_path, benchmarks, pivoting, drawing):
+def test_results_are_written_from_existing_runs(tmp_path, benchmarks, pivoting, drawing,
+                                                pivoting_nodes):
     docs = tmp_path / 'docs'
     # --smoke: the ablations, which are not given, run at their smallest; the last of each
     # task, with every change switched off, names every option of ABLATIONS
     run('benchmarks/results.py', '--smoke', '--benchmarks', benchmarks[0], '--pivoting',
-        pivoting[0], '--drawing', drawing[0], '--ablations', tmp_path / 'ablations',
+        pivoting[0], '--drawing', drawing[0], '--pivoting-nodes', pivoting_nodes[0],
+        '--ablations', tmp_path / 'ablations',
         '--ablation', 'pivoting_paper', '--ablation', 'drawing_paper_sigma_no_lift',
         '--docs', docs)
     text = (docs / 'results.md').read_text()
@@ -273,11 +307,14 @@ def test_results_are_written_from_existing_runs(tmp_path, benchmarks, pivoting, 
     for heading in ('## Pivoting', '## Drawing', '## Benchmarks', '### perception'):
         assert heading in text
     # a row in each experiment's results table and in its breakdown of how runs ended, and
-    # in pivoting's table of predicted turns
-    for method in ('membrane', 'jacobian'):
-        assert len(re.findall(rf'^\| {method} \|', text, re.MULTILINE)) == 5
+    # in pivoting's table of predicted turns; jacobian's through the nodes too
+    for method, rows in (('membrane', 5), ('jacobian', 6)):
+        assert len(re.findall(rf'^\| {method} \|', text, re.MULTILINE)) == rows
     assert 'How the runs ended' in text and 'How the drawings ended' in text
     assert 'Turn per action' in text
+    # the through-nodes run beside its in-process twin
+    assert re.search(r'^\| jacobian \| 1 \| [\d.]+ \| [\d.]+ \(\d successes\) \| '
+                     r'[-+][\d.]+ \+- nan \| - \|$', text, re.MULTILINE), text
     # the ablations' tables: each experiment's row, then the ablation's, labelled with the
     # settings each run recorded
     assert text.count('What each change') == 2

@@ -192,7 +192,7 @@ def test_the_rollout_cost_on_the_test_device_is_the_cpu_ones(field_cache):
         controller.command(*inputs, width=now.width)  # the tool pose and width it keeps
         with torch.no_grad():
             state = controller.observe(*inputs)
-            costs[device] = controller._rollout_cost(state, actions.to(device)).cpu()
+            costs[device] = controller.rollout_cost(state, actions.to(device)).cpu()
     # the same samples through both devices' networks and ICP, float32 in another order:
     # within 2 %, or 1e-6 m^2 (a tenth of the spread of one step's costs)
     torch.testing.assert_close(costs[TEST_DEVICE], costs['cpu'], rtol=0.02, atol=1e-6)

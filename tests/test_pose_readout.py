@@ -40,7 +40,7 @@ def test_predicted_poses_turn_the_live_estimate_by_the_readout():
     actions[:, 0] = float(now.width)
     with torch.no_grad():
         state = controller.observe(tactile, now.wrench, now.grasp_pose, pose)
-        controller._rollout_cost(state, actions[:, None])
+        controller.rollout_cost(state, actions[:, None])
         model, z = controller.model, controller.z
         predicted = model.step(repeat_state(state, 16), z.expand(16, -1), actions)
         # the readout reads the wrench as the cost does, less the model's offset

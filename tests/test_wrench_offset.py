@@ -29,7 +29,7 @@ def null_rollout(perception, observation, method, offset):
         state = controller.observe(tactile, now.wrench, now.grasp_pose, pose)
         null = torch.zeros(2, 1, 4)
         null[..., 0] = float(now.width)
-        controller._rollout_cost(state, null)
+        controller.rollout_cost(state, null)
     return spy.wrench, torch.as_tensor(now.wrench, dtype=torch.float32)
 
 

@@ -18,6 +18,7 @@
   <exec_depend>std_srvs</exec_depend>
   <exec_depend>visualization_msgs</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
+  <exec_depend>python3-threadpoolctl</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
   <!-- From PyPI, pinned in the repository's requirements-cell.txt (on the cell) and
        requirements.txt (no rosdep keys): rosbags, mcap,

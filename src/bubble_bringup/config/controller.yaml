@@ -15,6 +15,7 @@
     drawing_press_force: 2.0  # N: drawing's goal wrench from the board
     lift_weight: 100.0        # per m^2 of predicted lift-off (0: no penalty)
     device: auto              # CUDA where torch can use it, else cpu; or cpu, cuda, cuda:N
+    threads: 0                # torch CPU threads; 0: torch's default, one per core
     rate: 10.0                # periodic mode, Hz
     max_steps: 0              # stop after this many actions; 0: never
     calibration_file: ''      # camera extrinsics and surface; empty: the shipped calibration.yaml

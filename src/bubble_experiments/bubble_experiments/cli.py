@@ -46,6 +46,16 @@ def add_jobs_argument(parser):
                              'not depend on it)')
 
 
+THROUGH = ('process', 'nodes')
+
+
+def add_through_argument(parser):
+    """Add `--through process|nodes`: each execution in process, or through the cell's nodes."""
+    parser.add_argument('--through', choices=THROUGH, default='process',
+                        help="'process': the in-process harness (default); 'nodes': each "
+                             "execution through the cell's nodes over DDS, one at a time")
+
+
 def add_sampling_arguments(parser):
     """Add the controller's settings (`ControllerParams`): MPPI's, the predicted pose's."""
     defaults = ControllerParams()

@@ -58,6 +58,7 @@ class LoopResult:
     goal_angle: float = math.nan
     output: str = ''
     hold: str = ''  # why the controller held before its last action, if it did
+    in_grasp: bool = None  # whether the simulated tool was in the grasp at the end
 
     @property
     def final_error(self):
@@ -197,7 +198,8 @@ class ClosedLoop:
     Args:
         sim, controller: ROS parameters of sim_cell and controller, on top of the loop's
             (the simulated cell's controller is activated at start-up: `autostart` true).
-        deformation: ROS parameters of deformation (e.g. its reference_file).
+        deformation, pose_estimator: ROS parameters of those nodes (e.g. deformation's
+            reference_file).
         controller_remaps: {topic: new topic} remappings of the controller's inputs.
         extra: {name: argv} more processes (e.g. a fault injector), started first.
         env: extra environment variables of the processes.
@@ -213,7 +215,7 @@ class ClosedLoop:
 
     def __init__(self, sim, controller, deformation=None, controller_remaps=None, extra=None,
                  echo=False, env=None, interface='contract', arm_backend='pose',
-                 arm_bridge=None):
+                 arm_bridge=None, pose_estimator=None):
         if interface not in INTERFACES:
             raise ValueError(f'interface {interface!r} is not one of {INTERFACES}')
         self.driver = interface == 'driver'
@@ -232,7 +234,8 @@ class ClosedLoop:
         overrides = cell_nodes.merge(
             cell_nodes.launch_overrides(autostart=True), cell_nodes.sim_overrides(arm_backend),
             placed,
-            {'deformation': deformation, 'controller': controller, 'arm_bridge': arm_bridge})
+            {'deformation': deformation, 'pose_estimator': pose_estimator,
+             'controller': controller, 'arm_bridge': arm_bridge})
         remaps = {'controller': controller_remaps}
         self.commands = {'sim_cell': module_command(SIM_CELL_MODULE, *ros_args(
             {'tool_fed_after': 2.5, 'depth_rate': 10.0, 'ir_rate': 0.0, 'board_rate': 0.0,
@@ -386,7 +389,7 @@ def run_closed_loop(task='pivoting', tool='marker_20', goal_deg=0.0, steps=8,
                     model='membrane', seed=0, initial_angle_deg=45.0, echo=False,
                     on_step=None, timeout_s=300.0, controller_parameters=None, setup=None,
                     interface='contract', arm_backend='pose', table_height=0.0,
-                    base_yaw_deg=0.0):
+                    base_yaw_deg=0.0, pose_estimator_parameters=None):
     """Run the loop for `steps` actions, or until the controller holds; return a `LoopResult`.
 
     Pivoting starts as appendix B.3 does: the tool at `initial_angle_deg` in hand, the
@@ -394,7 +397,8 @@ def run_closed_loop(task='pivoting', tool='marker_20', goal_deg=0.0, steps=8,
     `on_step(record, watcher)` is called as each action's step record arrives;
     `setup(watcher)` before the processes start (to add subscriptions to the watcher).
     `interface` and `arm_backend` as `ClosedLoop`'s; `table_height` (m) and `base_yaw_deg`
-    place the cell's world in base_link.
+    place the cell's world in base_link; `controller_parameters` and
+    `pose_estimator_parameters` go on top of those nodes' own.
     """
     sim = {'task': task, 'tool': tool, 'seed': seed, 'initial_angle_deg': initial_angle_deg,
            'initial_grasp_angle_deg': (PivotingTrial(initial_angle_deg, goal_deg).grasp_deg
@@ -407,7 +411,7 @@ def run_closed_loop(task='pivoting', tool='marker_20', goal_deg=0.0, steps=8,
                   **(controller_parameters or {})}
     result = LoopResult(goal_angle=goal_deg)
     with ClosedLoop(sim, controller, echo=echo, interface=interface,
-                    arm_backend=arm_backend) as loop:
+                    arm_backend=arm_backend, pose_estimator=pose_estimator_parameters) as loop:
         watcher = loop.watcher
         if setup is not None:
             setup(watcher)
@@ -428,6 +432,7 @@ def run_closed_loop(task='pivoting', tool='marker_20', goal_deg=0.0, steps=8,
                 break
         loop.spin(3.0)  # the last action's motion
         result.steps, result.final_angle = watcher.steps, watcher.angle
+        result.in_grasp = watcher.in_grasp
         result.output = loop.processes['controller'].output
     if result.final_angle is None:
         result.final_angle = math.nan

@@ -16,6 +16,13 @@ slip, overshoot, lift-off, never moved, out of actions). Same seed, same numbers
 `--jobs` (the runs split over processes). A progress bar on stderr counts the executions
 done of those planned, with the elapsed and remaining time.
 
+`--through nodes` runs each execution through the cell's nodes over DDS instead of in
+process (`run_through_nodes`: the simulated cell behind the bridges, as on a cell), one at
+a time; `--jobs` then does not apply. The in-process harness shares the node's step
+decision (bubble_mppi.step_decision), so the two differ in what DDS, the bridges and
+separate processes add, and in the end of an execution: in process the protocol stops at
+success by the truth, through the nodes only the controller's own goal hold stops it.
+
 `--smoke` is the same code path at its smallest: 1 run of 1 training and 1 unseen tool,
 2 methods, at most 2 actions of 10 MPPI samples, into a fresh temporary folder (unless
 given --out); its numbers check that it runs, not how well the methods pivot.
@@ -29,13 +36,15 @@ import math
 from pathlib import Path
 import time
 
-from bubble_experiments.cell_perception import CellPerception, HarnessStep
+from bubble_experiments.cell_perception import CellPerception, checkpoint_path, HarnessStep
 from bubble_experiments.cli import (add_checkpoints_argument, add_goal_arguments,
                                     add_jobs_argument, add_perception_arguments,
                                     add_placement_arguments, add_sampling_arguments,
+                                    add_through_argument,
                                     checkpoint_record, goal_settings, node_parameters,
                                     parse_args, perception_settings, placement_settings,
                                     run_all, sampling_params)
+from bubble_experiments.closed_loop import run_closed_loop
 from bubble_experiments.report import (breakdown, figure, print_breakdown, print_table,
                                        print_turns, summary, turns)
 from bubble_mppi.evaluation import (MAX_ACTIONS, PIVOTING_BREAKDOWN, pivoting_breakdown,
@@ -122,9 +131,56 @@ def run_trial(method, tool_id, trial, seed, params, max_actions=MAX_ACTIONS, goa
                                             bool(cell.result.in_contact), held)}
 
 
+def run_through_nodes(method, tool_id, trial, seed, max_actions, nodes, checkpoints=None,
+                      placement=None):
+    """Return the result dict of one execution through the cell's nodes over DDS.
+
+    `sim_cell` speaking the drivers' interfaces, the bridges, and the cell's nodes as
+    `bubble_bringup.cell_nodes` starts them (`closed_loop.run_closed_loop`), with `nodes`'
+    parameters (`cli.node_parameters`) and the method's model and checkpoint (from the
+    folder `checkpoints`, or the shipped one); scored from the simulated cell's truth. The
+    controller ends the execution itself, at its goal hold or after `max_actions`: nothing
+    outside the nodes stops it at success, and no truth says whether the tool touched the
+    table at the end (its breakdown never says lift-off).
+    """
+    # the run's own seed, as in process (CellPerception.controller)
+    controller = {k: v for k, v in nodes['controller'].items() if k not in ('task', 'seed')}
+    if checkpoints is not None and method != 'pseudo_random':
+        controller['checkpoint'] = str(checkpoint_path('pivoting', method, checkpoints))
+    loop = run_closed_loop('pivoting', tool_id, trial.goal_deg, max_actions, method, seed,
+                           trial.start_deg, controller_parameters=controller,
+                           interface='driver',
+                           pose_estimator_parameters=nodes['pose_estimator'],
+                           **(placement or {}))
+    if not loop.steps and not math.isfinite(loop.final_angle):
+        raise RuntimeError(f'{method} on {tool_id}: the loop sent no action and saw no truth:\n'
+                           + loop.output[-2000:])
+    achieved, in_grasp = loop.final_angle, bool(loop.in_grasp)
+    after = [step['true_angle_deg_before'] for step in loop.steps[1:]] + [achieved]
+    trace = [{'action': step['action'], 'estimated_deg': step['estimated_angle_deg'],
+              'pose_current': step.get('pose_current', True),
+              'predicted_deg': step.get('predicted_angle_deg'),
+              'true_before_deg': step['true_angle_deg_before'], 'true_deg': true,
+              'in_grasp': in_grasp} for step, true in zip(loop.steps, after)]
+    outcome = pivoting_outcome(trial.start_deg, trial.goal_deg, achieved, in_grasp)
+    return {'method': method, 'tool': tool_id, 'split': TOOLS[tool_id].split,
+            'goal_deg': trial.goal_deg, 'start_deg': trial.start_deg, 'achieved_deg': achieved,
+            'score_deg': pivoting_score(trial.goal_deg, achieved),
+            'outcome': outcome or loop.hold or 'out of actions', 'actions': len(loop.steps),
+            'trace': trace, 'through': 'nodes',
+            'breakdown': pivoting_breakdown(trial.start_deg, trial.goal_deg, achieved,
+                                            in_grasp, True, bool(loop.hold))}
+
+
 def run_planned(method, tool_id, run, trials, seed, params, max_actions, goal, checkpoints,
-                perception, placement):
-    """Return `run_trial`'s result of run `run` of a tool (its trial, its seed)."""
+                perception, placement, nodes=None):
+    """Return the result of run `run` of a tool (its trial, its seed).
+
+    `run_trial`'s, in process; with `nodes` (`cli.node_parameters`), `run_through_nodes`'.
+    """
+    if nodes is not None:
+        return run_through_nodes(method, tool_id, trials[tool_id][run], seed + run,
+                                 max_actions, nodes, checkpoints, placement)
     return run_trial(method, tool_id, trials[tool_id][run], seed + run, params, max_actions,
                      goal, checkpoints, perception, placement)
 
@@ -144,6 +200,7 @@ def main(argv=None):
     add_goal_arguments(parser, 'pivoting')
     add_checkpoints_argument(parser)
     add_jobs_argument(parser)
+    add_through_argument(parser)
     args = parse_args(parser, argv, SMOKE, 'pivoting')
     torch.set_grad_enabled(False)
     start = time.monotonic()
@@ -153,10 +210,14 @@ def main(argv=None):
               for tool_id in args.tools}  # the same trials for every method
     goal, perception = goal_settings(args), perception_settings(args)
     placement = placement_settings(args)
+    nodes = node_parameters('pivoting', params, goal, perception)
     run = partial(run_planned, trials=trials, seed=args.seed, params=params,
                   max_actions=args.max_actions, goal=goal, checkpoints=args.checkpoints,
-                  perception=perception, placement=placement)
-    results = run_all('pivoting', run, args.methods, args.tools, args.runs, args.jobs)
+                  perception=perception, placement=placement,
+                  nodes=nodes if args.through == 'nodes' else None)
+    # the nodes of one run hold the loop's ROS domain: one run at a time
+    jobs = args.jobs if args.through == 'process' else 1
+    results = run_all('pivoting', run, args.methods, args.tools, args.runs, jobs)
     args.out.mkdir(parents=True, exist_ok=True)
     table, ended = summary(results), breakdown(results, PIVOTING_BREAKDOWN)
     turned = turns(results)
@@ -164,7 +225,7 @@ def main(argv=None):
         {'runs': args.runs, 'tools': args.tools, 'seed': args.seed,
          'params': dataclasses.asdict(params), 'goal': goal,
          'perception': perception, 'placement': placement, 'checkpoints': checkpoints,
-         'node_parameters': node_parameters('pivoting', params, goal, perception),
+         'node_parameters': nodes, 'through': args.through,
          'max_actions': args.max_actions,
          'smoke': args.smoke, 'summary': table,
          'breakdown': ended, 'turns': turned, 'results': results}, indent=2))

@@ -167,7 +167,7 @@ def main(argv=None):
                                observation.grasp_pose, pose)
     controller.timings = dict.fromkeys(('dynamics_s', 'pose_estimation_s', 'cost_s'), 0.0)
     batch = torch.tensor(np.array(actions), dtype=torch.float32)[:, None]
-    cost = controller._rollout_cost(state, batch).numpy()
+    cost = controller.rollout_cost(state, batch).numpy()
     predicted = np.array([math.degrees(tool_angle(t.numpy())) for t in spy.tool])
     old_goal = spy.tool.clone()
     old_goal[:, :3, :3] = rotation_x(torch.tensor([math.radians(args.goal) + math.pi]))[0]

@@ -60,6 +60,7 @@ PREDICTED_POSES = ('icp', 'readout')
 WIDTH_NOMINALS = ('middle', 'start')
 CONTROLLER_ICP_POINTS = 128
 PAPER_SIGMA_FRACTION = 0.3  # table 3's noise sigma, 30 % of each action's range
+STAGES = ('dynamics_s', 'pose_estimation_s', 'cost_s')  # the paper's table 4, but the total
 
 
 @dataclass(frozen=True)
@@ -159,6 +160,32 @@ class ControllerParams:
     width_band: tuple = GRASP_WIDTH_BAND
 
 
+@dataclass
+class StepContext:
+    """What one command's rollouts take of its observation, and what they leave.
+
+    tool: T_grasp_tool (4, 4) the live estimate; width: (1,) m the measured grasp width
+    (both on the device, copied before the rollouts queue work: a copy from the host inside
+    them would wait for what is queued); gain: the step's turn gain (a host float);
+    timings: the stage timings (s) the rollouts add to; first_angles: (N,) the last round's
+    predicted tool angles one action ahead, set by the rollouts.
+    """
+
+    tool: torch.Tensor
+    width: torch.Tensor
+    gain: float = 1.0
+    timings: dict = field(default_factory=lambda: dict.fromkeys(STAGES, 0.0))
+    first_angles: torch.Tensor = None
+
+
+@dataclass
+class Rollouts:
+    """The `state` MPPI passes through to the rollout cost: the observation and its context."""
+
+    current: State
+    context: StepContext
+
+
 def reads_out(model, params):
     """Return whether `params` (ControllerParams) read `model`'s predicted poses out.
 
@@ -242,15 +269,13 @@ class MembraneController:
         self.space = space
         self.timings = {}
         self.state = None  # the model's State of the last commanded observation
-        self._current_tool = torch.eye(4)
+        # the last command's `StepContext`, for callers that go on from its observation
+        self.context = StepContext(torch.eye(4, device=self.device),
+                                   torch.zeros(1, device=self.device))
         self.start_width = None  # m, the anchor of the width band
         self._width_capped = False  # the band cut at the start width: the imprint lost
-        self._width = 0.0  # m, the measured width of the current observation
-        self._width_tensor = torch.zeros(1, device=self.device)  # the same, on the device
-        self._first_angles = None  # (N,) the last round's predicted angles after one action
         self.predicted_angle = None  # rad, the prediction behind the action sent
         self.turn_gain = TurnGain()
-        self._gain = 1.0  # the turn gain of this step's rollouts
         self._last_turn = None  # (estimated, predicted) angles (rad) of the last action
 
     def _in_task_frame(self, goal):
@@ -313,17 +338,12 @@ class MembraneController:
         low, high = width_band_limits(self.space, width, band)
         if self._width_capped:
             high = max(low, min(width, high))
-        mppi = self.mppi
-        mppi.low[0], mppi.high[0] = low, high
         # the band's own middle, cut into the space: where the space cuts the band off
         # (the drawing space's 10 mm floor under a thin tool's start), the cut band's
         # middle would open the grip further than the band says
         offset = sum(band) / 2 if self.params.width_nominal == 'middle' else 0.0
-        mppi.u_init[0] = min(max(width + offset, low), high)
-        mppi.sigma[0] = self.params.sigma_fraction * (high - low)
-        # the nominal widths start there too: kept from before the anchor, they would be
-        # the action space's mean cut to the band, its top
-        mppi.U[:, 0] = mppi.u_init[0]
+        self.mppi.set_bounds(0, low, high, min(max(width + offset, low), high),
+                             self.params.sigma_fraction * (high - low))
 
     def command(self, tactile, wrench, grasp_pose, tool_pose, width=None, pose_current=True):
         """Return the action (4,) numpy for one observation; timings in `self.timings`.
@@ -344,29 +364,38 @@ class MembraneController:
         if self.start_width is None and width is not None:
             self.anchor_width(width)
         self._cap_width(not pose_current)
-        self.timings = {'dynamics_s': 0.0, 'pose_estimation_s': 0.0, 'cost_s': 0.0}
-        self._current_tool = torch.as_tensor(np.asarray(tool_pose), dtype=torch.float32,
-                                             device=self.device)
-        self._width = float(width) if width is not None else self.start_width or 0.0
-        # copied to the device here, before the rollouts queue work: a copy from the host
-        # inside them would wait for what is queued
-        self._width_tensor = torch.tensor([self._width], device=self.device)
+        measured = float(width) if width is not None else self.start_width or 0.0
         estimated = float(tool_angle(tool_pose))
-        self._gain = self._learn_turn_gain(estimated)
+        context = StepContext(
+            torch.as_tensor(np.asarray(tool_pose), dtype=torch.float32, device=self.device),
+            torch.tensor([measured], device=self.device), self._learn_turn_gain(estimated))
         with torch.no_grad():
             state = self.observe(tactile, wrench, grasp_pose, tool_pose)
-            action = self.mppi.command(state)
-            self.predicted_angle = self._weighted_angle(self.mppi.last['weights'])
+            action = self.mppi.command(Rollouts(state, context))
+            self.predicted_angle = self._weighted_angle(context.first_angles,
+                                                        self.mppi.last['weights'])
         self._last_turn = (estimated, self.predicted_angle)
-        self.state = state  # for callers that also predict from this observation
-        self.timings['total_s'] = time.perf_counter() - start
+        self.state, self.context = state, context  # for callers that go on from them
+        self.timings = {**context.timings, 'total_s': time.perf_counter() - start}
         return action.cpu().numpy().astype(np.float64)
 
-    def _rollout_cost(self, state, actions):
-        """Return the costs (N,) of action sequences (N, T, 4), all N x T states at once."""
+    def rollout_cost(self, state, actions, context=None):
+        """Return the costs (N,) of action sequences (N, T, 4) from the batch-1 `State` `state`.
+
+        As MPPI costs them in `command`; `context` the observation's `StepContext`, the
+        last command's if None.
+        """
+        return self._rollout_cost(Rollouts(state, context or self.context), actions)
+
+    def _rollout_cost(self, rollouts, actions):
+        """Return the costs (N,) of action sequences (N, T, 4), all N x T states at once.
+
+        `rollouts`: the `Rollouts` of this command (MPPI passes them through as its state).
+        """
         count, horizon = actions.shape[:2]
         start = time.perf_counter()
-        current, state = state, repeat_state(state, count)
+        current, context = rollouts.current, rollouts.context
+        state = repeat_state(current, count)
         z = self.z.expand(count, -1) if self.z is not None else None
         states = []
         for t in range(horizon):  # T steps, each one batch of N
@@ -375,37 +404,38 @@ class MembraneController:
         grasp = pose6_to_matrix(torch.cat([s.grasp_pose for s in states]))
         wrench = torch.cat([s.wrench for s in states])
         if self.params.wrench_offset:
-            wrench = wrench - self.wrench_offset(current)
+            wrench = wrench - self.wrench_offset(current, context)
         dynamics_done = time.perf_counter()
         penalty = torch.zeros(count * horizon, device=self.device)
         if self.observation is not None:
             observe = self._read_predicted if self.reads_out else self._observe_predicted
-            tool, valid = observe(current, states, actions, wrench, grasp)
+            tool, valid = observe(current, context, states, actions, wrench, grasp)
             penalty = torch.where(valid, penalty, torch.full_like(penalty, NO_IMPRINT_COST))
         else:
             tool = pose6_to_matrix(torch.cat([s.tool_pose for s in states]))
         first = tool[:count]  # step-major: one action ahead
-        self._first_angles = tool_angles(first)
-        if self._gain != 1.0:  # a host float: no wait for the rollouts
-            turn = _wrapped(tool_angles(tool) - tool_angles(self._current_tool))
-            tool[:, :3, :3] = rotation_x((self._gain - 1.0) * turn) @ tool[:, :3, :3]
+        context.first_angles = tool_angles(first)
+        if context.gain != 1.0:  # a host float: no wait for the rollouts
+            turn = _wrapped(tool_angles(tool) - tool_angles(context.tool))
+            tool[:, :3, :3] = rotation_x((context.gain - 1.0) * turn) @ tool[:, :3, :3]
         estimated = time.perf_counter()
-        cost = self.goal.cost(tool, wrench, grasp, self._current_tool, self.points) + penalty
+        cost = self.goal.cost(tool, wrench, grasp, context.tool, self.points) + penalty
         cost = cost.view(horizon, count).sum(0)
         done = time.perf_counter()
-        self.timings['dynamics_s'] += dynamics_done - start
-        self.timings['pose_estimation_s'] += estimated - dynamics_done
-        self.timings['cost_s'] += done - estimated
+        context.timings['dynamics_s'] += dynamics_done - start
+        context.timings['pose_estimation_s'] += estimated - dynamics_done
+        context.timings['cost_s'] += done - estimated
         return cost
 
-    def wrench_offset(self, current):
+    def wrench_offset(self, current, context=None):
         """Return (1, 6) the model's wrench offset at the batch-1 `State` `current`.
 
-        Its predicted wrench after the null action (the measured width, no motion) less
-        the measured wrench (see ControllerParams.wrench_offset).
+        Its predicted wrench after the null action (the measured width of `context`, a
+        `StepContext`, the last command's if None; no motion) less the measured wrench
+        (see ControllerParams.wrench_offset).
         """
         null = torch.zeros(1, 4, device=self.device)
-        null[0, 0] = self._width_tensor[0]
+        null[0, 0] = (context or self.context).width[0]
         return self.model.step(current, self.z, null).wrench - current.wrench
 
     def _learn_turn_gain(self, estimated):
@@ -418,15 +448,16 @@ class MembraneController:
                                   math.remainder(estimated - before, 2 * math.pi))
         return self.turn_gain.gain
 
-    def _weighted_angle(self, weights):
-        """Return the circular mean (rad) of `_first_angles` with `weights` (N,); NaN if none."""
-        weights = torch.nan_to_num(weights) * torch.isfinite(self._first_angles)
-        angles = torch.nan_to_num(self._first_angles)
+    @staticmethod
+    def _weighted_angle(angles, weights):
+        """Return the circular mean (rad) of `angles` (N,) with `weights` (N,); NaN if none."""
+        weights = torch.nan_to_num(weights) * torch.isfinite(angles)
+        angles = torch.nan_to_num(angles)
         if not float(weights.sum()) > 0.0:
             return float('nan')
         return float(torch.atan2((weights * angles.sin()).sum(), (weights * angles.cos()).sum()))
 
-    def _read_predicted(self, current, states, actions, wrench, grasp=None):
+    def _read_predicted(self, current, context, states, actions, wrench, grasp=None):
         """Return tool poses (N*T, 4, 4) and validity (N*T,) of predicted states by readout.
 
         The turn from the current state's readout to each predicted state's, applied to
@@ -438,13 +469,13 @@ class MembraneController:
         predicted = State(wrench, None, embedding)
         z = self.z.expand(len(embedding), -1)
         turn = self.model.read_turn(current, self.z, predicted, z)
-        tool = self._current_tool.expand(len(embedding), 4, 4).clone()
+        tool = context.tool.expand(len(embedding), 4, 4).clone()
         tool[:, :3, :3] = rotation_x(turn) @ tool[:, :3, :3]
         widths = actions[:, :, 0].T.reshape(-1)  # step-major, as the states
         imprint = self.observation.imprint(self.model.decode(predicted), widths)
         return tool, self.estimator.enough_imprint(imprint.mask)
 
-    def _observe_predicted(self, current, states, actions, wrench, grasp):
+    def _observe_predicted(self, current, context, states, actions, wrench, grasp):
         """Return tool poses (N*T, 4, 4) and validity (N*T,) of predicted states.
 
         One batch: the N x T predicted states, then the current state (batch-1 `current`)
@@ -453,26 +484,29 @@ class MembraneController:
         # the N x T predicted embeddings, decoded as one batch
         predicted = State(None, None, torch.cat([s.embedding for s in states]))
         widths = actions[:, :, 0].T.reshape(-1)  # step-major, as the states
-        return self.observe_maps(current, self.model.decode(predicted), widths, wrench, grasp)
+        return self.observe_maps(current, self.model.decode(predicted), widths, wrench, grasp,
+                                 context)
 
-    def observe_maps(self, current, tactile, widths, wrench, grasp):
+    def observe_maps(self, current, tactile, widths, wrench, grasp, context=None):
         """Return tool poses (B, 4, 4) and validity (B,) of tactile maps by the ICP path.
 
         tactile (B, 2, 20, 25) m at commanded widths (B,) m, with wrenches (B, 6) and grasp
         poses T_base_grasp (B, 4, 4): what `_observe_predicted` does with decoded maps, for
         any maps (pivoting_cost_check feeds it the cell's own, to separate the path's error
-        from the model's). `current`: the batch-1 `State` of the last command's observation.
+        from the model's). `current`: the batch-1 `State` of an observation; `context` its
+        `StepContext`, the last command's if None.
         """
+        context = context or self.context
         tactile = torch.cat([tactile, self.model.decode(current)])
-        imprint = self.observation.imprint(tactile, torch.cat([widths, self._width_tensor]))
+        imprint = self.observation.imprint(tactile, torch.cat([widths, context.width]))
         estimate = self.estimator.estimate(
             imprint.points, imprint.mask, torch.cat([wrench, current.wrench]),
             torch.cat([grasp, pose6_to_matrix(current.grasp_pose)]),
-            prior_axis=self._current_tool[:3, 2])
+            prior_axis=context.tool[:3, 2])
         tool, valid = estimate.transform[:-1].clone(), estimate.valid[:-1]
         # corrected where the current state's estimate is valid, chosen by a tensor `where`
         # rather than a Python `if`, which on CUDA would wait for the ICP
-        correction = self._current_tool[:3, :3] @ estimate.transform[-1, :3, :3].T
+        correction = context.tool[:3, :3] @ estimate.transform[-1, :3, :3].T
         tool[:, :3, :3] = torch.where(estimate.valid[-1], correction @ tool[:, :3, :3],
                                       tool[:, :3, :3])
         return tool, valid

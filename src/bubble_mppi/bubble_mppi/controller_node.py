@@ -68,8 +68,12 @@ from bubble_perception.device import describe_device, resolve_device
 from bubble_perception.signature import MembraneSignature
 import numpy as np
 from std_msgs.msg import String
+import torch
 
 MODELS = ('membrane', 'linear', 'object_pose', 'fixed', 'jacobian', 'pseudo_random')
+# torch's CPU threads by default: torch's own, one per core. In the loop beside the other
+# nodes a step on one thread is no faster (benchmarks/loop_step.py), and alone it is slower
+CONTROLLER_THREADS = 0
 
 
 @dataclass(frozen=True)
@@ -100,6 +104,9 @@ class ControllerNodeSettings:
         'the lift-off penalty per m^2 of predicted lift (0: none)', (0.0, 1e9)))
     device: str = field(default='auto', metadata=parameter(DEVICE_DESCRIPTION,
                                                            pattern=DEVICE_PATTERN))
+    threads: int = field(default=CONTROLLER_THREADS, metadata=parameter(
+        "torch's CPU threads (0: torch's default, one per core); the cell's other nodes "
+        'share the cores', (0, 1024)))
     rate: float = field(default=10.0, metadata=parameter(
         'periodic mode: actions per second', (0.01, 1000.0)))
     max_steps: int = field(default=0, metadata=parameter(
@@ -142,8 +149,11 @@ class ControllerNode(ManagedNode):
             self.device = resolve_device(self.param('device'))
         except ValueError as err:
             raise StartupError(f'bad parameter: {err}') from None
+        if self.param('threads') > 0:
+            torch.set_num_threads(self.param('threads'))
         self.get_logger().info(f'torch device: {describe_device(self.device)} '
-                               f'(device {self.param("device")!r})')
+                               f'(device {self.param("device")!r}, '
+                               f'{torch.get_num_threads()} CPU threads)')
         self.health = InputHealth()
         self.step_settings = dataclass_from_parameters(StepSettings, self.param)
         # the tactile signature needed until configure knows the model

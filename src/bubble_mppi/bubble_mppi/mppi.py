@@ -56,6 +56,16 @@ class MPPI:
         self.reset()
         self.last = {}
 
+    def set_bounds(self, dimension, low, high, nominal, sigma):
+        """Bound action `dimension` to [low, high] with noise `sigma` around `nominal`.
+
+        `nominal` is where the sequence starts (`u_init`), and the current nominal sequence
+        moves there too: kept from before, it would lie where the old bounds put it.
+        """
+        self.low[dimension], self.high[dimension] = low, high
+        self.u_init[dimension], self.sigma[dimension] = nominal, sigma
+        self.U[:, dimension] = nominal
+
     def reset(self):
         """Start again from the nominal sequence at `u_init` (the action-space mean unless set)."""
         self.U = self.u_init.expand(self.T, -1).clone()

@@ -11,6 +11,9 @@ from rclpy.exceptions import InvalidParameterTypeException, ParameterException
 from rclpy.executors import ExternalShutdownException
 from rclpy.signals import SignalHandlerOptions
 from rclpy.utilities import remove_ros_args
+from threadpoolctl import threadpool_limits
+
+NODE_BLAS_THREADS = 1  # numpy's BLAS threads in each node (see spin_node)
 
 
 def cli_args(argv=None):
@@ -94,6 +97,9 @@ def spin_node(make_node, args=None, run=rclpy.spin, errors=(), on_signal=None):
     way out. Returns the process exit status: 0, or 1 when the node failed to start or
     stopped on an error.
     """
+    # every node of the suite shares the cores with the others: numpy's BLAS pool, one
+    # thread per core and spinning in wait, would make each wait on the other processes
+    threadpool_limits(limits=NODE_BLAS_THREADS, user_api='blas')
     rclpy.init(args=args, signal_handler_options=None if on_signal is None
                else SignalHandlerOptions.NO)
     node = None
