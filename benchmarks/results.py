@@ -60,7 +60,7 @@ SPLIT_NAMES = {'train': 'training tools', 'unseen': 'unseen tools'}
 # pressed from the start.
 _NO_CAP = ('--no-lost-imprint-cap',)
 _MAIN_AXIS = (*_NO_CAP, '--icp-axis-ratio', '0')
-_PAPER_FLOOR = (*_MAIN_AXIS, '--map-imprint-floor', f'{ImprintParams.min_deformation * 1e3:g}')
+_PAPER_FLOOR = (*_MAIN_AXIS, '--map-imprint-floor', f'{ImprintParams.min_deformation:g}')
 _NO_OFFSET = (*_PAPER_FLOOR, '--no-wrench-offset')
 _PAPER_SIGMA = (*_NO_OFFSET, '--sigma-fraction', str(PAPER_SIGMA_FRACTION))
 ABLATIONS = {

@@ -18,6 +18,7 @@ from bubble_mppi.controller import ControllerParams, PAPER_SIGMA_FRACTION
 from bubble_mppi.controller_node import PARAMETERS as CONTROLLER_PARAMETERS
 from bubble_mppi.costs import DrawingGoal, LIFT_OFF_WEIGHT, PIVOTING_PRESS_FORCE
 from bubble_mppi.evaluation import DRAWING_BREAKDOWN, PIVOTING_BREAKDOWN
+from bubble_mppi.goal_hold import DEFAULT_TOLERANCE_DEG
 from bubble_msgs_py.pose import tool_angle
 from bubble_msgs_py.se3 import pose6_to_matrix
 from bubble_perception.icp import IcpParams
@@ -123,7 +124,8 @@ def test_pivoting_runs_at_smoke_size(pivoting):
     assert data['goal'] == {'force': PIVOTING_PRESS_FORCE, 'lift_weight': LIFT_OFF_WEIGHT}
     assert data['perception'] == {'icp_start_noise': IcpParams.init_max_angle,
                                   'icp_min_axis_ratio': IcpParams.min_axis_ratio,
-                                  'lost_imprint_cap': True}
+                                  'lost_imprint_cap': True,
+                                  'goal_tolerance_deg': DEFAULT_TOLERANCE_DEG}
     assert_node_parameters(data['node_parameters'], 'pivoting')
     results = data['results']
     assert len(results) == 4  # 2 methods x (1 training + 1 unseen tool) x 1 run
@@ -203,7 +205,8 @@ def test_drawing_runs_at_smoke_size(drawing):
     assert data['goal'] == {'force': DrawingGoal.force, 'lift_weight': LIFT_OFF_WEIGHT}
     assert data['perception'] == {'icp_start_noise': IcpParams.init_max_angle,
                                   'icp_min_axis_ratio': IcpParams.min_axis_ratio,
-                                  'lost_imprint_cap': True}
+                                  'lost_imprint_cap': True,
+                                  'goal_tolerance_deg': DEFAULT_TOLERANCE_DEG}
     assert_node_parameters(data['node_parameters'], 'drawing')
     results = data['results']
     assert len(results) == 4

@@ -44,7 +44,8 @@ class CellPerception:
 
     def __init__(self, cell, seed=0, reference_frames=10, undistort=True,
                  icp_start_noise=IcpParams.init_max_angle,
-                 icp_min_axis_ratio=IcpParams.min_axis_ratio, lost_imprint_cap=True):
+                 icp_min_axis_ratio=IcpParams.min_axis_ratio, lost_imprint_cap=True,
+                 goal_tolerance_deg=StepSettings.goal_tolerance_deg):
         self.cell = cell
         self.undistorter = Undistorter() if undistort else None
         self.signature = MembraneSignature({s: cell.intrinsics for s in SIDES},
@@ -66,8 +67,11 @@ class CellPerception:
         self.prior = AxisPrior()
         self.latest = LatestEstimate()
         self.estimate = None  # the last observation's own `PoseEstimate`
-        # False: every estimate passed on as the current observation's (`pose_current`)
-        self.step_settings = StepSettings(lost_imprint_cap=lost_imprint_cap)
+        # the controller node's step decision: `lost_imprint_cap` False passes every
+        # estimate on as the current observation's (`pose_current`); the goal hold's
+        # tolerance (deg)
+        self.step_settings = StepSettings(lost_imprint_cap=lost_imprint_cap,
+                                          goal_tolerance_deg=goal_tolerance_deg)
 
     def goal(self, task, goal_angle=0.0, **settings):
         """Return the task's costs.*Goal, its surface the table where the cell stands."""

@@ -11,10 +11,10 @@ import sys
 import tempfile
 
 from bubble_experiments.cell_perception import checkpoint_path
-from bubble_mppi.controller import ControllerParams, PREDICTED_POSES, WIDTH_NOMINALS
+from bubble_mppi.controller import ControllerParams
 from bubble_mppi.costs import GOALS
 from bubble_mppi.step_decision import StepSettings
-from bubble_msgs_py.parameters import dataclass_to_parameters
+from bubble_msgs_py.parameters import dataclass_to_parameters, parameter_fields
 from bubble_perception.icp import IcpParams
 from bubble_sim.placement import EXPERIMENT_PLACEMENT
 import torch
@@ -56,63 +56,75 @@ def add_through_argument(parser):
                              "execution through the cell's nodes over DDS, one at a time")
 
 
+# ControllerParams fields that are no options of the experiments: each run seeds its own
+# controller, and the predicted states' main-axis ratio is the live one's (`--icp-axis-ratio`)
+NOT_OPTIONS = ('seed', 'icp_min_axis_ratio')
+# StepSettings fields that the in-process harness takes (it steps on settled observations
+# of its own clock: the mode and the inputs' age are the node's alone)
+STEP_OPTIONS = ('goal_tolerance_deg', 'lost_imprint_cap')
+
+
+def add_settings_arguments(parser, settings, names=None):
+    """Add one option per ROS-parameter field of the dataclass `settings`.
+
+    Named, typed, bounded and described as the controller node's parameter of the field
+    (`--num-samples` for `num_samples`, `--lambda` for `lambda_`), its default the field's;
+    `names`: only these fields. `settings_from_arguments` reads them back.
+    """
+    for name, spec in parameter_fields(settings):
+        if (names is not None and name not in names) or name in NOT_OPTIONS:
+            continue
+        flag = '--' + spec.name.replace('_', '-')
+        if isinstance(spec.default, bool):
+            parser.add_argument(flag, dest=name, action=argparse.BooleanOptionalAction,
+                                default=spec.default, help=spec.description)
+        else:
+            parser.add_argument(flag, dest=name, type=type(spec.default), choices=spec.choices,
+                                default=spec.default,
+                                help=f'{spec.description} (default {spec.default})')
+
+
+def settings_from_arguments(parser, args, settings, **fixed):
+    """Return the `settings` dataclass of `add_settings_arguments`' options and `fixed`.
+
+    An option outside its parameter's bounds exits with the parser's one-line error.
+    """
+    values = {}
+    for name, spec in parameter_fields(settings):
+        if name in fixed or not hasattr(args, name):
+            continue
+        value = getattr(args, name)
+        if spec.bounds is not None and not spec.bounds[0] <= value <= spec.bounds[1]:
+            parser.error(f'--{spec.name.replace("_", "-")} {value}: outside {spec.bounds[0]} '
+                         f'to {spec.bounds[1]}')
+        values[name] = value
+    return settings(**values, **fixed)
+
+
 def add_sampling_arguments(parser):
-    """Add the controller's settings (`ControllerParams`): MPPI's, the predicted pose's."""
-    defaults = ControllerParams()
-    parser.add_argument('--samples', type=int, default=defaults.num_samples,
-                        help='MPPI samples')
-    parser.add_argument('--lambda', dest='lambda_', type=float, default=defaults.lambda_,
-                        help='MPPI temperature')
-    parser.add_argument('--horizon', type=int, default=defaults.horizon)
-    parser.add_argument('--sigma-fraction', type=float, default=defaults.sigma_fraction,
-                        help='MPPI noise as a fraction of each action range')
-    parser.add_argument('--iterations', type=int, default=defaults.iterations,
-                        help='MPPI rounds of sampling per action, for every method')
-    parser.add_argument('--predicted-pose', choices=PREDICTED_POSES,
-                        default=defaults.predicted_pose,
-                        help="membrane and linear models: a predicted state's tool pose by "
-                        "ICP on its maps (the paper's) or by the model's pose readout")
-    floor_mm = defaults.map_imprint_floor * 1e3
-    parser.add_argument('--map-imprint-floor', type=float, default=floor_mm, metavar='MM',
-                        help="least deformation (mm) of a map's imprint point, for every "
-                        f'method that observes maps (default {floor_mm:g})')
-    parser.add_argument('--width-nominal', choices=WIDTH_NOMINALS,
-                        default=defaults.width_nominal,
-                        help="the nominal grasp width: the width band's middle or the "
-                        "episode's start width, for every method")
-    parser.add_argument('--turn-gain', action=argparse.BooleanOptionalAction,
-                        default=defaults.turn_gain,
-                        help="scale each predicted pivoting turn by the episode's observed / "
-                        'predicted turns, for every method (bubble_mppi.turn_gain)')
-    parser.add_argument('--wrench-offset', action=argparse.BooleanOptionalAction,
-                        default=defaults.wrench_offset,
-                        help="take each model's offset from the measured wrench at a null "
-                        'action off its predicted wrenches, for every method')
+    """Add the controller's settings (`ControllerParams`, the node's parameters) as options."""
+    add_settings_arguments(parser, ControllerParams)
 
 
-def sampling_params(args):
+def sampling_params(parser, args):
     """Return the `ControllerParams` of `add_sampling_arguments`' options.
 
     Also of `add_perception_arguments`': the predicted states' ICP takes the live one's
     main-axis ratio.
     """
-    return ControllerParams(num_samples=args.samples, horizon=args.horizon,
-                            lambda_=args.lambda_, sigma_fraction=args.sigma_fraction,
-                            iterations=args.iterations, turn_gain=args.turn_gain,
-                            predicted_pose=args.predicted_pose,
-                            wrench_offset=args.wrench_offset,
-                            width_nominal=args.width_nominal,
-                            map_imprint_floor=args.map_imprint_floor * 1e-3,
-                            icp_min_axis_ratio=args.icp_axis_ratio)
+    return settings_from_arguments(parser, args, ControllerParams,
+                                   icp_min_axis_ratio=args.icp_axis_ratio)
 
 
 def add_perception_arguments(parser):
     """Add the pose estimates' settings, for every method.
 
     `--icp-start-noise DEG`: the live ICP's random start; `--icp-axis-ratio R`: the least
-    variance ratio of an imprint's main axis, live and on predicted states;
-    `--no-lost-imprint-cap`: every estimate passed to the controller as the current
-    observation's, so that it never cuts the width band (bubble_mppi.controller).
+    variance ratio of an imprint's main axis, live and on predicted states; and the step
+    decision's (`STEP_OPTIONS` of bubble_mppi.step_decision.StepSettings, the node's
+    parameters): `--no-lost-imprint-cap`, every estimate passed to the controller as the
+    current observation's, so that it never cuts the width band (bubble_mppi.controller),
+    and `--goal-tolerance-deg`, where the controller holds at the pivoting goal.
     """
     default = math.degrees(IcpParams.init_max_angle)
     parser.add_argument('--icp-start-noise', type=float, default=default, metavar='DEG',
@@ -125,17 +137,15 @@ def add_perception_arguments(parser):
                              'no main axis, and its ICP starts at the prior tool axis (the '
                              "latest estimate's), live and on predicted states (default "
                              f"{IcpParams.min_axis_ratio:g}; 0: never, the paper's A.3)")
-    parser.add_argument('--lost-imprint-cap', action=argparse.BooleanOptionalAction,
-                        default=True,
-                        help='while the imprint is too small for a pose, no grasp width over '
-                             "the episode's start is sampled, for every MPPI method (default on)")
+    add_settings_arguments(parser, StepSettings, STEP_OPTIONS)
 
 
 def perception_settings(args):
     """Return `CellPerception`'s settings {name: value} of `add_perception_arguments`."""
     return {'icp_start_noise': math.radians(args.icp_start_noise),
             'icp_min_axis_ratio': args.icp_axis_ratio,
-            'lost_imprint_cap': args.lost_imprint_cap}
+            'lost_imprint_cap': args.lost_imprint_cap,
+            'goal_tolerance_deg': args.goal_tolerance_deg}
 
 
 def node_parameters(task, params, goal, perception):
@@ -144,7 +154,7 @@ def node_parameters(task, params, goal, perception):
     `params`: the `ControllerParams`; `goal`: `goal_settings`; `perception`:
     `perception_settings`. The controller's `model` and `checkpoint` are each method's.
     """
-    step = StepSettings(lost_imprint_cap=perception['lost_imprint_cap'])
+    step = StepSettings(**{name: perception[name] for name in STEP_OPTIONS})
     return {'controller': {'task': task, f'{task}_press_force': goal['force'],
                            'lift_weight': goal['lift_weight'],
                            **dataclass_to_parameters(step), **dataclass_to_parameters(params)},

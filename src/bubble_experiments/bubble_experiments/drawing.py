@@ -49,7 +49,7 @@ import torch
 
 METHODS = ('membrane', 'linear', 'object_pose', 'fixed', 'jacobian', 'pseudo_random')
 SMOKE = {'runs': 1, 'tools': ['marker_15', 'spatula'], 'methods': ['membrane', 'jacobian'],
-         'samples': 10, 'actions': 2}
+         'num_samples': 10, 'actions': 2}
 
 
 def run_trial(method, tool_id, seed, params, actions, line, goal=None, checkpoints=None,
@@ -133,7 +133,7 @@ def main(argv=None):
     add_jobs_argument(parser)
     args = parse_args(parser, argv, SMOKE, 'drawing')
     torch.set_grad_enabled(False)
-    params = sampling_params(args)
+    params = sampling_params(parser, args)
     checkpoints = checkpoint_record('drawing', args.methods, args.checkpoints)
     start = time.monotonic()
     goal, perception = goal_settings(args), perception_settings(args)

@@ -58,7 +58,7 @@ import torch
 
 METHODS = ('membrane', 'linear', 'object_pose', 'fixed', 'jacobian', 'pseudo_random')
 SMOKE = {'runs': 1, 'tools': ['marker_20', 'spatula'], 'methods': ['membrane', 'jacobian'],
-         'samples': 10, 'max_actions': 2}
+         'num_samples': 10, 'max_actions': 2}
 
 
 def run_trial(method, tool_id, trial, seed, params, max_actions=MAX_ACTIONS, goal=None,
@@ -204,7 +204,7 @@ def main(argv=None):
     args = parse_args(parser, argv, SMOKE, 'pivoting')
     torch.set_grad_enabled(False)
     start = time.monotonic()
-    params = sampling_params(args)
+    params = sampling_params(parser, args)
     checkpoints = checkpoint_record('pivoting', args.methods, args.checkpoints)
     trials = {tool_id: pivoting_trials(args.runs, args.seed + sorted(TOOLS).index(tool_id))
               for tool_id in args.tools}  # the same trials for every method

@@ -52,8 +52,8 @@ def parameter(description, bounds=None, read_only=True, name=None, choices=None,
                    'name': name, 'choices': choices, 'pattern': pattern}}
 
 
-def dataclass_parameters(settings):
-    """Return the `ParameterSpec`s of a settings dataclass's `parameter` fields, in order."""
+def parameter_fields(settings):
+    """Return [(field name, `ParameterSpec`)] of a settings dataclass's `parameter` fields."""
     specs = []
     for item in fields(settings):
         info = item.metadata.get(_KEY)
@@ -61,10 +61,15 @@ def dataclass_parameters(settings):
             continue
         if item.default is MISSING:
             raise TypeError(f'ROS parameter field {item.name} needs a default')
-        specs.append(ParameterSpec(info['name'] or item.name, item.default,
-                                   info['description'], info['bounds'], info['read_only'],
-                                   info['choices'], info['pattern']))
+        specs.append((item.name, ParameterSpec(
+            info['name'] or item.name, item.default, info['description'], info['bounds'],
+            info['read_only'], info['choices'], info['pattern'])))
     return specs
+
+
+def dataclass_parameters(settings):
+    """Return the `ParameterSpec`s of a settings dataclass's `parameter` fields, in order."""
+    return [spec for _, spec in parameter_fields(settings)]
 
 
 def dataclass_from_parameters(settings, value):
