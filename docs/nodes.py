@@ -20,6 +20,7 @@ NODES = (
     ('controller', 'bubble_mppi', 'bubble_mppi.controller_node'),
     ('arm_bridge', 'bubble_bringup', 'bubble_bringup.arm_bridge_node'),
     ('gripper_bridge', 'bubble_bringup', 'bubble_bringup.gripper_bridge_node'),
+    ('calibrate_surface', 'bubble_bringup', 'bubble_bringup.calibrate_surface_node'),
     ('collector', 'bubble_dynamics', 'bubble_dynamics.collector_node'),
     ('sim_cell', 'bubble_sim', 'bubble_sim.sim_cell_node'),
     ('fault_injector', 'bubble_msgs_py', 'bubble_msgs_py.fault_injector_node'),

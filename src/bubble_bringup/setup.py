@@ -28,6 +28,7 @@ setup(
         'console_scripts': [
             'arm_bridge = bubble_bringup.arm_bridge_node:main',
             'gripper_bridge = bubble_bringup.gripper_bridge_node:main',
+            'calibrate_surface = bubble_bringup.calibrate_surface_node:main',
         ],
     },
 )

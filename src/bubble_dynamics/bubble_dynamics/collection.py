@@ -14,13 +14,13 @@ does not need ROS:
   with the marker upright, its tip pressed `press` into the board; episodes of the kind
   'random_line' (a third) take random actions only, from the same start (our action space
   has no yaw, so a line's direction comes from its random steps, not from a rotation).
-- `SettleDetector`: the cell has settled when the grasp pose, the width and the wrench
+- `SettleDetector` (bubble_msgs_py.settle, shared with the controller and
+  `calibrate_surface`): the cell has settled when the grasp pose, the width and the wrench
   have stopped changing (first and second half of a window agree within tolerances).
 - `BridgeSettle`: the arm bridge's own report of a settled arm, where the cell has one.
 - `run_bag_path`: where a run writes its bag, so that a restart keeps the earlier runs.
 """
 
-from collections import deque
 from dataclasses import dataclass, field
 import math
 from pathlib import Path
@@ -28,6 +28,7 @@ from pathlib import Path
 from bubble_msgs_py.action import action_to_delta_matrix
 from bubble_msgs_py.action_space import GRASP_WIDTH_BAND, width_band_limits
 from bubble_msgs_py.cell_limits import shipped_surface, Surface
+from bubble_msgs_py.settle import SettleDetector  # noqa: F401 - part of this module's API
 import numpy as np
 
 # where the collector takes "settled" from: the arm bridge's report once one is heard, or
@@ -160,44 +161,6 @@ def jacobian_drawing_action(grasp_pose, tool_pose, model, width, line):
     target = target - (line.surface.height(target) + line.press) * line.surface.normal
     move = grasp_pose[:3, :3].T @ (target - grasp_pose[:3, 3]) - rotation @ tip_in_grasp
     return np.array([width, move[1], move[2], dphi])
-
-
-class SettleDetector:
-    """Decides that the cell has settled from the streams of grasp pose, width and wrench.
-
-    Settled: over the last `window_s` of stamps (at least `min_samples`), the means of the
-    window's first and second halves agree within the tolerances (m, rad, N), which
-    ignores sensor noise but not drift.
-    """
-
-    def __init__(self, window_s=0.3, position_tol=2e-4, angle_tol=math.radians(0.2),
-                 width_tol=1e-4, force_tol=0.2, min_samples=6):
-        self.window_ns = int(window_s * 1e9)
-        self.tolerance = np.array([position_tol] * 3 + [angle_tol] + [width_tol]
-                                  + [force_tol] * 3)
-        self.min_samples = min_samples
-        self.samples = deque()
-
-    def add(self, stamp_ns, grasp_pose, width, wrench):
-        """Add one sample: T_base_grasp (4, 4), width (m), wrench (6,)."""
-        angle = math.atan2(grasp_pose[2, 1], grasp_pose[1, 1])
-        self.samples.append((stamp_ns, np.concatenate(
-            [grasp_pose[:3, 3], [angle, width], wrench[:3]])))
-        while self.samples and self.samples[0][0] < stamp_ns - 4 * self.window_ns:
-            self.samples.popleft()
-
-    def settled_since(self, since_ns):
-        """Return True if the samples stamped after `since_ns` show a settled cell."""
-        if not self.samples:
-            return False
-        newest = self.samples[-1][0]
-        start = max(since_ns, newest - self.window_ns)
-        window = [v for t, v in self.samples if t >= start]
-        if len(window) < self.min_samples or newest - start < self.window_ns * 0.9:
-            return False
-        half = len(window) // 2
-        first, second = np.mean(window[:half], axis=0), np.mean(window[half:], axis=0)
-        return bool(np.all(np.abs(first - second) <= self.tolerance))
 
 
 class GraspWatch:

@@ -210,12 +210,13 @@ class ClosedLoop:
 
     A `sim` with `table_height` or `base_yaw_deg` places the cell's world in base_link
     (`bubble_sim.placement`): every node that takes a calibration file then takes the one
-    written for that placement, in a folder of the loop's own.
+    written for that placement, in a folder of the loop's own, or `calibration` where given
+    (a cell whose calibration is not quite the cell).
     """
 
     def __init__(self, sim, controller, deformation=None, controller_remaps=None, extra=None,
                  echo=False, env=None, interface='contract', arm_backend='pose',
-                 arm_bridge=None, pose_estimator=None):
+                 arm_bridge=None, pose_estimator=None, calibration=None):
         if interface not in INTERFACES:
             raise ValueError(f'interface {interface!r} is not one of {INTERFACES}')
         self.driver = interface == 'driver'
@@ -224,9 +225,10 @@ class ClosedLoop:
         self.nodes = NODES + (cell_nodes.BRIDGES if self.driver else ())
         self.folder = tempfile.TemporaryDirectory(prefix='bubble_loop_')
         transform = placement(sim.get('table_height', 0.0), sim.get('base_yaw_deg', 0.0))
-        placed = {}
-        if not is_identity(transform):
+        placed, path = {}, calibration
+        if path is None and not is_identity(transform):
             path = placed_calibration(transform, Path(self.folder.name) / 'calibration.yaml')
+        if path is not None:
             placed = {name: {'calibration_file': str(path)} for name in self.nodes
                       if name in cell_nodes.BY_NAME}
         # as sim.launch.py starts them: the lifecycle nodes active at once, the arm bridge

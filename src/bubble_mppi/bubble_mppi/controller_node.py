@@ -39,7 +39,6 @@ import math
 import time
 
 from bubble_dynamics.checkpoint import CheckpointError, load_checkpoint, shipped_checkpoint
-from bubble_dynamics.collection import SettleDetector
 from bubble_mppi.controller import ControllerParams, MembraneController, reads_out
 from bubble_mppi.costs import (DRAWING_PRESS_FORCE, LIFT_OFF_WEIGHT, make_goal,
                                PIVOTING_PRESS_FORCE)
@@ -62,6 +61,7 @@ from bubble_msgs_py.parameters import (dataclass_from_parameters, dataclass_para
                                        DEVICE_DESCRIPTION, DEVICE_PATTERN, parameter)
 from bubble_msgs_py.pose import tool_angle
 from bubble_msgs_py.qos import to_rclpy
+from bubble_msgs_py.settle import SettleDetector
 from bubble_msgs_py.stamp import StampGuard, time_to_ns
 from bubble_msgs_py.subscription import subscribe_decoded
 from bubble_perception.device import describe_device, resolve_device
