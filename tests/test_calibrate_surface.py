@@ -51,11 +51,13 @@ def test_the_table_of_a_placed_cell_is_measured_through_the_bridges(tmp_path):
     assert abs(wrong.height(truth.point) - 0.03) < 1e-3  # the prior: 3 cm off
     assert abs(truth.height(measured.point)) < 0.002  # on the cell's table, within 2 mm
     # the cell's actions stay in the grasp plane (its x the world's, turned with the base):
-    # the tilt along the probes' line is measured, the prior's across it is kept
+    # the tilt along the probes' line is measured, the prior's across it is kept. Along
+    # the 8 cm of three probes, contacts each within a millimetre or so (the averaged tip
+    # estimate's error) tilt the line by up to about 2 degrees
     grasp_x = placement(**PLACED)[:3, :3] @ [1.0, 0.0, 0.0]
     line = np.cross(wrong.normal, grasp_x)
     line /= np.linalg.norm(line)
-    assert abs(measured.normal @ line - truth.normal @ line) < math.sin(math.radians(1.0))
+    assert abs(measured.normal @ line - truth.normal @ line) < math.sin(math.radians(3.0))
     assert abs(measured.normal @ grasp_x - wrong.normal @ grasp_x) < 1e-3
     assert 'the line observed' in process.output
     # the rest of the calibration is the one it started from, and it loads

@@ -69,8 +69,8 @@ class ControllerParams:
 
     `lambda_`: the paper's 0.01 is for its cost's units; ours are m^2 (equation 1) and the
     costs of one step's samples differ by about 1e-4, so at 0.01 every sample weighs the
-    same and the update is the mean of the noise. 1e-4 weighs them apart; of 1e-3, 1e-4
-    and 1e-5 it pivots best (bubble_experiments.pivoting; docs/design.md).
+    same and the update is the mean of the noise; 1e-4 weighs them apart (docs/design.md,
+    temperature).
 
     `sigma_fraction`: the paper's 30 % (`PAPER_SIGMA_FRACTION`) makes steps that overshoot
     the pivoting goal: with the tool kept pressed on the table (bubble_mppi.costs) one

@@ -47,7 +47,7 @@ PIVOTING_PRESS_FORCE = 5.0
 DRAWING_PRESS_FORCE = 2.0
 # The lift-off penalty's weight, per m^2 of height (equation 1's unit): 1 mm of lift costs
 # 1e-4, what 12 degrees of marker_20's pivoting error does in equation 1, so a sample that
-# lifts ranks below those that keep the tool down (of 10 and 100, 100 pivots best).
+# lifts ranks below those that keep the tool down (docs/design.md, the lift-off penalty).
 LIFT_OFF_WEIGHT = 100.0
 
 
