@@ -31,14 +31,13 @@ from bubble_msgs_py.cell_limits import load_surface
 from bubble_msgs_py.health import InputHealth
 from bubble_msgs_py.msg_types import message_class
 from bubble_msgs_py.node_runner import (declare_parameters, parse_node_args, spin_node,
-                                        StartupError)
+                                        spin_until, StartupError)
 from bubble_msgs_py.parameters import (dataclass_from_parameters, dataclass_parameters,
                                        ParameterSpec)
 from bubble_msgs_py.qos import to_rclpy
 from bubble_msgs_py.settle import SettleDetector
 from bubble_msgs_py.subscription import subscribe_decoded
 import numpy as np
-import rclpy
 from rclpy.node import Node
 
 PARAMETERS = dataclass_parameters(ProbeSettings) + [
@@ -94,11 +93,7 @@ class CalibrateSurface(Node):
 
     def spin_until(self, predicate, timeout, what):
         """Spin until `predicate()`; ProbeError naming `what` after `timeout` s."""
-        deadline = time.monotonic() + timeout
-        while not predicate():
-            if time.monotonic() > deadline:
-                raise ProbeError(f'no {what} within {timeout:g} s')
-            rclpy.spin_once(self, timeout_sec=0.02)
+        spin_until(self, predicate, timeout, what, ProbeError)
 
     def probe(self):
         """Run the probe to its last contact; return the `SurfaceFit`."""

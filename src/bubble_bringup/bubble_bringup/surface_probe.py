@@ -122,7 +122,7 @@ class SurfaceProbe:
     """
 
     def __init__(self, model, prior, settings=ProbeSettings()):
-        self.settings, self.prior = settings, prior
+        self.settings = settings
         self.model = np.asarray(model, dtype=np.float64)
         self.normal = np.asarray(prior.normal, dtype=np.float64)
         self.contacts = []

@@ -44,7 +44,6 @@ again with the same `bag` writes a new bag, `bag`/run_NNN, and leaves the earlie
 they are (`run_bag_path`); `train --bags bag` takes every run.
 """
 
-import math
 import time
 
 from bubble_dynamics.collection import (bridge_report, BridgeSettle, DrawingLine,
@@ -61,7 +60,8 @@ from bubble_msgs_py.health import diagnostic_array, diagnostic_status, InputHeal
 from bubble_msgs_py.markers import marker
 from bubble_msgs_py.msg_types import message_class
 from bubble_msgs_py.node_runner import (contract_publishers, declare_parameters,
-                                        parse_node_args, spin_node, StartupError)
+                                        parse_node_args, spin_node, spin_until,
+                                        StartupError)
 from bubble_msgs_py.parameters import ParameterSpec, SEED_RANGE
 from bubble_msgs_py.qos import to_rclpy
 from bubble_msgs_py.stamp import time_to_ns
@@ -326,11 +326,7 @@ class Collector(Node):
     # waiting
 
     def _spin_until(self, predicate, timeout_s, what):
-        deadline = time.monotonic() + (timeout_s or math.inf)
-        while not predicate():
-            if time.monotonic() > deadline:
-                raise CollectionStopped(f'no {what} within {timeout_s:.0f} s')
-            rclpy.spin_once(self, timeout_sec=0.02)
+        spin_until(self, predicate, timeout_s, what, CollectionStopped)
 
     def _newest_stamp(self):
         return max((v[0] for v in self.latest.values() if v[0] is not None), default=0)

@@ -41,7 +41,7 @@ from bubble_experiments.report import breakdown, figure, print_breakdown, print_
 from bubble_mppi.drawing_evaluation import DrawingEvaluationError, evaluate_drawing
 from bubble_mppi.evaluation import DRAWING_BREAKDOWN, drawing_breakdown
 from bubble_mppi.pseudo_random import PseudoRandomPolicy
-from bubble_mppi.step_decision import core_action
+from bubble_mppi.step_decision import core_action, NOT_SENT
 from bubble_msgs_py.pose import tool_angle
 from bubble_sim.cell import CellConfig, SimulatedCell
 from bubble_sim.tools import TOOLS
@@ -90,7 +90,7 @@ def run_trial(method, tool_id, seed, params, actions, line, goal=None, checkpoin
         else:
             action = core_action(controller, cell.space, step.latest, decision)
             if action is None:
-                stopped = 'non-finite action not sent'
+                stopped = NOT_SENT
                 break
         cell.command(action)
         step.commanded()

@@ -50,7 +50,7 @@ from bubble_experiments.report import (breakdown, figure, print_breakdown, print
 from bubble_mppi.evaluation import (MAX_ACTIONS, PIVOTING_BREAKDOWN, pivoting_breakdown,
                                     pivoting_outcome, pivoting_score, pivoting_trials)
 from bubble_mppi.pseudo_random import PseudoRandomPolicy
-from bubble_mppi.step_decision import core_action
+from bubble_mppi.step_decision import core_action, NOT_SENT
 from bubble_msgs_py.pose import tool_angle
 from bubble_sim.cell import CellConfig, SimulatedCell
 from bubble_sim.tools import TOOLS
@@ -103,7 +103,7 @@ def run_trial(method, tool_id, trial, seed, params, max_actions=MAX_ACTIONS, goa
         else:
             action = core_action(controller, cell.space, step.latest, decision)
             if action is None:
-                outcome = 'non-finite action not sent'
+                outcome = NOT_SENT
                 break
             if math.isfinite(controller.predicted_angle):  # NaN: no finite rollout
                 predicted = math.degrees(controller.predicted_angle)

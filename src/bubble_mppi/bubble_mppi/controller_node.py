@@ -44,7 +44,7 @@ from bubble_mppi.costs import (DRAWING_PRESS_FORCE, LIFT_OFF_WEIGHT, make_goal,
                                PIVOTING_PRESS_FORCE)
 from bubble_mppi.episode_store import EpisodeError, EpisodeStore
 from bubble_mppi.pseudo_random import PseudoRandomPolicy
-from bubble_mppi.step_decision import core_action, StepDecision, StepSettings
+from bubble_mppi.step_decision import core_action, NOT_SENT, StepDecision, StepSettings
 from bubble_msgs_py import contract
 from bubble_msgs_py.action import action_to_commands
 from bubble_msgs_py.action_space import (action_space, DEFAULT_ALPHA_IMPEDANCE_M,
@@ -400,7 +400,7 @@ class ControllerNode(ManagedNode):
             timings = self.core.timings
             predicted = self.core.predicted_angle
         if action is None or not np.all(np.isfinite(action)):
-            self.health.report('non-finite action not sent')
+            self.health.report(NOT_SENT)
             return
         width, delta = action_to_commands(action, self.get_clock().now().nanoseconds)
         self.pub[contract.GRIPPER_WIDTH_CMD.name].publish(width)

@@ -31,6 +31,7 @@ from bubble_perception.pose_estimation import PoseEstimatorParams
 import numpy as np
 
 MODES = ('blocking', 'periodic')
+NOT_SENT = 'non-finite action not sent'  # why `core_action` gave none
 # the inputs every model needs; models that read the membranes need the tactile signature too
 NEEDED = ('wrench', 'grasp_pose', 'width', 'tool_pose')
 
@@ -170,7 +171,7 @@ def core_action(core, space, inputs, decision):
     """Return the action (4,) that `core` (MembraneController) sends for an acting `decision`.
 
     `inputs`: the latest inputs (`StepDecision.latest`). Clamped to the task's action
-    `space`; None where it is not finite (it is never sent).
+    `space`; None where it is not finite (it is never sent: `NOT_SENT`).
     """
     action = core.command(inputs.get('tactile'), inputs['wrench'], inputs['grasp_pose'],
                           decision.pose, inputs['width'], pose_current=decision.pose_current)

@@ -1,9 +1,11 @@
 """The Jazzy `main()` pattern shared by every executable: init, spin, clean shutdown."""
 
 import argparse
+import math
 import re
 import signal
 import sys
+import time
 
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
 import rclpy
@@ -157,3 +159,16 @@ def contract_publishers(node, topics):
 
 class StartupError(Exception):
     """A node cannot start (bad argument, unreadable file); the text says why, in one line."""
+
+
+def spin_until(node, predicate, timeout_s, what, error=TimeoutError):
+    """Spin `node` until `predicate()`; after `timeout_s` (0 or None: never) raise `error`.
+
+    For a node that drives its own protocol (the collector, calibrate_surface): the error's
+    text is "no `what` within `timeout_s` s".
+    """
+    deadline = time.monotonic() + (timeout_s or math.inf)
+    while not predicate():
+        if time.monotonic() > deadline:
+            raise error(f'no {what} within {timeout_s:g} s')
+        rclpy.spin_once(node, timeout_sec=0.02)
