@@ -16,13 +16,16 @@ import types
 
 from bubble_bringup import cell_nodes
 from bubble_msgs_py import contract, drivers
+from bubble_msgs_py.cell_limits import load_surface, load_task_frame
 from bubble_msgs_py.node_runner import declare_parameters
 from bubble_msgs_py.process_group import module_command, NodeProcess, parameter_value
 from bubble_msgs_py.qos import to_rclpy
+from bubble_sim.placement import placed_surface, placement
 from diagnostic_msgs.msg import DiagnosticArray
 from helpers import parameter_file_problems, spin_until
 from lifecycle_msgs.msg import State
 from lifecycle_msgs.srv import GetState
+import numpy as np
 import pytest
 from rcl_interfaces.srv import GetParameters
 import rclpy
@@ -211,6 +214,7 @@ def launch_stand_ins(monkeypatch):
     actions = types.ModuleType('launch.actions')
     actions.DeclareLaunchArgument = type('DeclareLaunchArgument', (Recorded,), {})
     actions.OpaqueFunction = type('OpaqueFunction', (Recorded,), {})
+    actions.LogInfo = type('LogInfo', (Recorded,), {})
     launch_ros = types.ModuleType('launch_ros')
     ros_actions = types.ModuleType('launch_ros.actions')
     ros_actions.Node = type('Node', (Recorded,), {})
@@ -221,7 +225,10 @@ def launch_stand_ins(monkeypatch):
 
 
 def run_launch_file(path, **arguments):
-    """Return ({argument: default}, [Node kwargs]) of a launch file given `arguments`."""
+    """Return ({argument: default}, [Node kwargs]) of a launch file given `arguments`.
+
+    Its logged lines go to `run_launch_file.logged`.
+    """
     source = compile(path.read_text(), str(path), 'exec')
     namespace = {'__name__': path.stem.replace('.', '_')}
     exec(source, namespace)  # noqa: S102 - the launch file, as `ros2 launch` loads it
@@ -235,7 +242,9 @@ def run_launch_file(path, **arguments):
     assert set(arguments) <= set(declared)
     context = types.SimpleNamespace(launch_configurations={**defaults, **arguments})
     [opaque] = [e for e in entities if type(e).__name__ == 'OpaqueFunction']
-    return defaults, [node.kwargs for node in opaque.kwargs['function'](context)]
+    actions = opaque.kwargs['function'](context)
+    run_launch_file.logged = [a.kwargs['msg'] for a in actions if type(a).__name__ == 'LogInfo']
+    return defaults, [a.kwargs for a in actions if type(a).__name__ == 'Node']
 
 
 def test_the_cell_launch_file_starts_the_node_list_with_files_overrides_and_remaps(
@@ -300,7 +309,8 @@ def test_the_sim_launch_file_puts_the_bridges_between_the_simulated_cell_and_the
     assert (sim['package'], sim['executable']) == ('bubble_sim', 'sim_cell')
     assert sim['parameters'][0] == {'interface': 'driver', 'arm_input': 'pose',
                                     'task': 'pivoting', 'tool': 'marker_15',
-                                    'tool_fed_after': cell_nodes.SIM_TOOL_FED_AFTER_S}
+                                    'tool_fed_after': cell_nodes.SIM_TOOL_FED_AFTER_S,
+                                    'table_height': 0.0, 'base_yaw_deg': 0.0}
     by_name = {n['name']: n for n in nodes[1:]}
     assert all(n['remappings'] == [] for n in by_name.values())  # the contract's cameras
     for name in cell_nodes.MANAGED:
@@ -310,6 +320,25 @@ def test_the_sim_launch_file_puts_the_bridges_between_the_simulated_cell_and_the
     _, nodes = run_launch_file(LAUNCH / 'sim.launch.py', arm_backend='twist')
     assert nodes[0]['parameters'][0]['arm_input'] == 'twist'
     assert nodes[4]['parameters'][1]['backend'] == 'twist'
+    assert all('calibration_file' not in n['parameters'][1] for n in nodes[1:])
+    assert run_launch_file.logged == []
+
+
+def test_the_sim_launch_file_places_the_world_and_gives_every_node_its_calibration(
+        launch_stand_ins):
+    _, nodes = run_launch_file(LAUNCH / 'sim.launch.py', table_height='0.05',
+                               base_yaw_deg='30')
+    sim = nodes[0]['parameters'][0]
+    assert (sim['table_height'], sim['base_yaw_deg']) == (0.05, 30.0)
+    [path] = {n['parameters'][1]['calibration_file'] for n in nodes[1:]}
+    assert path in run_launch_file.logged[0]
+    surface, frame = load_surface(path), load_task_frame(path)
+    expected_surface, expected_frame = placed_surface(placement(0.05, 30.0))
+    np.testing.assert_allclose(surface.point, expected_surface.point, atol=1e-9)
+    np.testing.assert_allclose(surface.normal, expected_surface.normal, atol=1e-9)
+    np.testing.assert_allclose(frame, expected_frame, atol=1e-8)
+    with pytest.raises(ValueError, match="table_height:='high' is not a number"):
+        run_launch_file(LAUNCH / 'sim.launch.py', table_height='high')
 
 
 # --- the files in their nodes, with real rclpy ---------------------------------------------

@@ -230,6 +230,19 @@ def sim_cell_parameters(arm_backend='pose', **parameters):
     return {'interface': 'driver', 'arm_input': arm_backend, **parameters}
 
 
+def calibration_overrides(path, names=None):
+    """Return {node: {'calibration_file': path}} for the listed nodes (None: every node).
+
+    Every node of the list takes its frames, limits and surface from one calibration file;
+    a cell whose table or base is not the shipped file's gives them all its own (str or
+    pathlib.Path). A `path` of None gives nothing.
+    """
+    if path is None:
+        return {}
+    return {name: {'calibration_file': str(path)} for name in (names or BY_NAME)
+            if name in BY_NAME}
+
+
 def merge(*layers):
     """Return {node: {parameter: value}} of per-node override layers, later ones winning.
 

@@ -15,7 +15,6 @@ killed and restarted with the same command line (the fault tests and the soak do
 from dataclasses import dataclass, field
 import json
 import math
-from pathlib import Path
 import signal
 import tempfile
 import time
@@ -30,7 +29,7 @@ from bubble_msgs_py.process_group import module_command, ProcessGroup, ros_args
 from bubble_msgs_py.qos import to_rclpy
 from bubble_msgs_py.stamp import time_to_ns
 from bubble_perception.pose_estimator_node import IMPRINT_TOO_SMALL
-from bubble_sim.placement import is_identity, placed_calibration, placement
+from bubble_sim.placement import placed_calibration_file
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PoseStamped, TransformStamped
 from lifecycle_msgs.msg import Transition
@@ -224,13 +223,10 @@ class ClosedLoop:
             sim = cell_nodes.sim_cell_parameters(arm_backend, **sim)
         self.nodes = NODES + (cell_nodes.BRIDGES if self.driver else ())
         self.folder = tempfile.TemporaryDirectory(prefix='bubble_loop_')
-        transform = placement(sim.get('table_height', 0.0), sim.get('base_yaw_deg', 0.0))
-        placed, path = {}, calibration
-        if path is None and not is_identity(transform):
-            path = placed_calibration(transform, Path(self.folder.name) / 'calibration.yaml')
-        if path is not None:
-            placed = {name: {'calibration_file': str(path)} for name in self.nodes
-                      if name in cell_nodes.BY_NAME}
+        if calibration is None:
+            calibration = placed_calibration_file(
+                sim.get('table_height', 0.0), sim.get('base_yaw_deg', 0.0), self.folder.name)
+        placed = cell_nodes.calibration_overrides(calibration, self.nodes)
         # as sim.launch.py starts them: the lifecycle nodes active at once, the arm bridge
         # with the simulated cell's deadman; then the caller's parameters
         overrides = cell_nodes.merge(

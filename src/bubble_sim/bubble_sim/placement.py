@@ -5,13 +5,16 @@ cell's `base_link` is seldom that: its table top is at some height and the base 
 against the grasp plane. `placement` is T_base_world of `table_height` (m) and
 `base_yaw_deg`; `placed_calibration` writes the calibration YAML whose base-frame entries
 (the surface, the arm limits' boxes and nominal rotation) follow the world there, which
-every node of the suite then takes as `calibration_file`; `placed_surface` gives an
+every node of the suite then takes as `calibration_file` (`placed_calibration_file`, as
+sim.launch.py and the closed loop write it); `placed_surface` gives an
 in-process user the surface and task frame that file holds. `EXPERIMENT_PLACEMENT` is
 where the experiments stand the cell unless told otherwise: not at the origin, so that a
 frame error in anything that says "up" or "surface" shows in their results. No ROS.
 """
 
 import math
+from pathlib import Path
+import tempfile
 
 from bubble_msgs_py.calibration import calibration_path, read_document
 from bubble_msgs_py.cell_limits import load_arm_limits, Surface, task_frame
@@ -74,6 +77,21 @@ def placed_calibration(transform, path, source=None):
         stream.write('# The simulated cell placed in base_link (bubble_sim.placement).\n')
         yaml.safe_dump(document, stream, sort_keys=False)
     return path
+
+
+def placed_calibration_file(table_height, base_yaw_deg, folder=None):
+    """Return the calibration file the nodes take for a cell placed so, or None at the origin.
+
+    `table_height` (m), `base_yaw_deg` (deg) as `placement`'s; the file is written as
+    `calibration.yaml` in `folder` (a pathlib.Path or str; None: a new temporary folder)
+    only where the placement is not the identity, since at the origin the shipped
+    calibration is the cell's.
+    """
+    transform = placement(table_height, base_yaw_deg)
+    if is_identity(transform):
+        return None
+    folder = Path(folder or tempfile.mkdtemp(prefix='bubble_sim_placed_'))
+    return placed_calibration(transform, folder / 'calibration.yaml')
 
 
 def placed_surface(transform, source=None):
