@@ -21,11 +21,12 @@ the lift-off penalty, the pivoting goal wrench's pressing force), into
 exist are used as they are), and table what each change does to every method;
 `--ablation TASK_NAME` (repeated, e.g. pivoting_paper) takes only those.
 
-Beside the in-process experiment, a subset of the pivoting runs goes through the cell's nodes
-over DDS (`pivoting_experiment --through nodes`: the simulated cell behind the bridges), the
+Beside each in-process experiment, a subset of its runs goes through the cell's nodes over
+DDS (`<task>_experiment --through nodes`: the simulated cell behind the bridges), the
 membrane and jacobian methods, `--through-nodes-runs` (2) runs per tool, the same trials as
-the first runs in process, into `pivoting_nodes` (`--pivoting-nodes DIR`: an existing one;
-`--through-nodes-runs 0` leaves it out); its table pairs each run with its in-process twin.
+the first runs in process, into `pivoting_nodes` and `drawing_nodes` (`--pivoting-nodes
+DIR`, `--drawing-nodes DIR`: existing ones; `--through-nodes-runs 0` leaves them out); its
+table pairs each run with its in-process twin.
 
 docs/results.md holds: the commit (`+dirty` when the tree had changes), the date, the CPU
 model and core count, the torch version; every benchmark's output (absolute times on that
@@ -159,54 +160,67 @@ def pivoting_section(folder, docs):
 
 
 NODES_METHODS = ('membrane', 'jacobian')
+# how each experiment's through-nodes runs pair with their in-process twins: the fields that
+# name the same trial, the score (its decimals), and the count shown beside it
+PAIRING = {
+    'pivoting': {'trial': ('tool', 'goal_deg', 'start_deg'), 'score': 'score_deg',
+                 'digits': 1, 'counted': ('success', 'successes'),
+                 'ends': "only the controller's own goal hold ends a run; in process the "
+                         'protocol also stops at success by the truth'},
+    'drawing': {'trial': ('tool', 'seed'), 'score': 'score', 'digits': 2,
+                'counted': ('drawn', 'drawn'),
+                'ends': 'the line starts at the true tip before the first command and the '
+                        "board camera's last image is scored, as in process"},
+}
 
 
-def paired_scores(process, nodes):
-    """Return {method: [(in-process score, through-nodes score)]} of the same trials (deg).
+def paired_scores(task, process, nodes):
+    """Return {method: [(in-process score, through-nodes score)]} of the same trials.
 
-    Runs pair by method, tool and trial (goal and start); `process` and `nodes` are the
+    Runs pair by method and `PAIRING[task]`'s trial fields; `process` and `nodes` are the
     experiments' result lists.
     """
-    def key(result):
-        return result['method'], result['tool'], result['goal_deg'], result['start_deg']
-    twins = {key(r): r for r in process}
+    fields, score = ('method', *PAIRING[task]['trial']), PAIRING[task]['score']
+    twins = {tuple(r[f] for f in fields): r for r in process}
     pairs = {}
     for result in nodes:
-        twin = twins.get(key(result))
+        twin = twins.get(tuple(result[f] for f in fields))
         if twin is not None:
-            pairs.setdefault(result['method'], []).append((twin['score_deg'],
-                                                           result['score_deg']))
+            pairs.setdefault(result['method'], []).append((twin[score], result[score]))
     return pairs
 
 
-def through_nodes_lines(process_folder, nodes_folder):
-    """Return the table of the through-nodes runs against their in-process twins.
+def through_nodes_lines(task, process_folder, nodes_folder):
+    """Return the table of an experiment's through-nodes runs against their in-process twins.
 
-    Per method: the pairs, each path's mean score and successes, and the mean paired
-    difference (nodes less process) with its standard error; they agree where the mean
-    difference is within two standard errors (with one pair, or none: not judged).
+    Per method: the pairs, each path's mean score, the through-nodes runs that ended as
+    `PAIRING[task]` counts, and the mean paired difference (nodes less process) with its
+    standard error; they agree where the mean difference is within two standard errors
+    (with one pair, or none: not judged).
     """
+    pairing = PAIRING[task]
     process = json.loads((process_folder / 'results.json').read_text())['results']
     data = json.loads((nodes_folder / 'results.json').read_text())
-    pairs = paired_scores(process, data['results'])
+    pairs = paired_scores(task, process, data['results'])
     lines = ['', f'Through the nodes (from `{shown(nodes_folder)}`): the same trials run '
              "through the cell's nodes over DDS, the simulated cell behind the bridges "
-             '(`pivoting_experiment --through nodes`), against their in-process twins above. '
-             "Through the nodes only the controller's own goal hold ends a run; in process "
-             'the protocol also stops at success by the truth.', '',
+             f'(`{task}_experiment --through nodes`), against their in-process twins above. '
+             f'Through the nodes {pairing["ends"]}.', '',
              '| method | pairs | score in process | score through nodes | nodes - process '
              '(mean +- s.e.) | agree |', '|---|---|---|---|---|---|']
-    successes = {m: sum(r['outcome'] == 'success' for r in data['results'] if r['method'] == m)
-                 for m in pairs}
+    ending, counted = pairing['counted']
+    ended = {m: sum(r['breakdown'] == ending for r in data['results'] if r['method'] == m)
+             for m in pairs}
+    digits = pairing['digits']
     for method, rows in pairs.items():
         ours, theirs = np.array(rows).T
         difference = theirs - ours
         error = difference.std(ddof=1) / math.sqrt(len(rows)) if len(rows) > 1 else math.nan
         agree = ('-' if not math.isfinite(error) else
                  'yes' if abs(difference.mean()) <= 2 * error else 'no')
-        lines.append(f'| {method} | {len(rows)} | {ours.mean():.1f} | {theirs.mean():.1f} '
-                     f'({successes[method]} successes) | {difference.mean():+.1f} +- '
-                     f'{error:.1f} | {agree} |')
+        lines.append(f'| {method} | {len(rows)} | {ours.mean():.{digits}f} | '
+                     f'{theirs.mean():.{digits}f} ({ended[method]} {counted}) | '
+                     f'{difference.mean():+.{digits}f} +- {error:.{digits}f} | {agree} |')
     if not pairs:
         lines.append('| (no runs pair with the in-process ones) | | | | | |')
     return lines + ['']
@@ -415,9 +429,11 @@ def main(argv=None):
     which.add_argument('--existing-ablations', action='store_true',
                        help='table the ablation runs that exist, run none of the missing')
     parser.add_argument('--through-nodes-runs', type=int, default=2,
-                        help='pivoting runs per tool through the nodes (0: none)')
+                        help='runs per tool of each experiment through the nodes (0: none)')
     parser.add_argument('--pivoting-nodes', type=Path,
                         help='existing output folder of pivoting --through nodes')
+    parser.add_argument('--drawing-nodes', type=Path,
+                        help='existing output folder of drawing --through nodes')
     parser.add_argument('--benchmarks', type=Path, help='existing JSON of benchmarks/all.py')
     parser.add_argument('--out', type=Path,
                         help='folder of the runs (default: data, or a temporary one with '
@@ -455,23 +471,23 @@ def main(argv=None):
             if not (folder / 'results.json').exists() and not args.existing_ablations:
                 run_experiment(task, [*sized, *options], args.jobs, folder)
             folders[task].append(folder)
-    nodes = args.pivoting_nodes
-    if nodes is None and args.through_nodes_runs > 0:
-        nodes = out / 'pivoting_nodes'
-        sized = ['--smoke'] if args.smoke else ['--runs', args.through_nodes_runs]
-        run([sys.executable, '-m', 'bubble_experiments.pivoting', *sized, '--through',
-             'nodes', '--methods', *NODES_METHODS, '--out', nodes])
+    nodes = {'pivoting': args.pivoting_nodes, 'drawing': args.drawing_nodes}
+    for task, folder in nodes.items():
+        if folder is None and args.through_nodes_runs > 0:
+            nodes[task] = out / f'{task}_nodes'
+            sized = ['--smoke'] if args.smoke else ['--runs', args.through_nodes_runs]
+            run([sys.executable, '-m', f'bubble_experiments.{task}', *sized, '--through',
+                 'nodes', '--methods', *NODES_METHODS, '--out', nodes[task]])
     args.docs.mkdir(parents=True, exist_ok=True)
     lines = ['# Results', '',
              f'Commit {info["commit"]}, {info["date"]}, {info["cpu"]} ({info["cores"]} '
              f'cores), torch {info["torch"]}. Written by `make results` '
              '(benchmarks/results.py); same seed, same experiment numbers.', '']
-    lines += pivoting_section(folders['pivoting'][0], args.docs)
-    if nodes is not None:
-        lines += through_nodes_lines(folders['pivoting'][0], nodes)
-    lines += ablation_lines('pivoting', folders['pivoting'])
-    lines += drawing_section(folders['drawing'][0], args.docs)
-    lines += ablation_lines('drawing', folders['drawing'])
+    for task, section in (('pivoting', pivoting_section), ('drawing', drawing_section)):
+        lines += section(folders[task][0], args.docs)
+        if nodes[task] is not None:
+            lines += through_nodes_lines(task, folders[task][0], nodes[task])
+        lines += ablation_lines(task, folders[task])
     lines += benchmark_section(bench, info)
     (args.docs / 'results.md').write_text('\n'.join(lines).rstrip() + '\n')
     print(f'results: wrote {args.docs / "results.md"}')

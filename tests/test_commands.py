@@ -25,6 +25,7 @@ from bubble_perception.icp import IcpParams
 from bubble_perception.imprint import ImprintParams
 from bubble_perception.pose_estimator_node import PARAMETERS as POSE_ESTIMATOR_PARAMETERS
 from bubble_sim.placement import EXPERIMENT_PLACEMENT
+import numpy as np
 import pytest
 import torch
 
@@ -59,6 +60,14 @@ def pivoting_nodes(tmp_path_factory):
     out = tmp_path_factory.mktemp('pivoting_nodes')
     return out, run('-m', 'bubble_experiments.pivoting', '--smoke', '--through', 'nodes',
                     '--tools', 'marker_20', '--methods', 'jacobian', '--out', out)
+
+
+@pytest.fixture(scope='module')
+def drawing_nodes(tmp_path_factory):
+    """Run the drawing smoke's first drawing through the cell's nodes: jacobian, marker_15."""
+    out = tmp_path_factory.mktemp('drawing_nodes')
+    return out, run('-m', 'bubble_experiments.drawing', '--smoke', '--through', 'nodes',
+                    '--tools', 'marker_15', '--methods', 'jacobian', '--out', out)
 
 
 @pytest.fixture(scope='module')
@@ -163,6 +172,29 @@ def test_pivoting_runs_through_the_nodes_on_the_trials_it_runs_in_process(pivoti
     for step in result['trace']:
         assert len(step['action']) == 4 and math.isfinite(step['true_before_deg'])
     assert 'pivoting score (deg)' in done.stdout
+
+
+@pytest.mark.slow
+@pytest.mark.ros
+def test_drawing_runs_through_the_nodes_from_the_tip_it_starts_at_in_process(
+        drawing, drawing_nodes):
+    out, done = drawing_nodes
+    data = json.loads((out / 'results.json').read_text())
+    assert data['through'] == 'nodes'
+    assert data['placement'] == dict(zip(('table_height', 'base_yaw_deg'),
+                                         EXPERIMENT_PLACEMENT))
+    assert_node_parameters(data['node_parameters'], 'drawing')
+    [result] = data['results']
+    twin = next(r for r in json.loads((drawing[0] / 'results.json').read_text())['results']
+                if r['method'] == 'jacobian' and r['tool'] == 'marker_15')
+    assert result['seed'] == twin['seed']
+    # the line from the simulator's true tip, in the world the board lies in
+    np.testing.assert_allclose(result['line'], twin['line'], atol=5e-4)
+    assert result['through'] == 'nodes' and result['actions'] == 2
+    assert result['error'] is None and result['breakdown'] in DRAWING_BREAKDOWN
+    # the board camera's image shows the ink the nodes' commands drew
+    assert result['coverage'] > 0.0 and 0.0 < result['score'] <= 1.0
+    assert 'drawing score' in done.stdout
 
 
 @pytest.mark.slow
@@ -290,12 +322,13 @@ def test_demo_runs_at_smoke_size():
 
 @pytest.mark.slow
 def test_results_are_written_from_existing_runs(tmp_path, benchmarks, pivoting, drawing,
-                                                pivoting_nodes):
+                                                pivoting_nodes, drawing_nodes):
     docs = tmp_path / 'docs'
     # --smoke: the ablations, which are not given, run at their smallest; the last of each
     # task, with every change switched off, names every option of ABLATIONS
     run('benchmarks/results.py', '--smoke', '--benchmarks', benchmarks[0], '--pivoting',
         pivoting[0], '--drawing', drawing[0], '--pivoting-nodes', pivoting_nodes[0],
+        '--drawing-nodes', drawing_nodes[0],
         '--ablations', tmp_path / 'ablations',
         '--ablation', 'pivoting_paper', '--ablation', 'drawing_paper_sigma_no_lift',
         '--docs', docs)
@@ -311,13 +344,16 @@ def test_results_are_written_from_existing_runs(tmp_path, benchmarks, pivoting, 
         assert heading in text
     # a row in each experiment's results table and in its breakdown of how runs ended, and
     # in pivoting's table of predicted turns; jacobian's through the nodes too
-    for method, rows in (('membrane', 5), ('jacobian', 6)):
+    for method, rows in (('membrane', 5), ('jacobian', 7)):
         assert len(re.findall(rf'^\| {method} \|', text, re.MULTILINE)) == rows
     assert 'How the runs ended' in text and 'How the drawings ended' in text
     assert 'Turn per action' in text
-    # the through-nodes run beside its in-process twin
+    # each through-nodes run beside its in-process twin
     assert re.search(r'^\| jacobian \| 1 \| [\d.]+ \| [\d.]+ \(\d successes\) \| '
                      r'[-+][\d.]+ \+- nan \| - \|$', text, re.MULTILINE), text
+    assert re.search(r'^\| jacobian \| 1 \| [\d.]+ \| [\d.]+ \(1 drawn\) \| '
+                     r'[-+][\d.]+ \+- nan \| - \|$', text, re.MULTILINE), text
+    assert '`drawing_experiment --through nodes`' in text
     # the ablations' tables: each experiment's row, then the ablation's, labelled with the
     # settings each run recorded
     assert text.count('What each change') == 2

@@ -162,6 +162,19 @@ def node_parameters(task, params, goal, perception):
                                'min_axis_ratio': perception['icp_min_axis_ratio']}}
 
 
+def through_nodes_controller(nodes, task, method, checkpoints=None):
+    """Return the controller's parameters {name: value} for one execution through the nodes.
+
+    `nodes`' (`node_parameters`) without the task and seed, which the loop sets (each run
+    seeds its own controller, as in process), with `method`'s checkpoint from the folder
+    `checkpoints` (None: the shipped one, which the node finds itself).
+    """
+    controller = {k: v for k, v in nodes['controller'].items() if k not in ('task', 'seed')}
+    if checkpoints is not None and method != 'pseudo_random':
+        controller['checkpoint'] = str(checkpoint_path(task, method, checkpoints))
+    return controller
+
+
 def add_placement_arguments(parser):
     """Add where the simulated cell stands in base_link (bubble_sim.placement).
 

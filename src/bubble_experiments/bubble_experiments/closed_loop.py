@@ -24,6 +24,7 @@ from bubble_experiments.sim_collection import SIM_CELL_MODULE
 from bubble_mppi.evaluation import PivotingTrial
 from bubble_msgs_py import contract
 from bubble_msgs_py.action import commands_to_action
+from bubble_msgs_py.image import image_to_numpy
 from bubble_msgs_py.pose import pose_stamped_to_matrix, tool_angle
 from bubble_msgs_py.process_group import module_command, ProcessGroup, ros_args
 from bubble_msgs_py.qos import to_rclpy
@@ -31,9 +32,10 @@ from bubble_msgs_py.stamp import time_to_ns
 from bubble_perception.pose_estimator_node import IMPRINT_TOO_SMALL
 from bubble_sim.placement import placed_calibration_file
 from diagnostic_msgs.msg import DiagnosticArray
-from geometry_msgs.msg import PoseStamped, TransformStamped
+from geometry_msgs.msg import PointStamped, PoseStamped, TransformStamped
 from lifecycle_msgs.msg import Transition
 from lifecycle_msgs.srv import ChangeState
+import numpy as np
 import rclpy
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
@@ -58,6 +60,9 @@ class LoopResult:
     output: str = ''
     hold: str = ''  # why the controller held before its last action, if it did
     in_grasp: bool = None  # whether the simulated tool was in the grasp at the end
+    start_tip: np.ndarray = None  # (3,) m, sim_world: the true tip before the first command
+    final_tip: np.ndarray = None  # (3,) m, sim_world: the true tip at the end
+    board: np.ndarray = None  # (H, W, 3) uint8: the board camera's last image, if it sends
 
     @property
     def final_error(self):
@@ -68,7 +73,9 @@ class Watcher(Node):
     """Keeps the true tool angle, every controller step and command, and the diagnostics.
 
     `commands`: (monotonic arrival s, action (4,)) per command pair; `steps`: the step
-    records with 'arrival_s' and 'true_angle_deg_before' added; `diagnostics`: the latest
+    records with 'arrival_s', 'true_angle_deg_before' and 'true_tip_before' (m, sim_world)
+    added; `tip`: the latest true tip (3,), `start_tip` the last one before the first
+    command; `board`: the board camera's latest image message; `diagnostics`: the latest
     {key: value} per status name (`hold()`: the controller's reason to hold, if any);
     `reporting`: who has reported; `in_grasp`: whether the simulated tool is in the grasp
     (False too before it is fed), `dropped`: whether a tool that was held has left it.
@@ -81,6 +88,7 @@ class Watcher(Node):
     def __init__(self):
         super().__init__('closed_loop_watcher')
         self.angle, self.steps, self.reporting = None, [], set()
+        self.tip = self.start_tip = self.board = None
         self.commands, self.diagnostics, self._width = [], {}, None
         self.in_grasp, self.held = None, False
         self.truth_stamp, self.estimate_stamp = None, None
@@ -90,6 +98,10 @@ class Watcher(Node):
                                  to_rclpy(contract.SIM_TOOL_POSE.qos))
         self.create_subscription(PoseStamped, contract.TOOL_POSE.name, self._on_estimate,
                                  to_rclpy(contract.TOOL_POSE.qos))
+        self.create_subscription(PointStamped, contract.SIM_TOOL_TIP.name, self._on_tip,
+                                 to_rclpy(contract.SIM_TOOL_TIP.qos))
+        self.create_subscription(Image, contract.SIM_BOARD_IMAGE.name, self._on_board,
+                                 to_rclpy(contract.SIM_BOARD_IMAGE.qos))
         for side in contract.SIDES:
             self.create_subscription(
                 Image, contract.REFERENCE_DEPTH[side].name,
@@ -163,6 +175,14 @@ class Watcher(Node):
         self.angle = math.degrees(tool_angle(pose_stamped_to_matrix(msg)))
         self.truth_stamp = time_to_ns(msg.header.stamp)
 
+    def _on_tip(self, msg):
+        self.tip = np.array([msg.point.x, msg.point.y, msg.point.z])
+        if not self.commands:
+            self.start_tip = self.tip
+
+    def _on_board(self, msg):
+        self.board = msg
+
     def _on_estimate(self, msg):
         self.estimate_stamp = time_to_ns(msg.header.stamp)
 
@@ -178,6 +198,7 @@ class Watcher(Node):
     def _on_step(self, msg):
         record = json.loads(msg.data)
         record['true_angle_deg_before'] = self.angle
+        record['true_tip_before'] = None if self.tip is None else self.tip.tolist()
         record['arrival_s'] = time.monotonic()
         self.steps.append(record)
 
@@ -387,7 +408,7 @@ def run_closed_loop(task='pivoting', tool='marker_20', goal_deg=0.0, steps=8,
                     model='membrane', seed=0, initial_angle_deg=45.0, echo=False,
                     on_step=None, timeout_s=300.0, controller_parameters=None, setup=None,
                     interface='contract', arm_backend='pose', table_height=0.0,
-                    base_yaw_deg=0.0, pose_estimator_parameters=None):
+                    base_yaw_deg=0.0, pose_estimator_parameters=None, sim_parameters=None):
     """Run the loop for `steps` actions, or until the controller holds; return a `LoopResult`.
 
     Pivoting starts as appendix B.3 does: the tool at `initial_angle_deg` in hand, the
@@ -395,13 +416,15 @@ def run_closed_loop(task='pivoting', tool='marker_20', goal_deg=0.0, steps=8,
     `on_step(record, watcher)` is called as each action's step record arrives;
     `setup(watcher)` before the processes start (to add subscriptions to the watcher).
     `interface` and `arm_backend` as `ClosedLoop`'s; `table_height` (m) and `base_yaw_deg`
-    place the cell's world in base_link; `controller_parameters` and
-    `pose_estimator_parameters` go on top of those nodes' own.
+    place the cell's world in base_link; `controller_parameters`,
+    `pose_estimator_parameters` and `sim_parameters` go on top of those nodes' own (a
+    `board_rate` above 0 gives the result the board camera's last image).
     """
     sim = {'task': task, 'tool': tool, 'seed': seed, 'initial_angle_deg': initial_angle_deg,
            'initial_grasp_angle_deg': (PivotingTrial(initial_angle_deg, goal_deg).grasp_deg
                                        if task == 'pivoting' else 0.0),
-           'table_height': table_height, 'base_yaw_deg': base_yaw_deg}
+           'table_height': table_height, 'base_yaw_deg': base_yaw_deg,
+           **(sim_parameters or {})}
     # switched on once the reference is captured with the tool fed afresh (below): an action
     # taken before would be spent on the cell the harness is about to reset
     controller = {'task': task, 'model': model, 'goal_angle_deg': goal_deg,
@@ -431,6 +454,9 @@ def run_closed_loop(task='pivoting', tool='marker_20', goal_deg=0.0, steps=8,
         loop.spin(3.0)  # the last action's motion
         result.steps, result.final_angle = watcher.steps, watcher.angle
         result.in_grasp = watcher.in_grasp
+        result.start_tip, result.final_tip = watcher.start_tip, watcher.tip
+        if watcher.board is not None:
+            result.board = image_to_numpy(watcher.board, 'rgb8').copy()
         result.output = loop.processes['controller'].output
     if result.final_angle is None:
         result.final_angle = math.nan

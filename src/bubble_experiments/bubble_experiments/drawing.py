@@ -18,6 +18,11 @@ actions, nothing drawn). Same seed, same numbers, with any `--jobs` (the runs sp
 processes). A progress bar on stderr counts the drawings done of those planned, with the
 elapsed and remaining time.
 
+`--through nodes` runs each drawing through the cell's nodes over DDS instead of in process
+(`run_through_nodes`, one at a time, as `pivoting_experiment --through nodes` does): the
+line starts where the simulator's true tip (/sim/tool_tip) was before the first command,
+and the board camera's last image is scored.
+
 `--smoke` is the same code path at its smallest: 1 run of 1 training and 1 unseen tool,
 2 methods, 2 actions of 10 MPPI samples, into a fresh temporary folder (unless given
 --out); its numbers check that it runs, not how well the methods draw.
@@ -34,9 +39,11 @@ from bubble_experiments.cell_perception import CellPerception, HarnessStep
 from bubble_experiments.cli import (add_checkpoints_argument, add_goal_arguments,
                                     add_jobs_argument, add_perception_arguments,
                                     add_placement_arguments, add_sampling_arguments,
-                                    checkpoint_record, goal_settings, node_parameters,
-                                    parse_args, perception_settings, placement_settings,
-                                    run_all, sampling_params)
+                                    add_through_argument, checkpoint_record, goal_settings,
+                                    node_parameters, parse_args, perception_settings,
+                                    placement_settings, run_all, sampling_params,
+                                    through_nodes_controller)
+from bubble_experiments.closed_loop import run_closed_loop
 from bubble_experiments.report import breakdown, figure, print_breakdown, print_table, summary
 from bubble_mppi.drawing_evaluation import DrawingEvaluationError, evaluate_drawing
 from bubble_mppi.evaluation import DRAWING_BREAKDOWN, drawing_breakdown
@@ -44,12 +51,15 @@ from bubble_mppi.pseudo_random import PseudoRandomPolicy
 from bubble_mppi.step_decision import core_action, NOT_SENT
 from bubble_msgs_py.pose import tool_angle
 from bubble_sim.cell import CellConfig, SimulatedCell
+from bubble_sim.in_hand import MechanicsParams
 from bubble_sim.tools import TOOLS
 import torch
 
 METHODS = ('membrane', 'linear', 'object_pose', 'fixed', 'jacobian', 'pseudo_random')
 SMOKE = {'runs': 1, 'tools': ['marker_15', 'spatula'], 'methods': ['membrane', 'jacobian'],
          'num_samples': 10, 'actions': 2}
+# the board camera's rate through the nodes (Hz): the last image comes after the last motion
+THROUGH_BOARD_RATE_HZ = 1.0
 
 
 def run_trial(method, tool_id, seed, params, actions, line, goal=None, checkpoints=None,
@@ -72,8 +82,7 @@ def run_trial(method, tool_id, seed, params, actions, line, goal=None, checkpoin
     step = HarnessStep('drawing', perception.step_settings,
                        method != 'pseudo_random' and controller.model.uses_tactile)
     cell.run_until_settled()
-    tip = cell.mechanics.lowest_point(cell.state, cell.result.deflection)
-    start, end = (float(tip[0]), float(tip[1])), (float(tip[0]), float(tip[1]) + line)
+    start, end = evaluation_line(cell.tip, line)
     lifted = 0  # actions after which the nib did not touch the board
     stopped = None  # why the controller sent no action, if it stopped
     for _ in range(actions):
@@ -84,9 +93,8 @@ def run_trial(method, tool_id, seed, params, actions, line, goal=None, checkpoin
             stopped = decision.reason
             break
         if method == 'pseudo_random':
-            tip_now = cell.mechanics.lowest_point(cell.state, cell.result.deflection)
             action = policy.act(step.latest['width'], tool_angle(decision.pose),
-                                float(tip_now[2]))
+                                float(cell.tip[2]))
         else:
             action = core_action(controller, cell.space, step.latest, decision)
             if action is None:
@@ -97,21 +105,74 @@ def run_trial(method, tool_id, seed, params, actions, line, goal=None, checkpoin
         cell.run_until_settled()
         step.settled()
         lifted += not cell.result.in_contact
+    return drawing_result(method, tool_id, seed, cell.render_board(), (start, end),
+                          bool(cell.state.in_grasp), lifted, stopped)
+
+
+def evaluation_line(tip, line):
+    """Return the evaluation line ((x, y), (x, y)) m: `line` m along +y from a tip (3,)."""
+    x, y = float(tip[0]), float(tip[1])
+    return (x, y), (x, y + line)
+
+
+def drawing_result(method, tool_id, seed, board, line, in_grasp, lifted, stopped):
+    """Return the result dict of a drawing: its board image (H, W, 3) scored as B.2 does.
+
+    `line`: the evaluation line (`evaluation_line`); `lifted`: the actions after which the
+    nib was off the board; `stopped`: why the controller sent no more actions, or None.
+    """
     try:
-        result = evaluate_drawing(cell.render_board(), start, end)
+        result = evaluate_drawing(board, *line)
         score, coverage, error = result.score, result.coverage, None
     except DrawingEvaluationError as err:
         score, coverage, error = 0.0, 0.0, str(err)
     return {'method': method, 'tool': tool_id, 'split': TOOLS[tool_id].split, 'seed': seed,
-            'score': score, 'coverage': coverage, 'in_grasp': bool(cell.state.in_grasp),
-            'line': [start, end], 'error': error, 'lifted_actions': lifted,
+            'score': score, 'coverage': coverage, 'in_grasp': in_grasp,
+            'line': list(line), 'error': error, 'lifted_actions': lifted,
             'stopped': stopped,
-            'breakdown': drawing_breakdown(cell.state.in_grasp, lifted, coverage)}
+            'breakdown': drawing_breakdown(in_grasp, lifted, coverage)}
+
+
+def run_through_nodes(method, tool_id, seed, actions, line, nodes, checkpoints=None,
+                      placement=None):
+    """Return the result dict of one drawing through the cell's nodes over DDS.
+
+    As `pivoting.run_through_nodes`: `sim_cell` speaking the drivers' interfaces, the
+    bridges and the cell's nodes with `nodes`' parameters (`cli.node_parameters`) and the
+    method's model, for `actions` actions. The evaluation line starts at the true tip
+    before the first command; the board camera's last image, after the last action's
+    motion, is scored. An action counts as lifted when the true tip after it is above the
+    board by more than the simulated contact's tolerance (a tip pulled off the board while
+    it just touches counts as touching).
+    """
+    loop = run_closed_loop('drawing', tool_id, 0.0, actions, method, seed, 0.0,
+                           controller_parameters=through_nodes_controller(
+                               nodes, 'drawing', method, checkpoints),
+                           interface='driver',
+                           pose_estimator_parameters=nodes['pose_estimator'],
+                           sim_parameters={'board_rate': THROUGH_BOARD_RATE_HZ},
+                           **(placement or {}))
+    if loop.start_tip is None or loop.board is None:
+        raise RuntimeError(f'{method} on {tool_id}: the loop saw no tip or no board image:\n'
+                           + loop.output[-2000:])
+    after = [step['true_tip_before'] for step in loop.steps[1:]] + [loop.final_tip.tolist()]
+    lifted = sum(tip is not None and tip[2] > MechanicsParams.contact_tolerance
+                 for tip in after)
+    result = drawing_result(method, tool_id, seed, loop.board,
+                            evaluation_line(loop.start_tip, line), bool(loop.in_grasp),
+                            lifted, loop.hold or None)
+    return {**result, 'actions': len(loop.steps), 'through': 'nodes'}
 
 
 def run_planned(method, tool_id, run, seed, params, actions, line, goal, checkpoints,
-                perception, placement):
-    """Return `run_trial`'s result of run `run` of a tool (its seed)."""
+                perception, placement, nodes=None):
+    """Return the result of run `run` of a tool (its seed).
+
+    `run_trial`'s, in process; with `nodes` (`cli.node_parameters`), `run_through_nodes`'.
+    """
+    if nodes is not None:
+        return run_through_nodes(method, tool_id, seed + run, actions, line, nodes,
+                                 checkpoints, placement)
     return run_trial(method, tool_id, seed + run, params, actions, line, goal, checkpoints,
                      perception, placement)
 
@@ -131,6 +192,7 @@ def main(argv=None):
     add_goal_arguments(parser, 'drawing')
     add_checkpoints_argument(parser)
     add_jobs_argument(parser)
+    add_through_argument(parser)
     args = parse_args(parser, argv, SMOKE, 'drawing')
     torch.set_grad_enabled(False)
     params = sampling_params(parser, args)
@@ -138,10 +200,14 @@ def main(argv=None):
     start = time.monotonic()
     goal, perception = goal_settings(args), perception_settings(args)
     placement = placement_settings(args)
+    nodes = node_parameters('drawing', params, goal, perception)
     run = partial(run_planned, seed=args.seed, params=params, actions=args.actions,
                   line=args.line, goal=goal, checkpoints=args.checkpoints,
-                  perception=perception, placement=placement)
-    results = run_all('drawing', run, args.methods, args.tools, args.runs, args.jobs)
+                  perception=perception, placement=placement,
+                  nodes=nodes if args.through == 'nodes' else None)
+    # the nodes of one run hold the loop's ROS domain: one run at a time
+    jobs = args.jobs if args.through == 'process' else 1
+    results = run_all('drawing', run, args.methods, args.tools, args.runs, jobs)
     args.out.mkdir(parents=True, exist_ok=True)
     scores, coverage = summary(results, 'score'), summary(results, 'coverage')
     ended = breakdown(results, DRAWING_BREAKDOWN)
@@ -149,7 +215,7 @@ def main(argv=None):
         {'args': {k: str(v) for k, v in vars(args).items()},
          'params': dataclasses.asdict(params), 'goal': goal,
          'perception': perception, 'placement': placement, 'checkpoints': checkpoints,
-         'node_parameters': node_parameters('drawing', params, goal, perception),
+         'node_parameters': nodes, 'through': args.through,
          'score': scores,
          'coverage': coverage,
          'breakdown': ended, 'results': results}, indent=2))

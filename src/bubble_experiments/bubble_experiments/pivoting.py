@@ -36,14 +36,14 @@ import math
 from pathlib import Path
 import time
 
-from bubble_experiments.cell_perception import CellPerception, checkpoint_path, HarnessStep
+from bubble_experiments.cell_perception import CellPerception, HarnessStep
 from bubble_experiments.cli import (add_checkpoints_argument, add_goal_arguments,
                                     add_jobs_argument, add_perception_arguments,
                                     add_placement_arguments, add_sampling_arguments,
                                     add_through_argument,
                                     checkpoint_record, goal_settings, node_parameters,
                                     parse_args, perception_settings, placement_settings,
-                                    run_all, sampling_params)
+                                    run_all, sampling_params, through_nodes_controller)
 from bubble_experiments.closed_loop import run_closed_loop
 from bubble_experiments.report import (breakdown, figure, print_breakdown, print_table,
                                        print_turns, summary, turns)
@@ -143,12 +143,9 @@ def run_through_nodes(method, tool_id, trial, seed, max_actions, nodes, checkpoi
     outside the nodes stops it at success, and no truth says whether the tool touched the
     table at the end (its breakdown never says lift-off).
     """
-    # the run's own seed, as in process (CellPerception.controller)
-    controller = {k: v for k, v in nodes['controller'].items() if k not in ('task', 'seed')}
-    if checkpoints is not None and method != 'pseudo_random':
-        controller['checkpoint'] = str(checkpoint_path('pivoting', method, checkpoints))
     loop = run_closed_loop('pivoting', tool_id, trial.goal_deg, max_actions, method, seed,
-                           trial.start_deg, controller_parameters=controller,
+                           trial.start_deg, controller_parameters=through_nodes_controller(
+                               nodes, 'pivoting', method, checkpoints),
                            interface='driver',
                            pose_estimator_parameters=nodes['pose_estimator'],
                            **(placement or {}))

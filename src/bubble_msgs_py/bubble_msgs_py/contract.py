@@ -86,6 +86,9 @@ CAMERA_FRAMES = {
     'right': 'bubble_right_camera_optical_frame',
 }
 BOARD_CAMERA_FRAME = 'board_camera_optical_frame'
+# the simulated cell's own world: the table or board top z = 0, the grasp plane x = 0
+# (`bubble_sim.placement` stands it in base_link); its truth topics' frame
+SIM_WORLD_FRAME = 'sim_world'
 SIDES = ('left', 'right')
 
 # Image geometry (width, height) in pixels.
@@ -171,6 +174,10 @@ DIAGNOSTICS = Topic(
 SIM_TOOL_POSE = Topic(
     '/sim/tool_pose', 'geometry_msgs/msg/PoseStamped', SENSOR_QOS, 'm',
     'simulated cell only: ground-truth tool pose in grasp_frame')
+SIM_TOOL_TIP = Topic(
+    '/sim/tool_tip', 'geometry_msgs/msg/PointStamped', SENSOR_QOS, 'm',
+    "simulated cell only: ground-truth lowest point of the tool (the marker's nib) in "
+    'sim_world, where the board is z = 0')
 SIM_TOOL_IN_GRASP = Topic(
     '/sim/tool_in_grasp', 'std_msgs/msg/Bool', LATCHED_QOS, '1',
     'simulated cell only: false once the tool has left the grasp (slipped out or dropped)')
@@ -231,8 +238,9 @@ def all_topics():
     topics.extend([
         TACTILE, IMPRINT, WRENCH, GRASP_POSE, GRIPPER_WIDTH, TOOL_POSE, TOOL_MODEL,
         TOOL_IN_CONTACT, GRIPPER_WIDTH_CMD, CARTESIAN_DELTA_CMD, CONTROLLER_GOAL,
-        CONTROLLER_STEP, COLLECTOR_MARKER, DIAGNOSTICS, SIM_TOOL_POSE, SIM_TOOL_IN_GRASP,
-        SIM_BOARD_IMAGE, FLANGE_POSE, SENSOR_WRENCH, TARGET_POSE, TARGET_TWIST, ARM_HELD,
+        CONTROLLER_STEP, COLLECTOR_MARKER, DIAGNOSTICS, SIM_TOOL_POSE, SIM_TOOL_TIP,
+        SIM_TOOL_IN_GRASP, SIM_BOARD_IMAGE, FLANGE_POSE, SENSOR_WRENCH, TARGET_POSE,
+        TARGET_TWIST, ARM_HELD,
         GRIPPER_JOINT_STATES, GRIPPER_TRAJECTORY, CLOCK,
     ])
     return topics

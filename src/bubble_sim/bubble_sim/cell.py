@@ -88,6 +88,7 @@ class Observation:
     tool_pose: np.ndarray       # T_grasp_tool, ground truth
     in_contact: bool
     in_grasp: bool
+    tip: np.ndarray             # (3,) the tool's lowest point in the world, ground truth
 
 
 class SimulatedCell:
@@ -259,7 +260,12 @@ class SimulatedCell:
         return Observation(
             self.time_ns, grasp, float(width), wrench, self.tool_pose,
             bool(self.result.in_contact),
-            bool(self.state.in_grasp and self.tool_fed))
+            bool(self.state.in_grasp and self.tool_fed), self.tip)
+
+    @property
+    def tip(self):
+        """The tool's lowest point (3,) in the world (m): the marker's nib on the board."""
+        return self.mechanics.lowest_point(self.state, self.result.deflection)
 
     def render_depth(self):
         """Return {side: (depth (H, W) float32 m, deformation (H, W) m)} for both bubbles.

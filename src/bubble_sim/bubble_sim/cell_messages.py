@@ -12,6 +12,7 @@ from bubble_msgs_py.pose import (matrix_to_pose_stamped, matrix_to_transform_sta
                                  vector_to_wrench_stamped)
 from bubble_msgs_py.se3 import invert_transform
 from bubble_msgs_py.stamp import make_header
+from geometry_msgs.msg import Point, PointStamped
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Bool, Float64
 from tf2_msgs.msg import TFMessage
@@ -27,8 +28,7 @@ def state_messages(observation, stamp_ns):
         (contract.GRASP_POSE, matrix_to_pose_stamped(observation.grasp_pose, stamp_ns,
                                                      contract.BASE_FRAME)),
         (contract.GRIPPER_WIDTH, Float64(data=observation.width)),
-        (contract.SIM_TOOL_POSE, matrix_to_pose_stamped(observation.tool_pose, stamp_ns,
-                                                        contract.GRASP_FRAME)),
+        *truth_messages(observation, stamp_ns),
     ]
 
 
@@ -49,8 +49,19 @@ def driver_state_messages(observation, stamp_ns, driver):
         (contract.GRIPPER_JOINT_STATES, JointState(
             header=make_header(stamp_ns), name=list(driver.finger_joints),
             position=driver.finger_positions(observation.width))),
+        *truth_messages(observation, stamp_ns),
+    ]
+
+
+def truth_messages(observation, stamp_ns):
+    """Return the ground-truth messages of an `Observation`: the tool in the grasp, its tip."""
+    tip = Point(x=float(observation.tip[0]), y=float(observation.tip[1]),
+                z=float(observation.tip[2]))
+    return [
         (contract.SIM_TOOL_POSE, matrix_to_pose_stamped(observation.tool_pose, stamp_ns,
                                                         contract.GRASP_FRAME)),
+        (contract.SIM_TOOL_TIP, PointStamped(
+            header=make_header(stamp_ns, contract.SIM_WORLD_FRAME), point=tip)),
     ]
 
 

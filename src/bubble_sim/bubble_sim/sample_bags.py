@@ -159,8 +159,9 @@ class EpisodeRecorder:
 
     def state(self, observation):
         """Return the arm's and gripper's messages of an observation, in the bag's style."""
-        if self.style != 'cell':
-            return cell_messages.state_messages(observation, self.stamp)
+        if self.style != 'cell':  # the tip's truth is the closed loop's, not the bags'
+            return [(topic, msg) for topic, msg in cell_messages.state_messages(
+                observation, self.stamp) if topic is not contract.SIM_TOOL_TIP]
         return [(topic, msg) for topic, msg in cell_messages.driver_state_messages(
             observation, self.stamp, self.driver)
             if topic in (contract.SENSOR_WRENCH, contract.GRIPPER_JOINT_STATES)]

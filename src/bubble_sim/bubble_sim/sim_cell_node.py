@@ -2,7 +2,8 @@
 
 Publishes what the real cell publishes (both bubbles' depth, camera_info and IR images,
 the arm's wrench and grasp pose, the gripper's width, the tool model), plus ground truth
-(/sim/tool_pose, /sim/tool_in_grasp), the board camera's image, /clock and /diagnostics;
+(/sim/tool_pose, /sim/tool_tip, /sim/tool_in_grasp), the board camera's image, /clock and
+/diagnostics;
 executes /gripper/width_cmd and /arm/cartesian_delta_cmd within the task's action space.
 std_srvs/Trigger `~/reset` puts the tool back in hand: the n-th reset starts from seed + n
 (pivoting: a new random side, +-45 degrees), and the membranes are empty again for
@@ -194,8 +195,9 @@ class SimCellNode(Node):
         else:
             topics = [contract.SENSOR_WRENCH, contract.FLANGE_POSE, contract.TF,
                       contract.TF_STATIC, contract.GRIPPER_JOINT_STATES]
-        topics += [contract.SIM_TOOL_POSE, contract.SIM_TOOL_IN_GRASP, contract.TOOL_MODEL,
-                   contract.SIM_BOARD_IMAGE, contract.CLOCK, contract.DIAGNOSTICS]
+        topics += [contract.SIM_TOOL_POSE, contract.SIM_TOOL_TIP, contract.SIM_TOOL_IN_GRASP,
+                   contract.TOOL_MODEL, contract.SIM_BOARD_IMAGE, contract.CLOCK,
+                   contract.DIAGNOSTICS]
         for per_side in (contract.DEPTH_IMAGE, contract.CAMERA_INFO, contract.IR_IMAGE):
             topics.extend(per_side.values())
         self._pub = contract_publishers(self, topics)
