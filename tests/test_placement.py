@@ -8,6 +8,7 @@ for the placement holds the cell's own start inside the arm bridge's limits.
 import math
 
 from bubble_bringup.arm_limits import ArmEnvelope
+from bubble_mppi.pseudo_random import tip_height
 from bubble_msgs_py.calibration import calibration_path, load_arm_mounting
 from bubble_msgs_py.cell_limits import (load_arm_limits, load_surface, load_task_frame,
                                         shipped_surface)
@@ -86,3 +87,22 @@ def test_the_placed_calibration_holds_the_cells_start_and_its_table(tmp_path, ta
     origin = load_surface(placed_calibration(np.eye(4), tmp_path / 'origin.yaml'))
     np.testing.assert_allclose(origin.point, shipped_surface().point)
     assert math.isclose(float(origin.normal @ shipped_surface().normal), 1.0)
+
+
+@pytest.mark.parametrize('table_height, base_yaw_deg', PLACEMENTS)
+def test_the_tip_height_a_cell_can_know_is_the_simulated_tips(table_height, base_yaw_deg):
+    # from the base frame's grasp, the tool pose and the calibrated board, as the controller
+    # node and the experiments compute it, against the simulator's own tip in its world
+    cell = SimulatedCell(CellConfig(task='drawing', table_height=table_height,
+                                    base_yaw_deg=base_yaw_deg), seed=3)
+    surface, _ = placed_surface(cell.placement)
+    points = cell.tool.model_points(2048)
+    for action in (None, (cell.observe().width, 0.0, 0.012, 0.1)):
+        if action is not None:  # lifted 12 mm and turned
+            cell.command(np.array(action))
+            cell.run_until_settled()
+        observation = cell.observe()
+        height = tip_height(surface, observation.grasp_pose, observation.tool_pose, points)
+        # the model's 2048 points sample the tool's lowest point to within a millimetre
+        assert height == pytest.approx(cell.tip[2], abs=1e-3)
+        assert (height > 5e-3) == (action is not None)

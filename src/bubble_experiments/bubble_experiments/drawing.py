@@ -47,7 +47,7 @@ from bubble_experiments.closed_loop import run_closed_loop
 from bubble_experiments.report import breakdown, figure, print_breakdown, print_table, summary
 from bubble_mppi.drawing_evaluation import DrawingEvaluationError, evaluate_drawing
 from bubble_mppi.evaluation import DRAWING_BREAKDOWN, drawing_breakdown
-from bubble_mppi.pseudo_random import PseudoRandomPolicy
+from bubble_mppi.pseudo_random import PseudoRandomPolicy, tip_height
 from bubble_mppi.step_decision import core_action, NOT_SENT
 from bubble_msgs_py.pose import tool_angle
 from bubble_sim.cell import CellConfig, SimulatedCell
@@ -94,7 +94,8 @@ def run_trial(method, tool_id, seed, params, actions, line, goal=None, checkpoin
             break
         if method == 'pseudo_random':
             action = policy.act(step.latest['width'], tool_angle(decision.pose),
-                                float(cell.tip[2]))
+                                tip_height(perception.surface, step.latest['grasp_pose'],
+                                           decision.pose, perception.model_points))
         else:
             action = core_action(controller, cell.space, step.latest, decision)
             if action is None:

@@ -43,7 +43,7 @@ from bubble_mppi.controller import ControllerParams, MembraneController, reads_o
 from bubble_mppi.costs import (DRAWING_PRESS_FORCE, LIFT_OFF_WEIGHT, make_goal,
                                PIVOTING_PRESS_FORCE)
 from bubble_mppi.episode_store import EpisodeError, EpisodeStore
-from bubble_mppi.pseudo_random import PseudoRandomPolicy
+from bubble_mppi.pseudo_random import PseudoRandomPolicy, tip_height
 from bubble_mppi.step_decision import core_action, NOT_SENT, StepDecision, StepSettings
 from bubble_msgs_py import contract
 from bubble_msgs_py.action import action_to_commands
@@ -386,8 +386,15 @@ class ControllerNode(ManagedNode):
         latest = self.decision.latest
         predicted = math.nan
         if self.kind == 'pseudo_random':
+            tip = 0.0  # pivoting's constraint does not look at it
+            if self.task == 'drawing':
+                if self.model_points is None:  # the tip's height needs the tool
+                    self.health.report('no tool model yet')
+                    return
+                tip = tip_height(self.surface, latest['grasp_pose'], decision.pose,
+                                 self.model_points)
             action = self.space.clamp(self.random.act(latest['width'],
-                                                      tool_angle(decision.pose)))
+                                                      tool_angle(decision.pose), tip))
             timings = {}
         else:
             action = core_action(self.core, self.space, latest, decision)

@@ -5,11 +5,25 @@ grasp toward the table (dz < 0), which is what pivots a tool; drawing keeps thos
 turn the marker toward upright (dphi against the current tilt) and move toward the board
 when the tip is above it. After `max_tries` rejections the last sample is returned. The
 grasp width is drawn in a band around the first measured width, as the controller's (its
-`width_band`); `reset` starts a new episode.
+`width_band`); `reset` starts a new episode. The tip's height is what the cell can know
+(`tip_height`: the estimated pose's lowest model point above the calibrated surface), in
+the controller node and in the experiments alike.
 """
 
 from bubble_dynamics.collection import random_action
 import numpy as np
+
+
+def tip_height(surface, grasp_pose, tool_pose, points):
+    """Return the estimated height (m) of the tool's lowest point above the surface.
+
+    surface: `bubble_msgs_py.cell_limits.Surface` (base frame); grasp_pose T_base_grasp
+    (4, 4); tool_pose T_grasp_tool (4, 4), the estimate; points (P, 3), the tool's model
+    in its frame.
+    """
+    base_tool = np.asarray(grasp_pose, dtype=np.float64) @ np.asarray(tool_pose, np.float64)
+    points = np.asarray(points, dtype=np.float64)
+    return float(surface.height(points @ base_tool[:3, :3].T + base_tool[:3, 3]).min())
 
 
 class PseudoRandomPolicy:
