@@ -9,7 +9,7 @@ from bubble_dynamics.collection import (DrawingLine, jacobian_drawing_action, Pi
 from bubble_dynamics.dataset import Transitions
 from bubble_dynamics.models import (axis_difference, LinearDynamics, make_model, MembraneDynamics,
                                     MODEL_KINDS, Normalization, PointNet, TactileAutoencoder)
-from bubble_dynamics.poses import pose_error, robot_action, tool_angles
+from bubble_dynamics.poses import pose_error, robot_action, tool_angles, transform_error
 from bubble_dynamics.training import (DynamicsModule, evaluate_turns, predicts_turns,
                                       readout_losses, ReadoutModule, TrainConfig)
 from bubble_msgs_py.action import action_to_delta_matrix
@@ -47,6 +47,20 @@ def test_equation_1_is_the_squared_offset_of_a_translation():
     shifted[0, 1] = 0.003
     assert pose_error(pose, pose, points).item() == 0.0
     assert pose_error(shifted, pose, points).item() == pytest.approx(0.003 ** 2)
+
+
+@pytest.mark.parametrize('points_shape', [(300, 3), (4, 300, 3)])
+def test_equation_1_from_the_points_moments_is_its_mean_over_the_points(points_shape):
+    generator = torch.Generator().manual_seed(7)
+    points = (torch.randn(*points_shape, generator=generator, dtype=torch.float64) * 0.05
+              + torch.tensor([0.0, 0.01, 0.08], dtype=torch.float64))
+    poses = [pose6_to_matrix(torch.randn(4, 6, generator=generator, dtype=torch.float64)
+                             * 0.3) for _ in range(2)]
+    difference = poses[0] - poses[1]
+    moved = points @ difference[..., :3, :3].transpose(-1, -2) + difference[..., None, :3, 3]
+    direct = moved.square().sum(-1).mean(-1)
+    np.testing.assert_allclose(transform_error(*poses, points).numpy(), direct.numpy(),
+                               rtol=1e-10)
 
 
 def test_the_papers_shapes():

@@ -114,18 +114,23 @@ class Normalization(nn.Module):
 class Deconvolution(nn.ConvTranspose2d):
     """A stride-1 unpadded transposed convolution, computed as the convolution it equals.
 
-    The full convolution with the flipped, transposed kernel gives the same maps, and on
-    the CPU torch runs it faster than conv_transpose2d for the batches of a control step.
-    The parameters, so the checkpoints, are the layer's own.
+    The full convolution with the flipped, transposed kernel gives the same maps. On the
+    CPU, oneDNN runs that fully padded convolution several times faster in the channels-last
+    layout than in the default one, or than conv_transpose2d, for the batches of a control
+    step and of training (`benchmarks/control_step.py`); so maps and kernel go channels
+    last, and the maps come out so (a layout: same shape, same values). The parameters, so
+    the checkpoints, are the layer's own.
     """
 
     def __init__(self, channels_in, channels_out, kernel_size):
         super().__init__(channels_in, channels_out, kernel_size)  # stride 1, no padding
 
     def forward(self, maps):
-        kernel = self.weight.flip(2, 3).transpose(0, 1)
+        kernel = self.weight.flip(2, 3).transpose(0, 1).contiguous(
+            memory_format=torch.channels_last)
         padding = (self.kernel_size[0] - 1, self.kernel_size[1] - 1)
-        return nn.functional.conv2d(maps, kernel, self.bias, padding=padding)
+        return nn.functional.conv2d(maps.contiguous(memory_format=torch.channels_last),
+                                    kernel, self.bias, padding=padding)
 
 
 def _conv_block(channels_in, channels_out, transpose=False):
@@ -167,7 +172,8 @@ class TactileDecoder(nn.Module):
             Deconvolution(channels[1], TACTILE_SHAPE[0], 5))
 
     def forward(self, embedding):
-        return self.deconvolutions(self.linear(embedding).view(-1, *self.start_shape))
+        maps = self.deconvolutions(self.linear(embedding).view(-1, *self.start_shape))
+        return maps.contiguous()  # the default layout for whoever views it flat
 
 
 class TactileAutoencoder(nn.Module):

@@ -45,10 +45,19 @@ def transform_error(transform_a, transform_b, points):
         points: (..., P, 3) or (P, 3) tool model points, tool frame (m).
     Returns (...,) in m^2. (The paper's "- 1" cancels the homogeneous coordinate's
     1 - 1 = 0 and is left out.)
+
+    With D, d the differences' rotation and translation parts, the mean over the points p
+    of |D p + d|^2 is tr(D S D^T) + 2 d.(D mean p) + |d|^2, S the points' second moment:
+    computed so from the points' moments, not point by point, since the controller asks
+    it of N x T poses against a model of thousands of points at every step.
     """
     difference = transform_a - transform_b
-    moved = points @ difference[..., :3, :3].transpose(-1, -2) + difference[..., None, :3, 3]
-    return (moved ** 2).sum(-1).mean(-1)
+    rotation, shift = difference[..., :3, :3], difference[..., :3, 3]
+    mean = points.mean(-2)
+    second = points.transpose(-1, -2) @ points / points.shape[-2]
+    spread = ((rotation @ second) * rotation).sum((-1, -2))
+    cross = (shift * (rotation @ mean[..., None])[..., 0]).sum(-1)
+    return spread + 2 * cross + shift.square().sum(-1)
 
 
 def tool_angles(transform):
