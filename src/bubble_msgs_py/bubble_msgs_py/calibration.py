@@ -33,6 +33,10 @@ from bubble_msgs_py.se3 import (invert_transform, is_rotation, make_transform,
 import numpy as np
 import yaml
 
+# libyaml's parser where PyYAML was built with it: the calibration is read by every node at
+# start-up and by each offline tool, and the pure-Python parser takes tens of milliseconds
+SAFE_LOADER = getattr(yaml, 'CSafeLoader', yaml.SafeLoader)
+
 SIDE_SIGN = {'left': -1.0, 'right': 1.0}
 
 
@@ -152,7 +156,7 @@ def read_document(path):
     """Return a calibration YAML's document; CalibrationError names the file and the fault."""
     path = Path(path)
     try:
-        return yaml.safe_load(path.read_text())
+        return yaml.load(path.read_text(), Loader=SAFE_LOADER)
     except OSError as err:
         raise CalibrationError(f'{path}: cannot read calibration: {err.strerror}') from None
     except yaml.YAMLError as err:
