@@ -14,7 +14,7 @@ from bubble_bringup import cell_nodes
 from bubble_dynamics.checkpoint import load_checkpoint
 from bubble_dynamics.collection import (bridge_report, BridgeSettle, GraspWatch,
                                         run_bag_path)
-from bubble_dynamics.collector_node import WAITING
+from bubble_dynamics.collection_protocol import WAITING
 from bubble_dynamics.dataset import (DatasetError, load_transitions, Transitions,
                                      transitions_from_bag)
 from bubble_dynamics.train import find_bags, main as train_main

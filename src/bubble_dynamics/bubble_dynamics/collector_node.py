@@ -44,11 +44,14 @@ again with the same `bag` writes a new bag, `bag`/run_NNN, and leaves the earlie
 they are (`run_bag_path`); `train --bags bag` takes every run.
 """
 
+import dataclasses
 import time
 
-from bubble_dynamics.collection import (bridge_report, BridgeSettle, DrawingLine,
-                                        DrawingPolicy, GraspWatch, PivotingPolicy, run_bag_path,
-                                        SETTLED_SOURCES, SettleDetector)
+from bubble_dynamics.collection import (bridge_report, DrawingLine, DrawingPolicy,
+                                        PivotingPolicy, run_bag_path, SETTLED_SOURCES)
+from bubble_dynamics.collection_protocol import (CallReset, CollectionProtocol,
+                                                 CollectionSettings, CollectionStopped, Log,
+                                                 Mark, OpenGripper, Record, Send, Status)
 from bubble_msgs_py import contract, decoders
 from bubble_msgs_py.action import action_to_commands
 from bubble_msgs_py.action_space import action_space, pivoting_space, TASKS
@@ -60,8 +63,7 @@ from bubble_msgs_py.health import diagnostic_array, diagnostic_status, InputHeal
 from bubble_msgs_py.markers import marker
 from bubble_msgs_py.msg_types import message_class
 from bubble_msgs_py.node_runner import (contract_publishers, declare_parameters,
-                                        parse_node_args, spin_node, spin_until,
-                                        StartupError)
+                                        parse_node_args, spin_node, StartupError)
 from bubble_msgs_py.parameters import ParameterSpec, SEED_RANGE
 from bubble_msgs_py.qos import to_rclpy
 from bubble_msgs_py.stamp import time_to_ns
@@ -131,18 +133,13 @@ PARAMETERS = [
     ParameterSpec('flush_period', 1.0, 'wall seconds between bag chunk flushes',
                   (0.0, 3600.0)),
 ]
-MAX_FAILED_RESETS = 5
-FED_DEFORMATION_M = 0.003  # the tool is in the membranes when some pixel deforms this much
-WAITING = 'waiting for the tool (call ~/tool_fed)'
 ARM_BRIDGE_STATUS = 'arm_bridge'  # the name of the arm bridge's /diagnostics status
-
-
-class CollectionStopped(Exception):
-    """The collection cannot go on (no input, no reset service); its message says why."""
+# the protocol's settings read as the collection goes (CollectionSettings' fields)
+SETTINGS = tuple(field.name for field in dataclasses.fields(CollectionSettings))
 
 
 class Collector(Node):
-    """Drives the cell and records what it sees at every settled state."""
+    """The collection protocol's wiring: inputs in, its commands out, everything recorded."""
 
     def __init__(self):
         super().__init__('collector')
@@ -158,31 +155,41 @@ class Collector(Node):
             raise StartupError(str(err)) from None
         self.bag_path = path
         rng = np.random.default_rng(param('seed'))
-        self.rng = rng
         try:
             surface = load_surface(calibration_path(param('calibration_file')))
         except CalibrationError as err:
             raise StartupError(str(err)) from None
-        self.policy = (PivotingPolicy(self.space, rng, max_lift=param('max_lift'))
-                       if self.task == 'pivoting'
-                       else DrawingPolicy(self.space, rng, param('epsilon'),
-                                          DrawingLine(surface=surface)))
-        self.target = int(param('transitions'))
-        self.settle = SettleDetector()
-        self.bridge = BridgeSettle()
-        self.settled_source = param('settled_source')
+        policy = (PivotingPolicy(self.space, rng, max_lift=param('max_lift'))
+                  if self.task == 'pivoting'
+                  else DrawingPolicy(self.space, rng, param('epsilon'),
+                                     DrawingLine(surface=surface)))
         self.health = InputHealth()
-        self.latest, self.raw = {}, {}
-        self.counts = {'kept': 0, 'discarded_sequences': 0, 'observations': 0}
+        self.raw = {}
         self._log_ns, self._model_written = 0, False
-        self._started = time.monotonic()
 
+        # the recorded streams, by the protocol's keys
+        self.tool_pose_topic = param('tool_pose_topic')
+        self.keys = {contract.WRENCH.name: 'wrench', contract.GRASP_POSE.name: 'grasp_pose',
+                     contract.GRIPPER_WIDTH.name: 'width'}
+        for side in contract.SIDES:
+            self.keys[contract.DEPTH_IMAGE[side].name] = f'depth/{side}'
+            self.keys[contract.CAMERA_INFO[side].name] = f'camera_info/{side}'
         recorded = [*contract.DEPTH_IMAGE.values(), *contract.CAMERA_INFO.values(),
                     contract.WRENCH, contract.GRASP_POSE, contract.GRIPPER_WIDTH]
-        self.tool_pose_topic = param('tool_pose_topic')
         if self.tool_pose_topic:
+            self.keys[self.tool_pose_topic] = 'tool_pose'
             recorded.append(contract.Topic(self.tool_pose_topic, 'geometry_msgs/msg/PoseStamped',
                                            contract.SENSOR_QOS, 'm', 'tool pose'))
+        self.keys[contract.TOOL_MODEL.name] = 'tool_model'
+        needed = [self.keys[t.name] for t in recorded if t.name != self.tool_pose_topic]
+        if self.task == 'drawing':
+            needed += ['tool_model', 'tool_pose']
+        self.protocol = CollectionProtocol(
+            self.task, self.space, policy, rng, param('transitions'), needed,
+            has_reset=bool(param('reset_service')), watch_grasp=bool(param('in_grasp_topic')),
+            watch_pose=bool(self.tool_pose_topic), settled_source=param('settled_source'),
+            settings=self._settings())
+
         self.writer = BagWriter(path, flush_period_s=param('flush_period'))
         print(f'collector: recording into {path}', flush=True)
         for topic in recorded + [contract.TOOL_MODEL, contract.GRIPPER_WIDTH_CMD,
@@ -194,24 +201,17 @@ class Collector(Node):
             self.create_subscription(message_class(topic.msg_type), topic.name,
                                      lambda data, t=topic: self._on_message(t, data),
                                      to_rclpy(topic.qos), raw=True)
-        self._in_grasp = True
-        self.watch_grasp = bool(param('in_grasp_topic'))
-        self.grasp = None
-        if self.watch_grasp:
+        if param('in_grasp_topic'):
             self.create_subscription(message_class('std_msgs/msg/Bool'),
-                                     param('in_grasp_topic'), self._on_in_grasp,
+                                     param('in_grasp_topic'),
+                                     lambda msg: self.protocol.in_grasp_flag(msg.data),
                                      to_rclpy(contract.SIM_TOOL_IN_GRASP.qos))
         else:
-            self.grasp = GraspWatch(param('grasp_imprint'), param('tool_pose_age'),
-                                    watch_pose=bool(self.tool_pose_topic))
             self.create_subscription(message_class(contract.TACTILE.msg_type),
                                      contract.TACTILE.name, self._on_tactile,
                                      to_rclpy(contract.TACTILE.qos))
-        self.state = 'collecting'
-        self._feed = None  # while waiting for ~/tool_fed: the sequence it starts
-        self._fed = False
         self.create_service(Trigger, '~/tool_fed', self._on_tool_fed)
-        if self.settled_source != 'streams':
+        if param('settled_source') != 'streams':
             self.create_subscription(DiagnosticArray, contract.DIAGNOSTICS.name,
                                      self._on_diagnostics, to_rclpy(contract.DIAGNOSTICS.qos))
         self._pub = contract_publishers(self, [contract.GRIPPER_WIDTH_CMD,
@@ -222,25 +222,18 @@ class Collector(Node):
                              if param('reset_service') else None)
         self.create_timer(1.0, self._publish_diagnostics)
 
+    def _settings(self):
+        return CollectionSettings(**{name: self.get_parameter(name).value
+                                     for name in SETTINGS})
+
     # inputs
-
-    @property
-    def in_grasp(self):
-        if self.grasp is None:
-            return self._in_grasp
-        self.grasp.imprint = self.get_parameter('grasp_imprint').value
-        self.grasp.pose_age_ns = int(self.get_parameter('tool_pose_age').value * 1e9)
-        return self.grasp.in_grasp()
-
-    def _on_in_grasp(self, msg):
-        self._in_grasp = bool(msg.data)
 
     def _on_tactile(self, msg):
         try:
             tactile = decoders.tactile_signature(msg)
         except ContractError as err:
             return self.health.drop(self.get_logger(), f'bad {contract.TACTILE.name}', err)
-        self.grasp.add_tactile(time_to_ns(msg.header.stamp), tactile)
+        self.protocol.tactile(time_to_ns(msg.header.stamp), tactile)
 
     def _on_diagnostics(self, msg):
         for status in msg.status:
@@ -249,25 +242,11 @@ class Collector(Node):
                     report = bridge_report({kv.key: kv.value for kv in status.values})
                 except ValueError as err:
                     return self.health.drop(self.get_logger(), 'bad arm bridge report', err)
-                self.bridge.add(*report)
-
-    @property
-    def bridge_settles(self):
-        """True where the arm bridge's report decides that the arm has settled."""
-        return self.settled_source == 'arm_bridge' or (
-            self.settled_source == 'auto' and self.bridge.seen)
+                self.protocol.bridge_report(*report)
 
     def _on_tool_fed(self, request, response):
-        tool = self.get_parameter('tool').value or 'unnamed'
-        if self._feed is None:
-            response.success = False
-            response.message = f'not waiting for the tool ({self.state})'
-        else:
-            self._fed = True
-            response.success = True
-            tool_id = self.get_parameter('tool_id').value
-            response.message = (f'sequence {self._feed} starts with tool {tool}'
-                                + (f' ({tool_id})' if tool_id else ''))
+        response.success, response.message = self.protocol.tool_fed(
+            self.get_parameter('tool').value, self.get_parameter('tool_id').value)
         return response
 
     def _on_message(self, topic, data):
@@ -277,16 +256,10 @@ class Collector(Node):
         except (ContractError, ValueError) as err:
             return self.health.drop(self.get_logger(), f'bad {topic.name}', err)
         self.raw[topic.name] = data
-        self.latest[topic.name] = (stamp, value)
-        if topic.name == self.tool_pose_topic and self.grasp is not None:
-            self.grasp.add_pose(stamp)
         if topic.name == contract.TOOL_MODEL.name and not self._model_written:
             self._model_written = True
             self._write(topic.name, data)
-        if topic.name == contract.WRENCH.name and {
-                contract.GRASP_POSE.name, contract.GRIPPER_WIDTH.name} <= self.latest.keys():
-            self.settle.add(stamp, self.latest[contract.GRASP_POSE.name][1],
-                            self.latest[contract.GRIPPER_WIDTH.name][1], value)
+        self.protocol.received(self.keys[topic.name], stamp, value)
 
     def _decode(self, topic, msg):
         """Return (value, stamp ns or None) of a recorded topic's message (decoders)."""
@@ -296,238 +269,71 @@ class Collector(Node):
         stamped = name not in (contract.GRIPPER_WIDTH.name, contract.TOOL_MODEL.name)
         return decoder(msg), time_to_ns(msg.header.stamp) if stamped else None
 
-    def _stamp(self, name):
-        return self.latest[name][0] if name in self.latest else None
+    # the protocol's commands
 
-    # recording
+    def run(self):
+        """Collect until the protocol's target is kept; return its counts."""
+        while True:
+            self.protocol.settings = self._settings()
+            for command in self.protocol.advance(time.monotonic()):
+                self._carry_out(command)
+            if self.protocol.stopped is not None:
+                raise self.protocol.stopped
+            if self.protocol.done:
+                return self.protocol.counts
+            rclpy.spin_once(self, timeout_sec=0.02)
+
+    def _carry_out(self, command):
+        if isinstance(command, Record):
+            stamp = self.protocol.depth_stamp
+            for name in self.raw:
+                if name != contract.TOOL_MODEL.name:
+                    self._write(name, self.raw[name], stamp)
+            self._mark(command.event, command.fields)
+        elif isinstance(command, Mark):
+            self._mark(command.event, command.fields)
+        elif isinstance(command, Send):
+            width, delta = action_to_commands(command.action,
+                                              self.get_clock().now().nanoseconds)
+            self._publish(contract.GRIPPER_WIDTH_CMD, width)
+            self._publish(contract.CARTESIAN_DELTA_CMD, delta)
+        elif isinstance(command, OpenGripper):
+            self._publish(contract.GRIPPER_WIDTH_CMD, Float64(data=float(self.space.high[0])))
+        elif isinstance(command, CallReset):
+            self._call_reset()
+        elif isinstance(command, Status):
+            self._publish_diagnostics()
+        elif isinstance(command, Log):
+            print(f'collector: {command.text}', flush=True)
+
+    def _publish(self, topic, msg):
+        """Publish a command and record it."""
+        self._pub[topic.name].publish(msg)
+        self._write(topic.name, serialize_message(msg))
+
+    def _call_reset(self):
+        if not self.reset_client.wait_for_service(timeout_sec=10.0):
+            raise CollectionStopped(f'reset service {self.reset_client.srv_name} not available')
+        future = self.reset_client.call_async(Trigger.Request())
+        future.add_done_callback(lambda _: self.protocol.reset_answered())
 
     def _write(self, topic, data, stamp_ns=None):
         # bag log time: the cell's stamps, kept strictly increasing
         self._log_ns = max(self._log_ns + 1, stamp_ns or 0)
         self.writer.write(topic, self._log_ns, data)
 
-    def _mark(self, event, **fields):
+    def _mark(self, event, fields):
         text = marker(event, **fields)
         self._write(MARKER.name, serialize_message(String(data=text)))
         self._marker_pub.publish(String(data=text))
 
-    def _record_observation(self, event, **fields):
-        stamp = self._depth_stamp()
-        for name in self.raw:
-            if name != contract.TOOL_MODEL.name:
-                self._write(name, self.raw[name], stamp)
-        self.counts['observations'] += 1
-        self._mark(event, **fields)
-
-    def _depth_stamp(self):
-        stamps = [self._stamp(contract.DEPTH_IMAGE[s].name) for s in contract.SIDES]
-        return min(stamps) if None not in stamps else None
-
-    # waiting
-
-    def _spin_until(self, predicate, timeout_s, what):
-        spin_until(self, predicate, timeout_s, what, CollectionStopped)
-
-    def _newest_stamp(self):
-        return max((v[0] for v in self.latest.values() if v[0] is not None), default=0)
-
-    def _wait_for_settled(self, since_ns, timeout_s, grasped=True, mark=None):
-        """Wait until settled after `since_ns` and a depth pair newer than that; bool.
-
-        False as soon as the tool leaves the grasp, unless `grasped` is False. `mark`: the
-        `BridgeSettle.mark` taken before the command (default: now, no delta sent).
-        """
-        mark = self.bridge.mark() if mark is None else mark
-        deadline_ns = since_ns + int(timeout_s * 1e9)
-        wall_deadline = time.monotonic() + max(30.0, 4 * timeout_s)
-        settled_at = None
-        while time.monotonic() < wall_deadline:
-            rclpy.spin_once(self, timeout_sec=0.02)
-            if grasped and not self.in_grasp:
-                return False
-            if settled_at is None and self.settle.settled_since(since_ns) and (
-                    not self.bridge_settles or self.bridge.settled_after(mark)):
-                settled_at = self._newest_stamp()
-            depth = self._depth_stamp()
-            if settled_at is not None and depth is not None and depth >= settled_at:
-                return True
-            if self._newest_stamp() > deadline_ns:
-                return False
-        return False
-
-    def _wait_for_inputs(self):
-        needed = [*(contract.DEPTH_IMAGE[s].name for s in contract.SIDES),
-                  *(contract.CAMERA_INFO[s].name for s in contract.SIDES),
-                  contract.WRENCH.name, contract.GRASP_POSE.name, contract.GRIPPER_WIDTH.name]
-        if self.task == 'drawing':
-            needed += [contract.TOOL_MODEL.name, self.tool_pose_topic]
-        self._spin_until(lambda: all(n in self.latest for n in needed), 60.0,
-                         'input on ' + ', '.join(n for n in needed if n not in self.latest))
-
-    def _max_deformation(self, reference):
-        depth = [self.latest[contract.DEPTH_IMAGE[s].name][1] for s in contract.SIDES]
-        valid = [(d > 0) & (r > 0) for d, r in zip(depth, reference)]
-        return max(float(np.max(np.where(v, r - d, 0.0))) for d, r, v in
-                   zip(depth, reference, valid))
-
-    def _record_reference(self, count, since):
-        """Record `count` empty-membrane depth pairs stamped after `since`; return the median.
-
-        The median is (2, H, W), left then right.
-        """
-        frames, last = [], since
-        while len(frames) < count:
-            self._spin_until(lambda: (self._depth_stamp() or 0) > last, 10.0, 'depth pair')
-            last = self._depth_stamp()
-            frames.append([self.latest[contract.DEPTH_IMAGE[s].name][1]
-                           for s in contract.SIDES])
-            self._record_observation('reference', index=len(frames) - 1)
-        return np.median(np.array(frames), axis=0)
-
-    def _reset_cell(self):
-        """Call the reset service (if any); return the newest stamp before the reset."""
-        since = self._newest_stamp()
-        if self.reset_client is None:
-            return since
-        if not self.reset_client.wait_for_service(timeout_sec=10.0):
-            raise CollectionStopped(f'reset service {self.reset_client.srv_name} not available')
-        # cleared before the call: the cell may report the tool back in the grasp while the
-        # call is answered, and clearing afterwards would lose that report for good
-        self._in_grasp = not self.watch_grasp
-        future = self.reset_client.call_async(Trigger.Request())
-        self._spin_until(future.done, 10.0, 'answer from the reset service')
-        return since
-
-    def _open_gripper(self):
-        """Command the action space's widest grasp width (recorded in the bag)."""
-        width = Float64(data=float(self.space.high[0]))
-        self._pub[contract.GRIPPER_WIDTH_CMD.name].publish(width)
-        self._write(contract.GRIPPER_WIDTH_CMD.name, serialize_message(width))
-
-    def _empty_the_grasp(self, since):
-        """Open the gripper and let the cell settle (the reference without a reset)."""
-        self._open_gripper()
-        self._wait_for_settled(since, self.get_parameter('settle_timeout').value,
-                               grasped=False)
-        return self._newest_stamp()
-
-    def _wait_for_feed(self, sequence):
-        """Open the gripper and wait for a ~/tool_fed call; return the newest stamp then."""
-        self._open_gripper()
-        self._feed, self._fed, self.state = sequence, False, WAITING
-        print(f'collector: {WAITING} for sequence {sequence}', flush=True)
-        self._publish_diagnostics()
-        try:
-            self._spin_until(lambda: self._fed, self.get_parameter('feed_timeout').value,
-                             'call of ~/tool_fed')
-        finally:
-            self._feed, self.state = None, 'collecting'
-        return self._newest_stamp()
-
-    def _wait_for_tool(self, since, reference):
-        """Wait until the tool is in the membranes again after a reset or a feed."""
-        timeout = self.get_parameter('feed_timeout').value
-        if reference is not None:
-            self._spin_until(lambda: (self._depth_stamp() or 0) > since and
-                             self._max_deformation(reference) > FED_DEFORMATION_M,
-                             timeout, 'tool in the membranes')
-        in_grasp = ((lambda: self.in_grasp) if self.grasp is None else
-                    (lambda: self.in_grasp and self.grasp.in_grasp(since)))
-        self._spin_until(in_grasp, timeout, 'tool in the grasp')
-
-    # the collection
-
-    def run(self):
-        """Collect until `transitions` are kept; return the counts."""
-        self._wait_for_inputs()
-        count = self.get_parameter('reference_frames').value
-        since = self._reset_cell()  # the membranes are empty until the tool is fed
-        if self.reset_client is None and count > 0:
-            since = self._empty_the_grasp(since)
-        reference = self._record_reference(count, since) if count > 0 else None
-        length = self.get_parameter('sequence_length').value
-        timeout = self.get_parameter('settle_timeout').value
-        sequence, failures = 0, 0
-        while self.counts['kept'] < self.target:
-            if self.reset_client is None:
-                since = self._wait_for_feed(sequence)
-            elif sequence > 0:
-                since = self._reset_cell()
-            self._wait_for_tool(since, reference)
-            if not self._wait_for_settled(self._newest_stamp(), timeout):
-                self._mark('discard', sequence=sequence, reason='did not settle after reset')
-                self.counts['discarded_sequences'] += 1
-                sequence, failures = sequence + 1, failures + 1
-                if failures >= MAX_FAILED_RESETS:
-                    raise CollectionStopped(f'the cell did not settle after {failures} resets')
-                continue
-            failures = 0
-            self._run_sequence(sequence, length, timeout)
-            sequence += 1
-        self._mark('done', **self.counts)
-        return self.counts
-
-    def _run_sequence(self, sequence, length, timeout):
-        width = self.latest[contract.GRIPPER_WIDTH.name][1]
-        random_line = (self.task == 'drawing' and self.rng.random()
-                       < self.get_parameter('random_line_fraction').value)
-        if self.task == 'drawing':
-            self.policy.start_sequence(width, random_line)
-        else:
-            self.policy.start_sequence(width)
-        self._mark('sequence', sequence=sequence, kind='random_line' if random_line else
-                   ('line' if self.task == 'drawing' else 'random'),
-                   tool=self.get_parameter('tool').value,
-                   tool_id=self.get_parameter('tool_id').value)
-        kept = 0
-        for step in range(length):
-            self._record_observation('observation', sequence=sequence, step=step)
-            action, source = self.policy.act(
-                self.latest[contract.GRASP_POSE.name][1],
-                self.latest.get(self.tool_pose_topic, (None, None))[1],
-                self.latest.get(contract.TOOL_MODEL.name, (None, None))[1])
-            since, mark = self._newest_stamp(), self.bridge.mark(sending=True)
-            self._send(action, sequence, step, source)
-            if not self._wait_for_settled(since, timeout, mark=mark):
-                reason = 'tool left the grasp' if not self.in_grasp else 'did not settle'
-                if self.in_grasp and self.bridge_settles and self.bridge.deltas < mark[1]:
-                    # a bridge that is not active drops deltas: say so, not just 'settle'
-                    reason = 'the arm bridge took no delta (is it active?)'
-                self._mark('discard', sequence=sequence, reason=reason)
-                self.counts['discarded_sequences'] += 1
-                self.counts['kept'] -= kept
-                return
-            kept += 1
-            self.counts['kept'] += 1
-        self._record_observation('observation', sequence=sequence, step=length)
-        self._progress()
-
-    def _send(self, action, sequence, step, source):
-        action = self.space.clamp(action)
-        width, delta = action_to_commands(action, self.get_clock().now().nanoseconds)
-        self._mark('action', sequence=sequence, step=step, source=source,
-                   action=[float(a) for a in action])
-        self._pub[contract.GRIPPER_WIDTH_CMD.name].publish(width)
-        self._pub[contract.CARTESIAN_DELTA_CMD.name].publish(delta)
-        self._write(contract.GRIPPER_WIDTH_CMD.name, serialize_message(width))
-        self._write(contract.CARTESIAN_DELTA_CMD.name, serialize_message(delta))
-
-    def _progress(self):
-        # one line per sequence: a steady cadence of `sequence_length` transitions
-        elapsed = time.monotonic() - self._started
-        kept = self.counts['kept']
-        rate = kept / max(elapsed, 1e-9)
-        left = f'{max(self.target - kept, 0) / rate:.0f} s' if rate > 0 else 'unknown'
-        print(f'collector: {kept}/{self.target} transitions, {rate:.2f}/s, '
-              f'{self.counts["discarded_sequences"]} sequences discarded, '
-              f'{elapsed:.0f} s elapsed, about {left} left', flush=True)
-
     def _publish_diagnostics(self):
-        values = {**self.counts, 'target': self.target,
-                  'settled from': 'arm_bridge' if self.bridge_settles else 'streams',
+        protocol = self.protocol
+        values = {**protocol.counts, 'target': protocol.target,
+                  'settled from': 'arm_bridge' if protocol.bridge_settles else 'streams',
                   **self.health.values()}
         self._pub[contract.DIAGNOSTICS.name].publish(diagnostic_array(
-            [diagnostic_status('collector', OK, self.state, values, 'collector')],
+            [diagnostic_status('collector', OK, protocol.status, values, 'collector')],
             self.get_clock().now().nanoseconds))
 
     def destroy_node(self):
