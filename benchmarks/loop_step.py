@@ -6,7 +6,9 @@ threads (the controller node's, `threads` 0) and on one thread; the step in the 
 `controller` node's own timing (its /controller/step record's total) while the simulated
 cell, `deformation` and `pose_estimator` run beside it as processes over DDS, as `make demo`
 runs them, pivoting marker_20 from 20 toward 70 degrees with the goal hold off so that
-every action is timed. All at the same N on the same machine, in the same run. The aim is
+every action is timed; the nodes start in the suite's node environment (their OpenMP
+threads wait passively: `process_group.NODE_ENVIRONMENT`), this process in the default one.
+All at the same N on the same machine, in the same run. The aim is
 the step in the loop at most 1.5x the isolated one; against the step on one thread, the
 ratio shows how much of the loop's cost is the cores that the other processes take rather
 than work redone per step. `--smoke`: N = 10, 2 actions (a check that it runs).

@@ -18,6 +18,7 @@ from bubble_bringup import cell_nodes
 from bubble_msgs_py import contract, drivers
 from bubble_msgs_py.cell_limits import load_surface, load_task_frame
 from bubble_msgs_py.node_runner import declare_parameters
+from bubble_msgs_py import process_group
 from bubble_msgs_py.process_group import module_command, NodeProcess, parameter_value
 from bubble_msgs_py.qos import to_rclpy
 from bubble_sim.placement import placed_surface, placement
@@ -264,6 +265,8 @@ def test_the_cell_launch_file_starts_the_node_list_with_files_overrides_and_rema
     assert by_name['deformation']['parameters'][1] == {
         'left_frame': 'pico_flexx_left_optical_frame',
         'right_frame': 'pico_flexx_right_optical_frame'}
+    # every node starts in the suite's node environment (as far as the shell leaves it open)
+    assert all(n['additional_env'] == process_group.node_environment() for n in nodes)
     for name in cell_nodes.MANAGED:
         assert by_name[name]['parameters'][1]['autostart'] is False
     _, nodes = run_launch_file(LAUNCH / 'cell.launch.py', camera='pmd_royale', task='drawing',

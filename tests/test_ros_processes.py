@@ -2,13 +2,15 @@
 
 from pathlib import Path
 import signal
+import sys
 
 from bubble_msgs_py.bag import BagReader
 from bubble_msgs_py.camera_info import camera_info_to_intrinsics, PICOFLEXX_NOMINAL
 from bubble_msgs_py.contract import CAMERA_INFO, DEPTH_IMAGE, QosSpec, SENSOR_QOS
 from bubble_msgs_py.depth_test_pattern_node import dome_depth
 from bubble_msgs_py.image import image_to_numpy
-from bubble_msgs_py.process_group import module_command, NodeProcess
+from bubble_msgs_py.process_group import (module_command, NODE_ENVIRONMENT, node_environment,
+                                          NodeProcess)
 from helpers import Collector, spin_until
 import numpy as np
 import pytest
@@ -149,3 +151,15 @@ def test_bag_record_needs_topics():
     recorder = NodeProcess('bag_record', module_command('bubble_msgs_py.bag_record_node'))
     assert recorder.wait(60) == 2
     assert 'name topics to record' in recorder.output
+
+
+def test_a_node_process_waits_passively_unless_its_caller_says_otherwise(monkeypatch):
+    show = [sys.executable, '-c', "import os; print('policy', os.environ.get('OMP_WAIT_POLICY'))"]
+    monkeypatch.delenv('OMP_WAIT_POLICY', raising=False)
+    assert node_environment() == NODE_ENVIRONMENT == {'OMP_WAIT_POLICY': 'PASSIVE'}
+    process = NodeProcess('policy', show)
+    assert process.wait(30) == 0 and 'policy PASSIVE' in process.output
+    monkeypatch.setenv('OMP_WAIT_POLICY', 'ACTIVE')  # a shell's own choice stands
+    assert node_environment() == {}
+    process = NodeProcess('policy', show)
+    assert process.wait(30) == 0 and 'policy ACTIVE' in process.output

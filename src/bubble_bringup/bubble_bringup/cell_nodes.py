@@ -20,7 +20,7 @@ from dataclasses import dataclass
 from bubble_bringup.arm_gate import BACKENDS as ARM_BACKENDS
 from bubble_msgs_py import contract
 from bubble_msgs_py.drivers import camera_family, camera_remaps
-from bubble_msgs_py.process_group import ros_args
+from bubble_msgs_py.process_group import node_environment, ros_args
 from bubble_msgs_py.resources import config_file
 
 PACKAGE = 'bubble_bringup'
@@ -150,7 +150,9 @@ def launch_node_arguments(overrides=None, camera='contract', names=None):
 
     overrides: {node: {parameter: value}}; camera: as `node_start`'s; names: the nodes
     (default `started_nodes()`: the controller's cell). Each holds package, executable,
-    name, parameters (the file, then a dict on top) and remappings.
+    name, parameters (the file, then a dict on top), remappings and the environment the
+    suite's nodes start in (`process_group.NODE_ENVIRONMENT`, where the launching shell
+    does not set it).
     """
     names = started_nodes() if names is None else names
     arguments = []
@@ -159,7 +161,8 @@ def launch_node_arguments(overrides=None, camera='contract', names=None):
         arguments.append({'package': node.package, 'executable': node.executable,
                           'name': node.name,
                           'parameters': [str(start.params_file), start.parameters],
-                          'remappings': list(start.remaps.items())})
+                          'remappings': list(start.remaps.items()),
+                          'additional_env': node_environment()})
     return arguments
 
 

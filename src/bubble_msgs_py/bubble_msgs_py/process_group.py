@@ -1,8 +1,9 @@
 """Start and stop node executables as separate processes (there is no `launch` off the cell).
 
 Each process runs `python -m <module>` with this interpreter and the caller's environment
-(the ROS wheels' bootstrapper has set the library paths in it), in its own session so that
-a signal reaches it alone. Output lines are collected, and echoed with a prefix if asked.
+(the ROS wheels' bootstrapper has set the library paths in it) and `NODE_ENVIRONMENT`
+where the caller's does not set it, in its own session so that a signal reaches it alone.
+Output lines are collected, and echoed with a prefix if asked.
 """
 
 import os
@@ -12,6 +13,20 @@ import subprocess
 import sys
 import threading
 import time
+
+# The nodes of the suite share the cell computer's cores: OpenMP threads (torch's) that
+# wait for work sleep rather than spin, as libgomp's default has them do, since a spinning
+# thread of one node takes the core a working thread of another needs (in the closed loop
+# on two cores, the controller's step took half again as long; benchmarks/loop_step.py).
+# OpenMP reads it once, as the node starts, so it goes into the environment it starts in;
+# the launch files give it too (`bubble_bringup.cell_nodes`).
+NODE_ENVIRONMENT = {'OMP_WAIT_POLICY': 'PASSIVE'}
+
+
+def node_environment(environment=None):
+    """Return `NODE_ENVIRONMENT` less what `environment` (default os.environ) sets itself."""
+    environment = os.environ if environment is None else environment
+    return {k: v for k, v in NODE_ENVIRONMENT.items() if k not in environment}
 
 
 def module_command(module, *args):
@@ -59,7 +74,8 @@ class NodeProcess:
         self._lock = threading.Condition()
         self.process = subprocess.Popen(
             argv, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
-            text=True, bufsize=1, env={**os.environ, 'PYTHONUNBUFFERED': '1', **(env or {})},
+            text=True, bufsize=1, env={**node_environment(), **os.environ,
+                                       'PYTHONUNBUFFERED': '1', **(env or {})},
             start_new_session=True)
         self._reader = threading.Thread(target=self._read, daemon=True)
         self._reader.start()
