@@ -15,10 +15,9 @@ import sys
 import types
 
 from bubble_bringup import cell_nodes
-from bubble_msgs_py import contract, drivers
+from bubble_msgs_py import contract, drivers, process_group
 from bubble_msgs_py.cell_limits import load_surface, load_task_frame
 from bubble_msgs_py.node_runner import declare_parameters
-from bubble_msgs_py import process_group
 from bubble_msgs_py.process_group import module_command, NodeProcess, parameter_value
 from bubble_msgs_py.qos import to_rclpy
 from bubble_sim.placement import placed_surface, placement

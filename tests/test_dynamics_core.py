@@ -346,6 +346,25 @@ def test_settle_detector_waits_for_the_motion_to_stop():
     assert not detector.settled_since(75 * 10_000_000)  # not a whole window since then
 
 
+def test_settle_detector_takes_inputs_as_they_arrive_and_samples_at_each_wrench():
+    detector = SettleDetector(window_s=0.3)
+    detector.received('wrench', 0, np.zeros(6))  # no pose or width yet: no sample
+    detector.received('tool_pose', 0, np.eye(4))  # not a state input: ignored
+    assert not detector.samples
+    pose = np.eye(4)
+    detector.received('grasp_pose', 1, pose)
+    detector.received('width', None, 0.02)
+    for i in range(2, 40):
+        detector.received('wrench', i * 10_000_000, np.zeros(6))
+    assert len(detector.samples) == 38 and detector.settled_since(0)
+    pose = pose.copy()
+    pose[1, 3] = 0.01  # a move: the next samples take it
+    detector.received('grasp_pose', 41, pose)
+    for i in range(40, 50):
+        detector.received('wrench', i * 10_000_000, np.zeros(6))
+    assert not detector.settled_since(0)
+
+
 def test_markers_round_trip_and_reject_other_text():
     assert parse_marker(marker('action', step=1, action=[0.1]))['action'] == [0.1]
     with pytest.raises(ValueError, match='not JSON'):

@@ -87,9 +87,7 @@ class CalibrateSurface(Node):
 
     def _on_input(self, key, value):
         self.latest[key], self.arrival[key] = value, time.monotonic()
-        if key == 'wrench' and {'grasp_pose', 'width'} <= self.latest.keys():
-            self.settle.add(self.get_clock().now().nanoseconds, self.latest['grasp_pose'],
-                            self.latest['width'], value)
+        self.settle.received(key, self.get_clock().now().nanoseconds, value)
 
     def spin_until(self, predicate, timeout, what):
         """Spin until `predicate()`; ProbeError naming `what` after `timeout` s."""

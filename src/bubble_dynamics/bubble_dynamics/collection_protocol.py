@@ -21,9 +21,9 @@ clock (s) after each spin; `advance` returns the commands to carry out, in order
 
 `done` says when the target is reached. A protocol that cannot go on returns the commands
 it gave before it stopped and keeps the `CollectionStopped` (its message the reason) in
-`stopped`, which the next `advance` raises: what it marked on the way is carried out. Inside, the protocol is one
-generator, read top to bottom as the steps are taken: each `yield` of a command hands it
-out, each `yield WAIT` waits for more input.
+`stopped`, which the next `advance` raises: what it marked on the way is carried out.
+Inside, the protocol is one generator, read top to bottom as the steps are taken: each
+`yield` of a command hands it out, each `yield WAIT` waits for more input.
 """
 
 from dataclasses import dataclass
@@ -156,9 +156,7 @@ class CollectionProtocol:
         self.latest[key] = (stamp_ns, value)
         if key == 'tool_pose' and self.grasp is not None:
             self.grasp.add_pose(stamp_ns)
-        if key == 'wrench' and {'grasp_pose', 'width'} <= self.latest.keys():
-            self.settle.add(stamp_ns, self.latest['grasp_pose'][1], self.latest['width'][1],
-                            value)
+        self.settle.received(key, stamp_ns, value)
 
     def in_grasp_flag(self, held):
         """Take the in-grasp topic's word (`watch_grasp`)."""

@@ -273,10 +273,7 @@ class ControllerNode(ManagedNode):
         if order == 'jump' and self.health.report(f'clock jump on {key}'):
             self.get_logger().warning(f'{key}: the clock jumped back; going on from it')
         self.decision.received(key, time.monotonic(), value)
-        latest = self.decision.latest
-        if key == 'wrench' and {'grasp_pose', 'width'} <= latest.keys():
-            stamp = self.get_clock().now().nanoseconds
-            self.settle.add(stamp, latest['grasp_pose'], latest['width'], value)
+        self.settle.received(key, self.get_clock().now().nanoseconds, value)
 
     def _on_imprint(self, msg, points):
         self.decision.imprint(time.monotonic(), len(points))

@@ -25,6 +25,18 @@ class SettleDetector:
                                   + [force_tol] * 3)
         self.min_samples = min_samples
         self.samples = deque()
+        self._state = {}  # the latest grasp pose and width, for `received`
+
+    def received(self, key, stamp_ns, value):
+        """Take one state input as it arrives: 'grasp_pose', 'width' or 'wrench'.
+
+        Each wrench adds a sample at `stamp_ns` with the latest grasp pose and width, once
+        both have come; other keys are ignored, so a node may pass every input it takes.
+        """
+        if key in ('grasp_pose', 'width'):
+            self._state[key] = value
+        elif key == 'wrench' and len(self._state) == 2:
+            self.add(stamp_ns, self._state['grasp_pose'], self._state['width'], value)
 
     def add(self, stamp_ns, grasp_pose, width, wrench):
         """Add one sample: T_base_grasp (4, 4), width (m), wrench (6,)."""
