@@ -26,10 +26,11 @@ Inside, the protocol is one generator, read top to bottom as the steps are taken
 `yield` of a command hands it out, each `yield WAIT` waits for more input.
 """
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 import math
 
 from bubble_dynamics.collection import BridgeSettle, GraspWatch, SettleDetector
+from bubble_msgs_py.parameters import parameter
 import numpy as np
 
 MAX_FAILED_RESETS = 5
@@ -86,21 +87,34 @@ class Log:
 
 @dataclass
 class CollectionSettings:
-    """What the protocol reads as it goes; the node's parameters of the same names.
+    """What the protocol reads as it goes: the collector node's parameters of these names.
 
-    Timeouts in seconds: `settle_timeout` of stamp time, `feed_timeout` of wall time (0:
-    forever). `grasp_imprint` m and `tool_pose_age` s judge the grasp from the membranes.
+    Each may change at run time; the protocol reads it where it is used.
     """
 
-    sequence_length: int = 5
-    random_line_fraction: float = 1.0 / 3.0
-    reference_frames: int = 10
-    tool: str = ''
-    tool_id: str = ''
-    grasp_imprint: float = 0.002
-    tool_pose_age: float = 1.0
-    settle_timeout: float = 10.0
-    feed_timeout: float = 0.0
+    sequence_length: int = field(default=5, metadata=parameter(
+        'actions per pivoting sequence / drawing episode', (1, 10_000), read_only=False))
+    random_line_fraction: float = field(default=1.0 / 3.0, metadata=parameter(
+        'drawing: share of random-line episodes', (0.0, 1.0), read_only=False))
+    reference_frames: int = field(default=10, metadata=parameter(
+        'empty-membrane depth pairs recorded first (0: none)', (0, 1000), read_only=False))
+    tool: str = field(default='', metadata=parameter(
+        'name of the tool being fed, recorded with every sequence', read_only=False))
+    tool_id: str = field(default='', metadata=parameter(
+        "the fed tool's own id (a label or serial), recorded with every sequence",
+        read_only=False))
+    grasp_imprint: float = field(default=0.002, metadata=parameter(
+        "in_grasp_topic '': the tactile signature's deformation (m) above which the tool is "
+        'in the grasp', (0.0, 0.1), read_only=False))
+    tool_pose_age: float = field(default=1.0, metadata=parameter(
+        "in_grasp_topic '': stamp seconds a tool pose may lag the tactile signature",
+        (0.0, 3600.0), read_only=False))
+    settle_timeout: float = field(default=10.0, metadata=parameter(
+        'seconds (stamp time) an action may take to settle', (0.0, 3600.0),
+        read_only=False))
+    feed_timeout: float = field(default=0.0, metadata=parameter(
+        'wall seconds to wait for the tool to be fed (0: forever)', (0.0, 1e6),
+        read_only=False))
 
 
 class CollectionProtocol:

@@ -44,7 +44,6 @@ again with the same `bag` writes a new bag, `bag`/run_NNN, and leaves the earlie
 they are (`run_bag_path`); `train --bags bag` takes every run.
 """
 
-import dataclasses
 import time
 
 from bubble_dynamics.collection import (bridge_report, DrawingLine, DrawingPolicy,
@@ -64,7 +63,8 @@ from bubble_msgs_py.markers import marker
 from bubble_msgs_py.msg_types import message_class
 from bubble_msgs_py.node_runner import (contract_publishers, declare_parameters,
                                         parse_node_args, spin_node, StartupError)
-from bubble_msgs_py.parameters import ParameterSpec, SEED_RANGE
+from bubble_msgs_py.parameters import (dataclass_from_parameters, dataclass_parameters,
+                                       ParameterSpec, SEED_RANGE)
 from bubble_msgs_py.qos import to_rclpy
 from bubble_msgs_py.stamp import time_to_ns
 from diagnostic_msgs.msg import DiagnosticArray
@@ -77,65 +77,40 @@ from std_srvs.srv import Trigger
 
 MARKER = contract.COLLECTOR_MARKER
 PIVOTING_SPACE = pivoting_space()
-# Those read as the collection goes (the sequence settings and the timeouts) may change
-# at run time; the rest set the bag and the policy up once.
+# These set the bag and the policy up once; those read as the collection goes (the
+# sequence settings and the timeouts: CollectionSettings') may change at run time.
 PARAMETERS = [
     ParameterSpec('task', 'pivoting', "'pivoting' or 'drawing'", choices=TASKS),
     ParameterSpec('bag', 'transitions',
                   'output bag folder; where it exists, a new bag in it: run_001, run_002, ...'),
     ParameterSpec('transitions', 100, 'kept transitions to record (whole sequences: up to '
                   'sequence_length - 1 more)', (1, 10_000_000)),
-    ParameterSpec('sequence_length', 5, 'actions per pivoting sequence / drawing episode',
-                  (1, 10_000), read_only=False),
     ParameterSpec('epsilon', 0.15, 'drawing: probability of a random action', (0.0, 1.0)),
     ParameterSpec('max_lift', float(PIVOTING_SPACE.high[2]),
                   'pivoting: the largest upward grasp move dz of a random action (m; the '
                   "default is the action space's, as the paper; collection.PivotingPolicy)",
                   (float(PIVOTING_SPACE.low[2]), float(PIVOTING_SPACE.high[2]))),
-    ParameterSpec('random_line_fraction', 1.0 / 3.0, 'drawing: share of random-line episodes',
-                  (0.0, 1.0), read_only=False),
     ParameterSpec('seed', 0, 'seeds the policies', SEED_RANGE),
     ParameterSpec('calibration_file', '',
                   "calibration YAML whose surface section is the drawing board ('' = "
                   "bubble_msgs_py's)"),
-    ParameterSpec('reference_frames', 10,
-                  'empty-membrane depth pairs recorded first (0: none)', (0, 1000),
-                  read_only=False),
     ParameterSpec('reset_service', '',
                   "std_srvs/Trigger called between sequences ('': a person feeds the tool "
                   'and calls ~/tool_fed; /sim_cell/reset on the simulated cell)'),
-    ParameterSpec('tool', '', 'name of the tool being fed, recorded with every sequence',
-                  read_only=False),
-    ParameterSpec('tool_id', '', "the fed tool's own id (a label or serial), recorded with "
-                  'every sequence', read_only=False),
     ParameterSpec('tool_pose_topic', contract.TOOL_POSE.name,
                   'tool pose for the Jacobian controller, the bag and the grasp check '
                   '(/sim/tool_pose on the simulated cell)'),
     ParameterSpec('in_grasp_topic', '',
                   "std_msgs/Bool, false when the tool is lost ('': from the membranes; "
                   '/sim/tool_in_grasp on the simulated cell)'),
-    ParameterSpec('grasp_imprint', 0.002,
-                  "in_grasp_topic '': the tactile signature's deformation (m) above which the "
-                  'tool is in the grasp', (0.0, 0.1), read_only=False),
-    ParameterSpec('tool_pose_age', 1.0,
-                  "in_grasp_topic '': stamp seconds a tool pose may lag the tactile "
-                  'signature', (0.0, 3600.0), read_only=False),
     ParameterSpec('settled_source', 'auto',
                   "'auto': the arm bridge's settled report once its /diagnostics status is "
                   "heard, else the streams; 'streams'; 'arm_bridge' (and the streams)",
                   choices=SETTLED_SOURCES),
-    ParameterSpec('settle_timeout', 10.0,
-                  'seconds (stamp time) an action may take to settle', (0.0, 3600.0),
-                  read_only=False),
-    ParameterSpec('feed_timeout', 0.0,
-                  'wall seconds to wait for the tool to be fed (0: forever)', (0.0, 1e6),
-                  read_only=False),
     ParameterSpec('flush_period', 1.0, 'wall seconds between bag chunk flushes',
                   (0.0, 3600.0)),
-]
+] + dataclass_parameters(CollectionSettings)
 ARM_BRIDGE_STATUS = 'arm_bridge'  # the name of the arm bridge's /diagnostics status
-# the protocol's settings read as the collection goes (CollectionSettings' fields)
-SETTINGS = tuple(field.name for field in dataclasses.fields(CollectionSettings))
 
 
 class Collector(Node):
@@ -223,8 +198,8 @@ class Collector(Node):
         self.create_timer(1.0, self._publish_diagnostics)
 
     def _settings(self):
-        return CollectionSettings(**{name: self.get_parameter(name).value
-                                     for name in SETTINGS})
+        return dataclass_from_parameters(CollectionSettings,
+                                         lambda name: self.get_parameter(name).value)
 
     # inputs
 
