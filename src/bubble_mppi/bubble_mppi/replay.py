@@ -138,10 +138,18 @@ def _replay(args):
         settings = settings_from_arguments(args)
         with CellBag(args.bag, settings) as reader:  # one pass: commands with perception
             duration_s = (reader.time_span_ns[1] - reader.time_span_ns[0]) / 1e9
-            tool_points = _tool_model(reader)
-            steps, commands = [], []
-            for item in perceive(reader, passthrough=COMMAND_TOPICS):
-                (commands if isinstance(item, BagMessage) else steps).append(item)
+            if contract.TOOL_MODEL.name not in reader.topics:
+                raise BagError(f'{reader.path}: no {contract.TOOL_MODEL.name} in the bag')
+            steps, commands, models = [], [], []
+            # one pass over the bag: the tool model comes with the commands
+            for item in perceive(reader, passthrough=(*COMMAND_TOPICS,
+                                                      contract.TOOL_MODEL.name)):
+                if not isinstance(item, BagMessage):
+                    steps.append(item)
+                else:
+                    (models if item.topic == contract.TOOL_MODEL.name
+                     else commands).append(item)
+            tool_points = point_cloud_to_xyz(reader.decode(models[0]))
             actions = recorded_actions(reader, commands)
             task = task_of(reader, actions)
             bag_notes = {'camera': reader.camera, 'ground_truth': reader.ground_truth,
@@ -299,12 +307,6 @@ def replay_report(args, task, steps, actions, model, duration_s, tool_points):
             'duration_s': duration_s, 'depth_pairs': len(steps), 'actions': len(actions),
             'summary': summary, 'pose_errors': poses, 'estimates': estimates,
             'transitions': transitions}
-
-
-def _tool_model(reader):
-    if contract.TOOL_MODEL.name not in reader.topics:
-        raise BagError(f'{reader.path}: no {contract.TOOL_MODEL.name} in the bag')
-    return point_cloud_to_xyz(next(reader.messages([contract.TOOL_MODEL.name])).data)
 
 
 def grasp_error(predicted, recorded):

@@ -106,13 +106,15 @@ def replay(bag, reference_frames=10, params=PoseEstimatorParams(), cache_dir=Non
     `CellBag` (left open; a `CellBag` reads a bag recorded on a cell). The messages of the
     `passthrough` topics are yielded too, as raw `BagMessage`s, in bag order among
     themselves (a step comes out after its batch is complete): one pass over the bag for
-    a caller that needs more of it, such as the replay's recorded commands.
+    a caller that needs more of it, such as the replay's recorded commands and tool model
+    (a passthrough topic that the replay reads too is yielded and read).
     """
     calibration = load_calibration(calibration_path(calibration_file))
     with (nullcontext(bag) if isinstance(bag, (BagReader, CellBag)) else CellBag(bag)) as reader:
         passthrough = [t for t in passthrough if t in reader.topics]
-        topics = [t for t in TOPICS if t in reader.topics] + passthrough
-        passthrough = set(passthrough)
+        own = [t for t in TOPICS if t in reader.topics]
+        topics = own + [t for t in passthrough if t not in own]
+        passthrough, own = set(passthrough), set(own)
         latest, intrinsics, reference = _Latest(reader), {}, {'left': [], 'right': []}
         sync = ApproximateTimeSynchronizer(2, 5, 20_000_000)
         signature = estimator = None
@@ -122,7 +124,9 @@ def replay(bag, reference_frames=10, params=PoseEstimatorParams(), cache_dir=Non
             topic = message.topic
             if topic in passthrough:
                 yield message
-            elif topic in STATE:
+                if topic not in own:
+                    continue
+            if topic in STATE:
                 latest.put(topic, message)
             elif topic == contract.TOOL_MODEL.name:
                 estimator = PoseEstimator(point_cloud_to_xyz(reader.decode(message)), params,
