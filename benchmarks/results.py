@@ -165,8 +165,8 @@ NODES_METHODS = ('membrane', 'jacobian')
 PAIRING = {
     'pivoting': {'trial': ('tool', 'goal_deg', 'start_deg'), 'score': 'score_deg',
                  'digits': 1, 'counted': ('success', 'successes'),
-                 'ends': "only the controller's own goal hold ends a run; in process the "
-                         'protocol also stops at success by the truth'},
+                 'ends': "only the controller's own goal hold ends a run; each is scored "
+                         "where B.3's stop by the truth would have ended it, as in process"},
     'drawing': {'trial': ('tool', 'seed'), 'score': 'score', 'digits': 2,
                 'counted': ('drawn', 'drawn'),
                 'ends': 'the line starts at the true tip before the first command and the '

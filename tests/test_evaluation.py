@@ -2,6 +2,7 @@
 
 import math
 
+from bubble_experiments.pivoting import b3_stop
 from bubble_mppi.evaluation import (pivoting_outcome, pivoting_score, pivoting_trials,
                                     PivotingTrial)
 from bubble_sim.cell import CellConfig, SimulatedCell
@@ -53,3 +54,13 @@ def test_a_push_from_the_start_pivots_the_tool_toward_the_goal(feed, goal):
     assert cell.state.in_grasp
     moved = math.degrees(cell.tool_angle) - before
     assert moved * math.copysign(1.0, goal - feed) > 2.0, moved
+
+
+def test_b3_stops_a_through_nodes_run_at_the_action_that_decides_it():
+    trial = PivotingTrial(feed_deg=10.0, goal_deg=40.0)
+    step = lambda true, in_grasp=True: {'true_deg': true, 'in_grasp': in_grasp}  # noqa: E731
+    # on its way, then within 4 degrees: success after the second action, whatever follows
+    assert b3_stop(trial, [step(20.0), step(37.0), step(60.0)]) == 1
+    assert b3_stop(trial, [step(20.0), step(45.0)]) == 1  # 5 degrees past: overshoot
+    assert b3_stop(trial, [step(20.0, in_grasp=False)]) == 0  # slipped out
+    assert b3_stop(trial, [step(20.0), step(30.0)]) is None  # out of actions

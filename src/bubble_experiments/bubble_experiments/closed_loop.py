@@ -73,8 +73,9 @@ class Watcher(Node):
     """Keeps the true tool angle, every controller step and command, and the diagnostics.
 
     `commands`: (monotonic arrival s, action (4,)) per command pair; `steps`: the step
-    records with 'arrival_s', 'true_angle_deg_before' and 'true_tip_before' (m, sim_world)
-    added; `tip`: the latest true tip (3,), `start_tip` the last one before the first
+    records with 'arrival_s', 'true_angle_deg_before', 'true_tip_before' (m, sim_world)
+    and 'true_in_grasp_before' added (in blocking mode: the settled cell after the action
+    before); `tip`: the latest true tip (3,), `start_tip` the last one before the first
     command; `board`: the board camera's latest image message; `diagnostics`: the latest
     {key: value} per status name (`hold()`: the controller's reason to hold, if any);
     `reporting`: who has reported; `in_grasp`: whether the simulated tool is in the grasp
@@ -199,6 +200,7 @@ class Watcher(Node):
         record = json.loads(msg.data)
         record['true_angle_deg_before'] = self.angle
         record['true_tip_before'] = None if self.tip is None else self.tip.tolist()
+        record['true_in_grasp_before'] = self.in_grasp
         record['arrival_s'] = time.monotonic()
         self.steps.append(record)
 

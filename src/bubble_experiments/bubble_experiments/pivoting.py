@@ -20,8 +20,8 @@ done of those planned, with the elapsed and remaining time.
 process (`run_through_nodes`: the simulated cell behind the bridges, as on a cell), one at
 a time; `--jobs` then does not apply. The in-process harness shares the node's step
 decision (bubble_mppi.step_decision), so the two differ in what DDS, the bridges and
-separate processes add, and in the end of an execution: in process the protocol stops at
-success by the truth, through the nodes only the controller's own goal hold stops it.
+separate processes add. The nodes run on to the controller's own goal hold; the execution
+is scored where B.3's stop by the truth would have ended it, as in process.
 
 `--smoke` is the same code path at its smallest: 1 run of 1 training and 1 unseen tool,
 2 methods, at most 2 actions of 10 MPPI samples, into a fresh temporary folder (unless
@@ -139,9 +139,12 @@ def run_through_nodes(method, tool_id, trial, seed, max_actions, nodes, checkpoi
     `bubble_bringup.cell_nodes` starts them (`closed_loop.run_closed_loop`), with `nodes`'
     parameters (`cli.node_parameters`) and the method's model and checkpoint (from the
     folder `checkpoints`, or the shipped one); scored from the simulated cell's truth. The
-    controller ends the execution itself, at its goal hold or after `max_actions`: nothing
-    outside the nodes stops it at success, and no truth says whether the tool touched the
-    table at the end (its breakdown never says lift-off).
+    nodes run until the controller's own goal hold or `max_actions`; B.3's stop is then
+    applied to the truth after each action, as in process (`b3_stop`): the execution is
+    scored at the action after which B.3 would have stopped it (success, slip or
+    overshoot), and where the nodes left the tool is kept beside (`nodes_final_deg`,
+    `nodes_actions`). No truth says whether the tool touched the table at the end (its
+    breakdown never says lift-off).
     """
     loop = run_closed_loop('pivoting', tool_id, trial.goal_deg, max_actions, method, seed,
                            trial.start_deg, controller_parameters=through_nodes_controller(
@@ -152,21 +155,45 @@ def run_through_nodes(method, tool_id, trial, seed, max_actions, nodes, checkpoi
     if not loop.steps and not math.isfinite(loop.final_angle):
         raise RuntimeError(f'{method} on {tool_id}: the loop sent no action and saw no truth:\n'
                            + loop.output[-2000:])
-    achieved, in_grasp = loop.final_angle, bool(loop.in_grasp)
-    after = [step['true_angle_deg_before'] for step in loop.steps[1:]] + [achieved]
-    trace = [{'action': step['action'], 'estimated_deg': step['estimated_angle_deg'],
-              'pose_current': step.get('pose_current', True),
-              'predicted_deg': step.get('predicted_angle_deg'),
-              'true_before_deg': step['true_angle_deg_before'], 'true_deg': true,
-              'in_grasp': in_grasp} for step, true in zip(loop.steps, after)]
+    # the truth after each action: at the next action's record (the settled cell), then
+    # at the end
+    after = [(step['true_angle_deg_before'], bool(step['true_in_grasp_before']))
+             for step in loop.steps[1:]] + [(loop.final_angle, bool(loop.in_grasp))]
+    trace, stable = [], trial.start_deg
+    for step, (true, in_grasp) in zip(loop.steps, after):
+        before = stable
+        stable = true if in_grasp else stable  # the last angle in hand, as in process
+        trace.append({'action': step['action'], 'estimated_deg': step['estimated_angle_deg'],
+                      'pose_current': step.get('pose_current', True),
+                      'predicted_deg': step.get('predicted_angle_deg'),
+                      'true_before_deg': before, 'true_deg': stable, 'in_grasp': in_grasp})
+    stop = b3_stop(trial, trace)
+    scored = trace[:len(trace) if stop is None else stop + 1]
+    achieved = scored[-1]['true_deg'] if scored else loop.final_angle
+    in_grasp = scored[-1]['in_grasp'] if scored else bool(loop.in_grasp)
+    held = stop is None and bool(loop.hold)  # the hold ended it, before any B.3 stop
     outcome = pivoting_outcome(trial.start_deg, trial.goal_deg, achieved, in_grasp)
     return {'method': method, 'tool': tool_id, 'split': TOOLS[tool_id].split,
             'goal_deg': trial.goal_deg, 'start_deg': trial.start_deg, 'achieved_deg': achieved,
             'score_deg': pivoting_score(trial.goal_deg, achieved),
-            'outcome': outcome or loop.hold or 'out of actions', 'actions': len(loop.steps),
-            'trace': trace, 'through': 'nodes',
+            'outcome': outcome or (loop.hold if held else 'out of actions'),
+            'actions': len(scored), 'trace': trace, 'through': 'nodes',
+            'nodes_final_deg': loop.final_angle, 'nodes_actions': len(loop.steps),
             'breakdown': pivoting_breakdown(trial.start_deg, trial.goal_deg, achieved,
-                                            in_grasp, True, bool(loop.hold))}
+                                            in_grasp, True, held)}
+
+
+def b3_stop(trial, trace):
+    """Return the index of the action after which B.3 stops an execution, or None.
+
+    The first whose true angle after it (`trace`'s 'true_deg', 'in_grasp') is a success,
+    a slip or an overshoot (`pivoting_outcome`).
+    """
+    for index, step in enumerate(trace):
+        if pivoting_outcome(trial.start_deg, trial.goal_deg, step['true_deg'],
+                            step['in_grasp']) is not None:
+            return index
+    return None
 
 
 def run_planned(method, tool_id, run, trials, seed, params, max_actions, goal, checkpoints,
