@@ -148,8 +148,10 @@ def test_bad_messages_of_every_kind_are_dropped_counted_and_survived():
         after = time.monotonic()
         # its diagnostics say why a stalled controller holds (a stale input, say)
         assert loop.spin_until(lambda: [s for s in watcher.steps if s['arrival_s'] > after],
-                               90), (watcher.diagnostics.get('controller'),
-                                     loop.processes['controller'].output[-3000:])
+                               90), (f"no step since the bad messages; the controller's report "
+                                     f"{watcher.diagnostics.get('controller')}, the tool in "
+                                     f'the grasp: {watcher.in_grasp}, its output:\n'
+                                     + loop.processes['controller'].output[-3000:])
         # every node's diagnostics, once they count every cause (each node reports every second)
         loop.spin_until(lambda: not missing_causes(watcher.diagnostics) and int(
             watcher.diagnostics['deformation'].get('sync clock_jumps', 0)) >= 1, 60)
