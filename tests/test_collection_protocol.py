@@ -115,7 +115,8 @@ class Bench:
 def protocol(target=6, length=3, has_reset=True, references=4, **settings):
     rng = np.random.default_rng(0)
     return CollectionProtocol('pivoting', SPACE, PivotingPolicy(SPACE, rng), rng, target,
-                              KEYS, has_reset=has_reset, watch_grasp=True,
+                              {key: key for key in KEYS}, has_reset=has_reset,
+                              watch_grasp=True,
                               settings=CollectionSettings(sequence_length=length,
                                                           reference_frames=references,
                                                           settle_timeout=2.0, **settings))

@@ -20,7 +20,6 @@ that placement (`bubble_sim.placement`), written to a temporary folder whose pat
 launch logs.
 """
 
-
 from bubble_bringup import cell_nodes
 from bubble_sim.placement import placed_calibration_file
 from launch import LaunchDescription

@@ -29,8 +29,10 @@ Inside, the protocol is one generator, read top to bottom as the steps are taken
 from dataclasses import dataclass, field
 import math
 
-from bubble_dynamics.collection import BridgeSettle, GraspWatch, SettleDetector
+from bubble_dynamics.collection import BridgeSettle, GraspWatch
+from bubble_msgs_py.contract import SIDES
 from bubble_msgs_py.parameters import parameter
+from bubble_msgs_py.settle import SettleDetector
 import numpy as np
 
 MAX_FAILED_RESETS = 5
@@ -40,7 +42,6 @@ COLLECTING = 'collecting'
 INPUT_TIMEOUT_S = 60.0  # for the first message of every input
 DEPTH_TIMEOUT_S = 10.0  # for each reference depth pair
 RESET_TIMEOUT_S = 10.0  # for the reset service's answer
-SIDES = ('left', 'right')
 WAIT = object()  # what the protocol's generator yields to wait for more input
 
 
@@ -126,12 +127,13 @@ class CollectionProtocol:
         policy: the task's policy (`collection.PivotingPolicy` or `DrawingPolicy`).
         rng: numpy Generator, the policy's, which draws the drawing episodes' kinds too.
         target: kept transitions to collect.
-        needed: the input keys (of `received`) that must have arrived before it starts.
+        needed: {input key (of `received`): the name to report it by, its topic}, the
+            inputs that must have arrived before it starts.
         has_reset: a reset service feeds the tool; else a person does (`tool_fed`).
         watch_grasp: an in-grasp topic says whether the tool is held (`in_grasp_flag`);
             else the membranes do (`tactile` and the tool pose's stamps).
         watch_pose: with the membranes, a fresh tool pose is part of the grasp.
-        bridge_settles: 'auto' (the arm bridge's report once one is heard), 'streams' or
+        settled_source: 'auto' (the arm bridge's report once one is heard), 'streams' or
             'arm_bridge' (`collection.SETTLED_SOURCES`).
         settings: the `CollectionSettings`; the node may replace them between advances.
     """
@@ -139,7 +141,7 @@ class CollectionProtocol:
     def __init__(self, task, space, policy, rng, target, needed, has_reset, watch_grasp,
                  watch_pose=True, settled_source='auto', settings=None):
         self.task, self.space, self.policy, self.rng = task, space, policy, rng
-        self.target, self.needed = int(target), tuple(needed)
+        self.target, self.needed = int(target), dict(needed)
         self.has_reset, self.watch_grasp = has_reset, watch_grasp
         self.settled_source = settled_source
         self.settings = settings or CollectionSettings()
@@ -304,9 +306,10 @@ class CollectionProtocol:
         return False
 
     def _protocol(self):
-        yield from self._until(lambda: set(self.needed) <= self.latest.keys(),
+        yield from self._until(lambda: self.needed.keys() <= self.latest.keys(),
                                INPUT_TIMEOUT_S, lambda: 'input on ' + ', '.join(
-                                   k for k in self.needed if k not in self.latest))
+                                   name for key, name in self.needed.items()
+                                   if key not in self.latest))
         count = self.settings.reference_frames
         since = yield from self._reset_cell()  # the membranes are empty until the tool is fed
         if not self.has_reset and count > 0:

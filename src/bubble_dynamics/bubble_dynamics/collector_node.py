@@ -156,9 +156,10 @@ class Collector(Node):
             recorded.append(contract.Topic(self.tool_pose_topic, 'geometry_msgs/msg/PoseStamped',
                                            contract.SENSOR_QOS, 'm', 'tool pose'))
         self.keys[contract.TOOL_MODEL.name] = 'tool_model'
-        needed = [self.keys[t.name] for t in recorded if t.name != self.tool_pose_topic]
+        needed = {self.keys[t.name]: t.name for t in recorded
+                  if t.name != self.tool_pose_topic}
         if self.task == 'drawing':
-            needed += ['tool_model', 'tool_pose']
+            needed.update(tool_model=contract.TOOL_MODEL.name, tool_pose=self.tool_pose_topic)
         self.protocol = CollectionProtocol(
             self.task, self.space, policy, rng, param('transitions'), needed,
             has_reset=bool(param('reset_service')), watch_grasp=bool(param('in_grasp_topic')),
