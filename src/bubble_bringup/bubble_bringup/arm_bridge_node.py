@@ -499,7 +499,8 @@ def controller_parameters(context, name, names, timeout=CONTROLLER_QUERY_S):
 
 def main(argv=None):
     parse_node_args('arm_bridge', __doc__.split('\n')[0], PARAMETERS, argv)
-    return spin_node(ArmBridgeNode, argv, run=lambda node: spin_managed(node, activate=False),
+    return spin_node(ArmBridgeNode, argv,
+                     run=lambda node, until: spin_managed(node, activate=False, until=until),
                      on_signal=lambda node, name: node.stop_on_signal(name))
 
 

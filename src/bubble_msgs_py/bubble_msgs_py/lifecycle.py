@@ -11,7 +11,7 @@ A node starts unconfigured, waiting for `ros2 lifecycle set /<node> configure` a
 simulated-cell setups set it, and a node that cannot configure then exits with the line.
 """
 
-from bubble_msgs_py.node_runner import StartupError
+from bubble_msgs_py.node_runner import spin_until, StartupError
 from bubble_msgs_py.parameters import ParameterSpec
 import rclpy
 from rclpy.lifecycle import LifecycleNode, TransitionCallbackReturn
@@ -110,7 +110,13 @@ def start_managed(node, autostart, activate=True):
             raise StartupError(node.transition_error or 'lifecycle transition failed')
 
 
-def spin_managed(node, activate=True):
-    """`spin_node`'s run for a managed node: start it as its `autostart` says, then spin."""
+def spin_managed(node, activate=True, until=None):
+    """`spin_node`'s run for a managed node: start it as its `autostart` says, then spin.
+
+    `until`: spin only until it returns true (`spin_node`'s stop on a signal).
+    """
     start_managed(node, node.get_parameter(AUTOSTART.name).value, activate)
-    rclpy.spin(node)
+    if until is None:
+        rclpy.spin(node)
+    else:
+        spin_until(node, until)

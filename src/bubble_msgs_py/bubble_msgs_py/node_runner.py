@@ -16,6 +16,7 @@ from rclpy.utilities import remove_ros_args
 from threadpoolctl import threadpool_limits
 
 NODE_BLAS_THREADS = 1  # numpy's BLAS threads in each node (see spin_node)
+SPIN_POLL_S = 0.02  # the longest spin_until's executor waits in one spin (s)
 
 
 def cli_args(argv=None):
@@ -94,10 +95,13 @@ def spin_node(make_node, args=None, run=rclpy.spin, errors=(), on_signal=None):
     `run(node)` replaces the spinning for a node that drives its own loop; `errors` are
     further exception classes that end it with a one-line error. `on_signal(node, name)`,
     where given, runs on SIGINT or SIGTERM while the node can still publish (rclpy's own
-    handlers would shut its context down first): the arm bridge sends its hold there. The
-    node is destroyed (its `destroy_node` runs its clean-up) and rclpy shut down on every
-    way out. Returns the process exit status: 0, or 1 when the node failed to start or
-    stopped on an error.
+    handlers would shut its context down first): the arm bridge sends its hold there. It
+    runs between callbacks, never inside one: the signal only asks the spinning to stop,
+    which `run(node, until)` does once `until()` is true (`spin_until`), so no callback is
+    cut off half way, holding a lock or with the node's state half updated. The node is
+    destroyed (its `destroy_node` runs its clean-up) and rclpy shut down on every way out.
+    Returns the process exit status: 0, or 1 when the node failed to start or stopped on
+    an error.
     """
     # every node of the suite shares the cores with the others: numpy's BLAS pool, one
     # thread per core and spinning in wait, would make each wait on the other processes
@@ -106,11 +110,12 @@ def spin_node(make_node, args=None, run=rclpy.spin, errors=(), on_signal=None):
                else SignalHandlerOptions.NO)
     node = None
     status = 0
+    signalled = []
 
     def stop(signum, frame):
-        if node is not None:
-            on_signal(node, signal.Signals(signum).name)
-        raise KeyboardInterrupt
+        if node is None:  # nothing to hold yet
+            raise KeyboardInterrupt
+        signalled.append(signal.Signals(signum).name)
     previous = {}
     if on_signal is not None:
         for signum in (signal.SIGINT, signal.SIGTERM):
@@ -120,7 +125,12 @@ def spin_node(make_node, args=None, run=rclpy.spin, errors=(), on_signal=None):
             node = make_node()
         except ParameterException as err:  # a -p NAME:=VALUE of the wrong type or range
             raise StartupError(parameter_error(err)) from None
-        run(node)
+        if on_signal is None:
+            run(node)
+        else:
+            run(node, lambda: bool(signalled))
+            if signalled:
+                on_signal(node, signalled[0])
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except (StartupError, *errors) as err:
@@ -161,14 +171,21 @@ class StartupError(Exception):
     """A node cannot start (bad argument, unreadable file); the text says why, in one line."""
 
 
-def spin_until(node, predicate, timeout_s, what, error=TimeoutError):
+def spin_until(node, predicate, timeout_s=None, what=None, error=TimeoutError):
     """Spin `node` until `predicate()`; after `timeout_s` (0 or None: never) raise `error`.
 
-    For a node that drives its own protocol (the collector, calibrate_surface): the error's
-    text is "no `what` within `timeout_s` s".
+    For a node that drives its own protocol (the collector, calibrate_surface), and for
+    `spin_node`'s stop on a signal: the error's text is "no `what` within `timeout_s` s".
+    The executor returns to Python at least every SPIN_POLL_S, so `predicate` is checked,
+    and a signal's handler runs, within that even when no callback is due.
     """
     deadline = time.monotonic() + (timeout_s or math.inf)
-    while not predicate():
-        if time.monotonic() > deadline:
-            raise error(f'no {what} within {timeout_s:g} s')
-        rclpy.spin_once(node, timeout_sec=0.02)
+    executor = rclpy.get_global_executor()
+    executor.add_node(node)
+    try:
+        while not predicate():
+            if time.monotonic() > deadline:
+                raise error(f'no {what} within {timeout_s:g} s')
+            executor.spin_once(timeout_sec=SPIN_POLL_S)
+    finally:
+        executor.remove_node(node)
