@@ -2,7 +2,7 @@
 
     .venv/bin/python benchmarks/results.py [--smoke] [--device cuda]
         [--pivoting DIR] [--drawing DIR] [--pivoting-held-out DIR] [--drawing-held-out DIR]
-        [--no-held-out] [--ablations DIR] [--ablation TASK_NAME ...]
+        [--no-held-out] [--tuning DIR] [--no-tuning] [--ablations DIR] [--ablation TASK_NAME ...]
         [--existing-ablations | --no-ablations]
         [--benchmarks JSON] [--out data] [--docs docs]
 
@@ -15,6 +15,13 @@ that the chain works: its numbers mean nothing) into a temporary folder. An expe
 existing output folder (`--pivoting data/pivoting`, `--drawing data/drawing`: its
 results.json and figure) or a benchmark JSON of all.py is used as it is instead of a rerun;
 the full experiments take 10 to 25 minutes each.
+
+On the held-out set, every method is also run at its own best setting: the one the tuning
+sweep (`make tuning`: bubble_experiments.tuning, the same budget for every method) found
+best on the tuning set, read from `<--tuning>/tuning_<task>/tuned.json` (the sweep is run
+where it is missing, at smoke size with `--smoke`). The methods whose best is not the
+shared setting rerun the held-out trials at it into `<task>_held_out_at_best/<method>`,
+and the section pairs membrane at its best with each baseline at its best.
 
 The ablations, being what settings were chosen by, run on the tuning set only: they rerun
 both experiments with our changes to the paper's controller switched
@@ -54,8 +61,9 @@ import tempfile
 
 from bubble_experiments.evaluation_sets import SETS
 from bubble_experiments.intervals import MIN_PAIRS
-from bubble_experiments.report import (breakdown_splits, interval_table, paired_table,
-                                       SPLIT_LABELS, summary, table_splits)
+from bubble_experiments.report import (breakdown_splits, figure, interval_table,
+                                       paired_table, SPLIT_LABELS, summary, table_splits)
+from bubble_experiments.tuning import at_best, SHARED
 from bubble_mppi.controller import PAPER_SIGMA_FRACTION
 from bubble_perception.icp import IcpParams
 from bubble_perception.imprint import ImprintParams
@@ -130,11 +138,16 @@ def shown(path):
 SET_HEADINGS = {'tuning': 'Tuning set', 'held_out': 'Held-out set'}
 
 
-def set_heading(data):
-    """Return the '### ...' line that names a results.json's evaluation set and seed."""
+def set_heading(data, qualifier=None):
+    """Return the '### ...' line that names a results.json's evaluation set and seed.
+
+    qualifier: said of the runs after the seed instead of the set's purpose.
+    """
     name = data.get('set', 'tuning')  # runs from before the sets existed ran the tuning set
     seed = data.get('seed', data.get('args', {}).get('seed'))
-    return (f'### {SET_HEADINGS[name]} (seed {seed}): {SETS[name].purpose}')
+    if qualifier:
+        return f'### {SET_HEADINGS[name]} (seed {seed}), {qualifier}'
+    return f'### {SET_HEADINGS[name]} (seed {seed}): {SETS[name].purpose}'
 
 
 def interval_table_lines(table, score_label, count_label, digits, count_interval=True):
@@ -191,8 +204,11 @@ def paired_lines(task, results):
     return lines
 
 
-def experiment_lines(task, folder, docs, figure_name):
-    """Return an experiment's section for one evaluation set: its size, tables and figure."""
+def experiment_lines(task, folder, docs, figure_name, heading=None):
+    """Return an experiment's section for one evaluation set: its size, tables and figure.
+
+    heading: the section's '### ...' line (default: the set's, `set_heading`).
+    """
     data = json.loads((folder / 'results.json').read_text())
     results = data['results']
     runs = data.get('runs', data.get('args', {}).get('runs'))
@@ -201,7 +217,7 @@ def experiment_lines(task, folder, docs, figure_name):
             f'{data["params"]["num_samples"]}' + (' (smoke size)' if data.get('smoke') or
                                                   data.get('args', {}).get('smoke') == 'True'
                                                   else ''))
-    lines = ['', set_heading(data), '', f'From `{shown(folder)}`: {size}.', '']
+    lines = ['', heading or set_heading(data), '', f'From `{shown(folder)}`: {size}.', '']
     lines += interval_lines(task, results)
     lines += paired_lines(task, results)
     if task == 'pivoting':
@@ -443,6 +459,55 @@ def benchmark_section(path, info):
     return lines
 
 
+def held_out_at_best(task, tuned, shared_folder, folder, size, jobs):
+    """Run the held-out set at each method's own best setting; return `folder`.
+
+    tuned: a tuning sweep's tuned.json data. Each method whose best setting on the tuning
+    set is not the shared one runs the held-out trials of `shared_folder`'s run (the same
+    tools, runs and seed) at that setting into `folder/<method>` (kept where it exists);
+    the others keep their shared runs. `folder/results.json` and its figure join them
+    (tuning.at_best).
+    """
+    shared = json.loads((shared_folder / 'results.json').read_text())
+    methods = dict.fromkeys(r['method'] for r in shared['results'])
+    best_runs, settings = {}, {}
+    for method, row in tuned['methods'].items():
+        if method not in methods or row['best'] == SHARED:
+            continue
+        run_folder = folder / method
+        if not (run_folder / 'results.json').exists():
+            run_experiment(task, [*size, '--set', 'held_out', '--tools', *shared['tools'],
+                                  '--methods', method, *row['options']], jobs, run_folder)
+        best_runs[method] = json.loads((run_folder / 'results.json').read_text())
+        settings[method] = row['best']
+    data = at_best(shared, best_runs, settings)
+    folder.mkdir(parents=True, exist_ok=True)
+    (folder / 'results.json').write_text(json.dumps(data, indent=2))
+    figure(folder / f'{task}.png', data['results'], SCORING[task]['score'],
+           f'{task} score, each method at its best setting')
+    return folder
+
+
+def tuning_lines(task, folder):
+    """Return the table of a tuning sweep's best setting per method against the shared one."""
+    tuned = json.loads((folder / 'tuned.json').read_text())
+    better = 'higher' if SCORING[task]['higher_is_better'] else 'lower'
+    digits = SCORING[task]['digits']
+    rows = next(iter(tuned['methods'].values()), {'scores': {}})
+    runs = ('smoke-size runs' if tuned['runs'] == 'smoke'
+            else f'{tuned["runs"]} run(s) per tool')
+    lines = ['', f"Each method's own best setting, from the tuning sweep on the tuning set "
+             f'(`tuning_sweep --task {task}`, `{shown(folder)}`: the same {len(rows["scores"])} '
+             f'settings and {runs} of each for every method; the best by mean score, {better} '
+             'is better):', '',
+             '| method | best setting | mean score at it | at the shared setting |',
+             '|---|---|---|---|']
+    for method, row in tuned['methods'].items():
+        lines.append(f'| {method} | {row["best"]} | {row["score"]:.{digits}f} | '
+                     f'{row["shared_score"]:.{digits}f} |')
+    return lines
+
+
 def run_experiment(task, options, jobs, folder):
     """Run one experiment (`bubble_experiments.<task>` with these options) into `folder`."""
     run([sys.executable, '-m', f'bubble_experiments.{task}', *options, '--jobs', jobs,
@@ -468,6 +533,11 @@ def main(argv=None):
                         help='existing output folder of drawing on the held-out set')
     parser.add_argument('--no-held-out', action='store_true',
                         help='leave the held-out set out')
+    parser.add_argument('--tuning', type=Path,
+                        help='folder of the tuning sweeps, tuning_<task>/tuned.json (default: '
+                        '--out); a missing sweep is run (`make tuning`)')
+    parser.add_argument('--no-tuning', action='store_true',
+                        help="leave out the held-out set at each method's best setting")
     parser.add_argument('--ablations', type=Path,
                         help='folder of existing ablation runs (<task>_<name>; default: '
                         "beside the experiments')")
@@ -529,6 +599,19 @@ def main(argv=None):
             held_out[task] = out / f'{task}_held_out'
             sized = ['--smoke'] if args.smoke else ['--runs', runs]
             run_experiment(task, [*sized, '--set', 'held_out'], args.jobs, held_out[task])
+    tuning, best = {}, {}
+    for task in held_out if not args.no_tuning else ():
+        if held_out[task] is None:
+            continue
+        tuning[task] = (args.tuning or out) / f'tuning_{task}'
+        if not (tuning[task] / 'tuned.json').exists():
+            run([sys.executable, '-m', 'bubble_experiments.tuning', '--task', task, *size,
+                 '--jobs', args.jobs, '--out', tuning[task]])
+        tuned = json.loads((tuning[task] / 'tuned.json').read_text())
+        sized = size or ['--runs', {'pivoting': args.pivoting_runs,
+                                    'drawing': args.drawing_runs}[task]]
+        best[task] = held_out_at_best(task, tuned, held_out[task],
+                                      out / f'{task}_held_out_at_best', sized, args.jobs)
     nodes = {'pivoting': args.pivoting_nodes, 'drawing': args.drawing_nodes}
     for task, folder in nodes.items():
         if folder is None and args.through_nodes_runs > 0:
@@ -550,6 +633,13 @@ def main(argv=None):
         if held_out[task] is not None:
             lines += experiment_lines(task, held_out[task], args.docs,
                                       f'results_{task}_held_out.png')
+        if task in best:
+            lines += tuning_lines(task, tuning[task])
+            heading = set_heading(json.loads((best[task] / 'results.json').read_text()),
+                                  'each method at its own best setting on the tuning set')
+            lines += experiment_lines(task, best[task], args.docs,
+                                      f'results_{task}_held_out_at_best.png', heading)
+        if held_out[task] is not None:
             lines += ['']
     lines += benchmark_section(bench, info)
     (args.docs / 'results.md').write_text('\n'.join(lines).rstrip() + '\n')

@@ -85,6 +85,14 @@ def held_out(tmp_path_factory):
 
 
 @pytest.fixture(scope='module')
+def tuning(tmp_path_factory):
+    """Sweep pivoting's jacobian at smoke size into <out>/tuning_pivoting: (out, done)."""
+    out = tmp_path_factory.mktemp('tuning')
+    return out, run('-m', 'bubble_experiments.tuning', '--task', 'pivoting', '--smoke',
+                    '--out', out / 'tuning_pivoting')
+
+
+@pytest.fixture(scope='module')
 def drawing(tmp_path_factory):
     out = tmp_path_factory.mktemp('drawing')
     return out, run('-m', 'bubble_experiments.drawing', '--smoke', '--out', out)
@@ -295,26 +303,25 @@ def test_pivoting_cost_check_runs_at_smoke_size():
 
 
 @pytest.mark.slow
-def test_tuning_sweeps_a_method_on_the_tuning_set_and_resumes(tmp_path):
-    done = run('-m', 'bubble_experiments.tuning', '--task', 'pivoting', '--smoke', '--out',
-               tmp_path)
-    tuned = json.loads((tmp_path / 'tuned.json').read_text())
+def test_tuning_sweeps_a_method_on_the_tuning_set_and_resumes(tuning):
+    folder, done = tuning[0] / 'tuning_pivoting', tuning[1]
+    tuned = json.loads((folder / 'tuned.json').read_text())
     assert tuned['set'] == 'tuning' and list(tuned['methods']) == ['jacobian']
     row = tuned['methods']['jacobian']
     assert list(row['scores']) == ['shared', 'sigma_fraction=0.05']
     assert row['best'] in row['scores'] and row['score'] == row['scores'][row['best']]
     for name in row['scores']:
-        data = json.loads((tmp_path / 'jacobian' / name / 'results.json').read_text())
+        data = json.loads((folder / 'jacobian' / name / 'results.json').read_text())
         assert data['set'] == 'tuning' and {r['method'] for r in data['results']} == {
             'jacobian'}
-    assert json.loads((tmp_path / 'jacobian' / 'sigma_fraction=0.05' / 'results.json')
+    assert json.loads((folder / 'jacobian' / 'sigma_fraction=0.05' / 'results.json')
                       .read_text())['params']['sigma_fraction'] == 0.05
     assert done.stdout.count('tuning: ') == 2 and 'best setting' in done.stdout
     # a second run keeps what the first wrote: it reruns nothing
     again = run('-m', 'bubble_experiments.tuning', '--task', 'pivoting', '--smoke', '--out',
-                tmp_path)
+                folder)
     assert 'tuning: ' not in again.stdout
-    assert json.loads((tmp_path / 'tuned.json').read_text()) == tuned
+    assert json.loads((folder / 'tuned.json').read_text()) == tuned
 
 
 @pytest.mark.slow
@@ -367,17 +374,18 @@ def test_demo_runs_at_smoke_size():
 
 @pytest.mark.slow
 def test_results_are_written_from_existing_runs(tmp_path, benchmarks, pivoting, drawing,
-                                                pivoting_nodes, drawing_nodes, held_out):
+                                                pivoting_nodes, drawing_nodes, held_out,
+                                                tuning):
     docs = tmp_path / 'docs'
     # --smoke: the ablations, which are not given, run at their smallest; the last of each
     # task, with every change switched off, names every option of ABLATIONS
     run('benchmarks/results.py', '--smoke', '--benchmarks', benchmarks[0], '--pivoting',
         pivoting[0], '--drawing', drawing[0], '--pivoting-nodes', pivoting_nodes[0],
         '--drawing-nodes', drawing_nodes[0], '--pivoting-held-out', held_out['pivoting'][0],
-        '--drawing-held-out', held_out['drawing'][0],
+        '--drawing-held-out', held_out['drawing'][0], '--tuning', tuning[0],
         '--ablations', tmp_path / 'ablations',
         '--ablation', 'pivoting_paper', '--ablation', 'drawing_paper_sigma_no_lift',
-        '--docs', docs)
+        '--out', tmp_path / 'runs', '--docs', docs)
     text = (docs / 'results.md').read_text()
     cpu = next(line.split(':', 1)[1].strip() for line in
                Path('/proc/cpuinfo').read_text().splitlines()
@@ -390,10 +398,11 @@ def test_results_are_written_from_existing_runs(tmp_path, benchmarks, pivoting, 
         assert heading in text
     # on the tuning set, a row in each experiment's table of intervals, its breakdown of how
     # runs ended, pivoting's table of predicted turns and drawing's of coverage; jacobian's
-    # paired with membrane and through the nodes too; on the held-out set, jacobian's alone
+    # paired with membrane and through the nodes too; on the held-out set, jacobian's alone,
+    # at the shared setting and at its best, beside its row of the tuning sweep
     assert text.count('### Tuning set (seed 0)') == 2
-    assert text.count(f'### Held-out set (seed {HELD_OUT.seed})') == 2
-    for method, rows in (('membrane', 6), ('jacobian', 16)):
+    assert text.count(f'### Held-out set (seed {HELD_OUT.seed}): ') == 2
+    for method, rows in (('membrane', 6), ('jacobian', 24)):
         assert len(re.findall(rf'^\| {method} \|', text, re.MULTILINE)) == rows
     # one pair each (the smoke's jacobian and membrane on their training tool and seed, and
     # on the unseen one): a difference, no verdict
@@ -432,8 +441,26 @@ def test_results_are_written_from_existing_runs(tmp_path, benchmarks, pivoting, 
     assert text.count(f'| {paper}, {unlifted} |') == 1  # drawing's change cell
     assert sorted(p.name for p in (tmp_path / 'ablations').iterdir()) == [
         'drawing_paper_sigma_no_lift', 'pivoting_paper']
+    # the held-out set at each method's best setting on the tuning set: pivoting's sweep is
+    # the fixture's, drawing's missing one is run; a method whose best is not the shared
+    # setting reruns the held-out trials at it, the others keep their shared runs
+    assert text.count("Each method's own best setting") == 2
+    assert text.count(f'### Held-out set (seed {HELD_OUT.seed}), each method at its own best '
+                      'setting on the tuning set') == 2
+    for task in ('pivoting', 'drawing'):
+        tuned = json.loads((tuning[0] / f'tuning_{task}' / 'tuned.json').read_text())
+        best = tuned['methods']['jacobian']['best']
+        folder = tmp_path / 'runs' / f'{task}_held_out_at_best'
+        data = json.loads((folder / 'results.json').read_text())
+        assert data['settings'] == {'jacobian': best} and data['set'] == 'held_out'
+        source = held_out[task][0] if best == 'shared' else folder / 'jacobian'
+        assert data['results'] == json.loads((source / 'results.json').read_text())['results']
+        assert (folder / 'jacobian' / 'results.json').exists() == (best != 'shared')
+        assert f'| jacobian | {best} |' in text
     for figure in ('results_pivoting.png', 'results_drawing.png',
-                   'results_pivoting_held_out.png', 'results_drawing_held_out.png'):
+                   'results_pivoting_held_out.png', 'results_drawing_held_out.png',
+                   'results_pivoting_held_out_at_best.png',
+                   'results_drawing_held_out_at_best.png'):
         assert f']({figure})' in text and (docs / figure).stat().st_size > 10_000
 
 

@@ -86,6 +86,31 @@ def best(scores, task):
     return min(finite, key=lambda name: (sign * finite[name], list(scores).index(name)))
 
 
+def at_best(shared, best_runs, settings):
+    """Return an experiment's results.json data with each method at its own best setting.
+
+    shared: the data of a run of every method at the shared setting; best_runs: {method:
+    the data of its run at its best setting, over the same trials} for the methods whose
+    best is not the shared one; settings: {method: its best setting's name}. Each method's
+    results and its per-method tables (summary, breakdown, turns) come from its own run;
+    the data's other fields are the shared run's, and 'settings' names each method's.
+    """
+    methods = list(dict.fromkeys(r['method'] for r in shared['results']))
+    data = {**shared, 'results': [],
+            'settings': {m: settings.get(m, SHARED) if m in best_runs else SHARED
+                         for m in methods}}
+    for key in ('summary', 'breakdown', 'turns'):
+        if key in shared:
+            data[key] = {}
+    for method in methods:
+        source = best_runs.get(method, shared)
+        data['results'] += [r for r in source['results'] if r['method'] == method]
+        for key in ('summary', 'breakdown', 'turns'):
+            if key in data and method in source.get(key, {}):
+                data[key][method] = source[key][method]
+    return data
+
+
 def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.split('\n')[0])
     parser.add_argument('--task', choices=sorted(SCORES), required=True)
