@@ -47,6 +47,8 @@ GRID = {'sigma_fraction': ('--sigma-fraction', (0.05, 0.1, 0.2, 0.3)),
 # the score each task's experiment writes per run, and whether higher is better
 SCORES = {'pivoting': ('score_deg', False), 'drawing': ('score', True)}
 SHARED = 'shared'
+# a results.json's tables of one entry per method, which `at_best` takes from each method's run
+PER_METHOD_TABLES = ('summary', 'breakdown', 'turns')
 
 
 def shared_setting(task):
@@ -96,16 +98,12 @@ def at_best(shared, best_runs, settings):
     the data's other fields are the shared run's, and 'settings' names each method's.
     """
     methods = list(dict.fromkeys(r['method'] for r in shared['results']))
-    data = {**shared, 'results': [],
-            'settings': {m: settings.get(m, SHARED) if m in best_runs else SHARED
-                         for m in methods}}
-    for key in ('summary', 'breakdown', 'turns'):
-        if key in shared:
-            data[key] = {}
+    data = {**shared, 'results': [], 'settings': {m: settings.get(m, SHARED) for m in methods},
+            **{key: {} for key in PER_METHOD_TABLES if key in shared}}
     for method in methods:
         source = best_runs.get(method, shared)
         data['results'] += [r for r in source['results'] if r['method'] == method]
-        for key in ('summary', 'breakdown', 'turns'):
+        for key in PER_METHOD_TABLES:
             if key in data and method in source.get(key, {}):
                 data[key][method] = source[key][method]
     return data
