@@ -123,9 +123,10 @@ accuracy: $(INSTALLED)
 	$(VENV)/bin/make_sample_bags --every-tool /tmp/bubble_accuracy
 	$(VENV)/bin/perception_accuracy bags/*/ /tmp/bubble_accuracy/*/
 
-# The dynamics models' evidence: collect 4000 transitions per task from the simulated cell,
-# train every model, print their errors; `cp data/models/*.pt src/bubble_dynamics/config/checkpoints/`
-# ships them. DYNAMICS_ARGS='--procedural 100' trains on the procedural tools too.
+# The dynamics models' evidence: collect 4000 transitions per task from the simulated cell and
+# 3000 of 30 procedural tools, train every model, print their errors;
+# `cp data/models/*.pt src/bubble_dynamics/config/checkpoints/` ships them.
+# DYNAMICS_ARGS='--procedural 0' trains on the paper's tools only.
 DYNAMICS_ARGS ?=
 dynamics: $(INSTALLED)
 	$(PY) -m bubble_experiments.dynamics --out data $(DYNAMICS_ARGS)

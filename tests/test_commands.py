@@ -337,18 +337,18 @@ def test_dynamics_collects_and_trains_at_smoke_size(tmp_path):
     assert abs(math.degrees(abs(in_hand + float(first.grasp_pose[0, 3]))) - 45.0) < 5.0
     assert not (tmp_path / 'readout' / 'drawing_marker_15').exists()
     assert not (tmp_path / 'unseen').exists()
-    assert (tmp_path / 'procedural' / 'pivoting_capsule_0' / 'metadata.yaml').exists()
-    assert (tmp_path / 'held_out' / 'pivoting_ellipsoid_0' / 'metadata.yaml').exists()
     report = json.loads((tmp_path / 'models' / 'report.json').read_text())
-    assert 'held_out' in report['tasks']['pivoting']['membrane']
-    assert 'held_out' not in report['tasks']['drawing']['membrane']
+    for task in ('pivoting', 'drawing'):  # both train on the procedural tools too
+        assert (tmp_path / 'procedural' / f'{task}_capsule_0' / 'metadata.yaml').exists()
+        assert (tmp_path / 'held_out' / f'{task}_ellipsoid_0' / 'metadata.yaml').exists()
+        assert 'held_out' in report['tasks'][task]['membrane']
     assert report['config']['dynamics_epochs'] == 1
     assert report['config']['autoencoder_epochs'] == 1
     for task in ('pivoting', 'drawing'):
         assert set(report['tasks'][task]) == {'membrane', 'linear', 'object_pose', 'fixed',
                                               'jacobian'}
         assert (tmp_path / 'models' / f'{task}_membrane.pt').exists()
-    assert '70/70' in done.stderr  # collection: transitions done of planned
+    assert '90/90' in done.stderr  # collection: transitions done of planned
     assert 'more for the readouts' in done.stdout
     assert 'trained 10/10 models' in done.stderr
 

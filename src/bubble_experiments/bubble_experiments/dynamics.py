@@ -1,6 +1,6 @@
 """The dynamics models' evidence: collect transitions from the simulated cell, train, report.
 
-    dynamics_experiment [--transitions 4000] [--readout-transitions 1500] [--procedural 0]
+    dynamics_experiment [--transitions 4000] [--readout-transitions 1500] [--procedural 100]
                         [--held-out 30] [--out data] [--smoke]
 
 Per task, the collector node drives a simulated cell (separate processes over DDS, like on
@@ -8,8 +8,8 @@ the cell) for each of the paper's training tools in turn, `transitions` in all, 
 `unseen` transitions per unseen tool for the generalisation check; for pivoting, also
 `readout-transitions` more of the training tools fed at up to 150 degrees in hand, which
 fit the pose readouts only (`train --readout-bags`); for the tasks of
-`--procedural-tasks` (pivoting), also `held-out` transitions per tool of the held-out
-families (bubble_sim.procedural) for a second check, and, with `--procedural N`, N per
+`--procedural-tasks` (both), also `held-out` transitions per tool of the held-out
+families (bubble_sim.procedural) for a second check, and `--procedural` (100) per
 procedural training tool to train on besides the paper's tools. Then `train` fits the
 tactile autoencoder on both tasks and every model of each task on all the training bags,
 and prints their validation errors. Bags that already exist are kept (delete them to
@@ -18,8 +18,8 @@ collected of those planned, with the elapsed and remaining time; the training pr
 per model done of those planned.
 
 `--smoke` is the same code path at its smallest: 20 transitions of one training tool per
-task, 10 of it for the readouts and 10 of one procedural and one held-out tool for
-pivoting, no unseen tools, one epoch of each training, into a fresh temporary folder
+task, 10 of it for the readouts (pivoting), 10 of one procedural and one held-out tool
+per task, no unseen tools, one epoch of each training, into a fresh temporary folder
 (unless given --out); the models it trains are not fit to ship.
 """
 
@@ -149,13 +149,13 @@ def main(argv=None):
     parser.add_argument('--tasks', nargs='+', default=['pivoting', 'drawing'])
     parser.add_argument('--tools', nargs='+', default=list(TRAINING_TOOLS),
                         choices=TRAINING_TOOLS, help="the paper's training tools to collect")
-    parser.add_argument('--procedural', type=int, default=0,
+    parser.add_argument('--procedural', type=int, default=100,
                         help='per procedural training tool (bubble_sim.procedural) and task '
-                        'of --procedural-tasks (default 0: none, as the shipped checkpoints; '
-                        '100 gives 3000 more pivoting transitions)')
+                        'of --procedural-tasks (default 100, as the shipped checkpoints: '
+                        "3000 more per task; 0: the paper's tools only)")
     parser.add_argument('--procedural-tools', nargs='*', default=list(PROCEDURAL_TRAINING_TOOLS),
                         choices=PROCEDURAL_TRAINING_TOOLS)
-    parser.add_argument('--procedural-tasks', nargs='*', default=['pivoting'])
+    parser.add_argument('--procedural-tasks', nargs='*', default=['pivoting', 'drawing'])
     parser.add_argument('--held-out', type=int, default=30,
                         help='per tool of the held-out procedural families and task of '
                         '--procedural-tasks, for the generalisation check; 0: none')

@@ -65,6 +65,9 @@ def print_sources(controller, state, actions, reached, turn, start, pressed):
     maps, wrench, grasp = (as_batch([r[k] for r in reached]) for k in range(3))
     action = as_batch(actions)
     predicted = model.step(repeat_state(state, count), controller.z.expand(count, -1), action)
+    # the predicted wrench as the controller's rollout takes it (ControllerParams.wrench_offset)
+    predicted_wrench = predicted.wrench - (controller.wrench_offset(state)
+                                           if controller.params.wrench_offset else 0.0)
     decoded = model.decode(State(None, None, predicted.embedding))
     autoencoded = model.autoencoder.decode(model.autoencoder.encode(maps))
     icp = {"the cell's next maps, wrench and grasp": (maps, wrench, grasp),
@@ -73,7 +76,7 @@ def print_sources(controller, state, actions, reached, turn, start, pressed):
            "predicted maps and grasp, the cell's wrench": (
                decoded, wrench, pose6_to_matrix(predicted.grasp_pose)),
            'predicted maps, wrench and grasp (the controller)': (
-               decoded, predicted.wrench, pose6_to_matrix(predicted.grasp_pose))}
+               decoded, predicted_wrench, pose6_to_matrix(predicted.grasp_pose))}
     angles = {f'ICP of {name}': tool_angles(controller.observe_maps(
         state, *inputs[:1], action[:, 0], *inputs[1:])[0]) for name, inputs in icp.items()}
     if model.readout is not None:
@@ -81,7 +84,7 @@ def print_sources(controller, state, actions, reached, turn, start, pressed):
         for name, embedding, force in (("the cell's next maps", model.autoencoder.encode(maps),
                                         wrench),
                                        ('the predicted states', predicted.embedding,
-                                        predicted.wrench)):
+                                        predicted_wrench)):
             angles[f'readout of {name}'] = math.radians(start) + model.read_turn(
                 state, controller.z, State(force, None, embedding), z)
     print(f'{model.kind}: turn RMS error (deg) by the source of the pose, all actions | '
