@@ -65,9 +65,7 @@ def print_sources(controller, state, actions, reached, turn, start, pressed):
     maps, wrench, grasp = (as_batch([r[k] for r in reached]) for k in range(3))
     action = as_batch(actions)
     predicted = model.step(repeat_state(state, count), controller.z.expand(count, -1), action)
-    # the predicted wrench as the controller's rollout takes it (ControllerParams.wrench_offset)
-    predicted_wrench = predicted.wrench - (controller.wrench_offset(state)
-                                           if controller.params.wrench_offset else 0.0)
+    predicted_wrench = controller.rollout_wrench(predicted.wrench, state)
     decoded = model.decode(State(None, None, predicted.embedding))
     autoencoded = model.autoencoder.decode(model.autoencoder.encode(maps))
     icp = {"the cell's next maps, wrench and grasp": (maps, wrench, grasp),

@@ -402,9 +402,7 @@ class MembraneController:
             state = self.model.step(state, z, actions[:, t])
             states.append(state)
         grasp = pose6_to_matrix(torch.cat([s.grasp_pose for s in states]))
-        wrench = torch.cat([s.wrench for s in states])
-        if self.params.wrench_offset:
-            wrench = wrench - self.wrench_offset(current, context)
+        wrench = self.rollout_wrench(torch.cat([s.wrench for s in states]), current, context)
         dynamics_done = time.perf_counter()
         penalty = torch.zeros(count * horizon, device=self.device)
         if self.observation is not None:
@@ -426,6 +424,16 @@ class MembraneController:
         context.timings['pose_estimation_s'] += estimated - dynamics_done
         context.timings['cost_s'] += done - estimated
         return cost
+
+    def rollout_wrench(self, wrench, current, context=None):
+        """Return predicted wrenches (B, 6) as the rollout scores them.
+
+        Less the model's offset at the batch-1 `State` `current` where `wrench_offset` is on
+        (see ControllerParams.wrench_offset).
+        """
+        if not self.params.wrench_offset:
+            return wrench
+        return wrench - self.wrench_offset(current, context)
 
     def wrench_offset(self, current, context=None):
         """Return (1, 6) the model's wrench offset at the batch-1 `State` `current`.
