@@ -12,8 +12,10 @@ import re
 import shutil
 import subprocess
 import sys
+import time
 
 from bubble_dynamics.dataset import transitions_from_bag
+from bubble_experiments.cli import JOURNAL
 from bubble_experiments.evaluation_sets import HELD_OUT, TUNING
 from bubble_mppi.controller import ControllerParams, PAPER_SIGMA_FRACTION
 from bubble_mppi.controller_node import PARAMETERS as CONTROLLER_PARAMETERS
@@ -232,6 +234,32 @@ def test_two_processes_give_the_results_of_one(experiment, pivoting, drawing, tm
     run('-m', f'bubble_experiments.{experiment}', '--smoke', '--jobs', '2', '--out', tmp_path)
     one = json.loads((out / 'results.json').read_text())['results']
     assert json.loads((tmp_path / 'results.json').read_text())['results'] == one
+
+
+@pytest.mark.slow
+def test_a_killed_experiment_resumes_from_the_runs_it_finished(pivoting, tmp_path):
+    out, _ = pivoting
+    command = [sys.executable, '-m', 'bubble_experiments.pivoting', '--smoke', '--out',
+               tmp_path]
+    journal = tmp_path / JOURNAL
+    killed = subprocess.Popen(command, cwd=REPO, stdout=subprocess.DEVNULL,
+                              stderr=subprocess.DEVNULL)
+    try:
+        deadline = time.monotonic() + TIMEOUT_S
+        # the settings line and one finished run
+        while not (journal.exists() and len(journal.read_text().splitlines()) >= 2):
+            assert killed.poll() is None and time.monotonic() < deadline
+            time.sleep(0.05)
+    finally:
+        killed.kill()
+        killed.wait()
+    finished = len(journal.read_text().splitlines()) - 1
+    assert not (tmp_path / 'results.json').exists()
+    done = run(*command[1:])
+    assert f'resuming, {finished} of 4 runs from {journal}' in done.stdout
+    whole = json.loads((out / 'results.json').read_text())
+    assert json.loads((tmp_path / 'results.json').read_text())['results'] == whole['results']
+    assert not journal.exists()  # results.json holds every run
 
 
 @pytest.mark.slow

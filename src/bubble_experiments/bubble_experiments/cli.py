@@ -4,6 +4,7 @@ import argparse
 from concurrent.futures import ProcessPoolExecutor
 import dataclasses
 import hashlib
+import json
 import math
 import multiprocessing
 from pathlib import Path
@@ -278,7 +279,11 @@ def _start_worker(threads):
     torch.set_grad_enabled(False)
 
 
-def run_all(name, run, methods, tools, runs, jobs=1):
+# an experiment's journal of finished runs in its --out, while it runs (`run_all`)
+JOURNAL = 'runs.jsonl'
+
+
+def run_all(name, run, methods, tools, runs, jobs=1, journal=None, settings=None):
     """Return [run(method, tool id, run index)] over `each_run`'s order, in `jobs` processes.
 
     A progress bar on stderr counts the runs done of those planned, with the elapsed and
@@ -288,29 +293,100 @@ def run_all(name, run, methods, tools, runs, jobs=1):
     it. torch's threads are the same for every run, whatever `jobs`: the cores divided by
     the processes would make one process's reductions differ from two's; one thread each
     keeps them equal.
+
+    journal: a JSON-lines file (`Journal`) each finished run is appended to, so that a
+    stopped experiment resumes where it stopped: the runs it holds are not rerun. It is kept
+    only for runs of the same `settings` (a JSON-able dict of everything a run depends on);
+    one of other settings is an error, never overwritten.
     """
     keys = each_run(methods, tools, runs)
+    record = Journal(journal, settings) if journal is not None else None
+    done = record.load(keys) if record is not None else {}
     bar = _progress(name, len(keys))
-    results = []
+    if done:
+        bar.write(f'{name}: resuming, {len(done)} of {len(keys)} runs from {journal}',
+                  file=sys.stdout)
+    results = {}
+    for key in keys:
+        if key in done:
+            results[key] = done[key]
+            _advance(bar, key, results, methods)
+    pending = [key for key in keys if key not in done]
+
+    def finish(key, result):
+        if record is not None:
+            record.append(key, result)
+        results[key] = result
+        _advance(bar, key, results, methods)
+
     if jobs <= 1:
         threads, grad = torch.get_num_threads(), torch.is_grad_enabled()
         _start_worker(1)
         try:
-            for key in keys:
-                results.append(run(*key))
-                _advance(bar, key, results, methods)
+            for key in pending:
+                finish(key, run(*key))
         finally:
             torch.set_num_threads(threads)
             torch.set_grad_enabled(grad)
-    else:
+    elif pending:
         context = multiprocessing.get_context('spawn')  # no forked torch state
         with ProcessPoolExecutor(jobs, context, initializer=_start_worker,
                                  initargs=(1,)) as pool:
-            for key, result in zip(keys, pool.map(run, *zip(*keys))):
-                results.append(result)
-                _advance(bar, key, results, methods)
+            for key, result in zip(pending, pool.map(run, *zip(*pending))):
+                finish(key, result)
     bar.close()
-    return results
+    return [results[key] for key in keys]
+
+
+class Journal:
+    """The runs of one experiment as they finish, one JSON line each, after a settings line.
+
+    path: the file (made with its folder where missing); settings: what every run of it
+    depends on, which the first line holds and a resumed experiment must match.
+    """
+
+    def __init__(self, path, settings):
+        self.path = Path(path)
+        self.settings = json.loads(json.dumps(settings))  # as it reads back
+
+    def load(self, keys):
+        """Return {key: result} of the journal's runs among `keys` ({} for a new journal).
+
+        Exits with one line where the journal holds runs of other settings. A last line
+        cut short (the experiment killed while writing it) is dropped: that run reruns.
+        """
+        if not self.path.exists() or self.path.stat().st_size == 0:
+            self.path.parent.mkdir(parents=True, exist_ok=True)
+            self.path.write_text(json.dumps({'settings': self.settings}) + '\n')
+            return {}
+        lines = self.path.read_text().splitlines()
+        try:
+            header = json.loads(lines[0])['settings']
+        except (json.JSONDecodeError, KeyError, TypeError):
+            sys.exit(f'error: {self.path} is not a run journal; move it away to run here')
+        if header != self.settings:
+            changed = sorted(k for k in {*header, *self.settings}
+                             if header.get(k) != self.settings.get(k))
+            sys.exit(f'error: {self.path} holds runs of other settings ({", ".join(changed)} '
+                     'differ); move it away or choose another --out to run these')
+        done, wanted = {}, set(keys)
+        kept = [lines[0]]
+        for line in lines[1:]:
+            try:
+                entry = json.loads(line)
+            except json.JSONDecodeError:
+                continue
+            key = tuple(entry['key'])
+            if key in wanted:
+                done[key] = entry['result']
+            kept.append(line)
+        if len(kept) != len(lines):  # rewrite without the cut line, so appends stay whole
+            self.path.write_text('\n'.join(kept) + '\n')
+        return done
+
+    def append(self, key, result):
+        with self.path.open('a') as stream:
+            stream.write(json.dumps({'key': list(key), 'result': result}) + '\n')
 
 
 def _progress(name, total):
@@ -321,7 +397,7 @@ def _advance(bar, key, results, methods):
     method = key[0]
     bar.set_postfix_str(f'{method}, {key[1]}')
     bar.update()
-    done = [r for r in results if r['method'] == method]
+    done = [k for k in results if k[0] == method]
     if len(done) == bar.total // len(methods):
         bar.write(f'{method}: done ({bar.format_dict["elapsed"]:.0f} s)', file=sys.stdout)
 

@@ -16,7 +16,8 @@ results.json and a figure like C.1 into --out, and how each drawing ended
 (`DRAWING_BREAKDOWN`: drawn, slip, lift-off: the nib off the board after more than 2
 actions, nothing drawn). Same seed, same numbers, with any `--jobs` (the runs split over
 processes). A progress bar on stderr counts the drawings done of those planned, with the
-elapsed and remaining time.
+elapsed and remaining time. A stopped experiment resumes: the same command reruns only
+the drawings its journal (`<out>/runs.jsonl`, cli.run_all) lacks.
 
 `--set`, `--tools` and `--seed` choose the evaluation set, its tools and its seed, as
 pivoting_experiment's do (`cli.add_set_arguments`); each drawing's seed is its tool's and
@@ -44,7 +45,7 @@ from bubble_experiments.cli import (add_checkpoints_argument, add_goal_arguments
                                     add_jobs_argument, add_perception_arguments,
                                     add_placement_arguments, add_sampling_arguments,
                                     add_set_arguments, add_through_argument, checkpoint_record,
-                                    goal_settings, node_parameters, parse_args,
+                                    goal_settings, JOURNAL, node_parameters, parse_args,
                                     perception_settings, placement_settings, resolve_set, run_all,
                                     sampling_params, through_nodes_controller)
 from bubble_experiments.closed_loop import run_closed_loop
@@ -215,19 +216,23 @@ def main(argv=None):
                   nodes=nodes if args.through == 'nodes' else None)
     # the nodes of one run hold the loop's ROS domain: one run at a time
     jobs = args.jobs if args.through == 'process' else 1
-    results = run_all('drawing', run, args.methods, args.tools, args.runs, jobs)
-    args.out.mkdir(parents=True, exist_ok=True)
+    settings = {'seed': args.seed, 'actions': args.actions, 'line': args.line,
+                'params': dataclasses.asdict(params), 'goal': goal,
+                'perception': perception, 'placement': placement,
+                'checkpoints': checkpoints, 'node_parameters': nodes,
+                'through': args.through}
+    journal = args.out / JOURNAL
+    results = run_all('drawing', run, args.methods, args.tools, args.runs, jobs, journal,
+                      settings)
     scores, coverage = summary(results, 'score'), summary(results, 'coverage')
     ended = breakdown(results, DRAWING_BREAKDOWN)
     (args.out / 'results.json').write_text(json.dumps(
         {'args': {k: str(v) for k, v in vars(args).items()},
-         'set': args.set, 'seed': args.seed, 'tools': args.tools,
-         'params': dataclasses.asdict(params), 'goal': goal,
-         'perception': perception, 'placement': placement, 'checkpoints': checkpoints,
-         'node_parameters': nodes, 'through': args.through,
+         'set': args.set, 'tools': args.tools, **settings,
          'score': scores,
          'coverage': coverage,
          'breakdown': ended, 'results': results}, indent=2))
+    journal.unlink()  # results.json holds every run now
     figure(args.out / 'drawing.png', results, 'score', 'drawing score (B.2)')
     print_table(scores, f'drawing score, mean +- std over {args.runs} runs per tool',
                 '{:6.2f} +- {:5.2f}')

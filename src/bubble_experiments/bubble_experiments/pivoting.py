@@ -14,7 +14,10 @@ method on training and unseen tools and writes results.json and a figure in the 
 the paper's figure C.1 into --out, and how each run ended (`PIVOTING_BREAKDOWN`: success,
 slip, overshoot, lift-off, never moved, out of actions). Same seed, same numbers, with any
 `--jobs` (the runs split over processes). A progress bar on stderr counts the executions
-done of those planned, with the elapsed and remaining time.
+done of those planned, with the elapsed and remaining time. A stopped experiment resumes:
+each finished run is appended to `<out>/runs.jsonl` (removed once results.json is
+written), and the same command, any `--jobs`, more runs or methods, reruns only the runs
+it lacks; a journal of other settings is an error (cli.run_all).
 
 `--set` picks the evaluation set (bubble_experiments.evaluation_sets): *tuning*, the
 paper's tools from seed 0, on which every setting is chosen, or *held_out*, tools and
@@ -48,7 +51,7 @@ from bubble_experiments.cli import (add_checkpoints_argument, add_goal_arguments
                                     add_jobs_argument, add_perception_arguments,
                                     add_placement_arguments, add_sampling_arguments,
                                     add_set_arguments, add_through_argument, checkpoint_record,
-                                    goal_settings, node_parameters, parse_args,
+                                    goal_settings, JOURNAL, node_parameters, parse_args,
                                     perception_settings, placement_settings, resolve_set, run_all,
                                     sampling_params, through_nodes_controller)
 from bubble_experiments.closed_loop import run_closed_loop
@@ -253,18 +256,20 @@ def main(argv=None):
                   nodes=nodes if args.through == 'nodes' else None)
     # the nodes of one run hold the loop's ROS domain: one run at a time
     jobs = args.jobs if args.through == 'process' else 1
-    results = run_all('pivoting', run, args.methods, args.tools, args.runs, jobs)
-    args.out.mkdir(parents=True, exist_ok=True)
+    settings = {'seed': args.seed, 'params': dataclasses.asdict(params), 'goal': goal,
+                'perception': perception, 'placement': placement,
+                'checkpoints': checkpoints, 'node_parameters': nodes,
+                'through': args.through, 'max_actions': args.max_actions}
+    journal = args.out / JOURNAL
+    results = run_all('pivoting', run, args.methods, args.tools, args.runs, jobs, journal,
+                      settings)
     table, ended = summary(results), breakdown(results, PIVOTING_BREAKDOWN)
     turned = turns(results)
     (args.out / 'results.json').write_text(json.dumps(
-        {'runs': args.runs, 'set': args.set, 'tools': args.tools, 'seed': args.seed,
-         'params': dataclasses.asdict(params), 'goal': goal,
-         'perception': perception, 'placement': placement, 'checkpoints': checkpoints,
-         'node_parameters': nodes, 'through': args.through,
-         'max_actions': args.max_actions,
+        {'runs': args.runs, 'set': args.set, 'tools': args.tools, **settings,
          'smoke': args.smoke, 'summary': table,
          'breakdown': ended, 'turns': turned, 'results': results}, indent=2))
+    journal.unlink()  # results.json holds every run now
     figure(args.out / 'pivoting.png', results, ylabel='pivoting score |goal - achieved| (deg)')
     print_table(table, f'pivoting score (deg), mean +- std over {args.runs} runs per tool')
     print_breakdown(ended, 'how the runs ended')

@@ -11,7 +11,8 @@ each of its values, the others at the shared ones. Every method gets the same se
 the same runs, membrane included, so none is tuned harder than another. Each setting is one
 run of the task's experiment on the tuning set (`--set tuning --methods <method> --runs
 N`: the same trials for every setting and method) into `<out>/<method>/<setting>`; a
-setting whose results.json exists is kept, so a stopped sweep resumes where it stopped.
+setting whose results.json exists is kept, and a stopped setting resumes from its
+experiment's journal, so a stopped sweep resumes where it stopped.
 Nothing here runs on the held-out set (bubble_experiments.evaluation_sets).
 
 Then, per method, the best setting by mean score (pivoting: the lowest |goal - achieved|;
