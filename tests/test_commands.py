@@ -262,6 +262,23 @@ def test_a_killed_experiment_resumes_from_the_runs_it_finished(pivoting, tmp_pat
     assert not journal.exists()  # results.json holds every run
 
 
+def test_two_runs_of_an_experiment_compare_run_by_run(pivoting, drawing):
+    out, _ = pivoting
+    same = run('-m', 'bubble_experiments.compare', out, out / 'results.json')
+    rows = [line for line in same.stdout.splitlines() if ' pairs ' in line]
+    # two methods, each on a training and an unseen tool (and both): one pair per split
+    assert len(rows) == 6 and all('new - old +0.000' in row for row in rows)
+    assert all(row.endswith('too few pairs') for row in rows)
+    assert 'lower is better' in same.stdout and 'not compared' not in same.stdout
+    one = run('-m', 'bubble_experiments.compare', out, out, '--methods', 'jacobian')
+    assert 'membrane' not in one.stdout and "(4 of the two's 8 runs are not compared" in one.stdout
+    mixed = subprocess.run([sys.executable, '-m', 'bubble_experiments.compare', out,
+                            drawing[0]], cwd=REPO, capture_output=True, text=True,
+                           timeout=TIMEOUT_S)
+    assert mixed.returncode != 0
+    assert 'are not runs of one experiment (pivoting and drawing)' in mixed.stderr
+
+
 @pytest.mark.slow
 def test_an_experiment_evaluates_the_checkpoints_of_a_folder(pivoting, tmp_path):
     out, _ = pivoting

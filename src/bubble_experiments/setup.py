@@ -26,6 +26,7 @@ setup(
             'dynamics_experiment = bubble_experiments.dynamics:main',
             'pivoting_cost_check = bubble_experiments.pivoting_cost_check:main',
             'tuning_sweep = bubble_experiments.tuning:main',
+            'compare_runs = bubble_experiments.compare:main',
             'soak = bubble_experiments.soak:main',
         ],
     },

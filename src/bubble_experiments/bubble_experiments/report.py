@@ -71,21 +71,27 @@ def paired_table(results, key, higher_is_better, reference='membrane'):
     `intervals.ahead`'s ('ahead' only where the interval excludes zero). Empty without any
     run of `reference`.
     """
-    def runs_of(method):
-        # runs written before pivoting recorded its seed pair by their trial
-        return {(r['tool'], r.get('seed', (r.get('goal_deg'), r.get('start_deg')))): r[key]
-                for r in results if r['method'] == method}
-
-    ours = runs_of(reference)
+    ours = runs_by_trial(results, reference, key)
     table = {}
     for method in dict.fromkeys(r['method'] for r in results):
         if method == reference or not ours:
             continue
-        theirs = runs_of(method)
-        pairs = sorted(set(ours) & set(theirs))
-        difference = paired_difference([ours[p] for p in pairs], [theirs[p] for p in pairs])
+        difference = paired(ours, runs_by_trial(results, method, key))
         table[method] = (difference, ahead(difference, higher_is_better))
     return table
+
+
+def runs_by_trial(results, method, key):
+    """Return {(tool, seed): results[key]} of `method`'s runs: the key two runs pair by."""
+    # runs written before pivoting recorded its seed pair by their trial
+    return {(r['tool'], r.get('seed', (r.get('goal_deg'), r.get('start_deg')))): r[key]
+            for r in results if r['method'] == method}
+
+
+def paired(ours, theirs):
+    """Return ours less theirs over the trials both hold (`runs_by_trial`'s), an Interval."""
+    pairs = sorted(set(ours) & set(theirs))
+    return paired_difference([ours[p] for p in pairs], [theirs[p] for p in pairs])
 
 
 def print_intervals(results, key, counted, counted_label, higher_is_better, digits):
