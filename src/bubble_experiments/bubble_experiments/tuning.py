@@ -1,7 +1,7 @@
 """Tune every method's sampling and cost settings on the tuning set, each with one budget.
 
-    tuning_sweep --task pivoting|drawing [--methods ...] [--runs 2] [--jobs 2]
-                 [--out data/tuning_<task>] [--smoke]
+    tuning_sweep --task pivoting|drawing [--methods ...] [--runs 2] [--confirm-runs N]
+                 [--jobs 2] [--out data/tuning_<task>] [--smoke]
 
 For every method but the pseudo-random policy (which samples no MPPI and weighs no cost), a
 coordinate sweep around the shared setting (`shared_setting`: ControllerParams' and the
@@ -17,9 +17,16 @@ Nothing here runs on the held-out set (bubble_experiments.evaluation_sets).
 
 Then, per method, the best setting by mean score (pivoting: the lowest |goal - achieved|;
 drawing: the highest B.2 score), ties to the shared one; written to `<out>/tuned.json`
-({'task', 'runs', 'methods': {method: {'best': setting name, 'options': the experiment's
-options of it, 'score': its mean, 'shared_score': the shared setting's mean, 'scores':
-{setting: mean}}}}) and printed as a table.
+({'task', 'runs', 'confirm_runs', 'methods': {method: {'best': setting name, 'options': the
+experiment's options of it, 'score': its mean, 'shared_score': the shared setting's mean,
+'scores': {setting: mean}}}}) and printed as a table.
+
+`--confirm-runs N` adds a second stage on the tuning set: a method whose sweep best is not
+the shared setting runs both at N runs per tool (`<out>/<method>/confirm_N/<setting>`), and
+the best is kept only where it is ahead of the shared setting run by run (its paired
+interval excludes zero, `intervals.ahead`); otherwise the shared setting is its best. The
+entry's 'score' and 'shared_score' are then the confirming runs' means, and 'confirm'
+holds the sweep's best, the paired difference [mean, low, high], its pairs and verdict.
 
 `--smoke`: one method, the shared setting and one other, each at the experiment's smoke
 size on one tool, into a fresh temporary folder (unless given --out); it checks the chain,
@@ -37,6 +44,8 @@ import tempfile
 import time
 
 from bubble_experiments.evaluation_sets import TUNING
+from bubble_experiments.intervals import ahead
+from bubble_experiments.report import paired, runs_by_trial
 from bubble_mppi.controller import ControllerParams
 from bubble_mppi.costs import GOALS
 
@@ -110,6 +119,43 @@ def at_best(shared, best_runs, settings):
     return data
 
 
+def run_setting(args, method, name, options, size, folder):
+    """Run `method` at one setting on the tuning set into `folder`, unless it holds a run."""
+    if (folder / 'results.json').exists():
+        return
+    command = [sys.executable, '-m', f'bubble_experiments.{args.task}', *size,
+               '--set', 'tuning', '--methods', method, '--jobs', str(args.jobs),
+               '--out', str(folder), *options]
+    print('tuning: ' + ' '.join(command[2:]), flush=True)
+    done = subprocess.run(command, capture_output=True, text=True)
+    if done.returncode != 0:
+        sys.exit(f'tuning: {method} at {name} failed (exit status '
+                 f'{done.returncode}):\n{done.stderr[-2000:]}')
+
+
+def confirmed(task, method, chosen, folders, runs, options):
+    """Return the tuned.json entries of a method's sweep best checked against the shared one.
+
+    folders: {setting name: its run at the confirming size}, the sweep's best and the
+    shared setting over the same trials. The best is kept only where it is ahead of the
+    shared setting run by run (`intervals.ahead`: the paired interval excludes zero);
+    otherwise the shared setting is the best.
+    """
+    key, higher = SCORES[task]
+    results = {name: json.loads((folder / 'results.json').read_text())['results']
+               for name, folder in folders.items()}
+    difference = paired(runs_by_trial(results[chosen], method, key),
+                        runs_by_trial(results[SHARED], method, key))
+    verdict = ahead(difference, higher)
+    kept = chosen if verdict == 'ahead' else SHARED
+    means = {name: mean_score(folder, task) for name, folder in folders.items()}
+    return {'best': kept, 'options': options[kept], 'score': means[kept],
+            'shared_score': means[SHARED],
+            'confirm': {'runs': runs, 'setting': chosen, 'verdict': verdict,
+                        'difference': [difference.estimate, difference.low, difference.high],
+                        'pairs': difference.n}}
+
+
 def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.split('\n')[0])
     parser.add_argument('--task', choices=sorted(SCORES), required=True)
@@ -120,6 +166,11 @@ def main(argv=None):
     parser.add_argument('--jobs', type=int, default=2,
                         help='processes each experiment splits its runs over')
     parser.add_argument('--out', type=Path, help='default data/tuning_<task>')
+    parser.add_argument('--confirm-runs', type=int, default=0,
+                        help="rerun each method's sweep best, where it is not the shared "
+                        'setting, and the shared one at this many runs per tool; the best is '
+                        'kept only where it is ahead there, by a paired interval excluding '
+                        'zero (0: no second stage)')
     parser.add_argument('--smoke', action='store_true',
                         help='one method, two settings, at the smoke size')
     args = parser.parse_args(argv)
@@ -137,30 +188,35 @@ def main(argv=None):
         scores = {}
         for name, options in settings:
             folder = out / method / name
-            if not (folder / 'results.json').exists():
-                command = [sys.executable, '-m', f'bubble_experiments.{args.task}', *size,
-                           '--set', 'tuning', '--methods', method, '--jobs', str(args.jobs),
-                           '--out', str(folder), *options]
-                print('tuning: ' + ' '.join(command[2:]), flush=True)
-                done = subprocess.run(command, capture_output=True, text=True)
-                if done.returncode != 0:
-                    sys.exit(f'tuning: {method} at {name} failed (exit status '
-                             f'{done.returncode}):\n{done.stderr[-2000:]}')
+            run_setting(args, method, name, options, size, folder)
             scores[name] = mean_score(folder, args.task)
         chosen = best(scores, args.task)
         tuned[method] = {'best': chosen, 'options': dict(settings)[chosen],
                          'score': scores[chosen], 'shared_score': scores[SHARED],
                          'scores': scores}
+        if args.confirm_runs and chosen != SHARED:
+            confirm_size = size if args.smoke else ['--runs', str(args.confirm_runs)]
+            folders = {name: out / method / f'confirm_{args.confirm_runs}' / name
+                       for name in (chosen, SHARED)}
+            for name, folder in folders.items():
+                run_setting(args, method, name, dict(settings)[name], confirm_size, folder)
+            tuned[method].update(confirmed(args.task, method, chosen, folders,
+                                           args.confirm_runs, dict(settings)))
     out.mkdir(parents=True, exist_ok=True)
     (out / 'tuned.json').write_text(json.dumps(
         {'task': args.task, 'runs': 'smoke' if args.smoke else args.runs, 'set': 'tuning',
-         'methods': tuned}, indent=2))
+         'confirm_runs': args.confirm_runs, 'methods': tuned}, indent=2))
     better = 'higher' if SCORES[args.task][1] else 'lower'
     print(f'\n{args.task}: each method at its best setting on the tuning set ({better} is '
           'better)')
     print(f'{"method":14s} {"best setting":>22s} {"score":>8s} {"shared":>8s}')
     for method, row in tuned.items():
-        print(f'{method:14s} {row["best"]:>22s} {row["score"]:8.3f} {row["shared_score"]:8.3f}')
+        check = row.get('confirm')
+        note = (f'  (the sweep\'s {check["setting"]} at {check["runs"]} runs per tool, less '
+                f'the shared: {check["difference"][0]:+.3f} [{check["difference"][1]:+.3f}, '
+                f'{check["difference"][2]:+.3f}], {check["verdict"]})' if check else '')
+        print(f'{method:14s} {row["best"]:>22s} {row["score"]:8.3f} {row["shared_score"]:8.3f}'
+              + note)
     print(f'({time.monotonic() - start:.0f} s; tuned.json in {out})')
     return 0
 
