@@ -496,15 +496,23 @@ def tuning_lines(task, folder):
     rows = next(iter(tuned['methods'].values()), {'scores': {}})
     runs = ('smoke-size runs' if tuned['runs'] == 'smoke'
             else f'{tuned["runs"]} run(s) per tool')
+    confirm = tuned.get('confirm_runs', 0)
+    second = (f'; a best that is not the shared setting is rerun with the shared one at '
+              f'{confirm} runs per tool and kept only where it is ahead run by run there'
+              if confirm else '')
     lines = ['', f"Each method's own best setting, from the tuning sweep on the tuning set "
              f'(`tuning_sweep --task {task}`, `{shown(folder)}`: the same {len(rows["scores"])} '
              f'settings and {runs} of each for every method; the best by mean score, {better} '
-             'is better):', '',
-             '| method | best setting | mean score at it | at the shared setting |',
-             '|---|---|---|---|']
+             f'is better{second}):', '',
+             '| method | best setting | mean score at it | at the shared setting | '
+             "the sweep's best less the shared, confirming runs |", '|---|---|---|---|---|']
     for method, row in tuned['methods'].items():
+        check = row.get('confirm')
+        checked = (f'{check["setting"]}: {check["difference"][0]:+.{digits}f} '
+                   f'[{check["difference"][1]:+.{digits}f}, {check["difference"][2]:+.{digits}f}]'
+                   f' ({check["pairs"]} pairs), {check["verdict"]}' if check else '-')
         lines.append(f'| {method} | {row["best"]} | {row["score"]:.{digits}f} | '
-                     f'{row["shared_score"]:.{digits}f} |')
+                     f'{row["shared_score"]:.{digits}f} | {checked} |')
     return lines
 
 
