@@ -262,6 +262,7 @@ def test_a_killed_experiment_resumes_from_the_runs_it_finished(pivoting, tmp_pat
     assert not journal.exists()  # results.json holds every run
 
 
+@pytest.mark.slow
 def test_two_runs_of_an_experiment_compare_run_by_run(pivoting, drawing):
     out, _ = pivoting
     same = run('-m', 'bubble_experiments.compare', out, out / 'results.json')
