@@ -63,7 +63,7 @@ from bubble_experiments.evaluation_sets import SETS
 from bubble_experiments.intervals import MIN_PAIRS
 from bubble_experiments.report import (breakdown_splits, figure, interval_table,
                                        paired_table, SPLIT_LABELS, summary, table_splits)
-from bubble_experiments.tuning import at_best, SHARED
+from bubble_experiments.tuning import at_best, confirm_interval, SHARED
 from bubble_mppi.controller import PAPER_SIGMA_FRACTION
 from bubble_perception.icp import IcpParams
 from bubble_perception.imprint import ImprintParams
@@ -508,8 +508,7 @@ def tuning_lines(task, folder):
              "the sweep's best less the shared, confirming runs |", '|---|---|---|---|---|']
     for method, row in tuned['methods'].items():
         check = row.get('confirm')
-        checked = (f'{check["setting"]}: {check["difference"][0]:+.{digits}f} '
-                   f'[{check["difference"][1]:+.{digits}f}, {check["difference"][2]:+.{digits}f}]'
+        checked = (f'{check["setting"]}: {confirm_interval(check).text(digits, signed=True)}'
                    f' ({check["pairs"]} pairs), {check["verdict"]}' if check else '-')
         lines.append(f'| {method} | {row["best"]} | {row["score"]:.{digits}f} | '
                      f'{row["shared_score"]:.{digits}f} | {checked} |')

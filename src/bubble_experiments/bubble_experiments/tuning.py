@@ -44,7 +44,7 @@ import tempfile
 import time
 
 from bubble_experiments.evaluation_sets import TUNING
-from bubble_experiments.intervals import ahead
+from bubble_experiments.intervals import ahead, Interval
 from bubble_experiments.report import paired, runs_by_trial
 from bubble_mppi.controller import ControllerParams
 from bubble_mppi.costs import GOALS
@@ -81,10 +81,14 @@ def sweep(task):
     return settings
 
 
-def mean_score(folder, task):
-    """Return the mean per-run score of an experiment's results.json in `folder`."""
+def mean_score(folder, task, results=None):
+    """Return the mean per-run score of an experiment's results.json in `folder`.
+
+    results: its runs where already read.
+    """
     key, _ = SCORES[task]
-    results = json.loads((folder / 'results.json').read_text())['results']
+    if results is None:
+        results = json.loads((folder / 'results.json').read_text())['results']
     return float(sum(r[key] for r in results) / len(results)) if results else math.nan
 
 
@@ -148,12 +152,18 @@ def confirmed(task, method, chosen, folders, runs, options):
                         runs_by_trial(results[SHARED], method, key))
     verdict = ahead(difference, higher)
     kept = chosen if verdict == 'ahead' else SHARED
-    means = {name: mean_score(folder, task) for name, folder in folders.items()}
+    means = {name: mean_score(folder, task, results[name])
+             for name, folder in folders.items()}
     return {'best': kept, 'options': options[kept], 'score': means[kept],
             'shared_score': means[SHARED],
             'confirm': {'runs': runs, 'setting': chosen, 'verdict': verdict,
                         'difference': [difference.estimate, difference.low, difference.high],
                         'pairs': difference.n}}
+
+
+def confirm_interval(check):
+    """Return the Interval of a tuned.json entry's 'confirm' (`confirmed`)."""
+    return Interval(*check['difference'], check['pairs'])
 
 
 def main(argv=None):
@@ -212,9 +222,9 @@ def main(argv=None):
     print(f'{"method":14s} {"best setting":>22s} {"score":>8s} {"shared":>8s}')
     for method, row in tuned.items():
         check = row.get('confirm')
-        note = (f'  (the sweep\'s {check["setting"]} at {check["runs"]} runs per tool, less '
-                f'the shared: {check["difference"][0]:+.3f} [{check["difference"][1]:+.3f}, '
-                f'{check["difference"][2]:+.3f}], {check["verdict"]})' if check else '')
+        note = (f"  (the sweep's {check['setting']} at {check['runs']} runs per tool, less "
+                f'the shared: {confirm_interval(check).text(3, signed=True)}, '
+                f"{check['verdict']})" if check else '')
         print(f'{method:14s} {row["best"]:>22s} {row["score"]:8.3f} {row["shared_score"]:8.3f}'
               + note)
     print(f'({time.monotonic() - start:.0f} s; tuned.json in {out})')
